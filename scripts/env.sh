@@ -1,0 +1,29 @@
+# Source me (bash): the pdsr venv, the built ros2_ws workspace and a host-local ROS environment.
+#   source scripts/env.sh
+# Run scripts/setup.sh first. ROS_DOMAIN_ID keeps a value already set; the default is 42.
+
+_pdsr_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+_pdsr_venv="${PDSR_VENV:-$_pdsr_root/.venv}"
+if [[ ! -f "$_pdsr_venv/bin/activate" || ! -f "$_pdsr_root/ros2_ws/install/setup.bash" ]]; then
+    echo "scripts/env.sh: not set up yet; run scripts/setup.sh first" >&2
+    return 1 2>/dev/null || exit 1
+fi
+export PDSR_ROOT="$_pdsr_root"
+# shellcheck disable=SC1091
+source "$_pdsr_venv/bin/activate"
+_pdsr_prefix_paths() {
+    # The PyPI wheels install ROS 2 into the venv prefix: CMake and the ament index must see it.
+    if [[ "${ROS_DISTRO:-}" != "jazzy" || -d "$_pdsr_venv/share/ament_index" ]]; then
+        case ":${AMENT_PREFIX_PATH:-}:" in *":$_pdsr_venv:"*) ;; *) export AMENT_PREFIX_PATH="$_pdsr_venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}" ;; esac
+        case ":${CMAKE_PREFIX_PATH:-}:" in *":$_pdsr_venv:"*) ;; *) export CMAKE_PREFIX_PATH="$_pdsr_venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}" ;; esac
+    fi
+}
+_pdsr_prefix_paths
+# shellcheck disable=SC1091
+source "$_pdsr_root/ros2_ws/install/setup.bash"
+_pdsr_prefix_paths
+unset -f _pdsr_prefix_paths
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+export PYTHONUNBUFFERED=1
+unset _pdsr_root _pdsr_venv

@@ -1,0 +1,22 @@
+# Internals of the controller for one PlantState, for plotting and analysis.
+# Accelerations are in theta_ddot units [rad/s^2]; torques in [N m].
+
+std_msgs/Header header            # stamp: the stamp of the PlantState it answers
+uint64 state_seq                  # seq of the PlantState it answers
+string controller                 # "tsmc" or "smc"
+
+float64 reference                 # desired theta (theta_e, or the position-hold shaped reference) [rad]
+float64 reference_dot             # [rad/s]
+float64 reference_ddot            # [rad/s^2]
+float64 error                     # theta - reference [rad]
+float64 error_dot                 # theta_dot - reference_dot [rad/s]
+
+float64 s1                        # TSMC: s1 = error; SMC: error
+float64 s2                        # TSMC: s2 (includes the observer's s); SMC: s = error_dot + lambda error
+float64 observer_z                # TSMC observer state z [rad/s] (SMC: 0)
+float64 observer_s                # TSMC observer sliding variable s = z - theta_dot [rad/s] (SMC: 0)
+float64 disturbance_estimate      # estimated compound disturbance D_hat [rad/s^2] (SMC: 0)
+float64 drift                     # controller model's f(theta, theta_dot, alpha) [rad/s^2]
+float64 input_gain                # controller model's g(theta) [rad/s^2 per N m]
+float64 virtual_control           # v_r [rad/s^2] (SMC: the commanded theta_ddot)
+bool observer_reset               # true on the sample where the observer was (re)initialised
