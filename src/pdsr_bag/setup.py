@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = "pdsr_bag"
+
+setup(
+    name=PACKAGE_NAME,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
+        ("share/" + PACKAGE_NAME, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="pdsr developers",
+    maintainer_email="pdsr@example.org",
+    description="Record every topic to rosbag2 MCAP bags, replay them, plot and measure runs offline.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "bag_recorder = pdsr_bag.bag_recorder:main",
+            "bag_player = pdsr_bag.bag_player:main",
+            "pdsr_plot = pdsr_bag.plot:main",
+        ],
+    },
+)

@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = "pdsr_control"
+
+setup(
+    name=PACKAGE_NAME,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
+        ("share/" + PACKAGE_NAME, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="pdsr developers",
+    maintainer_email="pdsr@example.org",
+    description="Terminal sliding mode controller (with disturbance observer) and SMC baseline for the PDSR on a variable-slope plane; ROS-free core and the tsmc_node.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "tsmc_node = pdsr_control.tsmc_node:main",
+        ],
+    },
+)

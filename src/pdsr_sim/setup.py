@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = "pdsr_sim"
+
+setup(
+    name=PACKAGE_NAME,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
+        ("share/" + PACKAGE_NAME, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="pdsr developers",
+    maintainer_email="pdsr@example.org",
+    description="Plant simulator of the PDSR on a variable-slope plane: Lagrangian model, slope profiles, plant_node, slope_scheduler_node and the offline runner.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "plant_node = pdsr_sim.plant_node:main",
+            "slope_scheduler_node = pdsr_sim.slope_scheduler_node:main",
+            "pdsr_offline = pdsr_sim.offline:main",
+        ],
+    },
+)
