@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer="pdsr developers",
     maintainer_email="pdsr@example.org",
-    description="Terminal sliding mode controller (with disturbance observer) and SMC baseline for the PDSR on a variable-slope plane; ROS-free core and the tsmc_node.",
+    description=(
+        "Terminal sliding mode controller (with disturbance observer) and SMC baseline for the "
+        "PDSR on a variable-slope plane; ROS-free core and the tsmc_node."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

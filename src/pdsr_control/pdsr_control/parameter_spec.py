@@ -57,7 +57,9 @@ class ParameterSpec:
             if not isinstance(value, bool):
                 raise ValueError(f"parameter '{self.name}' must be true or false, got {value!r}")
             return value
-        if isinstance(default, float) or (isinstance(default, int) and not isinstance(default, bool)):
+        if isinstance(default, float) or (
+            isinstance(default, int) and not isinstance(default, bool)
+        ):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"parameter '{self.name}' must be a number, got {value!r}")
             if isinstance(default, int) and not isinstance(value, int):
@@ -107,5 +109,7 @@ def resolve_parameters(
     """
     resolved: dict[str, ParameterValue] = {}
     for spec in specs:
-        resolved[spec.name] = spec.validate(values[spec.name]) if spec.name in values else spec.default
+        resolved[spec.name] = (
+            spec.validate(values[spec.name]) if spec.name in values else spec.default
+        )
     return resolved

@@ -1,0 +1,116 @@
+"""Data types shared by every controller: one measurement in, one control output out.
+
+The field names of :class:`ControlOutput` are exactly those of ``pdsr_msgs/ControllerState``
+(plus ``torque``/``torque_unsaturated`` of ``pdsr_msgs/TorqueCommand``), so a node copies them
+one to one. SI units, angles in radians (REP 103).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """One sample of the robot as a controller sees it.
+
+    Attributes:
+        t: sample time [s] (simulation or measurement time; controllers integrate with their
+            own fixed period, not with differences of ``t``).
+        theta: pendulum angle from the plane normal [rad].
+        theta_dot: [rad/s].
+        alpha: slope of the plane [rad].
+        alpha_dot: [rad/s].
+        alpha_ddot: [rad/s^2].
+        phi: shell rotation relative to the plane [rad], > 0 rolls uphill.
+        phi_dot: [rad/s].
+    """
+
+    t: float
+    theta: float
+    theta_dot: float
+    alpha: float
+    alpha_dot: float = 0.0
+    alpha_ddot: float = 0.0
+    phi: float = 0.0
+    phi_dot: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """The command for one measurement and the controller internals behind it.
+
+    Attributes:
+        torque: motor torque command after the controller's output saturation [N m].
+        torque_unsaturated: the control law's output ``v`` before that saturation [N m].
+        reference: desired theta (theta_e, or the position-hold shaped reference) [rad].
+        reference_dot: [rad/s].
+        reference_ddot: [rad/s^2].
+        error: theta - reference [rad].
+        error_dot: theta_dot - reference_dot [rad/s].
+        s1: TSMC ``s1`` (= error); SMC: error [rad].
+        s2: TSMC ``s2`` (includes the observer's ``s``); SMC: ``s = error_dot + lambda error``.
+        observer_z: TSMC observer state ``z`` [rad/s] (SMC: 0).
+        observer_s: TSMC observer sliding variable ``s = z - theta_dot`` [rad/s] (SMC: 0).
+        disturbance_estimate: estimated compound disturbance ``D_hat`` [rad/s^2] (SMC: 0).
+        drift: controller model's ``f(theta, theta_dot, alpha)`` [rad/s^2].
+        input_gain: controller model's ``g(theta)`` [rad/s^2 per N m].
+        virtual_control: ``v_r`` [rad/s^2].
+        observer_reset: true on the sample where the observer was (re)initialised.
+    """
+
+    torque: float
+    torque_unsaturated: float
+    reference: float
+    reference_dot: float
+    reference_ddot: float
+    error: float
+    error_dot: float
+    s1: float
+    s2: float
+    observer_z: float
+    observer_s: float
+    disturbance_estimate: float
+    drift: float
+    input_gain: float
+    virtual_control: float
+    observer_reset: bool
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What the node and the offline runner need from a controller."""
+
+    name: str
+    """``"tsmc"`` or ``"smc"`` (the ``controller`` field of ``ControllerState``)."""
+
+    def update(self, measurement: Measurement) -> ControlOutput:
+        """Compute the command for one sample and advance the internal state by one period."""
+        ...
+
+    def reset(self) -> None:
+        """Forget all internal state; the next ``update`` re-initialises from its measurement."""
+        ...
+
+
+@dataclass(frozen=True)
+class OutputLimits:
+    """The controller's own output saturation (parameters ``output.torque_min/max``) [N m].
+
+    The control laws never read these: the paper treats the actuator limits as unknown; they
+    only clamp the command that leaves the controller.
+    """
+
+    torque_min: float = -1.0
+    torque_max: float = 1.5
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.torque_min) and math.isfinite(self.torque_max)):
+            raise ValueError("output.torque_min and output.torque_max must be finite")
+        if self.torque_min >= self.torque_max:
+            raise ValueError(
+                f"output.torque_min ({self.torque_min} N m) must be smaller than "
+                f"output.torque_max ({self.torque_max} N m)"
+            )

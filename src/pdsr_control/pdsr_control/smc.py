@@ -1,0 +1,148 @@
+"""Conventional sliding mode control: the paper's comparison baseline (Figs 11-13).
+
+The paper does not print its SMC; this is the textbook law on the same reduced model::
+
+    e     = theta - y_d ,            e_dot = theta_dot - y_d_dot
+    s     = e_dot + lambda e
+    v_r   = -f + y_d_ddot - lambda e_dot - K sign(s)
+    v     = g (g^2 + tau)^-1 v_r ,   u = sat(v, torque_min, torque_max)
+
+With ``g v ~ v_r`` and ``theta_ddot = f + g u + d``: ``s_dot = -K sign(s) + d``, so ``s``
+reaches zero for ``K > |d|`` (unsaturated), then ``e`` decays as ``exp(-lambda t)``. There is
+no observer: the disturbance is rejected by the switching term only. With
+``boundary_layer.width > 0``, ``sign(s)`` becomes ``sat(s / width)``. All quantities are
+evaluated at the sample, as in :mod:`pdsr_control.tsmc`; SMC has no internal state except
+the position-hold outer loop.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pdsr_control.controller_base import ControlOutput, Measurement, OutputLimits
+from pdsr_control.controller_model import (
+    ControllerModel,
+    drift,
+    equilibrium_reference,
+    input_gain,
+)
+from pdsr_control.position_hold import PositionHold, PositionHoldConfig
+from pdsr_control.sliding import robust_inverse, saturate, switch
+
+
+@dataclass(frozen=True)
+class SmcGains:
+    """Parameters ``smc.*``.
+
+    Attributes:
+        lambda_: sliding surface slope ``lambda`` [1/s] (parameter ``smc.lambda``), > 0.
+        switching_gain: ``K`` [rad/s^2] (parameter ``smc.switching_gain``), > 0.
+        tau: singularity-robust inverse regularisation (as ``tsmc.tau``), > 0.
+    """
+
+    lambda_: float = 10.0
+    switching_gain: float = 10.0
+    tau: float = 0.01
+
+    def __post_init__(self) -> None:
+        for attribute, name in (
+            ("lambda_", "lambda"),
+            ("switching_gain", "switching_gain"),
+            ("tau", "tau"),
+        ):
+            value = getattr(self, attribute)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ValueError(
+                    f"parameter 'smc.{name}' must be a finite number > 0, got {value!r}"
+                )
+
+
+class SmcController:
+    """Baseline SMC; one :meth:`update` per control period (see module docstring)."""
+
+    name = "smc"
+
+    def __init__(
+        self,
+        model: ControllerModel,
+        gains: SmcGains,
+        limits: OutputLimits,
+        control_period: float,
+        boundary_width: float = 0.0,
+        position_hold: PositionHoldConfig | None = None,
+    ) -> None:
+        if not (math.isfinite(control_period) and control_period > 0.0):
+            raise ValueError(f"control period must be > 0 s, got {control_period!r}")
+        self._hold = PositionHold(position_hold or PositionHoldConfig(), control_period)
+        self.configure(model, gains, limits, boundary_width, position_hold)
+        self.reset()
+
+    def configure(
+        self,
+        model: ControllerModel,
+        gains: SmcGains,
+        limits: OutputLimits,
+        boundary_width: float = 0.0,
+        position_hold: PositionHoldConfig | None = None,
+    ) -> None:
+        """Replace model, gains and limits at run time."""
+        if not (math.isfinite(boundary_width) and boundary_width >= 0.0):
+            raise ValueError(f"boundary_layer.width must be >= 0, got {boundary_width!r}")
+        self.model = model
+        self.gains = gains
+        self.limits = limits
+        self.boundary_width = boundary_width
+        if position_hold is not None:
+            self._hold.configure(position_hold)
+
+    def reset(self) -> None:
+        """Forget the position-hold state; the next output reports ``observer_reset``."""
+        self._fresh = True
+        self._hold.reset()
+
+    def update(self, measurement: Measurement) -> ControlOutput:
+        gains = self.gains
+        model = self.model
+        theta = measurement.theta
+        theta_dot = measurement.theta_dot
+        theta_e, theta_e_dot, theta_e_ddot = equilibrium_reference(
+            model, measurement.alpha, measurement.alpha_dot, measurement.alpha_ddot
+        )
+        reference, reference_dot, reference_ddot = self._hold.shape(
+            measurement.phi, measurement.phi_dot, theta_e, theta_e_dot, theta_e_ddot
+        )
+        fresh = self._fresh
+        self._fresh = False
+
+        f = drift(model, theta, theta_dot, measurement.alpha)
+        g = input_gain(model, theta)
+        error = theta - reference
+        error_dot = theta_dot - reference_dot
+        surface = error_dot + gains.lambda_ * error
+        virtual_control = (
+            -f
+            + reference_ddot
+            - gains.lambda_ * error_dot
+            - gains.switching_gain * switch(surface, self.boundary_width)
+        )
+        torque_unsaturated = robust_inverse(g, gains.tau, virtual_control)
+        torque = saturate(torque_unsaturated, self.limits.torque_min, self.limits.torque_max)
+        return ControlOutput(
+            torque=torque,
+            torque_unsaturated=torque_unsaturated,
+            reference=reference,
+            reference_dot=reference_dot,
+            reference_ddot=reference_ddot,
+            error=error,
+            error_dot=error_dot,
+            s1=error,
+            s2=surface,
+            observer_z=0.0,
+            observer_s=0.0,
+            disturbance_estimate=0.0,
+            drift=f,
+            input_gain=g,
+            virtual_control=virtual_control,
+            observer_reset=fresh,
+        )

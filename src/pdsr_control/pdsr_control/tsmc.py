@@ -1,0 +1,224 @@
+"""Terminal sliding mode control with a terminal sliding mode disturbance observer (paper 3.2).
+
+Continuous-time law (paper section 3.2 with the model-notes corrections: ``f`` with the
+corrected sign, ``s1^(p1/q1)``, ``|f(x1, x2)|``, and the ``+ s`` in ``s2``)::
+
+    s      = z - theta_dot                                      observer sliding variable
+    z_dot  = -k s - gamma sign(s) - eps sig(s, p0/q0) - |f| sign(s) + v_r
+    s1     = theta - y_d
+    s2     = s1_dot + alpha1 s1 + beta1 sig(s1, p1/q1) + s
+    D_hat  = -k s - gamma sign(s) - eps sig(s, p0/q0) - |f| sign(s) - f
+    v_r    = -f + y_d_ddot - alpha1 s1_dot - beta1 d/dt sig(s1, p1/q1) - D_hat
+             - delta s2 - mu sig(s2, p2/q2)
+    v      = g (g^2 + tau)^-1 v_r ,   u = sat(v, torque_min, torque_max)
+
+with ``sig(x, p/q) = sign(x) |x|^(p/q)``.
+
+Sampled-time interpretation (what this code computes at sample ``n``, period ``Ts``)
+-----------------------------------------------------------------------------------
+- ``y_d, y_d_dot, y_d_ddot``: ``theta_e`` and its analytic derivatives from the measured
+  ``alpha, alpha_dot, alpha_ddot`` (or the position-hold shaped reference).
+- ``s1 = theta_n - y_d``; ``s1_dot = theta_dot_n - y_d_dot`` (measured rate, no differencing).
+- ``d/dt sig(s1, p1/q1) = (p1/q1) max(|s1|, eta)^(p1/q1 - 1) s1_dot`` (model-notes item 6).
+- ``s = z_n - theta_dot_n`` with the observer state ``z_n`` *before* this sample's step;
+  ``z_0 = theta_dot_0`` on the first sample and after :meth:`TsmcController.reset`.
+- ``f, g`` from the controller's model at ``(theta_n, theta_dot_n, alpha_n)``.
+- The observer advances by explicit Euler, ``z_{n+1} = z_n + Ts z_dot_n``, using ``v_r`` of
+  this sample (not the saturated ``u``: the law does not know the limits; the difference is
+  in the compound disturbance). The reported ``observer_z`` is ``z_n``.
+- With ``boundary_layer.width > 0`` every ``sign(.)`` above becomes ``sat(. / width)``.
+
+Note (model-notes item 8): substituting ``v_r`` gives ``z_dot`` without the ``k s`` term, but
+``u`` contains ``+k s``; in closed loop ``s_{n+1} ~ (1 - k Ts) s_n``, so the sampled loop is
+unstable for ``k Ts >= 2`` (500 Hz and slower at ``k = 1000``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pdsr_control.controller_base import ControlOutput, Measurement, OutputLimits
+from pdsr_control.controller_model import (
+    ControllerModel,
+    drift,
+    equilibrium_reference,
+    input_gain,
+)
+from pdsr_control.position_hold import PositionHold, PositionHoldConfig
+from pdsr_control.sliding import (
+    check_odd_ratio,
+    robust_inverse,
+    saturate,
+    sig,
+    sig_rate,
+    switch,
+)
+
+POSITIVE_GAINS = ("k", "gamma", "epsilon", "alpha1", "beta1", "delta", "mu", "tau", "eta")
+"""TSMC parameters that must be finite and > 0 (paper: all design gains positive)."""
+
+
+@dataclass(frozen=True)
+class TsmcGains:
+    """Design parameters of the TSMC and its observer (parameters ``tsmc.*``; paper defaults).
+
+    Attributes:
+        k: observer linear gain [1/s].
+        gamma: observer switching gain [rad/s^2] (paper: ``gamma >= |D|``).
+        epsilon: observer fractional gain.
+        p0, q0: observer exponent ``p0/q0`` (positive odd integers, ``p0 < q0``).
+        alpha1: linear gain of ``s2`` [1/s].
+        beta1: fractional gain of ``s2``.
+        p1, q1: exponent of ``s1`` in ``s2``.
+        p2, q2: exponent of ``s2`` in the reaching law.
+        delta: linear reaching gain [1/s].
+        mu: fractional reaching gain.
+        tau: singularity-robust inverse regularisation [(rad/s^2/(N m))^2].
+        eta: floor of ``|s1|`` in ``d/dt sig(s1)`` [rad].
+    """
+
+    k: float = 1000.0
+    gamma: float = 10.0
+    epsilon: float = 0.8
+    p0: int = 7
+    q0: int = 9
+    alpha1: float = 100.0
+    beta1: float = 0.7
+    p1: int = 3
+    q1: int = 5
+    p2: int = 3
+    q2: int = 5
+    delta: float = 100.0
+    mu: float = 0.6
+    tau: float = 0.01
+    eta: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in POSITIVE_GAINS:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ValueError(
+                    f"parameter 'tsmc.{name}' must be a finite number > 0, got {value!r}"
+                )
+        for p_name, q_name in (("p0", "q0"), ("p1", "q1"), ("p2", "q2")):
+            check_odd_ratio(
+                f"tsmc.{p_name}", getattr(self, p_name), f"tsmc.{q_name}", getattr(self, q_name)
+            )
+
+
+class TsmcController:
+    """Paper TSMC + observer; one :meth:`update` per control period (see module docstring)."""
+
+    name = "tsmc"
+
+    def __init__(
+        self,
+        model: ControllerModel,
+        gains: TsmcGains,
+        limits: OutputLimits,
+        control_period: float,
+        boundary_width: float = 0.0,
+        position_hold: PositionHoldConfig | None = None,
+    ) -> None:
+        if not (math.isfinite(control_period) and control_period > 0.0):
+            raise ValueError(f"control period must be > 0 s, got {control_period!r}")
+        self._period = control_period
+        self._hold = PositionHold(position_hold or PositionHoldConfig(), control_period)
+        self.configure(model, gains, limits, boundary_width, position_hold)
+        self.reset()
+
+    def configure(
+        self,
+        model: ControllerModel,
+        gains: TsmcGains,
+        limits: OutputLimits,
+        boundary_width: float = 0.0,
+        position_hold: PositionHoldConfig | None = None,
+    ) -> None:
+        """Replace model, gains and limits at run time, keeping the observer state."""
+        if not (math.isfinite(boundary_width) and boundary_width >= 0.0):
+            raise ValueError(f"boundary_layer.width must be >= 0, got {boundary_width!r}")
+        self.model = model
+        self.gains = gains
+        self.limits = limits
+        self.boundary_width = boundary_width
+        if position_hold is not None:
+            self._hold.configure(position_hold)
+        self._e0 = gains.p0 / gains.q0
+        self._e1 = gains.p1 / gains.q1
+        self._e2 = gains.p2 / gains.q2
+
+    def reset(self) -> None:
+        """Forget the observer state and the position-hold state."""
+        self._z: float | None = None
+        self._hold.reset()
+
+    @property
+    def observer_state(self) -> float | None:
+        """``z`` for the next sample [rad/s] (None until the first sample after a reset)."""
+        return self._z
+
+    def update(self, measurement: Measurement) -> ControlOutput:
+        gains = self.gains
+        model = self.model
+        theta = measurement.theta
+        theta_dot = measurement.theta_dot
+        theta_e, theta_e_dot, theta_e_ddot = equilibrium_reference(
+            model, measurement.alpha, measurement.alpha_dot, measurement.alpha_ddot
+        )
+        reference, reference_dot, reference_ddot = self._hold.shape(
+            measurement.phi, measurement.phi_dot, theta_e, theta_e_dot, theta_e_ddot
+        )
+        observer_reset = self._z is None
+        z = theta_dot if observer_reset else self._z
+
+        width = self.boundary_width
+        f = drift(model, theta, theta_dot, measurement.alpha)
+        g = input_gain(model, theta)
+
+        s = z - theta_dot
+        switch_s = switch(s, width)
+        observer_terms = (
+            -gains.k * s
+            - gains.gamma * switch_s
+            - gains.epsilon * sig(s, self._e0)
+            - abs(f) * switch_s
+        )
+        disturbance_estimate = observer_terms - f
+
+        s1 = theta - reference
+        s1_dot = theta_dot - reference_dot
+        s2 = s1_dot + gains.alpha1 * s1 + gains.beta1 * sig(s1, self._e1) + s
+        virtual_control = (
+            -f
+            + reference_ddot
+            - gains.alpha1 * s1_dot
+            - gains.beta1 * sig_rate(s1, s1_dot, self._e1, gains.eta)
+            - disturbance_estimate
+            - gains.delta * s2
+            - gains.mu * sig(s2, self._e2)
+        )
+        torque_unsaturated = robust_inverse(g, gains.tau, virtual_control)
+        torque = saturate(torque_unsaturated, self.limits.torque_min, self.limits.torque_max)
+
+        self._z = z + self._period * (observer_terms + virtual_control)
+
+        return ControlOutput(
+            torque=torque,
+            torque_unsaturated=torque_unsaturated,
+            reference=reference,
+            reference_dot=reference_dot,
+            reference_ddot=reference_ddot,
+            error=s1,
+            error_dot=s1_dot,
+            s1=s1,
+            s2=s2,
+            observer_z=z,
+            observer_s=s,
+            disturbance_estimate=disturbance_estimate,
+            drift=f,
+            input_gain=g,
+            virtual_control=virtual_control,
+            observer_reset=observer_reset,
+        )
