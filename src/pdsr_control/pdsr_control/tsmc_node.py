@@ -1,0 +1,263 @@
+"""tsmc_node: answers every ``plant_state`` with a ``torque_command`` (thin wrapper of the core).
+
+``ros2 run pdsr_control tsmc_node --ros-args --params-file config/tsmc.yaml``
+
+- Subscribes ``plant_state`` (pdsr_msgs/PlantState); for every state it publishes at once a
+  ``torque_command`` (TorqueCommand, ``state_seq`` = the state's ``seq``, stamp = its stamp) and
+  a ``controller_state`` (ControllerState). Relative names, ``pdsr_control.qos.STREAM_QOS``.
+- Parameters: :data:`pdsr_control.parameters.PARAMETER_SPECS` (``controller``,
+  ``control_rate_hz`` fixed at start; the rest may change at run time, validated: a refused
+  change keeps the old value). A bad value at start: error naming it, exit code 1.
+- Stale data: the node only acts on arriving states. When the stream resumes after a gap (seq
+  advanced by more than ``gap_threshold + 1``, seq or stamp stepped back or stood still, or the
+  stamp advanced by more than ``(gap_threshold + 1.5)`` periods), the controller is reset
+  (observer re-initialised from the new state, position hold re-latched) and this is logged.
+  Only seq and the message stamps are used, never the wall clock, so lockstep runs stay
+  deterministic.
+- States with non-finite values, or a slope the controller's model cannot hold, get no command
+  (counted, logged at most once a second).
+- ``/diagnostics`` once a second (wall clock): states, commands, resets, rejected states,
+  saturation share since the last report.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.logging import get_logger
+from rclpy.node import Node
+
+from pdsr_control.controller_base import Measurement
+from pdsr_control.controllers import make_controller, update_parameters
+from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig
+from pdsr_control.qos import STREAM_QOS
+from pdsr_control.ros_parameters import ParameterError, declare_parameters, on_parameter_change
+from pdsr_msgs.msg import ControllerState, PlantState, TorqueCommand
+
+NODE_NAME = "tsmc_node"
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Wall-clock period of the /diagnostics report [s]."""
+LOG_THROTTLE_S = 1.0
+"""At most one warning per this many seconds for repeated problems [s]."""
+STAMP_GAP_SLACK = 0.5
+"""Extra periods allowed on top of ``gap_threshold + 1`` before a stamp jump counts as a gap."""
+SATURATION_WARN_SHARE = 0.5
+"""Share of saturated commands in a report period above which the status is WARN."""
+NANOSECONDS = 1_000_000_000
+
+
+class TsmcNode(Node):
+    """The controller node (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        values = declare_parameters(self, PARAMETER_SPECS)
+        try:
+            self._config = ControllerConfig.from_parameters(values)
+        except ValueError as error:
+            raise ParameterError(str(error)) from None
+        self._controller = make_controller(self._config)
+        self.add_on_set_parameters_callback(
+            on_parameter_change(PARAMETER_SPECS, self._apply_parameters)
+        )
+        self._command_publisher = self.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
+        self._state_publisher = self.create_publisher(
+            ControllerState, "controller_state", STREAM_QOS
+        )
+        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(PlantState, "plant_state", self._on_plant_state, STREAM_QOS)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+
+        self._last_seq: int | None = None
+        self._last_stamp_ns = 0
+        self._states = 0
+        self._commands = 0
+        self._resets = 0
+        self._rejected = 0
+        self._saturated_in_period = 0
+        self._commands_in_period = 0
+        self.get_logger().info(
+            f"{self._config.controller} controller at {self._config.control_rate_hz:g} Hz, "
+            f"output limits [{self._config.limits.torque_min:g}, "
+            f"{self._config.limits.torque_max:g}] N m, "
+            f"position hold {'on' if self._config.position_hold.enabled else 'off'}, "
+            f"boundary layer {self._config.boundary_width:g}"
+        )
+
+    # -- parameters ----------------------------------------------------------------------------
+    def _apply_parameters(self, changed: dict) -> None:
+        """Validate and apply run-time changes (ValueError refuses the whole change)."""
+        self._config = update_parameters(self._controller, self._config, changed)
+        self.get_logger().info(
+            "parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in sorted(changed.items()))
+        )
+
+    # -- the control loop ----------------------------------------------------------------------
+    def _is_gap(self, seq: int, stamp_ns: int) -> str | None:
+        """Why the stream was interrupted before this state, or None if it is continuous."""
+        last_seq = self._last_seq
+        if last_seq is None:
+            return None
+        seq_step = seq - last_seq
+        stamp_step = stamp_ns - self._last_stamp_ns
+        allowed = self._config.gap_threshold + 1
+        if seq_step <= 0:
+            return f"seq went from {last_seq} to {seq}"
+        if seq_step > allowed:
+            return f"{seq_step - 1} samples missing (seq {last_seq} -> {seq})"
+        if stamp_step <= 0:
+            return f"stamp stepped back or stood still ({stamp_step} ns)"
+        period_ns = NANOSECONDS / self._config.control_rate_hz
+        if stamp_step > (allowed + STAMP_GAP_SLACK) * period_ns:
+            return f"stamp jumped by {stamp_step / NANOSECONDS:.6f} s"
+        return None
+
+    def _on_plant_state(self, state: PlantState) -> None:
+        self._states += 1
+        stamp = state.header.stamp
+        stamp_ns = stamp.sec * NANOSECONDS + stamp.nanosec
+        seq = state.seq
+        reason = self._is_gap(seq, stamp_ns)
+        self._last_seq = seq
+        self._last_stamp_ns = stamp_ns
+        if reason is not None:
+            self._controller.reset()
+            self._resets += 1
+            self.get_logger().warn(f"state stream interrupted ({reason}): controller reset")
+
+        measurement = Measurement(
+            stamp_ns / NANOSECONDS,
+            state.theta,
+            state.theta_dot,
+            state.alpha,
+            state.alpha_dot,
+            state.alpha_ddot,
+            state.phi,
+            state.phi_dot,
+        )
+        if not all(
+            math.isfinite(v)
+            for v in (
+                state.theta,
+                state.theta_dot,
+                state.alpha,
+                state.alpha_dot,
+                state.alpha_ddot,
+                state.phi,
+                state.phi_dot,
+            )
+        ):
+            self._reject(seq, "non-finite values in plant_state")
+            return
+        try:
+            out = self._controller.update(measurement)
+        except ValueError as error:  # slope beyond the model's climb limit
+            self._reject(seq, str(error))
+            return
+        if not math.isfinite(out.torque):
+            self._controller.reset()
+            self._reject(seq, "non-finite command (controller reset)")
+            return
+
+        command = TorqueCommand()
+        command.header.stamp = stamp
+        command.header.frame_id = state.header.frame_id
+        command.state_seq = seq
+        command.torque = out.torque
+        command.torque_unsaturated = out.torque_unsaturated
+        self._command_publisher.publish(command)
+        self._commands += 1
+        self._commands_in_period += 1
+        if out.torque != out.torque_unsaturated:
+            self._saturated_in_period += 1
+
+        internals = ControllerState()
+        internals.header = command.header
+        internals.state_seq = seq
+        internals.controller = self._controller.name
+        internals.reference = out.reference
+        internals.reference_dot = out.reference_dot
+        internals.reference_ddot = out.reference_ddot
+        internals.error = out.error
+        internals.error_dot = out.error_dot
+        internals.s1 = out.s1
+        internals.s2 = out.s2
+        internals.observer_z = out.observer_z
+        internals.observer_s = out.observer_s
+        internals.disturbance_estimate = out.disturbance_estimate
+        internals.drift = out.drift
+        internals.input_gain = out.input_gain
+        internals.virtual_control = out.virtual_control
+        internals.observer_reset = out.observer_reset
+        self._state_publisher.publish(internals)
+
+    def _reject(self, seq: int, why: str) -> None:
+        self._rejected += 1
+        self.get_logger().warn(
+            f"no command for state {seq}: {why}", throttle_duration_sec=LOG_THROTTLE_S
+        )
+
+    # -- diagnostics ---------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        commands = self._commands_in_period
+        share = self._saturated_in_period / commands if commands else 0.0
+        self._commands_in_period = 0
+        self._saturated_in_period = 0
+        status = DiagnosticStatus()
+        status.name = f"{self.get_fully_qualified_name()}: controller"
+        status.hardware_id = "pdsr"
+        if self._rejected:
+            status.level = DiagnosticStatus.ERROR
+            status.message = "states rejected"
+        elif share > SATURATION_WARN_SHARE:
+            status.level = DiagnosticStatus.WARN
+            status.message = "command mostly saturated"
+        elif self._states == 0:
+            status.level = DiagnosticStatus.WARN
+            status.message = "no plant_state received"
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = "running"
+        status.values = [
+            KeyValue(key=key, value=str(value))
+            for key, value in (
+                ("controller", self._controller.name),
+                ("states", self._states),
+                ("commands", self._commands),
+                ("controller_resets", self._resets),
+                ("rejected_states", self._rejected),
+                ("saturated_share_last_period", f"{share:.3f}"),
+                ("last_seq", self._last_seq),
+            )
+        ]
+        report = DiagnosticArray()
+        report.header.stamp = self.get_clock().now().to_msg()
+        report.status = [status]
+        self._diagnostics_publisher.publish(report)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = TsmcNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as error:
+        get_logger(NODE_NAME).fatal(f"refusing to start: {error}")
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

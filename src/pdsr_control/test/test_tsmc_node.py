@@ -1,0 +1,248 @@
+"""tsmc_node as a process: answers every state, refuses bad gains, resets after a gap.
+
+Needs the built workspace (scripts/setup.sh, then source scripts/env.sh); skipped otherwise.
+The node runs in a ROS domain of its own, host-local, and is stopped by its PID.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+pdsr_msgs_msg = pytest.importorskip("pdsr_msgs.msg")
+from ament_index_python.packages import (  # noqa: E402
+    PackageNotFoundError,
+    get_package_prefix,
+)
+from pdsr_control.qos import STREAM_QOS  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+CONFIG_FILE = REPO_ROOT / "config" / "tsmc.yaml"
+DOMAIN_ID = 173
+BAD_START_DOMAIN_ID = 174
+TIMEOUT_S = 15.0
+
+
+def executable() -> Path:
+    try:
+        prefix = get_package_prefix("pdsr_control")
+    except PackageNotFoundError:
+        pytest.skip("pdsr_control is not built (run scripts/setup.sh, source scripts/env.sh)")
+    path = Path(prefix) / "lib" / "pdsr_control" / "tsmc_node"
+    if not path.exists():
+        pytest.skip(f"{path} missing")
+    return path
+
+
+def environment(domain_id: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        ROS_DOMAIN_ID=str(domain_id),
+        PYTHONUNBUFFERED="1",
+    )
+    return env
+
+
+def stop(process: subprocess.Popen) -> int:
+    """SIGINT, then SIGTERM, then SIGKILL, by PID."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        if process.poll() is not None:
+            break
+        process.send_signal(sig)
+        try:
+            process.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            continue
+    return process.wait()
+
+
+@pytest.fixture(scope="module")
+def node_process(tmp_path_factory):
+    log_path = tmp_path_factory.mktemp("tsmc_node") / "tsmc_node.log"
+    with open(log_path, "w") as log:
+        process = subprocess.Popen(
+            [
+                str(executable()),
+                "--ros-args",
+                "--params-file",
+                str(CONFIG_FILE),
+                "-p",
+                "gap_threshold:=5",
+            ],
+            env=environment(DOMAIN_ID),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+        )
+        try:
+            yield process, log_path
+        finally:
+            stop(process)
+
+
+class NodeHarness:
+    """Test-process side: publishes PlantState, collects the node's answers."""
+
+    def __init__(self) -> None:
+        os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        self.node = rclpy.create_node("tsmc_node_tester", context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.publisher = self.node.create_publisher(
+            pdsr_msgs_msg.PlantState, "plant_state", STREAM_QOS
+        )
+        self.commands: list = []
+        self.states: list = []
+        self.node.create_subscription(
+            pdsr_msgs_msg.TorqueCommand, "torque_command", self.commands.append, STREAM_QOS
+        )
+        self.node.create_subscription(
+            pdsr_msgs_msg.ControllerState, "controller_state", self.states.append, STREAM_QOS
+        )
+
+    def spin_until(self, predicate, timeout: float = TIMEOUT_S) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return predicate()
+
+    def publish(self, seq: int, t: float, theta: float = 0.1, theta_dot: float = 0.0) -> None:
+        state = pdsr_msgs_msg.PlantState()
+        state.header.stamp.sec = int(t)
+        state.header.stamp.nanosec = round((t - int(t)) * 1e9)
+        state.seq = seq
+        state.theta = theta
+        state.theta_dot = theta_dot
+        state.alpha = 0.3927
+        self.publisher.publish(state)
+
+    def call(self, service_type, name: str, request):
+        client = self.node.create_client(service_type, name)
+        assert client.wait_for_service(timeout_sec=TIMEOUT_S), f"{name} not available"
+        future = client.call_async(request)
+        assert self.spin_until(future.done), f"{name} did not answer"
+        self.node.destroy_client(client)
+        return future.result()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture(scope="module")
+def tester(node_process):
+    process, log_path = node_process
+    tester = NodeHarness()
+    try:
+        connected = tester.spin_until(
+            lambda: (
+                tester.publisher.get_subscription_count() > 0
+                and tester.node.count_publishers("torque_command") > 0
+                and tester.node.count_publishers("controller_state") > 0
+            )
+        )
+        assert connected, f"tsmc_node not discovered; log:\n{log_path.read_text()}"
+        assert process.poll() is None
+        yield tester
+    finally:
+        tester.close()
+
+
+def answered(tester: NodeHarness, seq: int) -> bool:
+    return any(c.state_seq == seq for c in tester.commands) and any(
+        s.state_seq == seq for s in tester.states
+    )
+
+
+def state_for(tester: NodeHarness, seq: int):
+    return [s for s in tester.states if s.state_seq == seq][-1]
+
+
+def test_every_state_gets_a_command_with_its_seq_and_stamp(tester):
+    for seq in range(5):
+        tester.publish(seq, seq * 1e-3)
+    assert tester.spin_until(lambda: all(answered(tester, seq) for seq in range(5)))
+    command = [c for c in tester.commands if c.state_seq == 3][-1]
+    assert (command.header.stamp.sec, command.header.stamp.nanosec) == (0, 3_000_000)
+    assert -1.0 <= command.torque <= 1.5
+    assert state_for(tester, 0).observer_reset is True
+    assert state_for(tester, 4).observer_reset is False
+    assert state_for(tester, 4).controller == "tsmc"
+
+
+def test_a_gap_resets_the_observer(tester):
+    tester.publish(5, 5e-3, theta_dot=0.0)
+    assert tester.spin_until(lambda: answered(tester, 5))
+    assert state_for(tester, 5).observer_reset is False
+    # 44 samples missing > gap_threshold = 5: observer restarts at z = theta_dot = 0.7
+    tester.publish(50, 50e-3, theta_dot=0.7)
+    assert tester.spin_until(lambda: answered(tester, 50))
+    after_gap = state_for(tester, 50)
+    assert after_gap.observer_reset is True
+    assert after_gap.observer_z == pytest.approx(0.7)
+    assert after_gap.observer_s == 0.0
+    # continuous again: no reset
+    tester.publish(51, 51e-3, theta_dot=0.7)
+    assert tester.spin_until(lambda: answered(tester, 51))
+    assert state_for(tester, 51).observer_reset is False
+    # a restarted plant (seq and stamp back to 0) is a gap too
+    count = len([s for s in tester.states if s.state_seq == 0])
+    tester.publish(0, 0.0)
+    assert tester.spin_until(lambda: len([s for s in tester.states if s.state_seq == 0]) > count)
+    assert state_for(tester, 0).observer_reset is True
+
+
+def _set_double(tester: NodeHarness, name: str, value: float):
+    request = SetParameters.Request()
+    request.parameters = [
+        Parameter(
+            name=name,
+            value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value),
+        )
+    ]
+    return tester.call(SetParameters, "/tsmc_node/set_parameters", request).results[0]
+
+
+def _get_double(tester: NodeHarness, name: str) -> float:
+    request = GetParameters.Request(names=[name])
+    return tester.call(GetParameters, "/tsmc_node/get_parameters", request).values[0].double_value
+
+
+def test_negative_gain_at_run_time_is_refused_and_valid_one_applied(tester):
+    result = _set_double(tester, "tsmc.k", -5.0)
+    assert result.successful is False
+    assert "tsmc.k" in result.reason
+    assert _get_double(tester, "tsmc.k") == 1000.0
+    result = _set_double(tester, "tsmc.k", 800.0)
+    assert result.successful is True
+    assert _get_double(tester, "tsmc.k") == 800.0
+    # the node still answers with the new gain
+    tester.publish(1, 1e-3)
+    assert tester.spin_until(lambda: answered(tester, 1))
+
+
+def test_bad_parameter_at_start_exits_non_zero_naming_it():
+    result = subprocess.run(
+        [str(executable()), "--ros-args", "-p", "smc.lambda:=-10.0"],
+        env=environment(BAD_START_DOMAIN_ID),
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+    )
+    assert result.returncode != 0
+    assert "smc.lambda" in result.stdout + result.stderr
