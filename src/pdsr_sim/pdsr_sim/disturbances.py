@@ -1,0 +1,111 @@
+"""External disturbance models ``d(t)`` [rad/s^2 of the reduced model's theta_ddot].
+
+How ``d`` enters the two-degree-of-freedom plant (matched motor torque or theta-only force) is
+chosen separately: :data:`pdsr_sim.plant_model.DISTURBANCE_INJECTIONS`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
+
+from pdsr_sim.plant_model import DEFAULT_DISTURBANCE_INJECTION, DISTURBANCE_INJECTIONS
+
+DISTURBANCE_TYPES: tuple[str, ...] = ("paper", "none", "constant", "sinusoid")
+"""``paper``: 3 + 2 sqrt(2) sin(sqrt(3) t / 2 + pi / 6); ``none``: 0; ``constant``: offset;
+``sinusoid``: offset + amplitude sin(angular_frequency t + phase)."""
+
+PAPER_OFFSET = 3.0
+"""Offset of the paper's d(t) [rad/s^2]."""
+PAPER_AMPLITUDE = 2.0 * math.sqrt(2.0)
+"""Amplitude of the paper's d(t) [rad/s^2]."""
+PAPER_ANGULAR_FREQUENCY = math.sqrt(3.0) / 2.0
+"""Angular frequency of the paper's d(t) [rad/s]."""
+PAPER_PHASE = math.pi / 6.0
+"""Phase of the paper's d(t) [rad]."""
+
+DisturbanceFunction = Callable[[float], float]
+"""``t [s] -> d [rad/s^2]``."""
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Disturbance model and its injection; the sinusoid defaults are the paper's values."""
+
+    type: str = "paper"
+    injection: str = DEFAULT_DISTURBANCE_INJECTION
+    offset: float = PAPER_OFFSET
+    amplitude: float = PAPER_AMPLITUDE
+    angular_frequency: float = PAPER_ANGULAR_FREQUENCY
+    phase: float = PAPER_PHASE
+
+    def __post_init__(self) -> None:
+        if self.type not in DISTURBANCE_TYPES:
+            raise ValueError(
+                f"parameter 'disturbance.type' = {self.type!r} is not one of "
+                f"{', '.join(DISTURBANCE_TYPES)}"
+            )
+        if self.injection not in DISTURBANCE_INJECTIONS:
+            raise ValueError(
+                f"parameter 'disturbance.injection' = {self.injection!r} is not one of "
+                f"{', '.join(DISTURBANCE_INJECTIONS)}"
+            )
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> DisturbanceConfig:
+        """Build from a flat ``{"disturbance.type": ..., ...}`` mapping (missing -> defaults)."""
+        v = resolve_parameters(PARAMETER_SPECS, values)
+        return cls(type=v["disturbance.type"], injection=v["disturbance.injection"],
+                   offset=v["disturbance.offset"], amplitude=v["disturbance.amplitude"],
+                   angular_frequency=v["disturbance.angular_frequency"],
+                   phase=v["disturbance.phase"])
+
+
+def sinusoid(offset: float, amplitude: float, angular_frequency: float,
+             phase: float) -> DisturbanceFunction:
+    """d(t) = offset + amplitude sin(angular_frequency t + phase)."""
+    sin = math.sin
+
+    def disturbance(t: float) -> float:
+        return offset + amplitude * sin(angular_frequency * t + phase)
+
+    return disturbance
+
+
+def paper_disturbance() -> DisturbanceFunction:
+    """The paper's d(t) = 3 + 2 sqrt(2) sin(sqrt(3) t / 2 + pi / 6)."""
+    return sinusoid(PAPER_OFFSET, PAPER_AMPLITUDE, PAPER_ANGULAR_FREQUENCY, PAPER_PHASE)
+
+
+def make_disturbance(config: DisturbanceConfig) -> DisturbanceFunction | None:
+    """The d(t) of ``config``, or ``None`` for ``none`` (so the integrator can skip it)."""
+    if config.type == "none":
+        return None
+    if config.type == "paper":
+        return paper_disturbance()
+    if config.type == "constant":
+        value = config.offset
+        return lambda t: value
+    return sinusoid(config.offset, config.amplitude, config.angular_frequency, config.phase)
+
+
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("disturbance.type", "paper", "external disturbance model", "",
+                  choices=DISTURBANCE_TYPES, read_only=True),
+    ParameterSpec("disturbance.injection", DEFAULT_DISTURBANCE_INJECTION,
+                  "matched: motor torque d/g(theta); theta: theta-only generalised force", "",
+                  choices=DISTURBANCE_INJECTIONS, read_only=True),
+    ParameterSpec("disturbance.offset", PAPER_OFFSET,
+                  "constant / sinusoid offset of d", "rad/s^2", read_only=True),
+    ParameterSpec("disturbance.amplitude", PAPER_AMPLITUDE, "sinusoid amplitude of d",
+                  "rad/s^2", read_only=True),
+    ParameterSpec("disturbance.angular_frequency", PAPER_ANGULAR_FREQUENCY,
+                  "sinusoid angular frequency of d", "rad/s", read_only=True),
+    ParameterSpec("disturbance.phase", PAPER_PHASE, "sinusoid phase of d", "rad",
+                  read_only=True),
+)
+"""Specs of the ``disturbance.*`` parameters (config/plant.yaml)."""

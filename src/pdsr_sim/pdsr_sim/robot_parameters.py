@@ -1,0 +1,209 @@
+"""Physical parameters of the pendulum-driven spherical robot (PDSR) and its actuator.
+
+Conventions (docs/driver-contract.md, shared/design/model-notes.md): SI units, angles in
+radians. The plane axis ``i`` points uphill, ``j`` is the plane normal; ``x = x0 + rho*phi``
+is the position along the plane; ``theta`` is the pendulum angle from the plane normal, so the
+pendulum's angle from the vertical is ``alpha + theta``.
+
+The defaults are the reference set of the model notes (the paper gives none): a small robot with
+most of its mass in the pendulum, ``M = 2 kg``, ``r_G = 0.068 m``, climb limit 42.8 deg.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
+
+DEFAULT_SHELL_MASS = 0.3
+"""m_s [kg]."""
+DEFAULT_PENDULUM_MASS = 1.7
+"""m_p [kg]."""
+DEFAULT_SHELL_RADIUS = 0.10
+"""rho [m]."""
+DEFAULT_PENDULUM_LENGTH = 0.08
+"""r [m], distance from the shell centre to the pendulum mass."""
+THIN_SHELL_INERTIA_FACTOR = 2.0 / 3.0
+"""I_A = (2/3) m_s rho^2 for a thin spherical shell."""
+DEFAULT_SHELL_INERTIA = THIN_SHELL_INERTIA_FACTOR * DEFAULT_SHELL_MASS * DEFAULT_SHELL_RADIUS**2
+"""I_A about the shell centre [kg m^2] (0.002)."""
+DEFAULT_INITIAL_POSITION = 1.0
+"""x0 [m]."""
+STANDARD_GRAVITY = 9.81
+"""g [m/s^2]."""
+DEFAULT_TORQUE_MIN = -1.0
+"""Lower actuator limit of the paper [N m]."""
+DEFAULT_TORQUE_MAX = 1.5
+"""Upper actuator limit of the paper [N m]."""
+
+
+def _positive(name: str, symbol: str, value: float) -> None:
+    if not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f"parameter '{name}' ({symbol}) must be finite and > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class RobotParameters:
+    """Mechanical parameters of the PDSR; validated once on construction.
+
+    Raises ``ValueError`` naming the parameter (its ROS name, e.g. ``robot.shell_mass``) for
+    nonpositive masses, radius, length, inertia or gravity, ``r >= rho``, or a non-finite value.
+    """
+
+    shell_mass: float = DEFAULT_SHELL_MASS
+    pendulum_mass: float = DEFAULT_PENDULUM_MASS
+    shell_radius: float = DEFAULT_SHELL_RADIUS
+    pendulum_length: float = DEFAULT_PENDULUM_LENGTH
+    shell_inertia: float = DEFAULT_SHELL_INERTIA
+    initial_position: float = DEFAULT_INITIAL_POSITION
+    gravity: float = STANDARD_GRAVITY
+
+    def __post_init__(self) -> None:
+        _positive("robot.shell_mass", "m_s", self.shell_mass)
+        _positive("robot.pendulum_mass", "m_p", self.pendulum_mass)
+        _positive("robot.shell_radius", "rho", self.shell_radius)
+        _positive("robot.pendulum_length", "r", self.pendulum_length)
+        _positive("robot.shell_inertia", "I_A", self.shell_inertia)
+        _positive("robot.gravity", "g", self.gravity)
+        if not math.isfinite(self.initial_position):
+            raise ValueError("parameter 'robot.initial_position' (x0) must be finite, got "
+                             f"{self.initial_position!r}")
+        if self.pendulum_length >= self.shell_radius:
+            raise ValueError(
+                f"parameter 'robot.pendulum_length' (r = {self.pendulum_length!r} m) must be "
+                f"smaller than robot.shell_radius (rho = {self.shell_radius!r} m): the pendulum "
+                "is inside the shell"
+            )
+
+    @property
+    def total_mass(self) -> float:
+        """M = m_s + m_p [kg]."""
+        return self.shell_mass + self.pendulum_mass
+
+    @property
+    def mass_centre_radius(self) -> float:
+        """r_G = m_p r / M [m], distance of the robot's mass centre from the shell centre."""
+        return self.pendulum_mass * self.pendulum_length / self.total_mass
+
+    @property
+    def contact_inertia(self) -> float:
+        """I_C = I_A + m_s rho^2 [kg m^2], the shell about the contact point."""
+        return self.shell_inertia + self.shell_mass * self.shell_radius**2
+
+    @property
+    def phi_inertia(self) -> float:
+        """J = I_C + m_p rho^2 [kg m^2], the phi-phi entry of the mass matrix."""
+        return self.contact_inertia + self.pendulum_mass * self.shell_radius**2
+
+    @property
+    def theta_inertia(self) -> float:
+        """b = m_p r^2 [kg m^2], the theta-theta entry of the mass matrix."""
+        return self.pendulum_mass * self.pendulum_length**2
+
+    @property
+    def climb_limit(self) -> float:
+        """Steepest climbable slope asin(r_G / rho) [rad] (pendulum horizontal at equilibrium)."""
+        return math.asin(self.mass_centre_radius / self.shell_radius)
+
+    def theta_equilibrium(self, alpha: float) -> float:
+        """theta_e = asin(rho / r_G sin(alpha)) - alpha [rad] (paper eq 15).
+
+        Raises ``ValueError`` naming the slope and the climb limit when ``|alpha|`` exceeds it.
+        """
+        ratio = self.shell_radius / self.mass_centre_radius * math.sin(alpha)
+        if abs(ratio) > 1.0:
+            raise ValueError(
+                f"slope alpha = {alpha!r} rad ({math.degrees(alpha):.2f} deg) is beyond the climb "
+                f"limit {self.climb_limit:.6f} rad ({math.degrees(self.climb_limit):.2f} deg) of "
+                "the robot: no equilibrium exists"
+            )
+        return math.asin(ratio) - alpha
+
+    def holding_torque(self, alpha: float) -> float:
+        """Torque holding the robot at rest on slope ``alpha``: M g rho sin(alpha) [N m]."""
+        return self.total_mass * self.gravity * self.shell_radius * math.sin(alpha)
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> RobotParameters:
+        """Build from a flat ``{"robot.shell_mass": ..., ...}`` mapping (missing -> defaults)."""
+        v = resolve_parameters(ROBOT_PARAMETER_SPECS, values)
+        return cls(
+            shell_mass=v["robot.shell_mass"],
+            pendulum_mass=v["robot.pendulum_mass"],
+            shell_radius=v["robot.shell_radius"],
+            pendulum_length=v["robot.pendulum_length"],
+            shell_inertia=v["robot.shell_inertia"],
+            initial_position=v["robot.initial_position"],
+            gravity=v["robot.gravity"],
+        )
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Saturation of the motor torque [N m], applied by the actuator (plant), not the controller.
+
+    Raises ``ValueError`` naming ``actuator.torque_min`` if ``torque_min >= torque_max``.
+    """
+
+    torque_min: float = DEFAULT_TORQUE_MIN
+    torque_max: float = DEFAULT_TORQUE_MAX
+
+    def __post_init__(self) -> None:
+        for name, value in (("actuator.torque_min", self.torque_min),
+                            ("actuator.torque_max", self.torque_max)):
+            if not math.isfinite(value):
+                raise ValueError(f"parameter '{name}' must be finite, got {value!r}")
+        if self.torque_min >= self.torque_max:
+            raise ValueError(
+                f"parameter 'actuator.torque_min' ({self.torque_min!r} N m) must be smaller than "
+                f"actuator.torque_max ({self.torque_max!r} N m)"
+            )
+
+    def clamp(self, torque: float) -> float:
+        """Return ``torque`` saturated to ``[torque_min, torque_max]``."""
+        return min(max(torque, self.torque_min), self.torque_max)
+
+    def contains(self, torque: float) -> bool:
+        """True if ``torque`` lies inside the limits (inclusive)."""
+        return self.torque_min <= torque <= self.torque_max
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> ActuatorLimits:
+        """Build from a flat ``{"actuator.torque_min": ...}`` mapping (missing -> defaults)."""
+        v = resolve_parameters(ACTUATOR_PARAMETER_SPECS, values)
+        return cls(torque_min=v["actuator.torque_min"], torque_max=v["actuator.torque_max"])
+
+
+ROBOT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("robot.shell_mass", DEFAULT_SHELL_MASS, "shell mass m_s", "kg",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("robot.pendulum_mass", DEFAULT_PENDULUM_MASS, "pendulum mass m_p", "kg",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("robot.shell_radius", DEFAULT_SHELL_RADIUS, "shell radius rho", "m",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("robot.pendulum_length", DEFAULT_PENDULUM_LENGTH,
+                  "pendulum length r (shell centre to pendulum mass), must be < rho", "m",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("robot.shell_inertia", DEFAULT_SHELL_INERTIA,
+                  "shell moment of inertia I_A about its centre", "kg m^2",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("robot.initial_position", DEFAULT_INITIAL_POSITION,
+                  "initial position x0 along the plane (x = x0 + rho phi)", "m", read_only=True),
+    ParameterSpec("robot.gravity", STANDARD_GRAVITY, "gravitational acceleration g", "m/s^2",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+)
+"""Specs of the ``robot.*`` parameters (config/robot.yaml)."""
+
+ACTUATOR_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("actuator.torque_min", DEFAULT_TORQUE_MIN,
+                  "lower motor torque limit applied by the actuator", "N m", read_only=True),
+    ParameterSpec("actuator.torque_max", DEFAULT_TORQUE_MAX,
+                  "upper motor torque limit applied by the actuator", "N m", read_only=True),
+)
+"""Specs of the ``actuator.*`` parameters (config/robot.yaml)."""
+
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = ROBOT_PARAMETER_SPECS + ACTUATOR_PARAMETER_SPECS
+"""All parameters of this module."""

@@ -1,0 +1,247 @@
+"""The simulated plant: actuator, disturbance and RK4 integration per control period (ROS-free).
+
+One source of truth for the physics: ``plant_node`` and the offline runner both drive a
+:class:`PlantSimulator`. Step ``n`` covers ``[t_n, t_{n+1}]`` with ``t_n = n * Ts`` computed from
+``n`` (never accumulated).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
+
+from pdsr_sim import disturbances
+from pdsr_sim.disturbances import DisturbanceConfig, make_disturbance
+from pdsr_sim.integrator import rk4_period
+from pdsr_sim.plant_model import (
+    DEFAULT_MODEL_VARIANT,
+    MODEL_VARIANTS,
+    make_accelerations,
+    make_disturbance_force,
+)
+from pdsr_sim.robot_parameters import PARAMETER_SPECS as ROBOT_AND_ACTUATOR_SPECS
+from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
+from pdsr_sim.slope_profiles import SlopeSample
+
+MODES: tuple[str, ...] = ("lockstep", "realtime")
+DEFAULT_CONTROL_RATE_HZ = 1000.0
+"""Control rate [Hz]; the paper's TSMC needs >= ~1 kHz (model-notes item 8)."""
+DEFAULT_SUBSTEPS = 10
+"""RK4 substeps per control period (1e-4 s at 1 kHz)."""
+DEFAULT_HORIZON = 80.0
+"""Simulated duration [s] (the paper's figures)."""
+DEFAULT_COMMAND_TIMEOUT = 0.1
+"""Realtime watchdog: a command older than this [s] is replaced by the safe torque."""
+DEFAULT_SAFE_TORQUE = 0.0
+"""Torque applied when no valid, fresh command is available [N m]."""
+DEFAULT_MIN_SUBSCRIBERS = 1
+"""plant_state subscribers to wait for before step 0."""
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant needs; defaults are the model-notes reference set."""
+
+    robot: RobotParameters = field(default_factory=RobotParameters)
+    actuator: ActuatorLimits = field(default_factory=ActuatorLimits)
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    model_variant: str = DEFAULT_MODEL_VARIANT
+    control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
+    substeps: int = DEFAULT_SUBSTEPS
+    initial_theta: float = 0.0
+    initial_theta_dot: float = 0.0
+    initial_phi: float = 0.0
+    initial_phi_dot: float = 0.0
+    horizon: float = DEFAULT_HORIZON
+    command_timeout: float = DEFAULT_COMMAND_TIMEOUT
+    safe_torque: float = DEFAULT_SAFE_TORQUE
+    mode: str = "lockstep"
+    min_subscribers: int = DEFAULT_MIN_SUBSCRIBERS
+
+    def __post_init__(self) -> None:
+        if self.model_variant not in MODEL_VARIANTS:
+            raise ValueError(f"parameter 'plant.model_variant' = {self.model_variant!r} is not one "
+                             f"of {', '.join(MODEL_VARIANTS)}")
+        if self.mode not in MODES:
+            raise ValueError(f"parameter 'plant.mode' = {self.mode!r} is not one of "
+                             f"{', '.join(MODES)}")
+        for name, value in (("plant.control_rate_hz", self.control_rate_hz),
+                            ("plant.horizon", self.horizon),
+                            ("plant.command_timeout", self.command_timeout)):
+            if not math.isfinite(value) or value <= 0.0:
+                raise ValueError(f"parameter '{name}' must be finite and > 0, got {value!r}")
+        if self.substeps < 1:
+            raise ValueError(f"parameter 'plant.substeps' must be >= 1, got {self.substeps!r}")
+        if self.min_subscribers < 0:
+            raise ValueError(
+                f"parameter 'plant.min_subscribers' must be >= 0, got {self.min_subscribers!r}")
+        for name, value in (("plant.initial_theta", self.initial_theta),
+                            ("plant.initial_theta_dot", self.initial_theta_dot),
+                            ("plant.initial_phi", self.initial_phi),
+                            ("plant.initial_phi_dot", self.initial_phi_dot),
+                            ("plant.safe_torque", self.safe_torque)):
+            if not math.isfinite(value):
+                raise ValueError(f"parameter '{name}' must be finite, got {value!r}")
+
+    @property
+    def period(self) -> float:
+        """Control period Ts = 1 / control_rate_hz [s]."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def horizon_steps(self) -> int:
+        """Number of control periods until the horizon."""
+        return round(self.horizon * self.control_rate_hz)
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
+        """Build from a flat parameter mapping (``robot.*``, ``actuator.*``, ``disturbance.*``,
+        ``plant.*``); missing keys take the defaults; raises ``ValueError`` naming a bad one."""
+        v = resolve_parameters(PLANT_PARAMETER_SPECS, values)
+        return cls(
+            robot=RobotParameters.from_parameters(values),
+            actuator=ActuatorLimits.from_parameters(values),
+            disturbance=DisturbanceConfig.from_parameters(values),
+            **{spec.name.removeprefix("plant."): v[spec.name] for spec in PLANT_PARAMETER_SPECS},
+        )
+
+
+PLANT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("plant.model_variant", DEFAULT_MODEL_VARIANT,
+                  "full: corrected model; paper: eqs 12-13 as printed; reduced: eqs 34-35", "",
+                  choices=MODEL_VARIANTS, read_only=True),
+    ParameterSpec("plant.control_rate_hz", DEFAULT_CONTROL_RATE_HZ,
+                  "control rate (one PlantState per period)", "Hz", min_value=0.0,
+                  min_exclusive=True, read_only=True),
+    ParameterSpec("plant.substeps", DEFAULT_SUBSTEPS, "RK4 substeps per control period", "",
+                  min_value=1, read_only=True),
+    ParameterSpec("plant.initial_theta", 0.0, "initial pendulum angle", "rad", read_only=True),
+    ParameterSpec("plant.initial_theta_dot", 0.0, "initial pendulum rate", "rad/s",
+                  read_only=True),
+    ParameterSpec("plant.initial_phi", 0.0, "initial shell rotation", "rad", read_only=True),
+    ParameterSpec("plant.initial_phi_dot", 0.0, "initial shell rate", "rad/s", read_only=True),
+    ParameterSpec("plant.horizon", DEFAULT_HORIZON, "simulated duration; the plant stops there",
+                  "s", min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("plant.command_timeout", DEFAULT_COMMAND_TIMEOUT,
+                  "realtime watchdog: older commands are replaced by the safe torque", "s",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("plant.safe_torque", DEFAULT_SAFE_TORQUE,
+                  "torque applied without a valid fresh command", "N m", read_only=True),
+    ParameterSpec("plant.mode", "lockstep",
+                  "lockstep: advance on each answered state; realtime: wall-clock timer", "",
+                  choices=MODES, read_only=True),
+    ParameterSpec("plant.min_subscribers", DEFAULT_MIN_SUBSCRIBERS,
+                  "plant_state subscribers to wait for before step 0", "", min_value=0,
+                  read_only=True),
+)
+"""Specs of the ``plant.*`` parameters (config/plant.yaml)."""
+
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    ROBOT_AND_ACTUATOR_SPECS + disturbances.PARAMETER_SPECS + PLANT_PARAMETER_SPECS
+)
+"""Every parameter of the plant (what plant_node declares)."""
+
+
+def plant_spec(name: str) -> ParameterSpec:
+    """The ``plant.*`` spec called ``name`` (other nodes declare e.g. plant.mode from it)."""
+    for spec in PLANT_PARAMETER_SPECS:
+        if spec.name == name:
+            return spec
+    raise KeyError(name)
+
+
+@dataclass(frozen=True)
+class PlantSample:
+    """One sample of the plant, with the fields of ``pdsr_msgs/PlantState``.
+
+    ``applied_torque`` [N m] is what the actuator applied over the period that ended at ``t``.
+    """
+
+    seq: int
+    t: float
+    theta: float
+    theta_dot: float
+    alpha: float
+    alpha_dot: float
+    alpha_ddot: float
+    phi: float
+    phi_dot: float
+    x: float
+    applied_torque: float
+
+
+class PlantSimulator:
+    """The plant stepped one control period at a time.
+
+    ``sample(slope)`` reports the state at ``t_n``; ``step(command, slope)`` applies the actuator
+    (non-finite commands rejected and counted, the safe torque applied instead; then the
+    actuator limits), integrates ``[t_n, t_{n+1}]`` and increments ``n``. The slope sample is
+    taken as valid at ``t_n`` (its own ``t`` is not used for the extrapolation).
+    """
+
+    def __init__(self, config: PlantConfig) -> None:
+        self.config = config
+        self.period = config.period
+        self._accelerations = make_accelerations(config.robot, config.model_variant)
+        self._disturbance = make_disturbance(config.disturbance)
+        self._disturbance_force = make_disturbance_force(config.robot,
+                                                         config.disturbance.injection)
+        self._rho = config.robot.shell_radius
+        self._x0 = config.robot.initial_position
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial state at ``n = 0``; counters cleared."""
+        c = self.config
+        self.seq = 0
+        self.state = (c.initial_phi, c.initial_theta, c.initial_phi_dot, c.initial_theta_dot)
+        self.applied_torque = 0.0
+        self.rejected_commands = 0
+        self.saturated_commands = 0
+
+    @property
+    def t(self) -> float:
+        """t_n = n * Ts [s]."""
+        return self.seq * self.period
+
+    @property
+    def finished(self) -> bool:
+        """True once ``t_n`` has reached the horizon."""
+        return self.seq >= self.config.horizon_steps
+
+    @property
+    def x(self) -> float:
+        """Position along the plane x = x0 + rho phi [m]."""
+        return self._x0 + self._rho * self.state[0]
+
+    def sample(self, slope: SlopeSample) -> PlantSample:
+        """The state at ``t_n`` with the slope ``slope`` (the sample for ``t_n``)."""
+        phi, theta, phi_dot, theta_dot = self.state
+        return PlantSample(self.seq, self.t, theta, theta_dot, slope.alpha, slope.alpha_dot,
+                           slope.alpha_ddot, phi, phi_dot, self._x0 + self._rho * phi,
+                           self.applied_torque)
+
+    def actuate(self, torque_command: float) -> float:
+        """What the actuator applies for ``torque_command`` [N m] (counts rejections)."""
+        limits = self.config.actuator
+        if not math.isfinite(torque_command):
+            self.rejected_commands += 1
+            torque_command = self.config.safe_torque
+        torque = limits.clamp(torque_command)
+        if torque != torque_command:
+            self.saturated_commands += 1
+        return torque
+
+    def step(self, torque_command: float, slope: SlopeSample) -> float:
+        """Apply ``torque_command`` [N m] over ``[t_n, t_{n+1}]``; return the applied torque."""
+        torque = self.actuate(torque_command)
+        self.state = rk4_period(self._accelerations, self.state, self.t, self.period,
+                                self.config.substeps, torque, slope.alpha, slope.alpha_dot,
+                                slope.alpha_ddot, self._disturbance, self._disturbance_force)
+        self.applied_torque = torque
+        self.seq += 1
+        return torque

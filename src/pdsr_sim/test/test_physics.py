@@ -1,0 +1,143 @@
+"""Physics facts: energy conservation, equilibrium, disturbance injection, RK4 order."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pdsr_sim.disturbances import DisturbanceConfig
+from pdsr_sim.integrator import rk4_period
+from pdsr_sim.plant_model import (
+    MODEL_VARIANTS,
+    drift,
+    input_gain,
+    make_accelerations,
+    make_disturbance_force,
+    total_energy,
+)
+from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
+from pdsr_sim.simulator import PlantConfig, PlantSimulator
+from pdsr_sim.slope_profiles import SlopeSample
+
+ENERGY_RELATIVE_TOLERANCE = 1e-6
+ENERGY_DURATION = 10.0
+NO_LIMITS = ActuatorLimits(torque_min=-1e6, torque_max=1e6)
+
+
+@pytest.mark.parametrize("variant", MODEL_VARIANTS)
+def test_energy_is_conserved_without_torque_on_constant_slope(variant):
+    alpha = math.pi / 8
+    config = PlantConfig(model_variant=variant, disturbance=DisturbanceConfig(type="none"),
+                         actuator=NO_LIMITS, initial_theta=0.6, initial_theta_dot=-1.5,
+                         initial_phi_dot=2.0, horizon=ENERGY_DURATION)
+    sim = PlantSimulator(config)
+    slope = SlopeSample(0.0, alpha, 0.0, 0.0)
+    params = config.robot
+
+    def energy() -> float:
+        phi, theta, phi_dot, theta_dot = sim.state
+        return total_energy(params, phi, theta, phi_dot, theta_dot, alpha)
+
+    start = energy()
+    worst = 0.0
+    moved = 0.0
+    while not sim.finished:
+        sim.step(0.0, slope)
+        if sim.seq % 100 == 0:
+            worst = max(worst, abs(energy() - start))
+            moved = max(moved, abs(sim.state[1] - config.initial_theta))
+    assert moved > 0.5, "the pendulum should swing: the test must exercise the dynamics"
+    assert worst <= ENERGY_RELATIVE_TOLERANCE * abs(start), (worst, start)
+
+
+def test_energy_check_detects_a_wrong_model():
+    """Sanity of the energy test itself: a slightly wrong gravity term breaks conservation."""
+    params = RobotParameters()
+    wrong = RobotParameters(gravity=params.gravity * 1.01)
+    accel_wrong = make_accelerations(wrong, "full")
+    alpha = math.pi / 8
+    state = (0.0, 0.6, 2.0, -1.5)
+    start = total_energy(params, *state, alpha)
+    for _ in range(2000):
+        state = rk4_period(accel_wrong, state, 0.0, 1e-3, 10, 0.0, alpha, 0.0, 0.0)
+    assert abs(total_energy(params, *state, alpha) - start) > ENERGY_RELATIVE_TOLERANCE * start
+
+
+@pytest.mark.parametrize("variant", MODEL_VARIANTS)
+@pytest.mark.parametrize("alpha", [0.0, 0.2, math.pi / 8, -0.3, 0.7])
+def test_holding_torque_at_theta_e_gives_zero_accelerations(variant, alpha):
+    params = RobotParameters()
+    theta_e = params.theta_equilibrium(alpha)
+    tau = params.holding_torque(alpha)
+    accel = make_accelerations(params, variant)
+    for phi in (0.0, 3.0):
+        phi_dd, theta_dd = accel(phi, theta_e, 0.0, 0.0, alpha, 0.0, 0.0, tau, tau)
+        assert abs(phi_dd) < 1e-10 and abs(theta_dd) < 1e-10, (phi_dd, theta_dd)
+    # Also the reduced-model f + g tau vanishes there, and it does not slightly off theta_e.
+    assert abs(drift(params, theta_e, 0.0, alpha) + input_gain(params, theta_e) * tau) < 1e-10
+    _, theta_dd_off = accel(0.0, theta_e + 0.01, 0.0, 0.0, alpha, 0.0, 0.0, tau, tau)
+    assert abs(theta_dd_off) > 1e-3
+
+
+def test_theta_e_matches_moment_balance():
+    """Eq 14: r_G sin(alpha + theta_e) = rho sin(alpha)."""
+    params = RobotParameters()
+    for alpha in (0.1, 0.5, -0.4):
+        theta_e = params.theta_equilibrium(alpha)
+        assert math.isclose(params.mass_centre_radius * math.sin(alpha + theta_e),
+                            params.shell_radius * math.sin(alpha), rel_tol=1e-12)
+
+
+@pytest.mark.parametrize("injection", ["matched", "theta"])
+def test_disturbance_adds_exactly_d_to_reduced_theta_ddot(injection):
+    params = RobotParameters()
+    accel = make_accelerations(params, "reduced")
+    force = make_disturbance_force(params, injection)
+    d = 3.7
+    for theta in (-1.0, 0.0, 0.4, 2.5):
+        state = (0.5, theta, 0.3, -0.2, 0.3, 0.0, 0.0)
+        base_phi, base_theta = accel(*state, 0.4, 0.4)
+        dq_phi, dq_theta = force(theta, d)
+        new_phi, new_theta = accel(*state, 0.4 + dq_phi, 0.4 + dq_theta)
+        assert math.isclose(new_theta - base_theta, d, rel_tol=1e-12)
+        if injection == "matched":
+            assert dq_phi == dq_theta
+        else:
+            assert dq_phi == 0.0
+            # theta-only force: phi_dd changes by -a d / J (see DISTURBANCE_INJECTIONS)
+            m_p_rho_r = params.pendulum_mass * params.shell_radius * params.pendulum_length
+            a = m_p_rho_r * math.cos(theta)
+            assert math.isclose(new_phi - base_phi, -a * d / params.phi_inertia, rel_tol=1e-9,
+                                abs_tol=1e-12)
+
+
+def _final_state(substeps: int) -> tuple[float, ...]:
+    """1 s of a moderate swing (0.05 s periods, time-varying slope, constant torque)."""
+    accel = make_accelerations(RobotParameters(), "full")
+    state = (0.0, 0.1, 0.0, 0.0)
+    for n in range(20):
+        state = rk4_period(accel, state, n * 0.05, 0.05, substeps, 0.3, 0.3, 0.2, -0.5)
+    return state
+
+
+def test_integrator_has_fourth_order_convergence():
+    reference = _final_state(640)
+    errors = [max(abs(a - b) for a, b in zip(_final_state(n), reference, strict=True))
+              for n in (10, 20)]
+    ratio = errors[0] / errors[1]
+    assert 13.0 < ratio < 19.0, ratio  # 2^4 = 16 for RK4 (2 for Euler, 4 for a 2nd-order method)
+
+
+def test_slope_is_held_as_quadratic_within_a_period():
+    """With alpha_ddot != 0 the plant sees alpha + alpha_dot s + alpha_ddot s^2 / 2: a full
+    model integrated with a constant-alpha slope differs."""
+    accel = make_accelerations(RobotParameters(), "full")
+    state = (0.0, 0.2, 0.0, 0.0)
+    quadratic = rk4_period(accel, state, 0.0, 0.1, 100, 0.0, 0.3, 0.5, 2.0)
+    # Same period split into 10 sub-periods, each restarted from the exact quadratic sample.
+    split = state
+    for k in range(10):
+        s = 0.01 * k
+        split = rk4_period(accel, split, s, 0.01, 10, 0.0, 0.3 + 0.5 * s + s * s, 0.5 + 2.0 * s,
+                           2.0)
+    assert max(abs(a - b) for a, b in zip(quadratic, split, strict=True)) < 1e-11
