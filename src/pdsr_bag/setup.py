@@ -14,7 +14,9 @@ setup(
     zip_safe=True,
     maintainer="pdsr developers",
     maintainer_email="pdsr@example.org",
-    description="Record every topic to rosbag2 MCAP bags, replay them, plot and measure runs offline.",
+    description=(
+        "Record every topic to rosbag2 MCAP bags, replay them, plot and measure runs offline."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -1,0 +1,579 @@
+"""ROS-free bag writing and reading: rosbag2 (version 9) directories with MCAP storage.
+
+Writing uses ``rosbags`` (``Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)``) with
+the pdsr_msgs types registered from their ``.msg`` files in the ament index, so the RIHS01 type
+hashes are the ones rosidl generated. ``rosbags``' MCAP writer only closes a chunk when it
+reaches 1 MiB and writes the summary and footer at close; :meth:`BagWriter.flush` closes the
+pending chunk and flushes the file, so a killed recorder leaves complete chunks on disk.
+
+Reading uses ``mcap``'s record stream and ``rosbags``' CDR deserializer with the types taken from
+the file's own schemas. It reads bags written here, bags without a footer (recorder killed) and
+bare ``.mcap`` files written by other tools (``ros2msg``/``ros2idl`` schemas, ``cdr`` encoding).
+Every failure is a :class:`BagError` with a one-line message.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import struct
+import time
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mcap.exceptions import EndOfFile, McapError
+from mcap.records import Channel as McapChannel
+from mcap.records import Footer, Header, Message
+from mcap.records import Schema as McapSchema
+from mcap.stream_reader import StreamReader
+from rosbags.interfaces import (
+    Nodetype,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+from ruamel.yaml import YAML
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+PROJECT_MSG_PACKAGES = ("pdsr_msgs",)
+DEFAULT_FLUSH_PERIOD_S = 0.5
+
+
+class BagError(Exception):
+    """A bag that cannot be written or read; the message is one line, for the user."""
+
+
+# --------------------------------------------------------------------------- message types
+
+
+def normalize_msgtype(name: str) -> str:
+    """``pkg/Type`` or ``pkg/msg/Type`` -> ``pkg/msg/Type``."""
+    parts = name.strip().split("/")
+    if len(parts) == 2:
+        return f"{parts[0]}/msg/{parts[1]}"
+    return name.strip()
+
+
+def _share_directories(package: str) -> list[Path]:
+    """Share directories of ``package``: the ament index first, then this source tree."""
+    found: list[Path] = []
+    try:
+        from ament_index_python.packages import (
+            PackageNotFoundError,
+            get_package_share_directory,
+        )
+
+        try:
+            found.append(Path(get_package_share_directory(package)))
+        except PackageNotFoundError:
+            pass
+    except ImportError:  # pragma: no cover - ament_index_python ships with every ROS install
+        pass
+    source = Path(__file__).resolve().parents[2] / package
+    if source.is_dir():
+        found.append(source)
+    return found
+
+
+def find_msg_text(msgtype: str) -> str | None:
+    """The ``.msg`` text of ``pkg/msg/Type`` from the package's share directory, or ``None``."""
+    package, _, name = normalize_msgtype(msgtype).split("/")
+    for share in _share_directories(package):
+        path = share / "msg" / f"{name}.msg"
+        if path.is_file():
+            return path.read_text()
+    return None
+
+
+def _referenced_types(fields: Any) -> Iterator[str]:
+    """Names of the message types that the parsed ``fields`` refer to."""
+    for _name, desc in fields:
+        kind, rest = desc
+        if kind == Nodetype.NAME:
+            yield rest
+        elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            sub_kind, sub_rest = rest[0]
+            if sub_kind == Nodetype.NAME:
+                yield sub_rest
+
+
+def ensure_type(typestore: Any, msgtype: str) -> bool:
+    """Register ``msgtype`` (and the types it uses) from the ament index if it is missing."""
+    msgtype = normalize_msgtype(msgtype)
+    pending = [msgtype]
+    collected: dict[str, Any] = {}
+    while pending:
+        name = pending.pop()
+        if name in typestore.fielddefs or name in collected:
+            continue
+        text = find_msg_text(name)
+        if text is None:
+            return False
+        types = get_types_from_msg(text, name)
+        collected.update(types)
+        for _consts, fields in types.values():
+            pending.extend(_referenced_types(fields))
+    if collected:
+        typestore.register(collected)
+    return True
+
+
+def make_typestore(msgtypes: Iterable[str] = ()) -> Any:
+    """A Jazzy typestore with the project's messages (and ``msgtypes``) registered."""
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    for package in PROJECT_MSG_PACKAGES:
+        for share in _share_directories(package):
+            msg_dir = share / "msg"
+            if msg_dir.is_dir():
+                for path in sorted(msg_dir.glob("*.msg")):
+                    ensure_type(typestore, f"{package}/msg/{path.stem}")
+                break
+    for msgtype in msgtypes:
+        ensure_type(typestore, msgtype)
+    return typestore
+
+
+# --------------------------------------------------------------------------- QoS
+
+
+def make_qos(
+    *,
+    reliable: bool = True,
+    transient_local: bool = False,
+    depth: int = 1000,
+    keep_all: bool = False,
+) -> Qos:
+    """A rosbags ``Qos`` (for the metadata's ``offered_qos_profiles``) with infinite durations."""
+    infinite = QosTime(9223372036, 854775807)
+    return Qos(
+        history=QosHistory.KEEP_ALL if keep_all else QosHistory.KEEP_LAST,
+        depth=depth,
+        reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        durability=QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+        deadline=infinite,
+        lifespan=infinite,
+        liveliness=QosLiveliness.AUTOMATIC,
+        liveliness_lease_duration=infinite,
+        avoid_ros_namespace_conventions=False,
+    )
+
+
+# --------------------------------------------------------------------------- writing
+
+
+class BagWriter:
+    """A rosbag2 v9 MCAP bag written with rosbags, flushed in complete chunks.
+
+    ``open()`` refuses an existing path. ``write()`` is the hot path (one call per message).
+    Call ``flush()`` at least once a second: it closes the pending chunk (a complete MCAP chunk
+    with its message index) and hands it to the OS, so a SIGKILL loses only what came after.
+    ``close()`` writes the MCAP summary, the footer and the final ``metadata.yaml``.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], typestore: Any | None = None) -> None:
+        self.path = Path(path)
+        self.typestore = typestore if typestore is not None else make_typestore()
+        self._writer: Writer | None = None
+        self._connections: dict[str, Any] = {}
+        self.counts: dict[str, int] = {}
+        self.custom_data: dict[str, str] = {}
+        self._last_flush = time.monotonic()
+
+    # context manager ------------------------------------------------------------------
+    def __enter__(self) -> BagWriter:
+        self.open()
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    @property
+    def is_open(self) -> bool:
+        return self._writer is not None
+
+    def open(self) -> None:
+        if self.path.exists():
+            raise BagError(f"{self.path} exists already, not overwriting it")
+        if not self.path.parent.is_dir():
+            raise BagError(f"cannot create {self.path}: {self.path.parent} is not a directory")
+        writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        try:
+            writer.open()
+        except (WriterError, OSError) as error:
+            raise BagError(f"cannot create bag {self.path}: {error}") from None
+        storage = writer.storage
+        if not (hasattr(storage, "close_chunk") and hasattr(storage, "bio")):
+            raise BagError("this rosbags version has no chunk flush; pin rosbags 0.11.x")
+        self._writer = writer
+        self._write_provisional_metadata()
+
+    @property
+    def mcap_path(self) -> Path:
+        return self.path / f"{self.path.name}.mcap"
+
+    def has_topic(self, topic: str) -> bool:
+        return topic in self._connections
+
+    def add_topic(
+        self,
+        topic: str,
+        msgtype: str,
+        offered_qos: Sequence[Qos] = (),
+        *,
+        msgdef: str | None = None,
+        rihs01: str | None = None,
+    ) -> Any:
+        """Add ``topic``; returns the connection to pass to :meth:`write`.
+
+        Without ``msgdef``/``rihs01`` the type must be known to the typestore or found in the
+        ament index; otherwise :class:`BagError`.
+        """
+        if self._writer is None:
+            raise BagError("bag is not open")
+        msgtype = normalize_msgtype(msgtype)
+        if msgdef is None and not ensure_type(self.typestore, msgtype):
+            raise BagError(f"unknown message type {msgtype} for topic {topic}")
+        try:
+            connection = self._writer.add_connection(
+                topic,
+                msgtype,
+                typestore=self.typestore,
+                msgdef=msgdef,
+                rihs01=rihs01,
+                offered_qos_profiles=list(offered_qos),
+            )
+        except WriterError as error:
+            raise BagError(f"cannot add topic {topic}: {error}") from None
+        self._connections[topic] = connection
+        self.counts[topic] = 0
+        self._write_provisional_metadata()
+        return connection
+
+    def connection(self, topic: str) -> Any:
+        return self._connections[topic]
+
+    def write(self, connection: Any, log_time_ns: int, data: bytes | memoryview) -> None:
+        """Append one serialized (CDR) message."""
+        self._writer.write(connection, log_time_ns, data)  # type: ignore[union-attr]
+
+    def flush(self) -> None:
+        """Close the pending chunk and push the file to the OS (survives SIGKILL)."""
+        writer = self._writer
+        if writer is None:
+            return
+        storage = writer.storage
+        if storage.chunk.bio.tell():  # type: ignore[union-attr]
+            storage.close_chunk()  # type: ignore[union-attr]
+        storage.bio.flush()  # type: ignore[union-attr]
+        self._last_flush = time.monotonic()
+
+    def flush_if_due(self, period_s: float) -> None:
+        if time.monotonic() - self._last_flush >= period_s:
+            self.flush()
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        self.custom_data[key] = str(value)
+
+    def message_counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        writer = self._writer
+        if writer is None:
+            return dict(self.counts)
+        return {topic: writer.counts[conn.id] for topic, conn in self._connections.items()}
+
+    def close(self) -> None:
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return
+        self.counts = {topic: writer.counts[conn.id] for topic, conn in self._connections.items()}
+        for key, value in self.custom_data.items():
+            writer.set_custom_data(key, value)
+        writer.close()
+
+    def _write_provisional_metadata(self) -> None:
+        """A ``metadata.yaml`` while recording (message counts 0, ``custom_data.complete``
+        false), so a killed recording is still a recognisable rosbag2 directory."""
+        writer = self._writer
+        if writer is None:
+            return
+        info = {
+            "version": 9,
+            "storage_identifier": "mcap",
+            "relative_file_paths": [self.mcap_path.name],
+            "duration": {"nanoseconds": 0},
+            "starting_time": {"nanoseconds_since_epoch": 0},
+            "message_count": 0,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": conn.topic,
+                        "type": conn.msgtype,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": dump_qos_v9(conn.ext.offered_qos_profiles),
+                        "type_description_hash": conn.digest,
+                    },
+                    "message_count": 0,
+                }
+                for conn in self._connections.values()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "files": [],
+            "custom_data": {"pdsr_bag.complete": "false"},
+            "ros_distro": "rosbags",
+        }
+        yaml = YAML(typ="safe")
+        yaml.default_flow_style = False
+        stream = io.StringIO()
+        yaml.dump({"rosbag2_bagfile_information": info}, stream)
+        tmp = self.path / "metadata.yaml.tmp"
+        tmp.write_text(stream.getvalue())
+        tmp.replace(self.path / "metadata.yaml")
+
+
+# --------------------------------------------------------------------------- reading
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    message: Any  # deserialized rosbags message, or bytes with raw=True
+
+
+@dataclass
+class TopicInfo:
+    name: str
+    msgtype: str
+    count: int = 0
+    offered_qos: str = ""
+
+
+@dataclass
+class BagInfo:
+    path: Path
+    mcap_paths: list[Path]
+    metadata: dict[str, Any] | None
+    custom_data: dict[str, str] = field(default_factory=dict)
+
+
+def _load_metadata(path: Path) -> dict[str, Any]:
+    try:
+        data = YAML(typ="safe").load(path.read_text())
+    except Exception as error:  # ruamel raises many types
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise BagError(f"{path}: not a valid metadata.yaml ({first})") from None
+    if not isinstance(data, dict) or "rosbag2_bagfile_information" not in data:
+        raise BagError(f"{path}: not a rosbag2 metadata.yaml")
+    info = data["rosbag2_bagfile_information"]
+    if not isinstance(info, dict):
+        raise BagError(f"{path}: not a rosbag2 metadata.yaml")
+    return info
+
+
+def locate_bag(path: str | os.PathLike[str]) -> BagInfo:
+    """Find the MCAP file(s) of a rosbag2 directory or a bare ``.mcap``; BagError otherwise."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such bag (neither a rosbag2 directory nor an .mcap file)")
+    if path.is_file():
+        return BagInfo(path, [path], None)
+    meta_path = path / "metadata.yaml"
+    metadata = _load_metadata(meta_path) if meta_path.is_file() else None
+    if metadata is not None:
+        storage = str(metadata.get("storage_identifier", ""))
+        if storage != "mcap":
+            raise BagError(f"{path}: storage '{storage}' is not supported (only mcap)")
+        names = metadata.get("relative_file_paths") or []
+        files = [path / str(name) for name in names]
+        if not files:
+            files = sorted(path.glob("*.mcap"))
+        missing = [f for f in files if not f.is_file()]
+        if missing:
+            raise BagError(f"{path}: bag file {missing[0].name} is missing")
+    else:
+        files = sorted(path.glob("*.mcap"))
+        if not files:
+            raise BagError(f"{path}: not a bag (no metadata.yaml and no .mcap file)")
+    custom = {}
+    if metadata is not None and isinstance(metadata.get("custom_data"), dict):
+        custom = {str(k): str(v) for k, v in metadata["custom_data"].items()}
+    return BagInfo(path, files, metadata, custom)
+
+
+class BagReader:
+    """Read a rosbag2 MCAP directory or a bare ``.mcap``.
+
+    ``messages()`` yields :class:`BagMessage` in file order (rosbag2 writes in arrival order).
+    A file without its footer (recording killed) is read up to its last complete record and
+    ``truncated`` becomes true; with ``allow_truncated=False`` that is a :class:`BagError`.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, allow_truncated: bool = True) -> None:
+        self.info = locate_bag(path)
+        self.path = self.info.path
+        self.allow_truncated = allow_truncated
+        self.truncated = False
+        self.topics: dict[str, TopicInfo] = {}
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._registered: set[str] = set()
+        for mcap_path in self.info.mcap_paths:
+            _check_magic(mcap_path)
+
+    @property
+    def custom_data(self) -> dict[str, str]:
+        return self.info.custom_data
+
+    def _register_schema(self, schema: McapSchema, source: Path) -> str:
+        name = normalize_msgtype(schema.name)
+        if name in self._registered:
+            return name
+        text = schema.data.decode("utf-8", errors="replace")
+        try:
+            if schema.encoding == "ros2msg":
+                types = get_types_from_msg(text, name)
+            elif schema.encoding == "ros2idl":
+                types = get_types_from_idl(text)
+            else:
+                raise BagError(
+                    f"{source}: schema encoding '{schema.encoding}' of {schema.name} is not ROS 2"
+                )
+        except BagError:
+            raise
+        except Exception as error:
+            raise BagError(f"{source}: cannot parse the schema of {schema.name}: {error}") from None
+        for type_name, definition in types.items():
+            if type_name in self.typestore.fielddefs:
+                continue
+            try:
+                self.typestore.register({type_name: definition})
+            except Exception as error:
+                raise BagError(f"{source}: bad type {type_name}: {error}") from None
+        self._registered.add(name)
+        return name
+
+    def messages(
+        self, topics: Iterable[str] | None = None, *, raw: bool = False
+    ) -> Iterator[BagMessage]:
+        wanted = set(topics) if topics is not None else None
+        self.topics = {}
+        self.truncated = False
+        for mcap_path in self.info.mcap_paths:
+            yield from self._messages_of(mcap_path, wanted, raw)
+
+    def _messages_of(self, path: Path, wanted: set[str] | None, raw: bool) -> Iterator[BagMessage]:
+        schemas: dict[int, McapSchema] = {}
+        channels: dict[int, tuple[str, str]] = {}  # id -> (topic, msgtype)
+        deserialize = self.typestore.deserialize_cdr
+        saw_footer = False
+        saw_header = False
+        try:
+            with path.open("rb") as stream:
+                reader = StreamReader(stream, record_size_limit=1 << 30)
+                records = reader.records
+                for record in records:
+                    if isinstance(record, Message):
+                        channel = channels.get(record.channel_id)
+                        if channel is None:
+                            raise BagError(
+                                f"{path}: message on unknown channel {record.channel_id}"
+                            )
+                        topic, msgtype = channel
+                        self.topics[topic].count += 1
+                        if wanted is not None and topic not in wanted:
+                            continue
+                        data = record.data
+                        message = data if raw else deserialize(data, msgtype)
+                        yield BagMessage(topic, msgtype, record.log_time, message)
+                    elif isinstance(record, McapSchema):
+                        schemas[record.id] = record
+                    elif isinstance(record, McapChannel):
+                        if record.id in channels:
+                            continue
+                        schema = schemas.get(record.schema_id)
+                        if schema is None:
+                            raise BagError(
+                                f"{path}: topic {record.topic} has no schema (not a ROS 2 bag)"
+                            )
+                        if record.message_encoding != "cdr":
+                            raise BagError(
+                                f"{path}: topic {record.topic} is encoded as "
+                                f"'{record.message_encoding}', not ROS 2 cdr"
+                            )
+                        msgtype = self._register_schema(schema, path)
+                        channels[record.id] = (record.topic, msgtype)
+                        qos = record.metadata.get("offered_qos_profiles", "")
+                        self.topics.setdefault(
+                            record.topic, TopicInfo(record.topic, msgtype, 0, qos)
+                        )
+                    elif isinstance(record, Header):
+                        # Any profile is accepted: the channels' encodings are checked above.
+                        saw_header = True
+                    elif isinstance(record, Footer):
+                        saw_footer = True
+                if not saw_footer:
+                    self._truncated(path, "no footer")
+        except BagError:
+            raise
+        except (EndOfFile, struct.error):  # struct.error: a length field cut short
+            if not saw_header:
+                raise BagError(f"{path}: truncated inside the MCAP header") from None
+            self._truncated(path, "file ends inside a record")
+        except McapError as error:
+            raise BagError(f"{path}: corrupt MCAP file ({error})") from None
+        except OSError as error:
+            raise BagError(f"{path}: cannot read ({error.strerror or error})") from None
+        except (KeyError, ValueError, TypeError, AssertionError, IndexError) as error:
+            what = f"{type(error).__name__}: {error}"
+            raise BagError(f"{path}: cannot decode a message ({what})") from None
+
+    def _truncated(self, path: Path, why: str) -> None:
+        self.truncated = True
+        if not self.allow_truncated:
+            raise BagError(f"{path}: truncated MCAP file ({why}); the recording did not close")
+
+    def read_all(self, topics: Iterable[str] | None = None) -> dict[str, list[BagMessage]]:
+        """All messages grouped by topic."""
+        grouped: dict[str, list[BagMessage]] = {}
+        for item in self.messages(topics):
+            grouped.setdefault(item.topic, []).append(item)
+        return grouped
+
+
+def _check_magic(path: Path) -> None:
+    try:
+        with path.open("rb") as stream:
+            head = stream.read(len(MCAP_MAGIC))
+    except OSError as error:
+        raise BagError(f"{path}: cannot read ({error.strerror or error})") from None
+    if not head:
+        raise BagError(f"{path}: empty file (truncated before the MCAP header)")
+    if len(head) < len(MCAP_MAGIC) and MCAP_MAGIC.startswith(head):
+        raise BagError(f"{path}: truncated inside the MCAP magic")
+    if head != MCAP_MAGIC:
+        raise BagError(f"{path}: not an MCAP file (bad magic)")
+
+
+def read_messages(
+    path: str | os.PathLike[str], topics: Iterable[str] | None = None
+) -> Iterator[tuple[str, str, int, Any]]:
+    """``(topic, msgtype, log_time_ns, message)`` for every message of the bag."""
+    reader = BagReader(path)
+    for item in reader.messages(topics):
+        yield item.topic, item.msgtype, item.log_time_ns, item.message
+
+
+def message_counts(path: str | os.PathLike[str]) -> Mapping[str, int]:
+    reader = BagReader(path)
+    for _ in reader.messages(raw=True):
+        pass
+    return {name: info.count for name, info in reader.topics.items()}

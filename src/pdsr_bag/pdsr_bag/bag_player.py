@@ -1,0 +1,214 @@
+"""bag_player: publish a bag's messages onto their topics at their recorded timing.
+
+The serialized CDR bytes from the bag are published as they are (rclpy ``publish(bytes)``);
+the Python message class is only needed for the type support and is imported by type name.
+Publishers use the QoS offered by the recording (reliable/best effort, durability, depth).
+
+    bag_player BAG [--rate R] [--clock [HZ]] [--topics T ...] [--loop]
+               [--wait-for-subscribers N] [--wait-timeout S] [--start-delay S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from pdsr_bag.bag_io import BagError, BagReader
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _ArgumentParser(prog="bag_player", description=__doc__.split("\n\n")[0])
+    parser.add_argument("bag", help="rosbag2 directory or .mcap file")
+    parser.add_argument("--rate", type=_positive, default=1.0, help="playback speed factor")
+    parser.add_argument(
+        "--clock", type=_positive, nargs="?", const=100.0, default=None, metavar="HZ",
+        help="publish /clock from the bag time at HZ (default 100 Hz); the bag's own /clock "
+        "is then not replayed",
+    )
+    parser.add_argument("--topics", nargs="+", default=None, help="replay only these topics")
+    parser.add_argument("--loop", action="store_true", help="replay again and again")
+    parser.add_argument(
+        "--wait-for-subscribers", type=_non_negative_int, default=0, metavar="N",
+        help="before starting, wait until every publisher has N subscribers",
+    )
+    parser.add_argument("--wait-timeout", type=_positive, default=30.0, metavar="S")
+    parser.add_argument("--start-delay", type=float, default=0.2, metavar="S",
+                        help="pause after discovery before the first message")
+    parser.add_argument("--ros-args", nargs=argparse.REMAINDER, default=None,
+                        help="ROS arguments (remappings, parameters)")
+    return parser
+
+
+def _qos_from_text(text: str, depth_default: int = 1000):
+    """rclpy QoS from the bag's offered_qos_profiles YAML (first profile); a reliable
+    keep-last 1000 profile when the bag has none."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from ruamel.yaml import YAML
+
+    profile: dict = {}
+    try:
+        loaded = YAML(typ="safe").load(text) if text else None
+        if isinstance(loaded, list) and loaded and isinstance(loaded[0], dict):
+            profile = loaded[0]
+    except Exception:
+        profile = {}
+    reliable = str(profile.get("reliability", "reliable")).lower() != "best_effort"
+    transient = str(profile.get("durability", "volatile")).lower() == "transient_local"
+    depth = int(profile.get("depth", depth_default) or depth_default)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max(depth, 1),
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+def load_messages(path: str, topics: list[str] | None) -> tuple[BagReader, list]:
+    reader = BagReader(path)
+    items = list(reader.messages(topics, raw=True))
+    if reader.truncated:
+        print(f"bag_player: warning: {path} is truncated (recording did not close); "
+              f"replaying its {len(items)} complete messages", file=sys.stderr)
+    items.sort(key=lambda item: item.log_time_ns)
+    return reader, items
+
+
+def main(args=None) -> int:
+    options = build_parser().parse_args(args if args is not None else sys.argv[1:])
+    try:
+        reader, items = load_messages(options.bag, options.topics)
+    except BagError as error:
+        print(f"bag_player: error: {error}", file=sys.stderr)
+        return 1
+    if options.topics:
+        unknown = sorted(set(options.topics) - set(reader.topics))
+        if unknown:
+            print(f"bag_player: error: topics not in the bag: {' '.join(unknown)}",
+                  file=sys.stderr)
+            return 1
+    if options.clock is not None:
+        items = [item for item in items if item.topic != "/clock"]
+    if not items:
+        print("bag_player: error: no messages to replay", file=sys.stderr)
+        return 1
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from pdsr_bag.bag_recorder import message_class
+
+    ros_args = ["--ros-args", *options.ros_args] if options.ros_args else None
+    rclpy.init(args=ros_args)
+    node = None
+    code = 0
+    try:
+        node = rclpy.create_node("bag_player")
+        publishers = {}
+        for topic in sorted({item.topic for item in items}):
+            info = reader.topics[topic]
+            cls = message_class(info.msgtype)
+            if cls is None:
+                raise BagError(f"cannot import message type {info.msgtype} of {topic}")
+            publishers[topic] = node.create_publisher(cls, topic, _qos_from_text(info.offered_qos))
+        clock_publisher = None
+        clock_class = None
+        if options.clock is not None:
+            from rosgraph_msgs.msg import Clock
+
+            clock_class = Clock
+            clock_publisher = node.create_publisher(
+                Clock, "/clock", _qos_from_text("", depth_default=1000)
+            )
+        if options.wait_for_subscribers:
+            deadline = time.monotonic() + options.wait_timeout
+            waiting = list(publishers.values())
+            while any(p.get_subscription_count() < options.wait_for_subscribers for p in waiting):
+                if time.monotonic() > deadline:
+                    missing = [p.topic_name for p in waiting
+                               if p.get_subscription_count() < options.wait_for_subscribers]
+                    raise BagError(f"timed out waiting for subscribers on {' '.join(missing)}")
+                rclpy.spin_once(node, timeout_sec=0.02)
+        if options.start_delay > 0:
+            time.sleep(options.start_delay)
+        print(f"bag_player: replaying {len(items)} messages", flush=True)
+        while True:
+            _play_once(items, publishers, clock_publisher, clock_class, options)
+            if not options.loop or not rclpy.ok():
+                break
+        for publisher in publishers.values():
+            publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
+        print("bag_player: done", flush=True)
+    except BagError as error:
+        print(f"bag_player: error: {error}", file=sys.stderr)
+        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def _play_once(items, publishers, clock_publisher, clock_class, options) -> None:
+    """Publish ``items`` at their recorded spacing divided by ``--rate``."""
+    from builtin_interfaces.msg import Time
+
+    first_ns = items[0].log_time_ns
+    start = time.monotonic()
+    rate = options.rate
+    clock_period_ns = int(1e9 / options.clock) if options.clock else 0
+    next_clock_ns = first_ns
+
+    def publish_clock(bag_ns: int) -> None:
+        clock = clock_class(clock=Time(sec=bag_ns // 1_000_000_000, nanosec=bag_ns % 1_000_000_000))
+        clock_publisher.publish(clock)
+
+    for item in items:
+        bag_ns = item.log_time_ns
+        if clock_publisher is not None:
+            while next_clock_ns <= bag_ns:
+                _sleep_until(start + (next_clock_ns - first_ns) / 1e9 / rate)
+                publish_clock(next_clock_ns)
+                next_clock_ns += clock_period_ns
+        _sleep_until(start + (bag_ns - first_ns) / 1e9 / rate)
+        publishers[item.topic].publish(bytes(item.message))
+    if clock_publisher is not None:
+        publish_clock(items[-1].log_time_ns)
+
+
+def _sleep_until(target: float) -> None:
+    delay = target - time.monotonic()
+    if delay > 0:
+        time.sleep(delay)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

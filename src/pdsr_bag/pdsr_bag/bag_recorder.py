@@ -1,0 +1,288 @@
+"""bag_recorder: record every topic of the graph into a rosbag2 (v9, MCAP) bag, like
+``ros2 bag record -a``.
+
+Raw subscriptions hand the serialized CDR bytes straight to the writer (no deserialization).
+Topics are discovered every ``bag.discovery_period``; the pending chunk is flushed every
+``bag.flush_period`` (<= 1 s), so a SIGKILL loses at most that much. SIGINT/SIGTERM close the
+bag with complete metadata. Receive times (MCAP log_time) are the node clock, i.e. simulation
+time with ``use_sim_time``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import signal
+import sys
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from pdsr_control.parameter_spec import ParameterSpec
+from pdsr_control.ros_parameters import ParameterError, declare_parameters
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from pdsr_bag.bag_io import BagError, BagWriter
+
+RECORDER_PARAMETER_SPECS = [
+    ParameterSpec(
+        "bag.path", "",
+        "output bag directory; empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "bag.topics", "",
+        "topics to record, separated by commas or spaces; empty: every topic (like -a)",
+        read_only=True,
+    ),
+    ParameterSpec(
+        "bag.discovery_period", 0.2, "period of the search for new topics", unit="s",
+        min_value=0.01, max_value=60.0, read_only=True,
+    ),
+    ParameterSpec(
+        "bag.flush_period", 0.5,
+        "period of the chunk flush to disk (a SIGKILL loses at most this much)", unit="s",
+        min_value=0.01, max_value=1.0, read_only=True,
+    ),
+    ParameterSpec(
+        "bag.queue_depth", 10000, "history depth of the recorder's subscriptions",
+        min_value=1, max_value=1000000, read_only=True,
+    ),
+    ParameterSpec(
+        "bag.include_hidden", False, "also record hidden topics (a name part starting with _)",
+        read_only=True,
+    ),
+]
+
+
+def _qos_to_bag(profile) -> object:
+    """rclpy QoSProfile (as offered by a publisher) -> rosbags Qos for the metadata."""
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
+
+    def duration(value) -> QosTime:
+        nanoseconds = int(getattr(value, "nanoseconds", 0))
+        if nanoseconds <= 0 or nanoseconds >= 2**63 - 1:
+            return QosTime(9223372036, 854775807)
+        return QosTime(nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000)
+
+    def enum(kind, value, default):
+        try:
+            return kind[value.name.upper()]
+        except (KeyError, AttributeError):
+            return default
+
+    return Qos(
+        history=enum(QosHistory, profile.history, QosHistory.UNKNOWN),
+        depth=int(profile.depth),
+        reliability=enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
+        durability=enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def message_class(msgtype: str):
+    """Python class of ``pkg/msg/Type`` (or ``pkg/Type``); ``None`` if it cannot be imported."""
+    parts = msgtype.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3:
+        return None
+    try:
+        module = importlib.import_module(f"{parts[0]}.{parts[1]}")
+    except ImportError:
+        return None
+    return getattr(module, parts[2], None)
+
+
+def default_bag_path() -> Path:
+    return Path.cwd() / datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
+class BagRecorder(Node):
+    """Records every (or the selected) topic of the graph into one bag."""
+
+    def __init__(self) -> None:
+        super().__init__("bag_recorder")
+        params = declare_parameters(self, RECORDER_PARAMETER_SPECS)
+        self._path = Path(str(params["bag.path"])) if params["bag.path"] else default_bag_path()
+        raw_topics = str(params["bag.topics"]).replace(",", " ").split()
+        self._selected = {self.resolve_topic_name(name) for name in raw_topics} or None
+        self._include_hidden = bool(params["bag.include_hidden"])
+        self._queue_depth = int(params["bag.queue_depth"])
+        self._flush_period = float(params["bag.flush_period"])
+        self._writer = BagWriter(self._path)
+        self._writer.open()  # BagError if the path exists
+        self._writer.set_custom_data("pdsr_bag.recorder_parameters", json.dumps(params))
+        self._writer.set_custom_data("pdsr_bag.parameters", json.dumps(self._override_values()))
+        self._subscriptions_by_topic: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self.lost: dict[str, int] = {}
+        self._discovery_timer = self.create_timer(
+            float(params["bag.discovery_period"]), self._discover
+        )
+        self._flush_timer = self.create_timer(self._flush_period, self._writer.flush)
+        self.get_logger().info(
+            f"recording {'all topics' if self._selected is None else sorted(self._selected)}"
+            f" to {self._path}"
+        )
+        self._discover()
+
+    @property
+    def path(self) -> Path:
+        return self._path
+
+    def _override_values(self) -> dict[str, object]:
+        """Every parameter given to this process (the shared config files), for the bag's
+        custom_data, so the plots can read e.g. the torque limits of the run.
+
+        rclpy keeps the --params-file/-p overrides in ``Node._parameter_overrides`` (no public
+        accessor in Jazzy)."""
+        overrides = getattr(self, "_parameter_overrides", {}) or {}
+        values: dict[str, object] = {}
+        for name, parameter in overrides.items():
+            try:
+                value = parameter.value
+                json.dumps(value)
+            except (TypeError, ValueError, AttributeError):
+                value = str(getattr(parameter, "value", parameter))
+            values[name] = list(value) if isinstance(value, tuple) else value
+        return values
+
+    def _wanted(self, topic: str) -> bool:
+        if self._selected is not None:
+            return topic in self._selected
+        if not self._include_hidden and any(part.startswith("_") for part in topic.split("/")):
+            return False
+        return True
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subscriptions_by_topic or topic in self._skipped:
+                continue
+            if not self._wanted(topic):
+                continue
+            if len(types) != 1:
+                self.get_logger().warn(f"not recording {topic}: several types {types}")
+                self._skipped.add(topic)
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # only subscribers so far: look again at the next discovery
+            self._subscribe(topic, types[0], publishers)
+
+    def _subscribe(self, topic: str, msgtype: str, publishers) -> None:
+        cls = message_class(msgtype)
+        if cls is None:
+            self.get_logger().warn(f"not recording {topic}: cannot import type {msgtype}")
+            self._skipped.add(topic)
+            return
+        offered = [info.qos_profile for info in publishers]
+        all_reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+        all_transient = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=self._queue_depth,
+            reliability=(
+                ReliabilityPolicy.RELIABLE if all_reliable else ReliabilityPolicy.BEST_EFFORT
+            ),
+            durability=(
+                DurabilityPolicy.TRANSIENT_LOCAL if all_transient else DurabilityPolicy.VOLATILE
+            ),
+        )
+        try:
+            connection = self._writer.add_topic(topic, msgtype, [_qos_to_bag(p) for p in offered])
+        except BagError as error:
+            self.get_logger().warn(f"not recording {topic}: {error}")
+            self._skipped.add(topic)
+            return
+        write = self._writer.write
+        now = self.get_clock().now
+
+        def on_message(data: bytes) -> None:  # hot path: one call per message
+            write(connection, now().nanoseconds, data)
+
+        self.lost[topic] = 0
+
+        def on_lost(info, topic=topic) -> None:
+            self.lost[topic] += int(getattr(info, "total_count_change", 1))
+
+        try:
+            events = SubscriptionEventCallbacks(message_lost=on_lost)
+            subscription = self.create_subscription(
+                cls, topic, on_message, qos, raw=True, event_callbacks=events
+            )
+        except Exception:  # message-lost events unsupported by this RMW: record without them
+            subscription = self.create_subscription(cls, topic, on_message, qos, raw=True)
+        self._subscriptions_by_topic[topic] = subscription
+        self.get_logger().info(f"recording {topic} [{msgtype}]")
+
+    def close_bag(self) -> dict[str, object]:
+        """Close the bag with complete metadata; returns the summary (also logged)."""
+        if not self._writer.is_open:
+            return {}
+        counts = self._writer.message_counts()
+        lost_total = sum(self.lost.values())
+        self._writer.set_custom_data("pdsr_bag.lost_messages", str(lost_total))
+        self._writer.set_custom_data("pdsr_bag.lost_by_topic", json.dumps(self.lost))
+        self._writer.set_custom_data("pdsr_bag.complete", "true")
+        self._writer.close()
+        summary = {
+            "path": str(self._path),
+            "message_counts": counts,
+            "lost_messages": lost_total,
+            "lost_by_topic": dict(self.lost),
+        }
+        text = f"closed {self._path}: {sum(counts.values())} messages, {lost_total} lost"
+        if self.context.ok():
+            self.get_logger().info(text)
+        else:  # after Ctrl-C the context is shut down and /rosout is gone
+            print(f"[bag_recorder] {text}", file=sys.stderr, flush=True)
+        print("bag_recorder summary: " + json.dumps(summary), flush=True)
+        return summary
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    recorder = None
+    stop = {"requested": False}
+
+    def on_sigterm(signum, frame) -> None:
+        stop["requested"] = True
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    code = 0
+    try:
+        recorder = BagRecorder()
+        executor = SingleThreadedExecutor()
+        executor.add_node(recorder)
+        while rclpy.ok() and not stop["requested"]:
+            executor.spin_once(timeout_sec=0.1)
+    except (BagError, ParameterError) as error:
+        print(f"bag_recorder: error: {error}", file=sys.stderr, flush=True)
+        code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if recorder is not None:
+            recorder.close_bag()
+            recorder.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,153 @@
+"""bag_recorder against a publisher process: complete recording, SIGKILL, SIGTERM, overwrite."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+from mcap.exceptions import EndOfFile
+from mcap.reader import NonSeekingReader, make_reader
+from mcap_ros2.decoder import DecoderFactory
+from pdsr_bag.bag_io import BagReader, make_typestore
+from pdsr_bag_testing import executable, publisher_command, ros_env
+from rosbags.rosbag2 import Reader
+from ruamel.yaml import YAML
+from stream_publisher import expected_values
+
+STREAM_TOPICS = {"/plant_state", "/torque_command", "/controller_state", "/slope_state", "/clock"}
+
+
+def recorder_command(bag, *params: str) -> list[str]:
+    command = [executable("bag_recorder"), "--ros-args", "-p", f"bag.path:={bag}"]
+    for param in params:
+        command += ["-p", param]
+    return command
+
+
+def check_values(topic: str, i: int, msg) -> None:
+    v = expected_values(i)
+    ns = round(i * 0.002 * 1e9)
+    stamp = msg.clock if topic == "/clock" else msg.header.stamp
+    assert (stamp.sec, stamp.nanosec) == (ns // 10**9, ns % 10**9), (topic, i)
+    if topic == "/plant_state":
+        assert (msg.seq, msg.theta, msg.theta_dot, msg.x) == (i, v["theta"], v["theta_dot"], v["x"])
+        assert msg.header.frame_id == "plane"
+    elif topic == "/torque_command":
+        assert (msg.state_seq, msg.torque, msg.torque_unsaturated) == (
+            i, v["torque"], 2 * v["torque"])
+    elif topic == "/controller_state":
+        assert (msg.state_seq, msg.reference, msg.controller) == (i, v["reference"], "tsmc")
+        assert msg.error == v["theta"] - v["reference"]
+    elif topic == "/slope_state":
+        assert msg.alpha == v["alpha"]
+
+
+def test_records_every_message_of_a_500_hz_stream(tmp_path, processes):
+    count = 1500
+    bag = tmp_path / "run"
+    recorder = processes("recorder", recorder_command(bag, "bag.flush_period:=0.2"), 230)
+    publisher = processes("publisher", publisher_command("--count", str(count), "--rate", "500"),
+                          230)
+    assert publisher.wait(timeout=40) == 0, publisher.output()
+    time.sleep(0.3)
+    recorder.send(signal.SIGINT)
+    assert recorder.wait(timeout=15) == 0, recorder.output()
+    assert "bag_recorder summary" in recorder.output()
+
+    meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["custom_data"]["pdsr_bag.complete"] == "true"
+    assert meta["custom_data"]["pdsr_bag.lost_messages"] == "0"
+    by_topic = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert STREAM_TOPICS <= set(by_topic)
+    for topic in STREAM_TOPICS:
+        assert by_topic[topic]["message_count"] == count, topic
+        offered = by_topic[topic]["topic_metadata"]["offered_qos_profiles"]
+        # DDS discovery carries reliability and durability, not the history depth (rosbag2 also
+        # stores depth 0 for discovered publishers).
+        assert offered[0]["reliability"] == "reliable", topic
+        assert offered[0]["durability"] == "volatile", topic
+
+    # rosbags, with the types registered from pdsr_msgs
+    ts = make_typestore()
+    per_topic: dict[str, list] = {}
+    with Reader(bag) as reader:
+        for connection, _t, raw in reader.messages():
+            per_topic.setdefault(connection.topic, []).append(
+                ts.deserialize_cdr(raw, connection.msgtype))
+    for topic in STREAM_TOPICS:
+        assert len(per_topic[topic]) == count, topic
+        for i, msg in enumerate(per_topic[topic]):
+            check_values(topic, i, msg)
+
+    # mcap + mcap-ros2-support, decoding with the schemas stored in the file
+    decoded: dict[str, list] = {}
+    with (bag / "run.mcap").open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _s, channel, _m, msg in reader.iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append(msg)
+    for topic in STREAM_TOPICS:
+        assert len(decoded[topic]) == count, topic
+        for i, msg in enumerate(decoded[topic]):
+            check_values(topic, i, msg)
+
+
+def test_sigkill_loses_at_most_the_last_second(tmp_path, processes):
+    rate = 500
+    bag = tmp_path / "killed"
+    recorder = processes("recorder", recorder_command(bag, "bag.flush_period:=0.5"), 231)
+    publisher = processes("publisher", publisher_command("--forever", "--rate", str(rate)), 231)
+    assert publisher.wait_for_output("stream_publisher: publishing", timeout=30), publisher.output()
+    started = time.monotonic()
+    time.sleep(3.0)
+    recorder.send(signal.SIGKILL)
+    published_at_kill = (time.monotonic() - started) * rate  # an upper bound
+    assert recorder.wait(timeout=5) == -signal.SIGKILL
+    publisher.stop()
+
+    reader = BagReader(bag)
+    seqs = [m.message.seq for m in reader.messages(["/plant_state"])]
+    assert reader.truncated
+    assert seqs == list(range(len(seqs)))  # nothing lost in the middle
+    assert len(seqs) >= published_at_kill - rate * 1.0, (len(seqs), published_at_kill)
+    assert len(seqs) >= rate  # and something at all
+
+    with (bag / "killed.mcap").open("rb") as stream:
+        mcap_seqs = []
+        try:
+            for _s, channel, message in NonSeekingReader(
+                stream, decoder_factories=[DecoderFactory()]
+            ).iter_messages(log_time_order=False):
+                if channel.topic == "/plant_state":
+                    mcap_seqs.append(message.sequence)
+        except EndOfFile:
+            pass
+    assert len(mcap_seqs) == len(seqs)
+
+
+def test_sigterm_closes_the_bag(tmp_path, processes):
+    bag = tmp_path / "term"
+    recorder = processes("recorder", recorder_command(bag, "bag.topics:=plant_state,/clock"), 102)
+    publisher = processes("publisher", publisher_command(
+        "--count", "300", "--rate", "500", "--wait-topics", "plant_state,/clock"), 102)
+    assert publisher.wait(timeout=30) == 0
+    time.sleep(0.3)
+    recorder.send(signal.SIGTERM)
+    assert recorder.wait(timeout=15) == 0, recorder.output()
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts == {"/plant_state": 300, "/clock": 300}
+
+
+def test_refuses_to_overwrite_an_existing_bag(tmp_path):
+    bag = tmp_path / "exists"
+    bag.mkdir()
+    (bag / "keep.txt").write_text("precious")
+    result = subprocess.run(recorder_command(bag), env=ros_env(103), capture_output=True,
+                            text=True, timeout=30)
+    assert result.returncode == 1
+    errors = [line for line in result.stderr.splitlines() if "error" in line]
+    assert len(errors) == 1 and "exists already" in errors[0], result.stderr
+    assert "Traceback" not in result.stderr
+    assert (bag / "keep.txt").read_text() == "precious"
