@@ -45,6 +45,8 @@ class ControlOutput:
     Attributes:
         torque: motor torque command after the controller's output saturation [N m].
         torque_unsaturated: the control law's output ``v`` before that saturation [N m].
+        equilibrium: ``theta_e(alpha)`` of the controller's model [rad]; the tracking metrics
+            use ``theta - equilibrium`` (equal to ``error`` unless position hold is on).
         reference: desired theta (theta_e, or the position-hold shaped reference) [rad].
         reference_dot: [rad/s].
         reference_ddot: [rad/s^2].
@@ -63,6 +65,7 @@ class ControlOutput:
 
     torque: float
     torque_unsaturated: float
+    equilibrium: float
     reference: float
     reference_dot: float
     reference_ddot: float

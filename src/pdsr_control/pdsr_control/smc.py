@@ -131,6 +131,7 @@ class SmcController:
         return ControlOutput(
             torque=torque,
             torque_unsaturated=torque_unsaturated,
+            equilibrium=theta_e,
             reference=reference,
             reference_dot=reference_dot,
             reference_ddot=reference_ddot,

@@ -207,6 +207,7 @@ class TsmcController:
         return ControlOutput(
             torque=torque,
             torque_unsaturated=torque_unsaturated,
+            equilibrium=theta_e,
             reference=reference,
             reference_dot=reference_dot,
             reference_ddot=reference_ddot,

@@ -179,6 +179,7 @@ class TsmcNode(Node):
         internals.header = command.header
         internals.state_seq = seq
         internals.controller = self._controller.name
+        internals.equilibrium = out.equilibrium
         internals.reference = out.reference
         internals.reference_dot = out.reference_dot
         internals.reference_ddot = out.reference_ddot

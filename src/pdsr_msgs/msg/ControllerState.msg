@@ -5,6 +5,7 @@ std_msgs/Header header            # stamp: the stamp of the PlantState it answer
 uint64 state_seq                  # seq of the PlantState it answers
 string controller                 # "tsmc" or "smc"
 
+float64 equilibrium               # theta_e(alpha) of the controller's model: metrics use theta - equilibrium [rad]
 float64 reference                 # desired theta (theta_e, or the position-hold shaped reference) [rad]
 float64 reference_dot             # [rad/s]
 float64 reference_ddot            # [rad/s^2]
