@@ -1,0 +1,358 @@
+"""plant_node: the simulated robot (thin ROS 2 wrapper of :class:`PlantSimulator`).
+
+``plant_node --ros-args --params-file config/robot.yaml --params-file config/plant.yaml ...``
+
+- Publishes ``plant_state`` (pdsr_msgs/PlantState), ``pose`` (geometry_msgs/PoseStamped, frame
+  ``world``: shell centre on the tilted plane, shell rotation about z), ``/clock``
+  (rosgraph_msgs/Clock: the plant is the simulation-time source) and ``/diagnostics`` (once a
+  second, wall clock). Subscribes ``torque_command`` and ``slope_state``. QoS
+  ``pdsr_control.qos.STREAM_QOS``; relative names.
+- ``plant.mode: lockstep`` (default; docs/architecture.md): publish ``/clock = t_n``; once the
+  slope for ``t_n`` is there publish ``PlantState(seq=n)``; on the command with
+  ``state_seq == n`` integrate one period and go on. Before step 0 it waits for
+  ``plant.min_subscribers`` subscribers of ``plant_state`` and a ``torque_command`` publisher.
+  If nothing arrives for ``LOCKSTEP_RESEND_PERIOD_S`` it re-publishes ``/clock`` (missing slope)
+  or the state (missing command) once per period of that length, so a message lost while
+  discovery was still matching cannot deadlock the run.
+- ``plant.mode: realtime``: wall-clock timer at the control rate; the latest command and slope
+  are held; the watchdog applies ``plant.safe_torque`` when the newest valid command is older
+  than ``plant.command_timeout`` (logged once, and once more on recovery).
+- Non-finite commands are never applied (the safe torque is, and they are counted).
+- A slope sample beyond the robot's climb limit stops the node with an error (exit code 1).
+- Stops by itself at ``plant.horizon`` (log, exit code 0). A bad parameter: error naming it,
+  exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from pdsr_control.qos import STREAM_QOS
+from pdsr_control.ros_parameters import ParameterError, declare_parameters
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from pdsr_msgs.msg import PlantState, SlopeState, TorqueCommand
+from pdsr_sim.pose import shell_orientation, shell_position
+from pdsr_sim.simulator import PARAMETER_SPECS, PlantConfig, PlantSimulator
+from pdsr_sim.slope_profiles import SlopeSample, check_slope
+
+NODE_NAME = "plant_node"
+WORLD_FRAME = "world"
+NANOSECONDS = 1_000_000_000
+LOCKSTEP_RESEND_PERIOD_S = 1.0
+"""Lockstep: wall time without progress after which /clock or the state is re-published [s]."""
+STARTUP_POLL_PERIOD_S = 0.05
+"""Lockstep: wall-clock period of the start-up / resend checks [s]."""
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Wall-clock period of the /diagnostics report [s]."""
+SPIN_TIMEOUT_S = 0.1
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_BAD_PARAMETER = 2
+
+
+def step_stamp_ns(n: int, control_rate_hz: float) -> int:
+    """Stamp of step ``n``: round(n / rate) in integer nanoseconds (computed from ``n``)."""
+    return round(n * NANOSECONDS / control_rate_hz)
+
+
+def stamp_step(sec: int, nanosec: int, control_rate_hz: float) -> int:
+    """The step index k = round(t / Ts) of a stamp."""
+    return round((sec * NANOSECONDS + nanosec) * control_rate_hz / NANOSECONDS)
+
+
+class PlantNode(Node):
+    """The simulated plant (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        values = declare_parameters(self, PARAMETER_SPECS)
+        try:
+            self.config = PlantConfig.from_parameters(values)
+        except ValueError as error:
+            raise ParameterError(str(error)) from None
+        config = self.config
+        self.sim = PlantSimulator(config)
+        self.exit_code: int | None = None
+        self._rate = config.control_rate_hz
+        self._rho = config.robot.shell_radius
+        self._robot = config.robot
+
+        self._state_pub = self.create_publisher(PlantState, "plant_state", STREAM_QOS)
+        self._pose_pub = self.create_publisher(PoseStamped, "pose", STREAM_QOS)
+        self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS)
+        self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(TorqueCommand, "torque_command", self._on_command, STREAM_QOS)
+        self.create_subscription(SlopeState, "slope_state", self._on_slope, STREAM_QOS)
+
+        # Prebuilt messages for the hot path.
+        self._state_msg = PlantState()
+        self._pose_msg = PoseStamped()
+        self._pose_msg.header.frame_id = WORLD_FRAME
+        self._clock_msg = Clock()
+
+        self._slopes: dict[int, SlopeSample] = {}
+        self._latest_slope: SlopeSample | None = None
+        self._started = False
+        self._state_published = False
+        self._last_progress = time.monotonic()
+        self._stale_commands = 0
+        self._rejected_on_receipt = 0
+        self._rejection_logged = False
+        # realtime
+        self._command: float | None = None
+        self._command_time = -math.inf
+        self._watchdog_active = False
+        self._watchdog_trips = 0
+
+        if config.mode == "lockstep":
+            self.create_timer(STARTUP_POLL_PERIOD_S, self._lockstep_poll)
+        else:
+            self.create_timer(config.period, self._realtime_tick)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        self.get_logger().info(
+            f"{config.mode} plant, model '{config.model_variant}', {self._rate:g} Hz x "
+            f"{config.substeps} RK4 substeps, disturbance '{config.disturbance.type}' "
+            f"({config.disturbance.injection}), actuator [{config.actuator.torque_min:g}, "
+            f"{config.actuator.torque_max:g}] N m, horizon {config.horizon:g} s"
+        )
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _fail(self, message: str) -> None:
+        self.get_logger().error(message)
+        self.exit_code = EXIT_FAILURE
+
+    def _finish(self) -> None:
+        sim = self.sim
+        self.get_logger().info(
+            f"horizon {self.config.horizon:g} s reached after {sim.seq} steps "
+            f"(rejected commands: {sim.rejected_commands + self._rejected_on_receipt}, "
+            f"saturated: {sim.saturated_commands}, watchdog trips: {self._watchdog_trips})"
+        )
+        self.exit_code = EXIT_OK
+
+    def _publish_clock(self) -> None:
+        ns = step_stamp_ns(self.sim.seq, self._rate)
+        stamp = self._clock_msg.clock
+        stamp.sec, stamp.nanosec = divmod(ns, NANOSECONDS)
+        self._clock_pub.publish(self._clock_msg)
+
+    def _publish_state(self, slope: SlopeSample) -> None:
+        sample = self.sim.sample(slope)
+        sec, nanosec = divmod(step_stamp_ns(sample.seq, self._rate), NANOSECONDS)
+        msg = self._state_msg
+        msg.header.stamp.sec = sec
+        msg.header.stamp.nanosec = nanosec
+        msg.seq = sample.seq
+        msg.theta = sample.theta
+        msg.theta_dot = sample.theta_dot
+        msg.alpha = sample.alpha
+        msg.alpha_dot = sample.alpha_dot
+        msg.alpha_ddot = sample.alpha_ddot
+        msg.phi = sample.phi
+        msg.phi_dot = sample.phi_dot
+        msg.x = sample.x
+        msg.applied_torque = sample.applied_torque
+        self._state_pub.publish(msg)
+        pose = self._pose_msg
+        pose.header.stamp.sec = sec
+        pose.header.stamp.nanosec = nanosec
+        position = pose.pose.position
+        position.x, position.y, position.z = shell_position(sample.x, sample.alpha, self._rho)
+        orientation = pose.pose.orientation
+        (orientation.x, orientation.y, orientation.z,
+         orientation.w) = shell_orientation(sample.alpha, sample.phi)
+        self._pose_pub.publish(pose)
+
+    def _ready_to_start(self) -> bool:
+        if self._state_pub.get_subscription_count() < self.config.min_subscribers:
+            return False
+        if self.config.mode == "realtime":
+            return True
+        # Lockstep: a controller and a slope source must be there, and something hears /clock.
+        return (self.count_publishers("torque_command") > 0
+                and self.count_publishers("slope_state") > 0
+                and self._clock_pub.get_subscription_count() > 0)
+
+    # -- subscriptions ---------------------------------------------------------------------
+    def _on_slope(self, msg: SlopeState) -> None:
+        k = stamp_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self._rate)
+        sample = SlopeSample(k * self.config.period, msg.alpha, msg.alpha_dot, msg.alpha_ddot)
+        if not (math.isfinite(sample.alpha) and math.isfinite(sample.alpha_dot)
+                and math.isfinite(sample.alpha_ddot)):
+            self._fail(f"non-finite slope sample for step {k}: {sample}")
+            return
+        try:
+            check_slope(sample.alpha, self._robot)
+        except ValueError as error:
+            self._fail(f"slope_state for t = {sample.t:.6f} s refused: {error}")
+            return
+        if self.config.mode == "realtime":
+            self._latest_slope = sample
+            return
+        if k < self.sim.seq:
+            return
+        self._slopes[k] = sample
+        if self._started and not self._state_published and k == self.sim.seq:
+            self._try_publish_state()
+
+    def _on_command(self, msg: TorqueCommand) -> None:
+        if self.config.mode == "realtime":
+            torque = msg.torque
+            if not math.isfinite(torque):
+                self._rejected_on_receipt += 1
+                self._command = None  # the safe torque until a valid command arrives
+                if not self._rejection_logged:
+                    self.get_logger().warn(f"non-finite torque command {torque!r} rejected "
+                                           "(safe torque applied; logged once)")
+                    self._rejection_logged = True
+                return
+            self._command = torque
+            self._command_time = time.monotonic()
+            return
+        sim = self.sim
+        if not self._state_published or msg.state_seq != sim.seq:
+            self._stale_commands += 1
+            return
+        rejected_before = sim.rejected_commands
+        sim.step(msg.torque, self._slopes.pop(sim.seq))
+        if sim.rejected_commands != rejected_before and not self._rejection_logged:
+            self.get_logger().warn(f"non-finite torque command {msg.torque!r} for seq "
+                                   f"{msg.state_seq} rejected (safe torque applied; logged once)")
+            self._rejection_logged = True
+        self._state_published = False
+        self._last_progress = time.monotonic()
+        if sim.finished:
+            self._finish()
+            return
+        self._publish_clock()
+        self._try_publish_state()
+
+    # -- lockstep --------------------------------------------------------------------------
+    def _try_publish_state(self) -> None:
+        slope = self._slopes.get(self.sim.seq)
+        if slope is None:
+            return
+        self._publish_state(slope)
+        self._state_published = True
+        self._last_progress = time.monotonic()
+
+    def _lockstep_poll(self) -> None:
+        if self.exit_code is not None:
+            return
+        now = time.monotonic()
+        if not self._started:
+            if not self._ready_to_start():
+                return
+            self._started = True
+            self.get_logger().info("subscribers and controller present: starting at t = 0")
+            self._publish_clock()
+            self._last_progress = now
+            self._try_publish_state()
+            return
+        if now - self._last_progress < LOCKSTEP_RESEND_PERIOD_S:
+            return
+        self._last_progress = now
+        if self._state_published:
+            self.get_logger().warn(f"no torque_command for seq {self.sim.seq} within "
+                                   f"{LOCKSTEP_RESEND_PERIOD_S:g} s: re-publishing the state",
+                                   throttle_duration_sec=10.0)
+            self._publish_state(self._slopes[self.sim.seq])
+        else:
+            self.get_logger().warn(f"no slope_state for t = {self.sim.t:.6f} s within "
+                                   f"{LOCKSTEP_RESEND_PERIOD_S:g} s: re-publishing /clock",
+                                   throttle_duration_sec=10.0)
+            self._publish_clock()
+
+    # -- realtime --------------------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        if self.exit_code is not None:
+            return
+        slope = self._latest_slope
+        if not self._started:
+            if slope is None or not self._ready_to_start():
+                return
+            self._started = True
+            self.get_logger().info("subscribers and slope present: starting at t = 0")
+        else:
+            self.sim.step(self._realtime_torque(), slope)
+            if self.sim.finished:
+                self._finish()
+                return
+        self._publish_clock()
+        self._publish_state(slope)
+
+    def _realtime_torque(self) -> float:
+        """The latest valid command, or the safe torque when it is missing or too old."""
+        fresh = (self._command is not None
+                 and time.monotonic() - self._command_time <= self.config.command_timeout)
+        if fresh:
+            if self._watchdog_active:
+                self._watchdog_active = False
+                self.get_logger().info("torque commands are back: watchdog released")
+            return self._command
+        if not self._watchdog_active:
+            self._watchdog_active = True
+            self._watchdog_trips += 1
+            self.get_logger().warn(
+                f"no valid torque command within {self.config.command_timeout:g} s: applying "
+                f"the safe torque {self.config.safe_torque:g} N m")
+        return self.config.safe_torque
+
+    # -- diagnostics -----------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        sim = self.sim
+        rejected = sim.rejected_commands + self._rejected_on_receipt
+        status = DiagnosticStatus()
+        status.name = f"{self.get_fully_qualified_name()}: plant"
+        status.hardware_id = "pdsr_sim"
+        warn = rejected > 0 or self._watchdog_active
+        status.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+        status.message = ("watchdog: safe torque" if self._watchdog_active else
+                          "running" if self._started else "waiting to start")
+        status.values = [KeyValue(key=key, value=str(value)) for key, value in (
+            ("mode", self.config.mode), ("seq", sim.seq), ("t", f"{sim.t:.6f}"),
+            ("rejected_commands", rejected), ("saturated_commands", sim.saturated_commands),
+            ("stale_commands", self._stale_commands),
+            ("watchdog_active", self._watchdog_active), ("watchdog_trips", self._watchdog_trips),
+        )]
+        report = DiagnosticArray()
+        report.header.stamp = self.get_clock().now().to_msg()
+        report.status = [status]
+        self._diagnostics_pub.publish(report)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the plant until the horizon, an error or Ctrl-C; return the exit code."""
+    rclpy.init(args=args)
+    node = None
+    code = EXIT_OK
+    try:
+        node = PlantNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while node.exit_code is None:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        code = node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as error:
+        get_logger(NODE_NAME).fatal(f"refusing to start: {error}")
+        code = EXIT_BAD_PARAMETER
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

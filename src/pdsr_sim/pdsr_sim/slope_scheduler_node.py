@@ -1,0 +1,132 @@
+"""slope_scheduler_node: publishes the plane's slope ``slope_state`` (pdsr_msgs/SlopeState).
+
+``slope_scheduler_node --ros-args --params-file config/robot.yaml ... --params-file
+config/slope.yaml``
+
+- ``plant.mode: lockstep``: driven by ``/clock``. On ``/clock = t`` it computes
+  ``k = round(t / Ts)`` and publishes the samples for steps ``k`` and ``k + 1`` that it has not
+  sent yet (one step ahead, so the slope is off the critical path), each evaluated at
+  ``k * Ts`` and stamped with it. A repeated ``/clock`` for the same ``k`` (the plant asking
+  again) re-sends both.
+- ``plant.mode: realtime``: a wall-clock timer at ``plant.control_rate_hz``; each tick
+  publishes the profile at the elapsed wall time since start, rounded to the step grid.
+- At start the profile is checked over ``[0, plant.horizon]`` against the robot's climb limit
+  (``robot.*``): an impossible profile is refused (error naming the slope and the limit, exit
+  code 2); a holding torque outside ``actuator.*`` is warned about.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from pdsr_control.qos import STREAM_QOS
+from pdsr_control.ros_parameters import ParameterError, declare_parameters
+from rclpy.executors import ExternalShutdownException
+from rclpy.logging import get_logger
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from pdsr_msgs.msg import SlopeState
+from pdsr_sim import slope_profiles
+from pdsr_sim.robot_parameters import PARAMETER_SPECS as ROBOT_AND_ACTUATOR_SPECS
+from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
+from pdsr_sim.simulator import plant_spec
+from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile, validate_profile
+
+NODE_NAME = "slope_scheduler_node"
+NANOSECONDS = 1_000_000_000
+EXIT_OK = 0
+EXIT_BAD_PARAMETER = 2
+
+PARAMETER_SPECS = (slope_profiles.PARAMETER_SPECS + ROBOT_AND_ACTUATOR_SPECS
+                   + tuple(plant_spec(name) for name in ("plant.control_rate_hz", "plant.mode",
+                                                         "plant.horizon")))
+"""What this node declares: the profile, the robot (for the checks) and the time base."""
+
+
+class SlopeSchedulerNode(Node):
+    """The slope source (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        values = declare_parameters(self, PARAMETER_SPECS)
+        try:
+            robot = RobotParameters.from_parameters(values)
+            actuator = ActuatorLimits.from_parameters(values)
+            config = SlopeProfileConfig.from_parameters(values)
+            self._profile = make_slope_profile(config)
+            horizon = values["plant.horizon"]
+            warnings = validate_profile(self._profile, robot, actuator, horizon)
+        except (ValueError, OSError) as error:
+            raise ParameterError(
+                f"profile.* (profile.type '{values['profile.type']}'): {error}") from None
+        for warning in warnings:
+            self.get_logger().warn(warning)
+        self._rate = values["plant.control_rate_hz"]
+        self._period = 1.0 / self._rate
+        self._mode = values["plant.mode"]
+        self._publisher = self.create_publisher(SlopeState, "slope_state", STREAM_QOS)
+        self._msg = SlopeState()
+        self._last_sent = -1
+        self._last_clock_step: int | None = None
+        if self._mode == "lockstep":
+            self.create_subscription(Clock, "/clock", self._on_clock, STREAM_QOS)
+        else:
+            self._start = time.monotonic()
+            self.create_timer(1.0 / self._rate, self._on_timer)
+        low, high = self._profile.alpha_range(horizon)
+        self.get_logger().info(
+            f"{self._mode} slope '{config.type}' at {self._rate:g} Hz, alpha in "
+            f"[{low:.4f}, {high:.4f}] rad over {horizon:g} s (climb limit "
+            f"{robot.climb_limit:.4f} rad)")
+
+    def _publish_step(self, k: int) -> None:
+        sample = self._profile(k * self._period)  # t_k = k * Ts, as the plant computes it
+        msg = self._msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
+            round(k * NANOSECONDS / self._rate), NANOSECONDS)
+        msg.alpha = sample.alpha
+        msg.alpha_dot = sample.alpha_dot
+        msg.alpha_ddot = sample.alpha_ddot
+        self._publisher.publish(msg)
+
+    def _on_clock(self, msg: Clock) -> None:
+        ns = msg.clock.sec * NANOSECONDS + msg.clock.nanosec
+        k = round(ns * self._rate / NANOSECONDS)
+        if k == self._last_clock_step:  # the plant asks again: re-send
+            self._publish_step(k)
+            self._publish_step(k + 1)
+            return
+        self._last_clock_step = k
+        for step in range(max(self._last_sent + 1, k), k + 2):
+            self._publish_step(step)
+        self._last_sent = max(self._last_sent, k + 1)
+
+    def _on_timer(self) -> None:
+        self._publish_step(round((time.monotonic() - self._start) * self._rate))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the scheduler until Ctrl-C; return the exit code."""
+    rclpy.init(args=args)
+    node = None
+    code = EXIT_OK
+    try:
+        node = SlopeSchedulerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as error:
+        get_logger(NODE_NAME).fatal(f"refusing to start: {error}")
+        code = EXIT_BAD_PARAMETER
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

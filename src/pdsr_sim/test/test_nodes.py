@@ -1,0 +1,191 @@
+"""Node tests: plant_node and slope_scheduler_node as processes, a test-side controller here.
+
+Need the built workspace (``source scripts/env.sh``); skipped otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from pdsr_sim.disturbances import DisturbanceConfig
+from pdsr_sim.simulator import PlantConfig, PlantSimulator
+from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
+
+START_TIMEOUT_S = 20.0
+EXIT_TIMEOUT_S = 20.0
+LOCKSTEP_STEPS = 150
+HOLD_AT_SEQ = 40
+HOLD_S = 0.4
+NAN_AT_SEQ = 60
+STALE_AT_SEQ = 70
+COMMAND = 0.4
+SAFE_TORQUE = -0.2
+RATE_HZ = 1000.0
+
+
+class FakeController:
+    """A minimal controller: records plant_state and publishes torque_command on request."""
+
+    def __init__(self, context) -> None:
+        from pdsr_control.qos import STREAM_QOS
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        from pdsr_msgs.msg import PlantState, TorqueCommand
+
+        self._command_type = TorqueCommand
+        self.node = Node("test_controller", context=context)
+        self.states: list[tuple[float, object]] = []
+        self.node.create_subscription(PlantState, "plant_state",
+                                      lambda m: self.states.append((time.monotonic(), m)),
+                                      STREAM_QOS)
+        self.publisher = self.node.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_states(self, count: int, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while len(self.states) < count and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+        return len(self.states) >= count
+
+    def answer(self, state, torque: float) -> None:
+        msg = self._command_type()
+        msg.header.stamp = state.header.stamp
+        msg.state_seq = state.seq
+        msg.torque = torque
+        msg.torque_unsaturated = torque
+        self.publisher.publish(msg)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def _lockstep_torque(seq: int) -> float:
+    return math.nan if seq == NAN_AT_SEQ else COMMAND
+
+
+def test_lockstep_one_step_per_answer_nan_never_applied(ros_context, domain_id, start_node):
+    horizon = LOCKSTEP_STEPS / RATE_HZ
+    common = {"plant.horizon": horizon, "plant.control_rate_hz": RATE_HZ}
+    plant = start_node("plant_node", {**common, "plant.safe_torque": SAFE_TORQUE,
+                                      "disturbance.type": "none"}, domain_id)
+    start_node("slope_scheduler_node", common, domain_id)
+    controller = FakeController(ros_context)
+    try:
+        assert controller.wait_states(1, START_TIMEOUT_S), plant.output()
+        answered = 0
+        while answered < LOCKSTEP_STEPS:
+            assert controller.wait_states(answered + 1, 5.0), plant.output()
+            # Exactly one new state per answered state, and it is the next seq.
+            assert len(controller.states) == answered + 1
+            _, state = controller.states[answered]
+            assert state.seq == answered
+            if state.seq == HOLD_AT_SEQ:
+                controller.spin_for(HOLD_S)  # no answer -> no progress
+                assert len(controller.states) == answered + 1
+            if state.seq == STALE_AT_SEQ:
+                controller.answer(controller.states[answered - 1][1], 1.0)  # stale: ignored
+                controller.spin_for(0.05)
+                assert len(controller.states) == answered + 1
+            controller.answer(state, _lockstep_torque(state.seq))
+            answered += 1
+        assert plant.wait(EXIT_TIMEOUT_S) == 0, plant.output()
+        controller.spin_for(0.1)
+        assert len(controller.states) == LOCKSTEP_STEPS  # stopped at the horizon
+    finally:
+        controller.close()
+    assert "horizon" in plant.output()
+
+    # The same run offline: identical numbers (one source of truth for the physics).
+    sim = PlantSimulator(PlantConfig(safe_torque=SAFE_TORQUE, horizon=horizon,
+                                     disturbance=DisturbanceConfig(type="none")))
+    profile = make_slope_profile(SlopeProfileConfig())
+    for _, state in controller.states:
+        slope = profile(sim.t)
+        expected = sim.sample(slope)
+        assert state.header.stamp.sec * 1_000_000_000 + state.header.stamp.nanosec == round(
+            expected.t * 1e9)
+        for name in ("theta", "theta_dot", "phi", "phi_dot", "x", "alpha", "alpha_dot",
+                     "alpha_ddot", "applied_torque"):
+            assert getattr(state, name) == getattr(expected, name), (state.seq, name)
+        sim.step(_lockstep_torque(state.seq), slope)
+    applied = {state.seq: state.applied_torque for _, state in controller.states}
+    assert applied[NAN_AT_SEQ + 1] == SAFE_TORQUE  # the NaN was replaced by the safe torque
+    assert applied[NAN_AT_SEQ] == applied[NAN_AT_SEQ + 2] == COMMAND
+    assert all(math.isfinite(v) for v in applied.values())
+
+
+def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_id, start_node):
+    rate = 200.0
+    period = 1.0 / rate
+    timeout = 0.15
+    common = {"plant.mode": "realtime", "plant.control_rate_hz": rate, "plant.horizon": 30.0}
+    start_node("plant_node", {**common, "plant.command_timeout": timeout,
+                              "plant.safe_torque": SAFE_TORQUE}, domain_id)
+    start_node("slope_scheduler_node", common, domain_id)
+    controller = FakeController(ros_context)
+    try:
+        assert controller.wait_states(1, START_TIMEOUT_S)
+
+        def run(seconds: float, torque: float | None) -> float:
+            """Answer every new state with ``torque`` (None: stay silent) for ``seconds``;
+            return the wall time of the last answer."""
+            last = time.monotonic()
+            seen = len(controller.states)
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                controller.executor.spin_once(timeout_sec=0.002)
+                while torque is not None and seen < len(controller.states):
+                    controller.answer(controller.states[seen][1], torque)
+                    last = time.monotonic()
+                    seen += 1
+            return last
+
+        run(0.5, COMMAND)
+        assert controller.states[-1][1].applied_torque == COMMAND
+        stopped = run(0.0, COMMAND)
+        silent_from = len(controller.states)
+        stopped = max(stopped, time.monotonic())
+        run(timeout + 0.4, None)
+        silent = controller.states[silent_from:]
+        first_safe = next(t for t, s in silent if s.applied_torque == SAFE_TORQUE)
+        # Watchdog deadline: command_timeout plus one period (plus delivery slack).
+        assert first_safe - stopped <= timeout + period + 0.1, first_safe - stopped
+        assert first_safe - stopped >= timeout - 0.05, first_safe - stopped
+        assert silent[-1][1].applied_torque == SAFE_TORQUE
+        # Fresh but non-finite commands are rejected: still the safe torque.
+        run(0.3, math.nan)
+        assert all(s.applied_torque == SAFE_TORQUE for _, s in controller.states[-20:])
+        # Recovery.
+        run(0.3, COMMAND)
+        assert controller.states[-1][1].applied_torque == COMMAND
+        assert all(math.isfinite(s.applied_torque) for _, s in controller.states)
+    finally:
+        controller.close()
+
+
+@pytest.mark.parametrize("node,params,expected", [
+    ("plant_node", {"robot.shell_mass": -1.0}, "robot.shell_mass"),
+    ("plant_node", {"robot.pendulum_length": 0.2}, "robot.pendulum_length"),
+    ("plant_node", {"plant.mode": "fast"}, "plant.mode"),
+    ("plant_node", {"actuator.torque_min": 2.0}, "actuator.torque_min"),
+    ("slope_scheduler_node", {"profile.amplitude": 1.0}, "climb limit"),
+    ("slope_scheduler_node", {"profile.type": "zigzag"}, "profile.type"),
+    ("slope_scheduler_node", {"profile.type": "piecewise", "profile.file": "/nonexistent.csv"},
+     "profile.file"),
+])
+def test_bad_parameters_exit_nonzero_naming_the_parameter(domain_id, start_node, node, params,
+                                                          expected):
+    process = start_node(node, params, domain_id)
+    code = process.wait(EXIT_TIMEOUT_S)
+    assert code != 0
+    assert expected in process.output(), process.output()
