@@ -14,6 +14,9 @@
   <exec_depend>pdsr_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- PyPI only (pinned in requirements-python.txt): rosbags, mcap, mcap-ros2-support -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,0 +1,347 @@
+"""pdsr_plot: paper-style figures and metrics.json from one or more recorded runs.
+
+    pdsr_plot BAG [BAG ...] [--labels L ...] --out DIR [--limits LOW HIGH]
+              [--zoom START] [--zoom-width S] [--strict]
+
+BAG is a rosbag2 directory or a bare .mcap. Samples are joined on the plant's sequence number
+(``PlantState.seq == TorqueCommand.state_seq == ControllerState.state_seq``). Figures (one
+column per bag, side by side): ``output.png`` (theta and the desired output),
+``tracking_error.png``, ``control_input.png`` (with the torque limits), ``disturbance.png``
+(estimated vs reconstructed compound disturbance), ``position.png`` and ``control_zoom.png``.
+``metrics.json`` comes from :mod:`pdsr_control.metrics`: the metrics object itself for one bag,
+``{label: metrics}`` for several.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pdsr_bag.bag_io import BagError, BagReader
+
+DEFAULT_LIMITS = (-1.0, 1.5)
+PLANT = "pdsr_msgs/msg/PlantState"
+COMMAND = "pdsr_msgs/msg/TorqueCommand"
+CONTROLLER = "pdsr_msgs/msg/ControllerState"
+LIMIT_KEYS = (("actuator.torque_min", "actuator.torque_max"),
+              ("output.torque_min", "output.torque_max"))
+FIGURES = ("output", "tracking_error", "control_input", "disturbance", "position",
+           "control_zoom")
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+@dataclass
+class Run:
+    """One run's control samples, joined on seq."""
+
+    label: str
+    seq: np.ndarray
+    t: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    x: np.ndarray
+    applied_torque: np.ndarray
+    reference: np.ndarray
+    equilibrium: np.ndarray
+    torque: np.ndarray
+    torque_unsaturated: np.ndarray
+    disturbance_estimate: np.ndarray
+    drift: np.ndarray
+    input_gain: np.ndarray
+    virtual_control: np.ndarray
+    controller: str
+    limits: tuple[float, float]
+    limits_source: str
+    truncated: bool
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error theta - reference (the figure)."""
+        return self.theta - self.reference
+
+    @property
+    def equilibrium_error(self) -> np.ndarray:
+        """theta - theta_e(alpha) (the metrics' e_n; equals ``error`` without position hold)."""
+        return self.theta - self.equilibrium
+
+    def disturbance_reconstructed(self) -> tuple[np.ndarray, np.ndarray]:
+        """(t_n, D_n) with D_n = (theta_dot_{n+1} - theta_dot_n)/Ts - f_n - g_n u_n, where
+        u_n is the torque applied over [t_n, t_{n+1}] (PlantState_{n+1}.applied_torque) and
+        f, g are the controller model's drift and input gain. Only consecutive seqs are used.
+        Without saturation g_n u_n equals the law's virtual control v_r."""
+        if self.seq.size < 2:
+            return np.empty(0), np.empty(0)
+        consecutive = np.diff(self.seq) == 1
+        dt = np.diff(self.t)
+        ok = consecutive & (dt > 0)
+        accel = np.diff(self.theta_dot)[ok] / dt[ok]
+        index = np.nonzero(ok)[0]
+        applied = self.applied_torque[index + 1]
+        value = accel - self.drift[index] - self.input_gain[index] * applied
+        return self.t[index], value
+
+
+def _limits_from_bag(reader: BagReader) -> tuple[tuple[float, float], str] | None:
+    raw = reader.custom_data.get("pdsr_bag.parameters")
+    if not raw:
+        return None
+    try:
+        parameters = json.loads(raw)
+    except ValueError:
+        return None
+    for low_key, high_key in LIMIT_KEYS:
+        if low_key in parameters and high_key in parameters:
+            try:
+                return (float(parameters[low_key]), float(parameters[high_key])), "bag parameters"
+            except (TypeError, ValueError):
+                continue
+    return None
+
+
+def load_run(path: str, label: str, limits: tuple[float, float] | None, strict: bool) -> Run:
+    reader = BagReader(path, allow_truncated=not strict)
+    plants: dict[int, object] = {}
+    commands: dict[int, object] = {}
+    controls: dict[int, object] = {}
+    for item in reader.messages():
+        if item.msgtype == PLANT:
+            plants[int(item.message.seq)] = item.message
+        elif item.msgtype == COMMAND:
+            commands[int(item.message.state_seq)] = item.message
+        elif item.msgtype == CONTROLLER:
+            controls[int(item.message.state_seq)] = item.message
+    if reader.truncated:
+        print(f"pdsr_plot: warning: {path} is truncated (recording did not close); "
+              "using its complete part", file=sys.stderr)
+    missing = [name for name, got in (("PlantState", plants), ("TorqueCommand", commands),
+                                      ("ControllerState", controls)) if not got]
+    if missing:
+        raise BagError(f"{path}: no {', '.join(missing)} messages (not a pdsr run)")
+    seqs = sorted(set(plants) & set(commands) & set(controls))
+    if len(seqs) < 2:
+        raise BagError(f"{path}: fewer than two samples with PlantState, TorqueCommand and "
+                       "ControllerState of the same seq")
+    if limits is not None:
+        chosen, source = limits, "--limits"
+    else:
+        chosen, source = _limits_from_bag(reader) or (DEFAULT_LIMITS, "default")
+    p = [plants[s] for s in seqs]
+    c = [commands[s] for s in seqs]
+    k = [controls[s] for s in seqs]
+
+    def arr(values) -> np.ndarray:
+        return np.asarray(list(values), dtype=float)
+
+    return Run(
+        label=label,
+        seq=np.asarray(seqs, dtype=np.int64),
+        t=arr(m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in p),
+        theta=arr(m.theta for m in p),
+        theta_dot=arr(m.theta_dot for m in p),
+        x=arr(m.x for m in p),
+        applied_torque=arr(m.applied_torque for m in p),
+        reference=arr(m.reference for m in k),
+        # ControllerState.equilibrium (theta_e) is newer than some bags: fall back to reference.
+        equilibrium=arr(getattr(m, "equilibrium", m.reference) for m in k),
+        torque=arr(m.torque for m in c),
+        torque_unsaturated=arr(m.torque_unsaturated for m in c),
+        disturbance_estimate=arr(m.disturbance_estimate for m in k),
+        drift=arr(m.drift for m in k),
+        input_gain=arr(m.input_gain for m in k),
+        virtual_control=arr(m.virtual_control for m in k),
+        controller=str(k[0].controller),
+        limits=(float(chosen[0]), float(chosen[1])),
+        limits_source=source,
+        truncated=reader.truncated,
+    )
+
+
+def run_metrics(run: Run) -> dict:
+    from pdsr_control.metrics import compute_metrics
+
+    return compute_metrics(
+        run.t, run.equilibrium_error, run.torque, run.torque_unsaturated, run.x, None,
+        run.limits[0], run.limits[1],
+    )
+
+
+def _columns(runs: list[Run], title: str, ylabel: str, height: float = 3.2):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(runs), figsize=(5.6 * len(runs), height), sharey=True,
+                             squeeze=False, layout="constrained")
+    fig.suptitle(title)
+    for ax, run in zip(axes[0], runs, strict=True):
+        ax.set_title(f"{run.label}" + (" (truncated bag)" if run.truncated else ""))
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel(ylabel)
+    return fig, axes[0]
+
+
+def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_width: float) -> list:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+
+    def save(fig, name: str) -> None:
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+    fig, axes = _columns(runs, "Output theta and desired output theta_e", "angle [rad]")
+    for ax, run in zip(axes, runs, strict=True):
+        ax.plot(run.t, run.theta, label="theta (output)", lw=1.2)
+        ax.plot(run.t, run.reference, "--", label="desired output", lw=1.2)
+        if np.max(np.abs(run.equilibrium - run.reference)) > 1e-9:
+            ax.plot(run.t, run.equilibrium, ":", label="theta_e(alpha)", lw=1.0)
+        ax.legend(loc="best", fontsize=8)
+    save(fig, "output")
+
+    fig, axes = _columns(runs, "Tracking error e = theta - desired output", "e [rad]")
+    for ax, run in zip(axes, runs, strict=True):
+        ax.plot(run.t, run.error, lw=1.0, color="tab:red")
+        ax.axhline(0.0, color="k", lw=0.6)
+        inset = ax.inset_axes([0.45, 0.45, 0.52, 0.45])
+        inset.semilogy(run.t, np.maximum(np.abs(run.error), 1e-12), lw=0.6, color="tab:red")
+        inset.set_title("|e| (log)", fontsize=7)
+        inset.tick_params(labelsize=6)
+    save(fig, "tracking_error")
+
+    fig, axes = _columns(runs, "Control input u with the torque limits", "torque [N m]")
+    for ax, run in zip(axes, runs, strict=True):
+        ax.plot(run.t, run.torque_unsaturated, lw=0.6, color="tab:gray", alpha=0.7,
+                label="law output (unsaturated)")
+        ax.plot(run.t, run.torque, lw=0.9, label="u (command)")
+        low, high = run.limits
+        for value in (low, high):
+            ax.axhline(value, color="k", ls="--", lw=0.9)
+        ax.text(0.01, 0.02, f"limits [{low:g}, {high:g}] N m ({run.limits_source})",
+                transform=ax.transAxes, fontsize=7)
+        ax.legend(loc="upper right", fontsize=7)
+    low = min(min(run.limits[0], float(np.min(run.torque))) for run in runs)
+    high = max(max(run.limits[1], float(np.max(run.torque))) for run in runs)
+    span = max(high - low, 1e-6)
+    axes[0].set_ylim(low - 0.4 * span, high + 0.4 * span)  # shared y; the law may go far out
+    save(fig, "control_input")
+
+    fig, axes = _columns(
+        runs,
+        "Compound disturbance: estimate D_hat vs D reconstructed from the measured acceleration\n"
+        "D_n = (theta_dot[n+1] - theta_dot[n])/Ts - f_n - g_n u_n (controller model f, g; "
+        "u applied over the period)",
+        "D [rad/s^2]", height=3.6,
+    )
+    shown = []
+    for ax, run in zip(axes, runs, strict=True):
+        t_true, d_true = run.disturbance_reconstructed()
+        ax.plot(t_true, d_true, lw=0.8, label="D reconstructed", color="tab:green")
+        ax.plot(run.t, run.disturbance_estimate, lw=0.9, ls="--", label="D_hat (observer)",
+                color="tab:purple")
+        shown += [d_true[np.isfinite(d_true)], run.disturbance_estimate]
+        ax.legend(loc="best", fontsize=7)
+    values = np.concatenate(shown)
+    values = values[np.isfinite(values)]
+    if values.size:  # robust shared range: spikes of the finite difference do not squash it
+        low, high = np.percentile(values, [0.5, 99.5])
+        pad = 0.2 * max(high - low, 0.05)
+        axes[0].set_ylim(low - pad, high + pad)
+    save(fig, "disturbance")
+
+    fig, axes = _columns(runs, "Position along the plane x - x0", "x - x0 [m]")
+    for ax, run in zip(axes, runs, strict=True):
+        ax.plot(run.t, run.x - run.x[0], lw=1.2, color="tab:brown")
+        ax.axhline(0.0, color="k", lw=0.6)
+    save(fig, "position")
+
+    fig, axes = _columns(runs, f"Control input, {zoom_width:g} s zoom", "torque [N m]")
+    for ax, run in zip(axes, runs, strict=True):
+        start = _zoom_start(run, zoom_start, zoom_width)
+        window = (run.t >= start) & (run.t <= start + zoom_width)
+        ax.step(run.t[window], run.torque[window], where="post", lw=1.0, label="u (command)")
+        ax.plot(run.t[window], run.torque_unsaturated[window], ".", ms=3, color="tab:gray",
+                label="law output")
+        ax.set_xlim(start, start + zoom_width)
+        ax.legend(loc="best", fontsize=7)
+    save(fig, "control_zoom")
+    return written
+
+
+def _zoom_start(run: Run, requested: float | None, width: float) -> float:
+    first, last = float(run.t[0]), float(run.t[-1])
+    start = (first + 0.5 * (last - first)) if requested is None else requested
+    return max(first, min(start, last - width))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _ArgumentParser(prog="pdsr_plot", description=__doc__.split("\n\n")[0])
+    parser.add_argument("bags", nargs="+", help="rosbag2 directories or .mcap files")
+    parser.add_argument("--labels", nargs="+", default=None, help="one label per bag")
+    parser.add_argument("--out", required=True, help="output directory (created)")
+    parser.add_argument("--limits", nargs=2, type=float, default=None, metavar=("LOW", "HIGH"),
+                        help="torque limits [N m]; default: from the bag's recorded "
+                        "parameters, else -1 1.5")
+    parser.add_argument("--zoom", type=float, default=None, metavar="START",
+                        help="start of the control zoom [s] (default: middle of the run)")
+    parser.add_argument("--zoom-width", type=float, default=0.2, metavar="S")
+    parser.add_argument("--strict", action="store_true",
+                        help="refuse truncated bags instead of using their complete part")
+    return parser
+
+
+def main(args=None) -> int:
+    options = build_parser().parse_args(args if args is not None else sys.argv[1:])
+    labels = options.labels or [Path(bag.rstrip("/")).name for bag in options.bags]
+    if len(labels) != len(options.bags):
+        print(f"pdsr_plot: error: {len(options.bags)} bags but {len(labels)} labels",
+              file=sys.stderr)
+        return 2
+    if options.limits and not options.limits[0] < options.limits[1]:
+        print("pdsr_plot: error: --limits LOW HIGH needs LOW < HIGH", file=sys.stderr)
+        return 2
+    if not (options.zoom_width > 0 and math.isfinite(options.zoom_width)):
+        print("pdsr_plot: error: --zoom-width must be positive", file=sys.stderr)
+        return 2
+    try:
+        runs = [load_run(bag, label, tuple(options.limits) if options.limits else None,
+                         options.strict) for bag, label in zip(options.bags, labels, strict=True)]
+        metrics = {run.label: run_metrics(run) for run in runs}
+    except BagError as error:
+        print(f"pdsr_plot: error: {error}", file=sys.stderr)
+        return 1
+    except ValueError as error:
+        print(f"pdsr_plot: error: metrics: {error}", file=sys.stderr)
+        return 1
+    out = Path(options.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(f"pdsr_plot: error: cannot create {out}: {error.strerror}", file=sys.stderr)
+        return 1
+    from pdsr_control.metrics import write_metrics
+
+    written = make_figures(runs, out, options.zoom, options.zoom_width)
+    write_metrics(out / "metrics.json", metrics[runs[0].label] if len(runs) == 1 else metrics)
+    for path in written:
+        print(path)
+    print(out / "metrics.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,48 @@
+"""bag_player replays a bag into a fresh subscriber: every message, in order, on time."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from pdsr_bag_testing import TEST_DIR, executable
+from test_bag_io import write_bag
+
+
+def test_replay_into_a_fresh_subscriber(tmp_path, processes):
+    count = 400  # 2 topics, 10 ms apart: 4 s of recording, replayed at --rate 2
+    bag = tmp_path / "bag"
+    write_bag(bag, count=count, command_reliable=True)  # the subscriber is reliable
+    received_path = tmp_path / "received.json"
+    subscriber = processes("subscriber", [
+        sys.executable, str(TEST_DIR / "stream_subscriber.py"), "--expect", str(2 * count),
+        "--out", str(received_path)], 232)
+    assert subscriber.wait_for_output("stream_subscriber: ready", timeout=20)
+    player = processes("player", [executable("bag_player"), str(bag), "--rate", "2",
+                                  "--wait-for-subscribers", "1"], 232)
+    assert player.wait_for_output("replaying", timeout=20), player.output()
+    started = time.monotonic()
+    assert player.wait(timeout=30) == 0, player.output()
+    elapsed = time.monotonic() - started
+    assert subscriber.wait(timeout=10) == 0, subscriber.output()
+    received = json.loads(received_path.read_text())
+    plants = [(seq, value) for topic, seq, value in received if topic == "/plant_state"]
+    commands = [(seq, value) for topic, seq, value in received if topic == "/torque_command"]
+    assert plants == [(i, 2.0 + i) for i in range(count)]
+    assert commands == [(i, 1.0 - i) for i in range(count)]
+    # recorded timing: 3.99 s of bag at rate 2 is about 2 s of replay
+    assert 1.8 < elapsed < 4.0, elapsed
+
+
+def test_topic_filter_and_unknown_topic(tmp_path):
+    import subprocess
+
+    from pdsr_bag_testing import ros_env
+
+    bag = tmp_path / "bag"
+    write_bag(bag, count=5)
+    result = subprocess.run([executable("bag_player"), str(bag), "--topics", "/nope"],
+                            env=ros_env(105), capture_output=True, text=True, timeout=30)
+    assert result.returncode == 1
+    assert result.stderr.strip() == "bag_player: error: topics not in the bag: /nope"

@@ -1,0 +1,139 @@
+"""pdsr_plot on synthetic bags with known trajectories: figures, metrics.json, D reconstruction."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+from matplotlib.image import imread
+from pdsr_bag.bag_io import BagWriter, make_qos, make_typestore
+from pdsr_bag_testing import executable, ros_env
+
+TS = 0.001
+N = 3000
+METRIC_KEYS = [  # issue 4, exactly
+    "settling_time_1e-2", "settling_time_1e-3", "rms_error_after_1s", "max_abs_error_after_2s",
+    "mean_error_after_2s", "control_total_variation", "control_variation_rate_after_2s",
+    "saturated_fraction", "u_min", "u_max", "final_position_offset", "duration",
+]
+
+
+def unsaturated(t: float) -> float:
+    return 2.0 * np.sin(2 * np.pi * t)
+
+
+def make(cls, **values):
+    """``cls(**values)`` with every other field 0.0 (messages may gain float fields)."""
+    import dataclasses
+
+    for item in dataclasses.fields(cls):
+        values.setdefault(item.name, 0.0)
+    return cls(**values)
+
+
+def write_run(path, parameters: dict | None = None, skip_command_of: int = -1) -> None:
+    ts = make_typestore()
+    T = ts.types
+    with BagWriter(path, ts) as writer:
+        plant = writer.add_topic("/plant_state", "pdsr_msgs/msg/PlantState", [make_qos()])
+        command = writer.add_topic("/torque_command", "pdsr_msgs/msg/TorqueCommand", [make_qos()])
+        control = writer.add_topic("/controller_state", "pdsr_msgs/msg/ControllerState",
+                                   [make_qos()])
+        if parameters is not None:
+            writer.set_custom_data("pdsr_bag.parameters", json.dumps(parameters))
+        for n in range(N):
+            t = n * TS
+            ns = n * 1_000_000
+            header = T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                frame_id="")
+            theta = 0.2 + 0.1 * np.exp(-t / 0.2)
+            writer.write(plant, ns, bytes(ts.serialize_cdr(T["pdsr_msgs/msg/PlantState"](
+                header=header, seq=n, theta=theta, theta_dot=0.5 * t, alpha=0.0, alpha_dot=0.0,
+                alpha_ddot=0.0, phi=0.0, phi_dot=0.0, x=3.0 + 0.5 * t, applied_torque=0.05),
+                "pdsr_msgs/msg/PlantState")))
+            u = unsaturated(t)
+            if n != skip_command_of:
+                writer.write(command, ns + 1, bytes(ts.serialize_cdr(
+                    T["pdsr_msgs/msg/TorqueCommand"](header=header, state_seq=n,
+                                                     torque=float(np.clip(u, -1.0, 1.5)),
+                                                     torque_unsaturated=u),
+                    "pdsr_msgs/msg/TorqueCommand")))
+            writer.write(control, ns + 2, bytes(ts.serialize_cdr(
+                make(
+                    T["pdsr_msgs/msg/ControllerState"],
+                    header=header, state_seq=n, controller="tsmc", reference=0.2, equilibrium=0.2,
+                    reference_dot=0.0, reference_ddot=0.0, error=theta - 0.2, error_dot=0.0,
+                    s1=0.0, s2=0.0, observer_z=0.0, observer_s=0.0, disturbance_estimate=0.3,
+                    drift=0.1, input_gain=2.0, virtual_control=0.0,
+                    observer_reset=n == 0),
+                "pdsr_msgs/msg/ControllerState")))
+
+
+def run_plot(*args: str):
+    return subprocess.run([executable("pdsr_plot"), *args], env=ros_env(104),
+                          capture_output=True, text=True, timeout=90)
+
+
+def test_one_bag_figures_and_metrics(tmp_path):
+    bag = tmp_path / "tsmc"
+    write_run(bag)
+    out = tmp_path / "plots"
+    result = run_plot(str(bag), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    for name in ("output", "tracking_error", "control_input", "disturbance", "position",
+                 "control_zoom"):
+        image = imread(out / f"{name}.png")
+        assert image.shape[0] > 200 and image.shape[1] > 400, name
+        assert image[..., :3].std() > 0.05, name  # not blank
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert list(metrics) == METRIC_KEYS
+    t = np.arange(N) * TS
+    u = unsaturated(t)
+    assert metrics["u_min"] == -1.0 and metrics["u_max"] == 1.5
+    assert abs(metrics["duration"] - (N - 1) * TS) < 1e-9
+    assert abs(metrics["final_position_offset"] - 0.5 * (N - 1) * TS) < 1e-9
+    assert metrics["saturated_fraction"] == np.mean((u < -1.0) | (u > 1.5))
+    # e = 0.1 exp(-t/0.2) < 1e-2 from t > 0.2 ln 10 = 0.4605 s
+    assert abs(metrics["settling_time_1e-2"] - 0.461) < 1.5e-3
+
+
+def test_reconstructed_disturbance(tmp_path):
+    """theta_dot grows by 0.5 rad/s^2, f = 0.1, g = 2, applied u = 0.05: D = 0.5 - 0.1 - 0.1."""
+    from pdsr_bag.plot import load_run
+
+    bag = tmp_path / "run"
+    write_run(bag, skip_command_of=1000)
+    run = load_run(str(bag), "x", None, strict=False)
+    assert run.seq.size == N - 1 and 1000 not in run.seq
+    _t, d = run.disturbance_reconstructed()
+    assert d.size == N - 3  # no difference across the missing seq 1000
+    np.testing.assert_allclose(d, 0.3, atol=1e-9)
+    assert run.limits == (-1.0, 1.5) and run.limits_source == "default"
+
+
+def test_two_bags_side_by_side_with_recorded_limits(tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b.mcap"
+    write_run(first)
+    write_run(tmp_path / "b_dir", parameters={"actuator.torque_min": -0.5,
+                                               "actuator.torque_max": 0.5})
+    (tmp_path / "b_dir" / "b_dir.mcap").rename(second)  # a bare .mcap: no metadata.yaml
+    write_run(tmp_path / "c", parameters={"actuator.torque_min": -0.5,
+                                          "actuator.torque_max": 0.5})
+    out = tmp_path / "cmp"
+    result = run_plot(str(first), str(tmp_path / "c"), "--labels", "TSMC", "SMC",
+                      "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics) == {"TSMC", "SMC"}
+    u = unsaturated(np.arange(N) * TS)
+    assert metrics["TSMC"]["saturated_fraction"] == np.mean((u < -1.0) | (u > 1.5))
+    assert metrics["SMC"]["saturated_fraction"] == np.mean((u < -0.5) | (u > 0.5))
+    wide = imread(out / "output.png")
+    single = run_plot(str(second), "--out", str(tmp_path / "single"))
+    assert single.returncode == 0, single.stderr
+    narrow = imread(tmp_path / "single" / "output.png")
+    assert wide.shape[1] > 1.7 * narrow.shape[1]
+    # --limits overrides; a label count mismatch is a one-line error
+    assert run_plot(str(first), "--labels", "A", "B", "--out", str(out)).returncode != 0
