@@ -1,19 +1,20 @@
 # Simulated plant (pdsr_sim.simulator.PlantConfig, pdsr_sim.disturbances.DisturbanceConfig).
 /**:
   ros__parameters:
+    # Run-wide (top level; the controller, the slope scheduler and the scripts use these names).
+    control_rate_hz: 1000.0    # [Hz] one PlantState per period (tsmc.yaml sets the same key)
+    horizon: 80.0              # [s] the plant stops by itself here
+    mode: lockstep             # lockstep | realtime
+    min_subscribers: 1         # plant_state subscribers to wait for before step 0
     plant:
       model_variant: full      # full (corrected) | paper (eqs 12-13 as printed) | reduced (eqs 34-35)
-      control_rate_hz: 1000.0  # [Hz] one PlantState per period
       substeps: 10             # RK4 substeps per period (1e-4 s at 1 kHz)
       initial_theta: 0.0       # [rad]
       initial_theta_dot: 0.0   # [rad/s]
       initial_phi: 0.0         # [rad]
       initial_phi_dot: 0.0     # [rad/s]
-      horizon: 80.0            # [s] the plant stops by itself here
-      mode: lockstep           # lockstep | realtime
       command_timeout: 0.1     # [s] realtime watchdog
       safe_torque: 0.0         # [N m] applied without a valid fresh command
-      min_subscribers: 1       # plant_state subscribers to wait for before step 0
     disturbance:
       type: paper              # paper | none | constant | sinusoid
       injection: matched       # matched: motor torque d / g(theta) | theta: theta-only force

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pdsr_control.parameter_spec import ParameterSpec
 
 PARAMETERS_KEY = "ros__parameters"
 
@@ -78,3 +79,15 @@ def load_parameter_files(paths: Iterable[str | Path]) -> dict[str, Any]:
     for path in paths:
         merged.update(load_parameter_file(path))
     return merged
+
+
+def check_unknown_parameters(values: Mapping[str, Any], specs: Iterable[ParameterSpec],
+                             prefixes: tuple[str, ...]) -> None:
+    """Raise ``ValueError`` for a key with one of ``prefixes`` that no spec names (a typo in a
+    config file would otherwise be silently ignored). Other keys belong to other nodes."""
+    known = {spec.name for spec in specs}
+    unknown = sorted(k for k in values if k.startswith(prefixes) and k not in known)
+    if unknown:
+        owned = sorted(k for k in known if k.startswith(prefixes))
+        raise ValueError(f"unknown parameter(s) {', '.join(repr(k) for k in unknown)} "
+                         f"(known: {', '.join(owned)})")

@@ -7,19 +7,19 @@
   (rosgraph_msgs/Clock: the plant is the simulation-time source) and ``/diagnostics`` (once a
   second, wall clock). Subscribes ``torque_command`` and ``slope_state``. QoS
   ``pdsr_control.qos.STREAM_QOS``; relative names.
-- ``plant.mode: lockstep`` (default; docs/architecture.md): publish ``/clock = t_n``; once the
+- ``mode: lockstep`` (default; docs/architecture.md): publish ``/clock = t_n``; once the
   slope for ``t_n`` is there publish ``PlantState(seq=n)``; on the command with
   ``state_seq == n`` integrate one period and go on. Before step 0 it waits for
-  ``plant.min_subscribers`` subscribers of ``plant_state`` and a ``torque_command`` publisher.
+  ``min_subscribers`` subscribers of ``plant_state`` and a ``torque_command`` publisher.
   If nothing arrives for ``LOCKSTEP_RESEND_PERIOD_S`` it re-publishes ``/clock`` (missing slope)
   or the state (missing command) once per period of that length, so a message lost while
   discovery was still matching cannot deadlock the run.
-- ``plant.mode: realtime``: wall-clock timer at the control rate; the latest command and slope
+- ``mode: realtime``: wall-clock timer at the control rate; the latest command and slope
   are held; the watchdog applies ``plant.safe_torque`` when the newest valid command is older
   than ``plant.command_timeout`` (logged once, and once more on recovery).
 - Non-finite commands are never applied (the safe torque is, and they are counted).
 - A slope sample beyond the robot's climb limit stops the node with an error (exit code 1).
-- Stops by itself at ``plant.horizon`` (log, exit code 0). A bad parameter: error naming it,
+- Stops by itself at ``horizon`` (log, exit code 0). A bad parameter: error naming it,
   exit code 2.
 """
 

@@ -15,6 +15,7 @@ from typing import Any
 from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
 
 from pdsr_sim import disturbances
+from pdsr_sim.config_files import check_unknown_parameters
 from pdsr_sim.disturbances import DisturbanceConfig, make_disturbance
 from pdsr_sim.integrator import rk4_period
 from pdsr_sim.plant_model import (
@@ -67,10 +68,10 @@ class PlantConfig:
             raise ValueError(f"parameter 'plant.model_variant' = {self.model_variant!r} is not one "
                              f"of {', '.join(MODEL_VARIANTS)}")
         if self.mode not in MODES:
-            raise ValueError(f"parameter 'plant.mode' = {self.mode!r} is not one of "
+            raise ValueError(f"parameter 'mode' = {self.mode!r} is not one of "
                              f"{', '.join(MODES)}")
-        for name, value in (("plant.control_rate_hz", self.control_rate_hz),
-                            ("plant.horizon", self.horizon),
+        for name, value in (("control_rate_hz", self.control_rate_hz),
+                            ("horizon", self.horizon),
                             ("plant.command_timeout", self.command_timeout)):
             if not math.isfinite(value) or value <= 0.0:
                 raise ValueError(f"parameter '{name}' must be finite and > 0, got {value!r}")
@@ -78,7 +79,7 @@ class PlantConfig:
             raise ValueError(f"parameter 'plant.substeps' must be >= 1, got {self.substeps!r}")
         if self.min_subscribers < 0:
             raise ValueError(
-                f"parameter 'plant.min_subscribers' must be >= 0, got {self.min_subscribers!r}")
+                f"parameter 'min_subscribers' must be >= 0, got {self.min_subscribers!r}")
         for name, value in (("plant.initial_theta", self.initial_theta),
                             ("plant.initial_theta_dot", self.initial_theta_dot),
                             ("plant.initial_phi", self.initial_phi),
@@ -101,21 +102,27 @@ class PlantConfig:
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
         """Build from a flat parameter mapping (``robot.*``, ``actuator.*``, ``disturbance.*``,
         ``plant.*``); missing keys take the defaults; raises ``ValueError`` naming a bad one."""
+        check_unknown_parameters(values, PARAMETER_SPECS, OWNED_PREFIXES)
         v = resolve_parameters(PLANT_PARAMETER_SPECS, values)
         return cls(
             robot=RobotParameters.from_parameters(values),
             actuator=ActuatorLimits.from_parameters(values),
             disturbance=DisturbanceConfig.from_parameters(values),
-            **{spec.name.removeprefix("plant."): v[spec.name] for spec in PLANT_PARAMETER_SPECS},
+            **{_field_name(spec.name): v[spec.name] for spec in PLANT_PARAMETER_SPECS},
         )
+
+
+def _field_name(parameter: str) -> str:
+    return parameter.removeprefix("plant.")
 
 
 PLANT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec("plant.model_variant", DEFAULT_MODEL_VARIANT,
                   "full: corrected model; paper: eqs 12-13 as printed; reduced: eqs 34-35", "",
                   choices=MODEL_VARIANTS, read_only=True),
-    ParameterSpec("plant.control_rate_hz", DEFAULT_CONTROL_RATE_HZ,
-                  "control rate (one PlantState per period)", "Hz", min_value=0.0,
+    ParameterSpec("control_rate_hz", DEFAULT_CONTROL_RATE_HZ,
+                  "control rate (one PlantState per period; shared with the controller)", "Hz",
+                  min_value=0.0,
                   min_exclusive=True, read_only=True),
     ParameterSpec("plant.substeps", DEFAULT_SUBSTEPS, "RK4 substeps per control period", "",
                   min_value=1, read_only=True),
@@ -124,21 +131,26 @@ PLANT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
                   read_only=True),
     ParameterSpec("plant.initial_phi", 0.0, "initial shell rotation", "rad", read_only=True),
     ParameterSpec("plant.initial_phi_dot", 0.0, "initial shell rate", "rad/s", read_only=True),
-    ParameterSpec("plant.horizon", DEFAULT_HORIZON, "simulated duration; the plant stops there",
+    ParameterSpec("horizon", DEFAULT_HORIZON, "simulated duration; the plant stops there",
                   "s", min_value=0.0, min_exclusive=True, read_only=True),
     ParameterSpec("plant.command_timeout", DEFAULT_COMMAND_TIMEOUT,
                   "realtime watchdog: older commands are replaced by the safe torque", "s",
                   min_value=0.0, min_exclusive=True, read_only=True),
     ParameterSpec("plant.safe_torque", DEFAULT_SAFE_TORQUE,
                   "torque applied without a valid fresh command", "N m", read_only=True),
-    ParameterSpec("plant.mode", "lockstep",
+    ParameterSpec("mode", "lockstep",
                   "lockstep: advance on each answered state; realtime: wall-clock timer", "",
                   choices=MODES, read_only=True),
-    ParameterSpec("plant.min_subscribers", DEFAULT_MIN_SUBSCRIBERS,
+    ParameterSpec("min_subscribers", DEFAULT_MIN_SUBSCRIBERS,
                   "plant_state subscribers to wait for before step 0", "", min_value=0,
                   read_only=True),
 )
-"""Specs of the ``plant.*`` parameters (config/plant.yaml)."""
+"""Specs of the plant's own parameters (config/plant.yaml). ``control_rate_hz``, ``mode``,
+``horizon`` and ``min_subscribers`` are run-wide (top level: the controller, the slope scheduler
+and scripts/run_scenario.sh use the same names); the rest is under ``plant.*``."""
+
+OWNED_PREFIXES: tuple[str, ...] = ("robot.", "actuator.", "disturbance.", "plant.")
+"""Parameter namespaces that belong to the plant alone (unknown keys there are refused)."""
 
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     ROBOT_AND_ACTUATOR_SPECS + disturbances.PARAMETER_SPECS + PLANT_PARAMETER_SPECS
@@ -147,7 +159,7 @@ PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
 
 
 def plant_spec(name: str) -> ParameterSpec:
-    """The ``plant.*`` spec called ``name`` (other nodes declare e.g. plant.mode from it)."""
+    """The plant spec called ``name`` (other nodes declare e.g. ``mode`` from it)."""
     for spec in PLANT_PARAMETER_SPECS:
         if spec.name == name:
             return spec

@@ -26,6 +26,7 @@ from typing import Any
 
 from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
 
+from pdsr_sim.config_files import check_unknown_parameters
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
 
 PROFILE_TYPES: tuple[str, ...] = ("constant", "sine", "step", "ramp", "piecewise")
@@ -88,6 +89,7 @@ class SlopeProfileConfig:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> SlopeProfileConfig:
         """Build from a flat ``{"profile.type": ..., ...}`` mapping (missing -> defaults)."""
+        check_unknown_parameters(values, PARAMETER_SPECS, ("profile.",))
         v = resolve_parameters(PARAMETER_SPECS, values)
         return cls(**{spec.name.removeprefix("profile."): v[spec.name] for spec in PARAMETER_SPECS})
 

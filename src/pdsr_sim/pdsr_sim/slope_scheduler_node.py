@@ -3,14 +3,14 @@
 ``slope_scheduler_node --ros-args --params-file config/robot.yaml ... --params-file
 config/slope.yaml``
 
-- ``plant.mode: lockstep``: driven by ``/clock``. On ``/clock = t`` it computes
+- ``mode: lockstep``: driven by ``/clock``. On ``/clock = t`` it computes
   ``k = round(t / Ts)`` and publishes the samples for steps ``k`` and ``k + 1`` that it has not
   sent yet (one step ahead, so the slope is off the critical path), each evaluated at
   ``k * Ts`` and stamped with it. A repeated ``/clock`` for the same ``k`` (the plant asking
   again) re-sends both.
-- ``plant.mode: realtime``: a wall-clock timer at ``plant.control_rate_hz``; each tick
+- ``mode: realtime``: a wall-clock timer at ``control_rate_hz``; each tick
   publishes the profile at the elapsed wall time since start, rounded to the step grid.
-- At start the profile is checked over ``[0, plant.horizon]`` against the robot's climb limit
+- At start the profile is checked over ``[0, horizon]`` against the robot's climb limit
   (``robot.*``): an impossible profile is refused (error naming the slope and the limit, exit
   code 2); a holding torque outside ``actuator.*`` is warned about.
 """
@@ -41,8 +41,8 @@ EXIT_OK = 0
 EXIT_BAD_PARAMETER = 2
 
 PARAMETER_SPECS = (slope_profiles.PARAMETER_SPECS + ROBOT_AND_ACTUATOR_SPECS
-                   + tuple(plant_spec(name) for name in ("plant.control_rate_hz", "plant.mode",
-                                                         "plant.horizon")))
+                   + tuple(plant_spec(name) for name in ("control_rate_hz", "mode",
+                                                         "horizon")))
 """What this node declares: the profile, the robot (for the checks) and the time base."""
 
 
@@ -57,16 +57,16 @@ class SlopeSchedulerNode(Node):
             actuator = ActuatorLimits.from_parameters(values)
             config = SlopeProfileConfig.from_parameters(values)
             self._profile = make_slope_profile(config)
-            horizon = values["plant.horizon"]
+            horizon = values["horizon"]
             warnings = validate_profile(self._profile, robot, actuator, horizon)
         except (ValueError, OSError) as error:
             raise ParameterError(
                 f"profile.* (profile.type '{values['profile.type']}'): {error}") from None
         for warning in warnings:
             self.get_logger().warn(warning)
-        self._rate = values["plant.control_rate_hz"]
+        self._rate = values["control_rate_hz"]
         self._period = 1.0 / self._rate
-        self._mode = values["plant.mode"]
+        self._mode = values["mode"]
         self._publisher = self.create_publisher(SlopeState, "slope_state", STREAM_QOS)
         self._msg = SlopeState()
         self._last_sent = -1

@@ -23,6 +23,7 @@ STALE_AT_SEQ = 70
 COMMAND = 0.4
 SAFE_TORQUE = -0.2
 RATE_HZ = 1000.0
+DELIVERY_SLACK_S = 0.2
 
 
 class FakeController:
@@ -75,7 +76,7 @@ def _lockstep_torque(seq: int) -> float:
 
 def test_lockstep_one_step_per_answer_nan_never_applied(ros_context, domain_id, start_node):
     horizon = LOCKSTEP_STEPS / RATE_HZ
-    common = {"plant.horizon": horizon, "plant.control_rate_hz": RATE_HZ}
+    common = {"horizon": horizon, "control_rate_hz": RATE_HZ}
     plant = start_node("plant_node", {**common, "plant.safe_torque": SAFE_TORQUE,
                                       "disturbance.type": "none"}, domain_id)
     start_node("slope_scheduler_node", common, domain_id)
@@ -128,7 +129,7 @@ def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_
     rate = 200.0
     period = 1.0 / rate
     timeout = 0.15
-    common = {"plant.mode": "realtime", "plant.control_rate_hz": rate, "plant.horizon": 30.0}
+    common = {"mode": "realtime", "control_rate_hz": rate, "horizon": 30.0}
     start_node("plant_node", {**common, "plant.command_timeout": timeout,
                               "plant.safe_torque": SAFE_TORQUE}, domain_id)
     start_node("slope_scheduler_node", common, domain_id)
@@ -158,8 +159,9 @@ def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_
         run(timeout + 0.4, None)
         silent = controller.states[silent_from:]
         first_safe = next(t for t, s in silent if s.applied_torque == SAFE_TORQUE)
-        # Watchdog deadline: command_timeout plus one period (plus delivery slack).
-        assert first_safe - stopped <= timeout + period + 0.1, first_safe - stopped
+        # Watchdog deadline: command_timeout plus one period, plus slack for DDS delivery and
+        # the VM's own stalls (up to ~150 ms measured on these machines).
+        assert first_safe - stopped <= timeout + period + DELIVERY_SLACK_S, first_safe - stopped
         assert first_safe - stopped >= timeout - 0.05, first_safe - stopped
         assert silent[-1][1].applied_torque == SAFE_TORQUE
         # Fresh but non-finite commands are rejected: still the safe torque.
@@ -176,7 +178,7 @@ def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_
 @pytest.mark.parametrize("node,params,expected", [
     ("plant_node", {"robot.shell_mass": -1.0}, "robot.shell_mass"),
     ("plant_node", {"robot.pendulum_length": 0.2}, "robot.pendulum_length"),
-    ("plant_node", {"plant.mode": "fast"}, "plant.mode"),
+    ("plant_node", {"mode": "fast"}, "mode"),
     ("plant_node", {"actuator.torque_min": 2.0}, "actuator.torque_min"),
     ("slope_scheduler_node", {"profile.amplitude": 1.0}, "climb limit"),
     ("slope_scheduler_node", {"profile.type": "zigzag"}, "profile.type"),

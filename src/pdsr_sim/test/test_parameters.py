@@ -67,9 +67,9 @@ def test_from_parameters_validates_through_specs():
 
 @pytest.mark.parametrize("values,name", [
     ({"plant.model_variant": "exact"}, "plant.model_variant"),
-    ({"plant.control_rate_hz": 0.0}, "plant.control_rate_hz"),
+    ({"control_rate_hz": 0.0}, "control_rate_hz"),
     ({"plant.substeps": 0}, "plant.substeps"),
-    ({"plant.mode": "fast"}, "plant.mode"),
+    ({"mode": "fast"}, "mode"),
     ({"disturbance.type": "wind"}, "disturbance.type"),
     ({"disturbance.injection": "phi"}, "disturbance.injection"),
     ({"actuator.torque_min": 2.0}, "actuator.torque_min"),
@@ -78,6 +78,15 @@ def test_from_parameters_validates_through_specs():
 def test_plant_config_from_parameters_names_bad_parameter(values, name):
     with pytest.raises(ValueError, match=name.replace(".", r"\.")):
         PlantConfig.from_parameters(values)
+
+
+def test_unknown_keys_in_owned_namespaces_are_refused():
+    with pytest.raises(ValueError, match=r"unknown parameter\(s\) 'plant\.horizon'"):
+        PlantConfig.from_parameters({"plant.horizon": 3.0})  # it is the run-wide 'horizon'
+    with pytest.raises(ValueError, match=r"'robot\.mass'"):
+        PlantConfig.from_parameters({"robot.mass": 3.0})
+    # Keys of other nodes pass.
+    assert PlantConfig.from_parameters({"tsmc.k": 1.0, "horizon": 2}).horizon == 2.0
 
 
 def test_plant_config_defaults_and_overrides():
