@@ -179,9 +179,9 @@ def run_metrics(run: Run) -> dict:
 def _columns(runs: list[Run], title: str, ylabel: str, height: float = 3.2):
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(runs), figsize=(5.6 * len(runs), height), sharey=True,
+    fig, axes = plt.subplots(1, len(runs), figsize=(max(8.0, 5.6 * len(runs)), height), sharey=True,
                              squeeze=False, layout="constrained")
-    fig.suptitle(title)
+    fig.suptitle(title, fontsize=10 if "\n" in title else 12)
     for ax, run in zip(axes[0], runs, strict=True):
         ax.set_title(f"{run.label}" + (" (truncated bag)" if run.truncated else ""))
         ax.set_xlabel("t [s]")
@@ -242,17 +242,24 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
 
     fig, axes = _columns(
         runs,
-        "Compound disturbance: estimate D_hat vs D reconstructed from the measured acceleration\n"
-        "D_n = (theta_dot[n+1] - theta_dot[n])/Ts - f_n - g_n u_n (controller model f, g; "
-        "u applied over the period)",
+        "Compound disturbance: observer D_hat vs D reconstructed from measured acceleration\n"
+        "D_n = (theta_dot[n+1] - theta_dot[n])/Ts - f_n - g_n u_n  (controller's f, g; applied u)",
         "D [rad/s^2]", height=3.6,
     )
     shown = []
     for ax, run in zip(axes, runs, strict=True):
         t_true, d_true = run.disturbance_reconstructed()
-        ax.plot(t_true, d_true, lw=0.8, label="D reconstructed", color="tab:green")
-        ax.plot(run.t, run.disturbance_estimate, lw=0.9, ls="--", label="D_hat (observer)",
+        ax.plot(run.t, run.disturbance_estimate, lw=0.5, alpha=0.45, label="D_hat (observer)",
                 color="tab:purple")
+        ax.plot(t_true, d_true, lw=0.8, alpha=0.8, label="D reconstructed", color="tab:green")
+        window = max(1, round(0.02 / max(float(np.median(np.diff(run.t))), 1e-9)))
+        if window > 1 and run.disturbance_estimate.size > window:  # chattering: show the mean
+            kernel = np.ones(window) / window
+            ax.plot(run.t[window - 1:], np.convolve(run.disturbance_estimate, kernel, "valid"),
+                    lw=1.2, color="k", label="D_hat, 20 ms mean")
+            if d_true.size > window:
+                ax.plot(t_true[window - 1:], np.convolve(d_true, kernel, "valid"), lw=1.2,
+                        color="tab:orange", label="D reconstructed, 20 ms mean")
         shown += [d_true[np.isfinite(d_true)], run.disturbance_estimate]
         ax.legend(loc="best", fontsize=7)
     values = np.concatenate(shown)
