@@ -134,6 +134,6 @@ def test_two_bags_side_by_side_with_recorded_limits(tmp_path):
     single = run_plot(str(second), "--out", str(tmp_path / "single"))
     assert single.returncode == 0, single.stderr
     narrow = imread(tmp_path / "single" / "output.png")
-    assert wide.shape[1] > 1.7 * narrow.shape[1]
+    assert wide.shape[1] > 1.3 * narrow.shape[1]  # two columns (one column is at least 8 in)
     # --limits overrides; a label count mismatch is a one-line error
     assert run_plot(str(first), "--labels", "A", "B", "--out", str(out)).returncode != 0
