@@ -19,8 +19,9 @@
   than ``plant.command_timeout`` (logged once, and once more on recovery).
 - Non-finite commands are never applied (the safe torque is, and they are counted).
 - A slope sample beyond the robot's climb limit stops the node with an error (exit code 1).
-- Stops by itself at ``horizon`` (log, exit code 0). A bad parameter: error naming it,
-  exit code 2.
+- Stops by itself at ``horizon`` after publishing the state at the horizon (seq
+  ``round(horizon * rate)``: a run has that many periods plus one samples; log, exit 0).
+  A bad parameter: error naming it, exit code 2.
 """
 
 from __future__ import annotations
@@ -230,9 +231,6 @@ class PlantNode(Node):
             self._rejection_logged = True
         self._state_published = False
         self._last_progress = time.monotonic()
-        if sim.finished:
-            self._finish()
-            return
         self._publish_clock()
         self._try_publish_state()
 
@@ -244,6 +242,8 @@ class PlantNode(Node):
         self._publish_state(slope)
         self._state_published = True
         self._last_progress = time.monotonic()
+        if self.sim.finished:  # the state at the horizon is the last one; its answer is unused
+            self._finish()
 
     def _lockstep_poll(self) -> None:
         if self.exit_code is not None:
@@ -284,11 +284,10 @@ class PlantNode(Node):
             self.get_logger().info("subscribers and slope present: starting at t = 0")
         else:
             self.sim.step(self._realtime_torque(), slope)
-            if self.sim.finished:
-                self._finish()
-                return
         self._publish_clock()
         self._publish_state(slope)
+        if self.sim.finished:  # the state at the horizon is the last one
+            self._finish()
 
     def _realtime_torque(self) -> float:
         """The latest valid command, or the safe torque when it is missing or too old."""

@@ -101,7 +101,9 @@ def test_lockstep_one_step_per_answer_nan_never_applied(ros_context, domain_id, 
             answered += 1
         assert plant.wait(EXIT_TIMEOUT_S) == 0, plant.output()
         controller.spin_for(0.1)
-        assert len(controller.states) == LOCKSTEP_STEPS  # stopped at the horizon
+        # The state at the horizon is published (unanswered), then the plant stops.
+        assert len(controller.states) == LOCKSTEP_STEPS + 1
+        assert controller.states[-1][1].seq == LOCKSTEP_STEPS
     finally:
         controller.close()
     assert "horizon" in plant.output()

@@ -1,0 +1,164 @@
+"""pdsr_offline: one run of plant + slope + controller in one process, no ROS (deterministic).
+
+``pdsr_offline --scenario NAME|PATH [--controller tsmc|smc] [--duration S] --out DIR
+[--params-file FILE ...] [--config-dir DIR]``
+
+Executes exactly the lockstep protocol of docs/architecture.md with the same core objects as
+the nodes: for ``n = 0, 1, ...``: slope sample at ``t_n = n Ts``; ``PlantSample`` at ``t_n``;
+controller update; stop at the horizon (the sample at the horizon is the last one, as in a
+lockstep bag); else integrate ``[t_n, t_{n+1}]`` with the command. So a lockstep bag and an
+offline run give the same numbers.
+
+Parameter layering (later overrides earlier): ``config/robot.yaml``, ``plant.yaml``,
+``slope.yaml``, ``tsmc.yaml``, ``recorder.yaml`` (those present), the scenario
+(``config/scenarios/NAME.yaml`` or a path), each ``--params-file``, then ``--duration``
+(-> ``horizon``) and ``--controller`` (-> ``controller``). Writes ``DIR/metrics.json``
+(:mod:`pdsr_control.metrics`, error = theta - controller equilibrium, limits = actuator) and
+``DIR/parameters.yaml`` (the merged parameters). Exit codes: 0 ok, 2 bad arguments/parameters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pdsr_sim.config_files import load_parameter_files
+from pdsr_sim.simulator import PlantConfig, PlantSimulator
+from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile, validate_profile
+
+BASE_CONFIG_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
+"""Layered in this order from the config directory (missing ones are skipped)."""
+EXIT_OK = 0
+EXIT_USAGE = 2
+
+
+def default_config_dir() -> Path:
+    """``$PDSR_ROOT/config`` (set by scripts/env.sh), else ``./config``."""
+    root = os.environ.get("PDSR_ROOT")
+    return Path(root) / "config" if root else Path.cwd() / "config"
+
+
+def resolve_scenario(scenario: str, config_dir: Path) -> Path:
+    """A path to an existing file, or ``config_dir/scenarios/NAME.yaml``."""
+    path = Path(scenario)
+    if path.is_file():
+        return path
+    named = config_dir / "scenarios" / f"{scenario}.yaml"
+    if named.is_file():
+        return named
+    known = sorted(p.stem for p in (config_dir / "scenarios").glob("*.yaml"))
+    raise FileNotFoundError(f"no scenario '{scenario}' (neither a file nor {named}; known: "
+                            f"{', '.join(known) or 'none'})")
+
+
+def parameter_files(config_dir: Path, scenario: Path | None,
+                    extra: Sequence[str]) -> list[Path]:
+    """The layered list of parameter files of a run."""
+    files = [config_dir / name for name in BASE_CONFIG_FILES if (config_dir / name).is_file()]
+    if scenario is not None:
+        files.append(scenario)
+    return files + [Path(p) for p in extra]
+
+
+def run(parameters: dict[str, Any]) -> dict[str, list[float]]:
+    """Run the closed loop over the horizon; return the per-sample series.
+
+    Raises ``ValueError`` for a bad parameter or an impossible slope profile.
+    """
+    from pdsr_control.controller_base import Measurement
+    from pdsr_control.controllers import make_controller
+    from pdsr_control.parameters import ControllerConfig
+
+    plant_config = PlantConfig.from_parameters(parameters)
+    profile = make_slope_profile(SlopeProfileConfig.from_parameters(parameters))
+    for warning in validate_profile(profile, plant_config.robot, plant_config.actuator,
+                                    plant_config.horizon):
+        print(f"pdsr_offline: warning: {warning}", file=sys.stderr)
+    controller_config = ControllerConfig.from_parameters(parameters)
+    if controller_config.control_rate_hz != plant_config.control_rate_hz:
+        raise ValueError(f"the controller's control_rate_hz ({controller_config.control_rate_hz}) "
+                         f"differs from the plant's ({plant_config.control_rate_hz})")
+    controller = make_controller(controller_config)
+    sim = PlantSimulator(plant_config)
+    series: dict[str, list[float]] = {key: [] for key in (
+        "t", "theta", "theta_dot", "alpha", "phi", "phi_dot", "x", "applied_torque", "error",
+        "equilibrium", "torque", "torque_unsaturated")}
+    while True:
+        slope = profile(sim.t)
+        sample = sim.sample(slope)
+        out = controller.update(Measurement(sample.t, sample.theta, sample.theta_dot,
+                                            sample.alpha, sample.alpha_dot, sample.alpha_ddot,
+                                            sample.phi, sample.phi_dot))
+        for key in ("t", "theta", "theta_dot", "alpha", "phi", "phi_dot", "x",
+                    "applied_torque"):
+            series[key].append(getattr(sample, key))
+        series["equilibrium"].append(out.equilibrium)
+        series["error"].append(sample.theta - out.equilibrium)
+        series["torque"].append(out.torque)
+        series["torque_unsaturated"].append(out.torque_unsaturated)
+        if sim.finished:
+            break
+        sim.step(out.torque, slope)
+    series["rejected_commands"] = [sim.rejected_commands]
+    return series
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pdsr_offline", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", help="config/scenarios/NAME.yaml or a path")
+    parser.add_argument("--controller", choices=("tsmc", "smc"))
+    parser.add_argument("--duration", type=float, help="horizon [s] (overrides the files)")
+    parser.add_argument("--out", required=True, help="output directory (created)")
+    parser.add_argument("--params-file", action="append", default=[],
+                        help="extra ros__parameters file, layered after the scenario")
+    parser.add_argument("--config-dir", type=Path, default=None,
+                        help="directory of robot.yaml, ... (default $PDSR_ROOT/config)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point; returns the exit code."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.duration is not None and not args.duration > 0.0:
+        parser.error(f"--duration must be > 0, got {args.duration}")
+    config_dir = args.config_dir or default_config_dir()
+    try:
+        scenario = resolve_scenario(args.scenario, config_dir) if args.scenario else None
+        files = parameter_files(config_dir, scenario, args.params_file)
+        parameters = load_parameter_files(files)
+        if args.duration is not None:
+            parameters["horizon"] = args.duration
+        if args.controller is not None:
+            parameters["controller"] = args.controller
+        started = time.perf_counter()
+        series = run(parameters)
+    except (ValueError, FileNotFoundError) as error:
+        print(f"pdsr_offline: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    from pdsr_control.metrics import compute_metrics, write_metrics
+
+    plant = PlantConfig.from_parameters(parameters)
+    metrics = compute_metrics(series["t"], series["error"], series["torque"],
+                              series["torque_unsaturated"], series["x"], None,
+                              plant.actuator.torque_min, plant.actuator.torque_max)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_metrics(out / "metrics.json", metrics)
+    (out / "parameters.yaml").write_text(yaml.safe_dump(
+        {"/**": {"ros__parameters": dict(sorted(parameters.items()))}}, sort_keys=False))
+    (out / "parameter_files.txt").write_text("".join(f"{p}\n" for p in files))
+    print(f"pdsr_offline: {len(series['t'])} samples ({series['t'][-1]:g} s) in "
+          f"{time.perf_counter() - started:.1f} s wall; metrics -> {out / 'metrics.json'}")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
