@@ -9,6 +9,8 @@ if [[ ! -f "$_pdsr_venv/bin/activate" || ! -f "$_pdsr_root/ros2_ws/install/setup
     return 1 2>/dev/null || exit 1
 fi
 export PDSR_ROOT="$_pdsr_root"
+# colcon's and venv's scripts read unset variables: relax `set -u` while sourcing them.
+case $- in *u*) _pdsr_nounset=1; set +u ;; *) _pdsr_nounset=0 ;; esac
 # shellcheck disable=SC1091
 source "$_pdsr_venv/bin/activate"
 _pdsr_prefix_paths() {
@@ -23,7 +25,16 @@ _pdsr_prefix_paths
 source "$_pdsr_root/ros2_ws/install/setup.bash"
 _pdsr_prefix_paths
 unset -f _pdsr_prefix_paths
+# The command-line tools (pdsr_offline, pdsr_plot, bag_player) on PATH; nodes are started through
+# scripts/ros2_run.sh, as `ros2 run` would.
+for _pdsr_pkg in pdsr_sim pdsr_bag; do
+    case ":$PATH:" in *":$_pdsr_root/ros2_ws/install/$_pdsr_pkg/lib/$_pdsr_pkg:"*) ;;
+        *) PATH="$_pdsr_root/ros2_ws/install/$_pdsr_pkg/lib/$_pdsr_pkg:$PATH" ;; esac
+done
+unset _pdsr_pkg
+export PATH
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export PYTHONUNBUFFERED=1
-unset _pdsr_root _pdsr_venv
+[[ $_pdsr_nounset == 1 ]] && set -u
+unset _pdsr_root _pdsr_venv _pdsr_nounset

@@ -36,7 +36,7 @@ class RosProcess:
     def __init__(self, command: Sequence[str], domain_id: int, log_path: Path) -> None:
         self.command = [str(part) for part in command]
         self.log_path = log_path
-        self._log = open(log_path, "w")  # noqa: SIM115 (closed in stop())
+        self._log = open(log_path, "w")
         self.process = subprocess.Popen(
             self.command,
             env=ros_environment(domain_id),

@@ -22,7 +22,7 @@ POSITION_TOLERANCE_M = 0.05
 
 
 def run(parameters: dict, duration: float) -> tuple[list[float], list[float]]:
-    plant_config = pdsr_sim_simulator.PlantConfig.from_parameters({"plant.horizon": duration})
+    plant_config = pdsr_sim_simulator.PlantConfig.from_parameters({"horizon": duration})
     plant = pdsr_sim_simulator.PlantSimulator(plant_config)
     profile = pdsr_sim_slopes.make_slope_profile(pdsr_sim_slopes.SlopeProfileConfig())
     controller = make_controller(ControllerConfig.from_parameters(parameters))

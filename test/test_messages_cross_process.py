@@ -8,13 +8,13 @@ import time
 import pytest
 import rclpy
 from builtin_interfaces.msg import Time
-from pdsr_msgs.msg import ControllerState, PlantState, SlopeState, TorqueCommand
+from pdsr_control.qos import STREAM_QOS
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from ros_processes import RosProcess
 
-from pdsr_control.qos import STREAM_QOS
+from pdsr_msgs.msg import ControllerState, PlantState, SlopeState, TorqueCommand
 
 DOMAIN_ID = 210
 ROUND_TRIP_TIMEOUT_S = 20.0
@@ -51,8 +51,15 @@ def _stamp(seconds: int, nanoseconds: int) -> Time:
 
 def _sample_messages() -> list:
     plant = PlantState(
-        seq=2**40 + 7, theta=-0.123456789, theta_dot=1e-300, alpha=0.39269908169872414,
-        alpha_dot=-0.02, alpha_ddot=3.5e-4, phi=-12.5, phi_dot=0.75, x=-0.25,
+        seq=2**40 + 7,
+        theta=-0.123456789,
+        theta_dot=1e-300,
+        alpha=0.39269908169872414,
+        alpha_dot=-0.02,
+        alpha_ddot=3.5e-4,
+        phi=-12.5,
+        phi_dot=0.75,
+        x=-0.25,
         applied_torque=1.5,
     )
     plant.header.stamp = _stamp(80, 999_999_999)
@@ -62,10 +69,23 @@ def _sample_messages() -> list:
     command = TorqueCommand(state_seq=123456, torque=-1.0, torque_unsaturated=-37.25)
     command.header.stamp = _stamp(2, 500_000_000)
     controller = ControllerState(
-        state_seq=99, controller="tsmc", equilibrium=0.11, reference=0.1, reference_dot=-0.2,
-        reference_ddot=0.3, error=-0.4, error_dot=0.5, s1=-0.6, s2=0.7, observer_z=-0.8,
-        observer_s=0.9, disturbance_estimate=-5.5, drift=-12.0, input_gain=33.0,
-        virtual_control=4.25, observer_reset=True,
+        state_seq=99,
+        controller="tsmc",
+        equilibrium=0.11,
+        reference=0.1,
+        reference_dot=-0.2,
+        reference_ddot=0.3,
+        error=-0.4,
+        error_dot=0.5,
+        s1=-0.6,
+        s2=0.7,
+        observer_z=-0.8,
+        observer_s=0.9,
+        disturbance_estimate=-5.5,
+        drift=-12.0,
+        input_gain=33.0,
+        virtual_control=4.25,
+        observer_reset=True,
     )
     controller.header.stamp = _stamp(3, 3)
     return [plant, slope, command, controller]
@@ -84,11 +104,15 @@ def test_every_message_round_trips_between_processes(tmp_path) -> None:
         name = type(message).__name__
         publishers[name] = node.create_publisher(type(message), "echo_in/" + name, STREAM_QOS)
         node.create_subscription(
-            type(message), "echo_out/" + name,
-            lambda msg, key=name: received.setdefault(key, msg), STREAM_QOS,
+            type(message),
+            "echo_out/" + name,
+            lambda msg, key=name: received.setdefault(key, msg),
+            STREAM_QOS,
         )
     try:
-        with RosProcess([sys.executable, "-c", ECHO_NODE], DOMAIN_ID, tmp_path / "echo.log") as echo:
+        with RosProcess(
+            [sys.executable, "-c", ECHO_NODE], DOMAIN_ID, tmp_path / "echo.log"
+        ) as echo:
             deadline = time.monotonic() + ROUND_TRIP_TIMEOUT_S
             while len(received) < len(messages) and time.monotonic() < deadline:
                 assert echo.process.poll() is None, f"echo process died:\n{echo.output()}"
@@ -112,13 +136,40 @@ def test_every_message_round_trips_between_processes(tmp_path) -> None:
 def test_message_fields_match_the_contract(message) -> None:
     """Field names are a contract for the tools and outside users: guard them."""
     contract = {
-        "PlantState": ["header", "seq", "theta", "theta_dot", "alpha", "alpha_dot",
-                       "alpha_ddot", "phi", "phi_dot", "x", "applied_torque"],
+        "PlantState": [
+            "header",
+            "seq",
+            "theta",
+            "theta_dot",
+            "alpha",
+            "alpha_dot",
+            "alpha_ddot",
+            "phi",
+            "phi_dot",
+            "x",
+            "applied_torque",
+        ],
         "SlopeState": ["header", "alpha", "alpha_dot", "alpha_ddot"],
         "TorqueCommand": ["header", "state_seq", "torque", "torque_unsaturated"],
-        "ControllerState": ["header", "state_seq", "controller", "equilibrium", "reference", "reference_dot",
-                            "reference_ddot", "error", "error_dot", "s1", "s2", "observer_z",
-                            "observer_s", "disturbance_estimate", "drift", "input_gain",
-                            "virtual_control", "observer_reset"],
+        "ControllerState": [
+            "header",
+            "state_seq",
+            "controller",
+            "equilibrium",
+            "reference",
+            "reference_dot",
+            "reference_ddot",
+            "error",
+            "error_dot",
+            "s1",
+            "s2",
+            "observer_z",
+            "observer_s",
+            "disturbance_estimate",
+            "drift",
+            "input_gain",
+            "virtual_control",
+            "observer_reset",
+        ],
     }
     assert list(message.get_fields_and_field_types()) == contract[type(message).__name__]

@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer="pdsr developers",
     maintainer_email="pdsr@example.org",
-    description="Plant simulator of the PDSR on a variable-slope plane: Lagrangian model, slope profiles, plant_node, slope_scheduler_node and the offline runner.",
+    description=(
+        "Plant simulator of the PDSR on a variable-slope plane: Lagrangian model, slope "
+        "profiles, plant_node, slope_scheduler_node and the offline runner."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -1,0 +1,1 @@
+"""Record every topic to rosbag2 MCAP bags, replay them, plot and measure runs offline."""
