@@ -20,6 +20,7 @@ from pathlib import Path
 import rclpy
 from pdsr_control.parameter_spec import ParameterSpec
 from pdsr_control.ros_parameters import ParameterError, declare_parameters
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -131,10 +132,15 @@ class BagRecorder(Node):
         self._subscriptions_by_topic: dict[str, object] = {}
         self._skipped: set[str] = set()
         self.lost: dict[str, int] = {}
+        # Discovery and flushing run on the steady clock: with use_sim_time the ROS clock stands
+        # still until /clock arrives, and a lockstep plant waits for the recorder first.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self.create_timer(
-            float(params["bag.discovery_period"]), self._discover
+            float(params["bag.discovery_period"]), self._discover, clock=steady
         )
-        self._flush_timer = self.create_timer(self._flush_period, self._writer.flush)
+        self._flush_timer = self.create_timer(
+            self._flush_period, self._writer.flush, clock=steady
+        )
         self.get_logger().info(
             f"recording {'all topics' if self._selected is None else sorted(self._selected)}"
             f" to {self._path}"

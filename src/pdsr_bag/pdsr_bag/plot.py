@@ -305,6 +305,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "parameters, else -1 1.5")
     parser.add_argument("--zoom", type=float, default=None, metavar="START",
                         help="start of the control zoom [s] (default: middle of the run)")
+    parser.add_argument(
+        "--metrics", default=None, metavar="PATH",
+        help="where to write metrics.json (default: OUT/metrics.json)",
+    )
     parser.add_argument("--zoom-width", type=float, default=0.2, metavar="S")
     parser.add_argument("--strict", action="store_true",
                         help="refuse truncated bags instead of using their complete part")
@@ -343,10 +347,11 @@ def main(args=None) -> int:
     from pdsr_control.metrics import write_metrics
 
     written = make_figures(runs, out, options.zoom, options.zoom_width)
-    write_metrics(out / "metrics.json", metrics[runs[0].label] if len(runs) == 1 else metrics)
+    metrics_path = Path(options.metrics) if options.metrics else out / "metrics.json"
+    write_metrics(metrics_path, metrics[runs[0].label] if len(runs) == 1 else metrics)
     for path in written:
         print(path)
-    print(out / "metrics.json")
+    print(metrics_path)
     return 0
 
 

@@ -1,0 +1,161 @@
+#!/usr/bin/env bash
+# Run one of the paper's scenarios through the real node graph: plant_node, slope_scheduler_node,
+# tsmc_node and bag_recorder as separate ROS 2 processes over DDS, recorded to an MCAP bag, then
+# plotted and measured with pdsr_plot.
+#
+#   scripts/run_scenario.sh NAME|PATH [--duration S] [--mode lockstep|realtime]
+#                           [--controller tsmc|smc] [--out DIR] [--domain ID]
+#
+# NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file.
+# Output: DIR/bag/, DIR/plots/*.png, DIR/metrics.json, DIR/logs/*.log, DIR/parameters.yaml.
+# Each node is resolved through the ament index as `ros2 run` does (scripts/ros2_run.sh) and
+# gets the same --params-file layering as pdsr_offline (docs/architecture.md).
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+usage() { sed -n '5,7p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+die() { echo "run_scenario: $*" >&2; exit 2; }
+
+[[ $# -ge 1 ]] || usage
+scenario="$1"; shift
+duration="" mode="" controller="" out="" domain=""
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --duration) duration="${2:?--duration needs a value}"; shift 2 ;;
+        --mode) mode="${2:?--mode needs a value}"; shift 2 ;;
+        --controller) controller="${2:?--controller needs a value}"; shift 2 ;;
+        --out) out="${2:?--out needs a value}"; shift 2 ;;
+        --domain) domain="${2:?--domain needs a value}"; shift 2 ;;
+        -h|--help) usage ;;
+        *) die "unknown argument '$1'" ;;
+    esac
+done
+
+if [[ -f "$scenario" ]]; then
+    scenario_file="$(cd "$(dirname "$scenario")" && pwd)/$(basename "$scenario")"
+    name="$(basename "$scenario" .yaml)"
+elif [[ -f "$ROOT/config/scenarios/$scenario.yaml" ]]; then
+    scenario_file="$ROOT/config/scenarios/$scenario.yaml"
+    name="$scenario"
+else
+    die "no scenario '$scenario' (known: $(cd "$ROOT/config/scenarios" && ls -- *.yaml | sed 's/\.yaml$//' | tr '\n' ' '))"
+fi
+[[ -z "$duration" || "$duration" =~ ^[0-9]+([.][0-9]+)?$ ]] || die "--duration must be a positive number of seconds, got '$duration'"
+[[ -z "$mode" || "$mode" == lockstep || "$mode" == realtime ]] || die "--mode must be lockstep or realtime, got '$mode'"
+[[ -z "$controller" || "$controller" == tsmc || "$controller" == smc ]] || die "--controller must be tsmc or smc, got '$controller'"
+[[ -z "$domain" || ( "$domain" =~ ^[0-9]+$ && "$domain" -le 232 ) ]] || die "--domain must be 0..232, got '$domain'"
+out="${out:-$ROOT/runs/$name${controller:+-$controller}}"
+[[ ! -e "$out/bag" ]] || die "$out/bag exists already; choose another --out or remove it"
+
+bash "$ROOT/scripts/setup.sh" >/dev/null
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
+# A domain of the run's own, so that parallel runs don't hear each other.
+export ROS_DOMAIN_ID="${domain:-$(( 10 + $$ % 90 ))}"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+
+mkdir -p "$out/logs" "$out/plots"
+out="$(cd "$out" && pwd)"
+overrides="$out/overrides.yaml"
+{
+    echo "# Command-line overrides of scripts/run_scenario.sh (last in the layering)."
+    echo "/**:"
+    echo "  ros__parameters:"
+    [[ -n "$duration" ]] && echo "    horizon: $duration"
+    [[ -n "$mode" ]] && echo "    mode: $mode"
+    [[ -n "$controller" ]] && echo "    controller: $controller"
+    echo "    bag.path: $out/bag"
+} > "$overrides"
+param_files=("$ROOT/config/robot.yaml" "$ROOT/config/plant.yaml" "$ROOT/config/slope.yaml"
+             "$ROOT/config/tsmc.yaml" "$ROOT/config/recorder.yaml" "$scenario_file" "$overrides")
+ros_params=()
+for file in "${param_files[@]}"; do ros_params+=(--params-file "$file"); done
+printf '%s\n' "${param_files[@]}" > "$out/parameter_files.txt"
+
+declare -A pids=()
+stop_all() {
+    # Stop every process this script started, by PID: SIGINT, then SIGTERM, then SIGKILL.
+    local name pid sig tries
+    for sig in INT TERM KILL; do
+        for name in "$@"; do
+            pid="${pids[$name]:-}"
+            [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null && kill -"$sig" "$pid" 2>/dev/null || true
+        done
+        for tries in $(seq 50); do
+            local alive=0
+            for name in "$@"; do
+                pid="${pids[$name]:-}"
+                [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null && alive=1
+            done
+            [[ $alive == 0 ]] && return 0
+            sleep 0.1
+        done
+    done
+}
+cleanup() { [[ ${#pids[@]} -gt 0 ]] && stop_all "${!pids[@]}"; }
+trap cleanup EXIT
+trap 'echo "run_scenario: interrupted" >&2; exit 130' INT TERM
+
+start() {
+    local name="$1" pkg="$2" exe="$3"; shift 3
+    "$ROOT/scripts/ros2_run.sh" "$pkg" "$exe" --ros-args "${ros_params[@]}" "$@" \
+        > "$out/logs/$name.log" 2>&1 &
+    pids[$name]=$!
+}
+check_alive() {
+    local name
+    for name in "$@"; do
+        if ! kill -0 "${pids[$name]}" 2>/dev/null; then
+            local code=0
+            wait "${pids[$name]}" || code=$?
+            unset "pids[$name]"
+            echo "run_scenario: node '$name' died (exit $code); last lines of $out/logs/$name.log:" >&2
+            tail -n 15 "$out/logs/$name.log" >&2
+            exit 1
+        fi
+    done
+}
+
+echo "[run] scenario $name (domain $ROS_DOMAIN_ID) -> $out"
+start bag_recorder pdsr_bag bag_recorder -p use_sim_time:=true
+start tsmc_node pdsr_control tsmc_node
+start slope_scheduler_node pdsr_sim slope_scheduler_node
+sleep 1
+check_alive bag_recorder tsmc_node slope_scheduler_node
+# The plant waits for the controller and the recorder on plant_state before its first step.
+start plant_node pdsr_sim plant_node -p min_subscribers:=2
+
+started=$SECONDS
+while kill -0 "${pids[plant_node]}" 2>/dev/null; do
+    check_alive bag_recorder tsmc_node slope_scheduler_node
+    progress="$(grep -o 't = [0-9.]* s.*' "$out/logs/plant_node.log" 2>/dev/null | tail -n 1 || true)"
+    printf '\r[run] %4d s wall  %s' "$(( SECONDS - started ))" "$progress"
+    sleep 1
+done
+echo
+plant_code=0
+wait "${pids[plant_node]}" || plant_code=$?
+unset "pids[plant_node]"
+if [[ $plant_code != 0 ]]; then
+    echo "run_scenario: node 'plant_node' failed (exit $plant_code); last lines of $out/logs/plant_node.log:" >&2
+    tail -n 15 "$out/logs/plant_node.log" >&2
+    exit 1
+fi
+check_alive bag_recorder tsmc_node slope_scheduler_node
+stop_all tsmc_node slope_scheduler_node
+stop_all bag_recorder
+for name in tsmc_node slope_scheduler_node bag_recorder; do
+    code=0; wait "${pids[$name]}" || code=$?; unset "pids[$name]"
+    [[ $code == 0 ]] || { echo "run_scenario: node '$name' exited $code at shutdown (see $out/logs/$name.log)" >&2; exit 1; }
+done
+echo "[run] bag closed: $out/bag"
+
+pdsr_plot "$out/bag" --out "$out/plots" --metrics "$out/metrics.json"
+python3 - "$out/metrics.json" <<'PYEOF'
+import json, sys
+metrics = json.load(open(sys.argv[1]))
+width = max(map(len, metrics))
+for key, value in metrics.items():
+    print(f"  {key:<{width}}  {value if not isinstance(value, float) else f'{value:.6g}'}")
+PYEOF
+echo "[run] figures: $out/plots"
