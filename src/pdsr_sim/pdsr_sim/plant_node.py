@@ -16,7 +16,9 @@
   discovery was still matching cannot deadlock the run.
 - ``mode: realtime``: wall-clock timer at the control rate; the latest command and slope
   are held; the watchdog applies ``plant.safe_torque`` when the newest valid command is older
-  than ``plant.command_timeout`` (logged once, and once more on recovery).
+  than ``plant.command_timeout`` (logged once, and once more on recovery). A tick whose
+  latest command does not answer the previous state (``state_seq != seq``) counts as a late
+  command; the late count and the achieved rate are on ``/diagnostics`` and in the final log.
 - Non-finite commands are never applied (the safe torque is, and they are counted).
 - A slope sample beyond the robot's climb limit stops the node with an error (exit code 1).
 - Stops by itself at ``horizon`` after publishing the state at the horizon (seq
@@ -113,6 +115,9 @@ class PlantNode(Node):
         self._command_time = -math.inf
         self._watchdog_active = False
         self._watchdog_trips = 0
+        self._command_seq = -1  # state_seq of the latest valid command
+        self._late_commands = 0  # ticks where the answer to the previous state was missing
+        self._start_wall = math.nan
 
         if config.mode == "lockstep":
             self.create_timer(STARTUP_POLL_PERIOD_S, self._lockstep_poll)
@@ -131,12 +136,23 @@ class PlantNode(Node):
         self.get_logger().error(message)
         self.exit_code = EXIT_FAILURE
 
+    def _achieved_rate_hz(self) -> float:
+        """Realtime steps per wall-clock second since the start (NaN in lockstep/before start)."""
+        elapsed = time.monotonic() - self._start_wall
+        return self.sim.seq / elapsed if elapsed > 0 else math.nan
+
     def _finish(self) -> None:
         sim = self.sim
+        timing = ""
+        if self.config.mode == "realtime":
+            late_share = self._late_commands / max(sim.seq, 1)
+            timing = (f", achieved rate: {self._achieved_rate_hz():.1f} Hz, late commands: "
+                      f"{self._late_commands} ({100 * late_share:.2f} %)")
         self.get_logger().info(
             f"horizon {self.config.horizon:g} s reached after {sim.seq} steps "
             f"(rejected commands: {sim.rejected_commands + self._rejected_on_receipt}, "
-            f"saturated: {sim.saturated_commands}, watchdog trips: {self._watchdog_trips})"
+            f"saturated: {sim.saturated_commands}, watchdog trips: {self._watchdog_trips}"
+            f"{timing})"
         )
         self.exit_code = EXIT_OK
 
@@ -218,6 +234,7 @@ class PlantNode(Node):
                 return
             self._command = torque
             self._command_time = time.monotonic()
+            self._command_seq = msg.state_seq
             return
         sim = self.sim
         if not self._state_published or msg.state_seq != sim.seq:
@@ -281,8 +298,11 @@ class PlantNode(Node):
             if slope is None or not self._ready_to_start():
                 return
             self._started = True
+            self._start_wall = time.monotonic()
             self.get_logger().info("subscribers and slope present: starting at t = 0")
         else:
+            if self._command_seq != self.sim.seq:
+                self._late_commands += 1
             self.sim.step(self._realtime_torque(), slope)
         self._publish_clock()
         self._publish_state(slope)
@@ -322,6 +342,8 @@ class PlantNode(Node):
             ("rejected_commands", rejected), ("saturated_commands", sim.saturated_commands),
             ("stale_commands", self._stale_commands),
             ("watchdog_active", self._watchdog_active), ("watchdog_trips", self._watchdog_trips),
+            ("late_commands", self._late_commands),
+            ("achieved_rate_hz", f"{self._achieved_rate_hz():.1f}"),
         )]
         report = DiagnosticArray()
         report.header.stamp = self.get_clock().now().to_msg()
