@@ -14,7 +14,9 @@
       initial_phi: 0.0         # [rad]
       initial_phi_dot: 0.0     # [rad/s]
       command_timeout: 0.1     # [s] realtime watchdog
-      safe_torque: 0.0         # [N m] applied without a valid fresh command
+      safe_torque: 0.0         # [N m] applied without a valid fresh command (within actuator.*)
+      max_command_magnitude: 1000000.0  # [N m] plausibility bound: beyond it (or NaN/inf) a command
+                                   # is rejected and counted, the safe torque applied
     disturbance:
       type: paper              # paper | none | constant | sinusoid
       injection: matched       # matched: motor torque d / g(theta) | theta: theta-only force

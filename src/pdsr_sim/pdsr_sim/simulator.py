@@ -41,6 +41,12 @@ DEFAULT_SAFE_TORQUE = 0.0
 """Torque applied when no valid, fresh command is available [N m]."""
 DEFAULT_MIN_SUBSCRIBERS = 1
 """plant_state subscribers to wait for before step 0."""
+DEFAULT_MAX_COMMAND_MAGNITUDE = 1.0e6
+"""Plausibility bound [N m]: a command with a larger magnitude (or a non-finite one) is not a
+torque request but a fault (a rogue publisher, a broken controller). It is rejected and counted,
+the safe torque is applied. Commands between the actuator limits and this bound are physics: the
+actuator saturates them (counted as saturated). 1e6 keeps the "no saturation" scenario's 1e6 N m
+limits valid; docs/reliability.md."""
 
 
 @dataclass(frozen=True)
@@ -62,6 +68,7 @@ class PlantConfig:
     safe_torque: float = DEFAULT_SAFE_TORQUE
     mode: str = "lockstep"
     min_subscribers: int = DEFAULT_MIN_SUBSCRIBERS
+    max_command_magnitude: float = DEFAULT_MAX_COMMAND_MAGNITUDE
 
     def __post_init__(self) -> None:
         if self.model_variant not in MODEL_VARIANTS:
@@ -87,6 +94,16 @@ class PlantConfig:
                             ("plant.safe_torque", self.safe_torque)):
             if not math.isfinite(value):
                 raise ValueError(f"parameter '{name}' must be finite, got {value!r}")
+        limits = self.actuator
+        if not limits.torque_min <= self.safe_torque <= limits.torque_max:
+            raise ValueError(f"parameter 'plant.safe_torque' = {self.safe_torque!r} N m is outside "
+                             f"the actuator range [{limits.torque_min!r}, {limits.torque_max!r}]")
+        largest = max(abs(limits.torque_min), abs(limits.torque_max))
+        if not (math.isfinite(self.max_command_magnitude)
+                and self.max_command_magnitude >= largest):
+            raise ValueError(f"parameter 'plant.max_command_magnitude' = "
+                             f"{self.max_command_magnitude!r} N m must be finite and >= the "
+                             f"largest actuator limit magnitude {largest!r}")
 
     @property
     def period(self) -> float:
@@ -138,6 +155,10 @@ PLANT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
                   min_value=0.0, min_exclusive=True, read_only=True),
     ParameterSpec("plant.safe_torque", DEFAULT_SAFE_TORQUE,
                   "torque applied without a valid fresh command", "N m", read_only=True),
+    ParameterSpec("plant.max_command_magnitude", DEFAULT_MAX_COMMAND_MAGNITUDE,
+                  "plausibility bound: a command beyond it (or non-finite) is rejected and "
+                  "counted, the safe torque applied (>= the actuator limits' magnitudes)", "N m",
+                  min_value=0.0, min_exclusive=True, read_only=True),
     ParameterSpec("mode", "lockstep",
                   "lockstep: advance on each answered state; realtime: wall-clock timer", "",
                   choices=MODES, read_only=True),
@@ -190,8 +211,8 @@ class PlantSimulator:
     """The plant stepped one control period at a time.
 
     ``sample(slope)`` reports the state at ``t_n``; ``step(command, slope)`` applies the actuator
-    (non-finite commands rejected and counted, the safe torque applied instead; then the
-    actuator limits), integrates ``[t_n, t_{n+1}]`` and increments ``n``. The slope sample is
+    (non-finite commands and those beyond ``max_command_magnitude`` rejected and counted, the
+    safe torque applied instead; then the actuator limits), integrates ``[t_n, t_{n+1}]`` and increments ``n``. The slope sample is
     taken as valid at ``t_n`` (its own ``t`` is not used for the extrapolation).
     """
 
@@ -204,6 +225,7 @@ class PlantSimulator:
                                                          config.disturbance.injection)
         self._rho = config.robot.shell_radius
         self._x0 = config.robot.initial_position
+        self._max_command = config.max_command_magnitude
         self.reset()
 
     def reset(self) -> None:
@@ -240,7 +262,7 @@ class PlantSimulator:
     def actuate(self, torque_command: float) -> float:
         """What the actuator applies for ``torque_command`` [N m] (counts rejections)."""
         limits = self.config.actuator
-        if not math.isfinite(torque_command):
+        if not abs(torque_command) <= self._max_command:  # NaN, +-inf and absurd values
             self.rejected_commands += 1
             torque_command = self.config.safe_torque
         torque = limits.clamp(torque_command)
