@@ -212,8 +212,9 @@ class PlantSimulator:
 
     ``sample(slope)`` reports the state at ``t_n``; ``step(command, slope)`` applies the actuator
     (non-finite commands and those beyond ``max_command_magnitude`` rejected and counted, the
-    safe torque applied instead; then the actuator limits), integrates ``[t_n, t_{n+1}]`` and increments ``n``. The slope sample is
-    taken as valid at ``t_n`` (its own ``t`` is not used for the extrapolation).
+    safe torque applied instead; then the actuator limits), integrates ``[t_n, t_{n+1}]`` and
+    increments ``n``. The slope sample is taken as valid at ``t_n`` (its own ``t`` is not used
+    for the extrapolation).
     """
 
     def __init__(self, config: PlantConfig) -> None:
