@@ -19,7 +19,14 @@
   than ``plant.command_timeout`` (logged once, and once more on recovery). A tick whose
   latest command does not answer the previous state (``state_seq != seq``) counts as a late
   command; the late count and the achieved rate are on ``/diagnostics`` and in the final log.
-- Non-finite commands are never applied (the safe torque is, and they are counted).
+- Non-finite commands and commands beyond ``plant.max_command_magnitude`` are never applied
+  (the safe torque is, and they are counted as rejected); finite ones beyond the actuator limits
+  are saturated by the actuator (counted as saturated).
+- ``/diagnostics`` once a second: level ERROR while the watchdog applies the safe torque, WARN
+  when commands were rejected in the last second or (realtime) the step rate of the last second
+  is below ``RATE_WARN_SHARE`` of ``control_rate_hz`` or more than ``LATE_WARN_SHARE`` of its
+  steps were late, else OK. Values: rates, late/rejected/saturated commands (totals and last
+  second), watchdog trips and the age of the newest command at the last trip.
 - A slope sample beyond the robot's climb limit stops the node with an error (exit code 1).
 - Stops by itself at ``horizon`` after publishing the state at the horizon (seq
   ``round(horizon * rate)``: a run has that many periods plus one samples; log, exit 0).
@@ -56,6 +63,10 @@ STARTUP_POLL_PERIOD_S = 0.05
 """Lockstep: wall-clock period of the start-up / resend checks [s]."""
 DIAGNOSTICS_PERIOD_S = 1.0
 """Wall-clock period of the /diagnostics report [s]."""
+RATE_WARN_SHARE = 0.9
+"""Realtime: a step rate below this share of control_rate_hz (last second) is a WARN."""
+LATE_WARN_SHARE = 0.1
+"""Realtime: more than this share of late steps (last second) is a WARN."""
 SPIN_TIMEOUT_S = 0.1
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -118,6 +129,13 @@ class PlantNode(Node):
         self._command_seq = -1  # state_seq of the latest valid command
         self._late_commands = 0  # ticks where the answer to the previous state was missing
         self._start_wall = math.nan
+        self._last_trip_command_age = math.nan
+        self._max_command = config.max_command_magnitude
+        # /diagnostics: the counters at the previous report
+        self._report_time = time.monotonic()
+        self._report_seq = 0
+        self._report_late = 0
+        self._report_rejected = 0
 
         if config.mode == "lockstep":
             self.create_timer(STARTUP_POLL_PERIOD_S, self._lockstep_poll)
@@ -224,11 +242,11 @@ class PlantNode(Node):
     def _on_command(self, msg: TorqueCommand) -> None:
         if self.config.mode == "realtime":
             torque = msg.torque
-            if not math.isfinite(torque):
+            if not abs(torque) <= self._max_command:  # NaN, +-inf, absurd
                 self._rejected_on_receipt += 1
                 self._command = None  # the safe torque until a valid command arrives
                 if not self._rejection_logged:
-                    self.get_logger().warn(f"non-finite torque command {torque!r} rejected "
+                    self.get_logger().warn(f"implausible torque command {torque!r} rejected "
                                            "(safe torque applied; logged once)")
                     self._rejection_logged = True
                 return
@@ -243,7 +261,7 @@ class PlantNode(Node):
         rejected_before = sim.rejected_commands
         sim.step(msg.torque, self._slopes.pop(sim.seq))
         if sim.rejected_commands != rejected_before and not self._rejection_logged:
-            self.get_logger().warn(f"non-finite torque command {msg.torque!r} for seq "
+            self.get_logger().warn(f"implausible torque command {msg.torque!r} for seq "
                                    f"{msg.state_seq} rejected (safe torque applied; logged once)")
             self._rejection_logged = True
         self._state_published = False
@@ -311,8 +329,8 @@ class PlantNode(Node):
 
     def _realtime_torque(self) -> float:
         """The latest valid command, or the safe torque when it is missing or too old."""
-        fresh = (self._command is not None
-                 and time.monotonic() - self._command_time <= self.config.command_timeout)
+        age = time.monotonic() - self._command_time
+        fresh = self._command is not None and age <= self.config.command_timeout
         if fresh:
             if self._watchdog_active:
                 self._watchdog_active = False
@@ -321,29 +339,59 @@ class PlantNode(Node):
         if not self._watchdog_active:
             self._watchdog_active = True
             self._watchdog_trips += 1
+            self._last_trip_command_age = age
             self.get_logger().warn(
-                f"no valid torque command within {self.config.command_timeout:g} s: applying "
-                f"the safe torque {self.config.safe_torque:g} N m")
+                f"no valid torque command within {self.config.command_timeout:g} s (newest "
+                f"{age:.3f} s old): applying the safe torque {self.config.safe_torque:g} N m")
         return self.config.safe_torque
 
     # -- diagnostics -----------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
         sim = self.sim
+        config = self.config
+        now = time.monotonic()
         rejected = sim.rejected_commands + self._rejected_on_receipt
+        elapsed = now - self._report_time
+        steps = sim.seq - self._report_seq
+        rate = steps / elapsed if elapsed > 0 else 0.0
+        late = self._late_commands - self._report_late
+        rejected_now = rejected - self._report_rejected
+        self._report_time, self._report_seq = now, sim.seq
+        self._report_late, self._report_rejected = self._late_commands, rejected
+        realtime = config.mode == "realtime"
+        running = self._started and self.exit_code is None
+        problems = []
+        level = DiagnosticStatus.OK
+        if running and self._watchdog_active:
+            level = DiagnosticStatus.ERROR
+            problems.append("watchdog: safe torque applied")
+        if rejected_now:
+            problems.append(f"{rejected_now} implausible commands rejected")
+        if running and realtime and rate < RATE_WARN_SHARE * config.control_rate_hz:
+            problems.append(f"rate {rate:.0f} Hz below {config.control_rate_hz:g} Hz")
+        if running and realtime and steps and late > LATE_WARN_SHARE * steps:
+            problems.append(f"{late} of {steps} steps late")
+        if problems and level == DiagnosticStatus.OK:
+            level = DiagnosticStatus.WARN
         status = DiagnosticStatus()
         status.name = f"{self.get_fully_qualified_name()}: plant"
         status.hardware_id = "pdsr_sim"
-        warn = rejected > 0 or self._watchdog_active
-        status.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
-        status.message = ("watchdog: safe torque" if self._watchdog_active else
-                          "running" if self._started else "waiting to start")
+        status.level = level
+        status.message = ("; ".join(problems) if problems else
+                          "running" if running else
+                          "waiting to start" if not self._started else "finished")
         status.values = [KeyValue(key=key, value=str(value)) for key, value in (
-            ("mode", self.config.mode), ("seq", sim.seq), ("t", f"{sim.t:.6f}"),
-            ("rejected_commands", rejected), ("saturated_commands", sim.saturated_commands),
+            ("mode", config.mode), ("seq", sim.seq), ("t", f"{sim.t:.6f}"),
+            ("configured_rate_hz", f"{config.control_rate_hz:g}"),
+            ("achieved_rate_hz", f"{self._achieved_rate_hz():.1f}"),
+            ("rate_last_period_hz", f"{rate:.1f}"),
+            ("late_commands", self._late_commands), ("late_commands_last_period", late),
+            ("rejected_commands", rejected), ("rejected_commands_last_period", rejected_now),
+            ("saturated_commands", sim.saturated_commands),
             ("stale_commands", self._stale_commands),
             ("watchdog_active", self._watchdog_active), ("watchdog_trips", self._watchdog_trips),
-            ("late_commands", self._late_commands),
-            ("achieved_rate_hz", f"{self._achieved_rate_hz():.1f}"),
+            ("last_trip_command_age_s", f"{self._last_trip_command_age:.4f}"),
+            ("command_timeout_s", f"{config.command_timeout:g}"),
         )]
         report = DiagnosticArray()
         report.header.stamp = self.get_clock().now().to_msg()
