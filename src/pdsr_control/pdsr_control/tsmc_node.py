@@ -17,13 +17,18 @@
 - States with non-finite values, or a slope the controller's model cannot hold, get no command
   (counted, logged at most once a second).
 - ``/diagnostics`` once a second (wall clock): states, commands, resets, rejected states,
-  saturation share since the last report.
+  saturation share, state rate and observer health since the last report. Levels: ERROR when
+  states were rejected or the controller produced a non-finite output in the last second; WARN
+  when no ``plant_state`` came for ``STATE_SILENCE_WARN_S`` (the message says for how long: the
+  plant or the link is gone, and no command is sent), when the observer was re-initialised after
+  a gap, or when most commands were saturated; else OK.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -47,6 +52,8 @@ STAMP_GAP_SLACK = 0.5
 """Extra periods allowed on top of ``gap_threshold + 1`` before a stamp jump counts as a gap."""
 SATURATION_WARN_SHARE = 0.5
 """Share of saturated commands in a report period above which the status is WARN."""
+STATE_SILENCE_WARN_S = 0.5
+"""Wall time without a plant_state after which the status is WARN ("no state for X s") [s]."""
 NANOSECONDS = 1_000_000_000
 
 
@@ -80,6 +87,14 @@ class TsmcNode(Node):
         self._rejected = 0
         self._saturated_in_period = 0
         self._commands_in_period = 0
+        self._last_state_wall = math.nan
+        self._non_finite_outputs = 0
+        self._max_observer_error = 0.0  # max |s| of the observer in the report period
+        self._report_time = time.monotonic()
+        self._report_states = 0
+        self._report_rejected = 0
+        self._report_resets = 0
+        self._report_non_finite = 0
         self.get_logger().info(
             f"{self._config.controller} controller at {self._config.control_rate_hz:g} Hz, "
             f"output limits [{self._config.limits.torque_min:g}, "
@@ -118,6 +133,7 @@ class TsmcNode(Node):
 
     def _on_plant_state(self, state: PlantState) -> None:
         self._states += 1
+        self._last_state_wall = time.monotonic()
         stamp = state.header.stamp
         stamp_ns = stamp.sec * NANOSECONDS + stamp.nanosec
         seq = state.seq
@@ -160,8 +176,12 @@ class TsmcNode(Node):
             return
         if not math.isfinite(out.torque):
             self._controller.reset()
+            self._non_finite_outputs += 1
             self._reject(seq, "non-finite command (controller reset)")
             return
+        observer_error = abs(out.observer_s)
+        if observer_error > self._max_observer_error:
+            self._max_observer_error = observer_error
 
         command = TorqueCommand()
         command.header.stamp = stamp
@@ -204,22 +224,41 @@ class TsmcNode(Node):
 
     # -- diagnostics ---------------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
         commands = self._commands_in_period
         share = self._saturated_in_period / commands if commands else 0.0
+        elapsed = now - self._report_time
+        rate = (self._states - self._report_states) / elapsed if elapsed > 0 else 0.0
+        rejected = self._rejected - self._report_rejected
+        resets = self._resets - self._report_resets
+        non_finite = self._non_finite_outputs - self._report_non_finite
+        observer_error = self._max_observer_error
+        silence = now - self._last_state_wall  # NaN before the first state
         self._commands_in_period = 0
         self._saturated_in_period = 0
+        self._max_observer_error = 0.0
+        self._report_time, self._report_states = now, self._states
+        self._report_rejected, self._report_resets = self._rejected, self._resets
+        self._report_non_finite = self._non_finite_outputs
         status = DiagnosticStatus()
         status.name = f"{self.get_fully_qualified_name()}: controller"
         status.hardware_id = "pdsr"
-        if self._rejected:
+        if rejected or non_finite:
             status.level = DiagnosticStatus.ERROR
-            status.message = "states rejected"
-        elif share > SATURATION_WARN_SHARE:
-            status.level = DiagnosticStatus.WARN
-            status.message = "command mostly saturated"
+            status.message = (f"{rejected} states rejected"
+                              + (f", {non_finite} non-finite outputs" if non_finite else ""))
         elif self._states == 0:
             status.level = DiagnosticStatus.WARN
             status.message = "no plant_state received"
+        elif silence > STATE_SILENCE_WARN_S:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"no state for {silence:.1f} s: not commanding"
+        elif resets:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"observer re-initialised after {resets} gap(s)"
+        elif share > SATURATION_WARN_SHARE:
+            status.level = DiagnosticStatus.WARN
+            status.message = "command mostly saturated"
         else:
             status.level = DiagnosticStatus.OK
             status.message = "running"
@@ -229,8 +268,14 @@ class TsmcNode(Node):
                 ("controller", self._controller.name),
                 ("states", self._states),
                 ("commands", self._commands),
+                ("configured_rate_hz", f"{self._config.control_rate_hz:g}"),
+                ("state_rate_last_period_hz", f"{rate:.1f}"),
+                ("seconds_since_last_state", f"{silence:.3f}"),
                 ("controller_resets", self._resets),
                 ("rejected_states", self._rejected),
+                ("rejected_states_last_period", rejected),
+                ("non_finite_outputs", self._non_finite_outputs),
+                ("observer_max_abs_s_last_period", f"{observer_error:.6g}"),
                 ("saturated_share_last_period", f"{share:.3f}"),
                 ("last_seq", self._last_seq),
             )
