@@ -14,7 +14,8 @@ Parameter layering (later overrides earlier): ``config/robot.yaml``, ``plant.yam
 (``config/scenarios/NAME.yaml`` or a path), each ``--params-file``, then ``--duration``
 (-> ``horizon``) and ``--controller`` (-> ``controller``). Writes ``DIR/metrics.json``
 (:mod:`pdsr_control.metrics`, error = theta - controller equilibrium, limits = actuator) and
-``DIR/parameters.yaml`` (the merged parameters). Exit codes: 0 ok, 2 bad arguments/parameters.
+``DIR/parameters.yaml`` (the merged parameters). Exit codes: 0 ok, 1 output not writable,
+2 bad arguments/parameters/files (always a one-line error, never a traceback).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile, vali
 BASE_CONFIG_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
 """Layered in this order from the config directory (missing ones are skipped)."""
 EXIT_OK = 0
+EXIT_FAILURE = 1
 EXIT_USAGE = 2
 
 
@@ -110,8 +112,14 @@ def run(parameters: dict[str, Any]) -> dict[str, list[float]]:
     return series
 
 
+class _ArgumentParser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        sys.exit(EXIT_USAGE)
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pdsr_offline", description=__doc__.split("\n\n")[0])
+    parser = _ArgumentParser(prog="pdsr_offline", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", help="config/scenarios/NAME.yaml or a path")
     parser.add_argument("--controller", choices=("tsmc", "smc"))
     parser.add_argument("--duration", type=float, help="horizon [s] (overrides the files)")
@@ -127,8 +135,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
     parser = _parser()
     args = parser.parse_args(argv)
-    if args.duration is not None and not args.duration > 0.0:
-        parser.error(f"--duration must be > 0, got {args.duration}")
+    if args.duration is not None and not (0.0 < args.duration < float("inf")):
+        parser.error(f"--duration must be a positive finite number, got {args.duration}")
     config_dir = args.config_dir or default_config_dir()
     try:
         scenario = resolve_scenario(args.scenario, config_dir) if args.scenario else None
@@ -140,7 +148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             parameters["controller"] = args.controller
         started = time.perf_counter()
         series = run(parameters)
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, OSError) as error:  # FileNotFoundError is an OSError
         print(f"pdsr_offline: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     from pdsr_control.metrics import compute_metrics, write_metrics
@@ -150,11 +158,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                               series["torque_unsaturated"], series["x"], None,
                               plant.actuator.torque_min, plant.actuator.torque_max)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_metrics(out / "metrics.json", metrics)
-    (out / "parameters.yaml").write_text(yaml.safe_dump(
-        {"/**": {"ros__parameters": dict(sorted(parameters.items()))}}, sort_keys=False))
-    (out / "parameter_files.txt").write_text("".join(f"{p}\n" for p in files))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_metrics(out / "metrics.json", metrics)
+        (out / "parameters.yaml").write_text(yaml.safe_dump(
+            {"/**": {"ros__parameters": dict(sorted(parameters.items()))}}, sort_keys=False))
+        (out / "parameter_files.txt").write_text("".join(f"{p}\n" for p in files))
+    except OSError as error:
+        print(f"pdsr_offline: error: cannot write to {out}: {error.strerror or error}",
+              file=sys.stderr)
+        return EXIT_FAILURE
     print(f"pdsr_offline: {len(series['t'])} samples ({series['t'][-1]:g} s) in "
           f"{time.perf_counter() - started:.1f} s wall; metrics -> {out / 'metrics.json'}")
     return EXIT_OK
