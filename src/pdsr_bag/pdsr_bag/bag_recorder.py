@@ -20,9 +20,10 @@ from pathlib import Path
 import rclpy
 from pdsr_control.parameter_spec import ParameterSpec
 from pdsr_control.ros_parameters import ParameterError, declare_parameters
+from pdsr_control.spinning import spin_until_shutdown
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -273,10 +274,7 @@ def main(args=None) -> int:
     code = 0
     try:
         recorder = BagRecorder()
-        executor = SingleThreadedExecutor()
-        executor.add_node(recorder)
-        while rclpy.ok() and not stop["requested"]:
-            executor.spin_once(timeout_sec=0.1)
+        spin_until_shutdown(recorder, done=lambda: stop["requested"])
     except (BagError, ParameterError) as error:
         print(f"bag_recorder: error: {error}", file=sys.stderr, flush=True)
         code = 1

@@ -23,6 +23,7 @@ import time
 import rclpy
 from pdsr_control.qos import STREAM_QOS
 from pdsr_control.ros_parameters import ParameterError, declare_parameters
+from pdsr_control.spinning import spin_until_shutdown
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
@@ -115,7 +116,7 @@ def main(args: list[str] | None = None) -> int:
     code = EXIT_OK
     try:
         node = SlopeSchedulerNode()
-        rclpy.spin(node)
+        spin_until_shutdown(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as error:
