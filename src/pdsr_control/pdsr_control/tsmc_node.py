@@ -16,6 +16,8 @@
   deterministic.
 - States with non-finite values, or a slope the controller's model cannot hold, get no command
   (counted, logged at most once a second).
+- A state received again (same ``seq`` and stamp: a lockstep plant re-sends after a stall) is
+  answered again with the same command, without stepping the controller.
 - ``/diagnostics`` once a second (wall clock): states, commands, resets, rejected states,
   saturation share, state rate and observer health since the last report. Levels: ERROR when
   states were rejected or the controller produced a non-finite output in the last second; WARN
@@ -41,6 +43,7 @@ from pdsr_control.controllers import make_controller, update_parameters
 from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig
 from pdsr_control.qos import STREAM_QOS
 from pdsr_control.ros_parameters import ParameterError, declare_parameters, on_parameter_change
+from pdsr_control.spinning import spin_until_shutdown
 from pdsr_msgs.msg import ControllerState, PlantState, TorqueCommand
 
 NODE_NAME = "tsmc_node"
@@ -84,6 +87,8 @@ class TsmcNode(Node):
         self._states = 0
         self._commands = 0
         self._resets = 0
+        self._duplicates = 0  # states received again (same seq and stamp), answered again
+        self._last_answer: tuple[TorqueCommand, ControllerState] | None = None
         self._rejected = 0
         self._saturated_in_period = 0
         self._commands_in_period = 0
@@ -137,6 +142,16 @@ class TsmcNode(Node):
         stamp = state.header.stamp
         stamp_ns = stamp.sec * NANOSECONDS + stamp.nanosec
         seq = state.seq
+        if seq == self._last_seq and stamp_ns == self._last_stamp_ns and self._last_answer:
+            # The same state again (a lockstep plant re-sends after a stall): answer it again
+            # without stepping the observer, so a re-send cannot change the run.
+            for publisher, message in zip(
+                (self._command_publisher, self._state_publisher), self._last_answer, strict=True
+            ):
+                publisher.publish(message)
+            self._duplicates += 1
+            return
+        self._last_answer = None
         reason = self._is_gap(seq, stamp_ns)
         self._last_seq = seq
         self._last_stamp_ns = stamp_ns
@@ -215,6 +230,7 @@ class TsmcNode(Node):
         internals.virtual_control = out.virtual_control
         internals.observer_reset = out.observer_reset
         self._state_publisher.publish(internals)
+        self._last_answer = (command, internals)
 
     def _reject(self, seq: int, why: str) -> None:
         self._rejected += 1
@@ -272,6 +288,7 @@ class TsmcNode(Node):
                 ("state_rate_last_period_hz", f"{rate:.1f}"),
                 ("seconds_since_last_state", f"{silence:.3f}"),
                 ("controller_resets", self._resets),
+                ("duplicate_states", self._duplicates),
                 ("rejected_states", self._rejected),
                 ("rejected_states_last_period", rejected),
                 ("non_finite_outputs", self._non_finite_outputs),
@@ -292,7 +309,7 @@ def main(args: list[str] | None = None) -> int:
     code = 0
     try:
         node = TsmcNode()
-        rclpy.spin(node)
+        spin_until_shutdown(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as error:

@@ -44,7 +44,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from pdsr_control.qos import STREAM_QOS
 from pdsr_control.ros_parameters import ParameterError, declare_parameters
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from pdsr_control.spinning import spin_until_shutdown
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -57,6 +59,8 @@ from pdsr_sim.slope_profiles import SlopeSample, check_slope
 NODE_NAME = "plant_node"
 WORLD_FRAME = "world"
 NANOSECONDS = 1_000_000_000
+DELIVERY_TIMEOUT_S = 5.0
+"""How long the plant waits at the end for subscribers to acknowledge its last samples [s]."""
 LOCKSTEP_RESEND_PERIOD_S = 1.0
 """Lockstep: wall time without progress after which /clock or the state is re-published [s]."""
 STARTUP_POLL_PERIOD_S = 0.05
@@ -67,7 +71,6 @@ RATE_WARN_SHARE = 0.9
 """Realtime: a step rate below this share of control_rate_hz (last second) is a WARN."""
 LATE_WARN_SHARE = 0.1
 """Realtime: more than this share of late steps (last second) is a WARN."""
-SPIN_TIMEOUT_S = 0.1
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_BAD_PARAMETER = 2
@@ -153,6 +156,16 @@ class PlantNode(Node):
     def _fail(self, message: str) -> None:
         self.get_logger().error(message)
         self.exit_code = EXIT_FAILURE
+
+    def wait_for_delivery(self, timeout_s: float = DELIVERY_TIMEOUT_S) -> bool:
+        """Block until every reliable subscriber acknowledged all published samples.
+
+        The last samples of a run are still in flight when the plant stops at the horizon; a
+        recorder that lags a few dozen messages would lose them if the process exited at once.
+        """
+        timeout = Duration(seconds=timeout_s)
+        return all(publisher.wait_for_all_acked(timeout)
+                   for publisher in (self._state_pub, self._pose_pub, self._clock_pub))
 
     def _achieved_rate_hz(self) -> float:
         """Realtime steps per wall-clock second since the start (NaN in lockstep/before start)."""
@@ -406,11 +419,11 @@ def main(args: list[str] | None = None) -> int:
     code = EXIT_OK
     try:
         node = PlantNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while node.exit_code is None:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-        code = node.exit_code
+        spin_until_shutdown(node, done=lambda: node.exit_code is not None)
+        if node.exit_code is not None:
+            code = node.exit_code
+            if not node.wait_for_delivery():
+                node.get_logger().warn("some subscribers did not acknowledge the last samples")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as error:
