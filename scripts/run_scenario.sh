@@ -92,7 +92,9 @@ stop_all() {
         done
     done
 }
-cleanup() { [[ ${#pids[@]} -gt 0 ]] && stop_all "${!pids[@]}"; }
+cleanup() {
+    if [[ ${#pids[@]} -gt 0 ]]; then stop_all "${!pids[@]}"; fi
+}
 trap cleanup EXIT
 trap 'echo "run_scenario: interrupted" >&2; exit 130' INT TERM
 

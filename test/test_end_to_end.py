@@ -1,0 +1,120 @@
+"""The paper's scenario through the real node graph equals the in-process computation.
+
+scripts/run_scenario.sh starts plant_node, slope_scheduler_node, tsmc_node and bag_recorder as
+separate processes over DDS; pdsr_offline runs the same core objects in one process. In
+lockstep the two must give the same numbers, and two graph runs the same traces.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+
+import pytest
+from ros_processes import REPO_ROOT
+
+from pdsr_bag.bag_io import read_messages
+
+SCENARIO = "variable_slope"
+DURATION_S = 3.0
+CONTROL_RATE_HZ = 1000.0
+METRICS_TOLERANCE = 1e-9
+RUN_TIMEOUT_S = 240.0
+# Domains 211-219 belong to this module.
+LOCKSTEP_DOMAINS = (211, 212)
+REALTIME_DOMAIN = 213
+# A realtime run must hold its rate: the achieved rate within this share of the configured one.
+REALTIME_RATE_TOLERANCE = 0.1
+
+FINAL_LOG = re.compile(
+    r"horizon .* reached after (?P<steps>\d+) steps .*achieved rate: (?P<rate>[\d.]+) Hz, "
+    r"late commands: (?P<late>\d+)"
+)
+
+
+def run_scenario(out, domain: int, *extra: str) -> subprocess.CompletedProcess:
+    """Run scripts/run_scenario.sh; fail the test with its output when it fails."""
+    result = subprocess.run(
+        ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), SCENARIO,
+         "--duration", str(DURATION_S), "--domain", str(domain), "--out", str(out), *extra],
+        capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL,
+    )
+    assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
+    return result
+
+
+def plant_trace(bag) -> list[tuple[int, float, float, float]]:
+    """(seq, theta, theta_dot, x) of every PlantState in the bag, in seq order."""
+    samples = [
+        (msg.seq, msg.theta, msg.theta_dot, msg.x)
+        for _topic, _type, _time, msg in read_messages(bag, ["/plant_state"])
+    ]
+    return sorted(samples)
+
+
+@pytest.fixture(scope="module")
+def lockstep_runs(tmp_path_factory):
+    """Two lockstep graph runs of the same scenario."""
+    runs = []
+    for domain in LOCKSTEP_DOMAINS:
+        out = tmp_path_factory.mktemp(f"lockstep_{domain}")
+        run_scenario(out, domain, "--mode", "lockstep")
+        runs.append(out)
+    return runs
+
+
+def test_graph_metrics_equal_offline_metrics(lockstep_runs, tmp_path) -> None:
+    offline = subprocess.run(
+        ["pdsr_offline", "--scenario", SCENARIO, "--duration", str(DURATION_S),
+         "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
+    )
+    assert offline.returncode == 0, offline.stderr
+    expected = json.loads((tmp_path / "metrics.json").read_text())
+    graph = json.loads((lockstep_runs[0] / "metrics.json").read_text())
+    assert graph.keys() == expected.keys()
+    for key, value in expected.items():
+        if value is None:
+            assert graph[key] is None, key
+        else:
+            assert math.isclose(
+                graph[key], value, rel_tol=METRICS_TOLERANCE, abs_tol=METRICS_TOLERANCE
+            ), f"{key}: graph {graph[key]!r} != offline {value!r}"
+    assert graph["duration"] == pytest.approx(DURATION_S)
+
+
+def test_bag_holds_every_sample_of_the_run(lockstep_runs) -> None:
+    trace = plant_trace(lockstep_runs[0] / "bag")
+    expected_samples = round(DURATION_S * CONTROL_RATE_HZ) + 1
+    assert [sample[0] for sample in trace] == list(range(expected_samples))
+    commands = [msg.state_seq for _t, _ty, _time, msg in
+                read_messages(lockstep_runs[0] / "bag", ["/torque_command"])]
+    # The state at the horizon is published but not answered by a step.
+    assert sorted(commands)[: expected_samples - 1] == list(range(expected_samples - 1))
+
+
+def test_two_lockstep_runs_give_identical_traces(lockstep_runs) -> None:
+    first, second = (plant_trace(run / "bag") for run in lockstep_runs)
+    assert len(first) > 1
+    assert first == second
+
+
+def test_figures_are_written(lockstep_runs) -> None:
+    for name in ("output", "tracking_error", "control_input"):
+        figure = lockstep_runs[0] / "plots" / f"{name}.png"
+        assert figure.is_file() and figure.stat().st_size > 10_000, figure
+
+
+def test_realtime_run_holds_its_rate_and_reports_late_commands(tmp_path) -> None:
+    result = run_scenario(tmp_path, REALTIME_DOMAIN, "--mode", "realtime")
+    log = (tmp_path / "logs" / "plant_node.log").read_text()
+    match = FINAL_LOG.search(log)
+    assert match, f"no final timing line in the plant log:\n{log}"
+    steps, rate, late = int(match["steps"]), float(match["rate"]), int(match["late"])
+    assert steps == round(DURATION_S * CONTROL_RATE_HZ)
+    assert rate == pytest.approx(CONTROL_RATE_HZ, rel=REALTIME_RATE_TOLERANCE), log
+    assert 0 <= late <= steps
+    print(f"realtime: {rate:.1f} Hz achieved, late commands {late}/{steps} "
+          f"({100 * late / steps:.2f} %)\n{result.stdout[-400:]}")
