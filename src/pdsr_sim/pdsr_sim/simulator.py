@@ -102,8 +102,8 @@ class PlantConfig:
         if not (math.isfinite(self.max_command_magnitude)
                 and self.max_command_magnitude >= largest):
             raise ValueError(f"parameter 'plant.max_command_magnitude' = "
-                             f"{self.max_command_magnitude!r} N m must be finite and >= the "
-                             f"largest actuator limit magnitude {largest!r}")
+                             f"{self.max_command_magnitude!r} N m is outside the allowed range "
+                             f"[{largest!r}, inf) (at least the largest actuator limit)")
 
     @property
     def period(self) -> float:
