@@ -1,0 +1,127 @@
+"""Shared helpers of the benchmark scripts (not a test module).
+
+Every DDS process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` of its
+own from 30-59; processes are stopped by PID only (SIGINT, then SIGTERM, then SIGKILL).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "results"
+CONFIG = ROOT / "config"
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+BASE_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
+
+
+def ros_env(domain: int) -> dict[str, str]:
+    if not 30 <= domain <= 59:
+        raise ValueError(f"benchmark domains are 30-59, got {domain}")
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                PYTHONUNBUFFERED="1")
+
+
+def machine() -> dict[str, object]:
+    model = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = float("nan")
+    return {"nproc": os.cpu_count(), "cpu_model": model, "python": platform.python_version(),
+            "loadavg_1min_at_start": load}
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of ``pid`` [s] from /proc/<pid>/stat (0 if it is gone)."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return 0.0
+    fields = text.rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def param_args(scenario: str, overrides: dict[str, object], tmp: Path) -> list[str]:
+    files = [CONFIG / name for name in BASE_FILES] + [CONFIG / "scenarios" / f"{scenario}.yaml"]
+    override = tmp / "overrides.yaml"
+    lines = ["/**:", "  ros__parameters:"] + [f"    {k}: {json.dumps(v)}"
+                                               for k, v in overrides.items()]
+    override.write_text("\n".join(lines) + "\n")
+    args = ["--ros-args"]
+    for path in [*files, override]:
+        args += ["--params-file", str(path)]
+    return args
+
+
+def start_node(pkg: str, exe: str, args: list[str], env: dict[str, str],
+               log: Path) -> subprocess.Popen:
+    """``ros2 run pkg exe args`` (scripts/ros2_run.sh execs, so the PID is the node's)."""
+    handle = open(log, "w")
+    return subprocess.Popen([str(ROOT / "scripts" / "ros2_run.sh"), pkg, exe, *args], env=env,
+                            stdout=handle, stderr=subprocess.STDOUT)
+
+
+def stop(processes: list[subprocess.Popen], timeout: float = 10.0) -> None:
+    """Stop ``processes`` by PID: SIGINT, then SIGTERM, then SIGKILL."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        alive = [p for p in processes if p.poll() is None]
+        if not alive:
+            return
+        for p in alive:
+            try:
+                p.send_signal(sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + timeout
+        for p in alive:
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                pass
+
+
+def median(values: list[float]) -> float:
+    return statistics.median(values) if values else float("nan")
+
+
+def percentile(sorted_values: list[float], q: float) -> float:
+    if not sorted_values:
+        return float("nan")
+    return sorted_values[min(len(sorted_values) - 1, int(q * (len(sorted_values) - 1)))]
+
+
+def print_table(title: str, rows: list[tuple[str, str, str]]) -> None:
+    """Rows of (quantity, measured, target)."""
+    width = [max(len(r[i]) for r in [*rows, ("quantity", "measured", "target")])
+             for i in range(3)]
+    print(f"\n{title}")
+    header = ("quantity", "measured", "target")
+    print("  " + "  ".join(h.ljust(w) for h, w in zip(header, width, strict=True)))
+    for row in rows:
+        print("  " + "  ".join(c.ljust(w) for c, w in zip(row, width, strict=True)))
+
+
+def write_result(name: str, data: dict[str, object]) -> Path:
+    RESULTS.mkdir(exist_ok=True)
+    data = {"benchmark": name, "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            "machine": machine(), **data}
+    path = RESULTS / f"{name}.json"
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    print(f"-> {path}", file=sys.stderr)
+    return path
