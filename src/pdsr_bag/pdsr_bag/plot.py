@@ -29,6 +29,8 @@ DEFAULT_LIMITS = (-1.0, 1.5)
 PLANT = "pdsr_msgs/msg/PlantState"
 COMMAND = "pdsr_msgs/msg/TorqueCommand"
 CONTROLLER = "pdsr_msgs/msg/ControllerState"
+TRANSIENT_S = 0.5
+"""Start-up time left out of the disturbance figure's y range [s]."""
 LIMIT_KEYS = (("actuator.torque_min", "actuator.torque_max"),
               ("output.torque_min", "output.torque_max"))
 FIGURES = ("output", "tracking_error", "control_input", "disturbance", "position",
@@ -75,11 +77,17 @@ class Run:
         """theta - theta_e(alpha) (the metrics' e_n; equals ``error`` without position hold)."""
         return self.theta - self.equilibrium
 
-    def disturbance_reconstructed(self) -> tuple[np.ndarray, np.ndarray]:
-        """(t_n, D_n) with D_n = (theta_dot_{n+1} - theta_dot_n)/Ts - f_n - g_n u_n, where
-        u_n is the torque applied over [t_n, t_{n+1}] (PlantState_{n+1}.applied_torque) and
-        f, g are the controller model's drift and input gain. Only consecutive seqs are used.
-        Without saturation g_n u_n equals the law's virtual control v_r."""
+    def disturbance_reconstructed(self, kind: str = "compound") -> tuple[np.ndarray, np.ndarray]:
+        """(t_n, value_n) reconstructed from the measured acceleration
+        ``a_n = (theta_dot_{n+1} - theta_dot_n) / Ts`` and the controller model's ``f_n, g_n``:
+
+        - ``"compound"``: ``D_n = a_n - f_n - v_r,n``, the paper's compound disturbance (eq 22:
+          ``theta_ddot = f + v_r + D``), which the observer's ``D_hat`` estimates;
+        - ``"external"``: ``d_n = a_n - f_n - g_n u_n`` with ``u_n`` the torque applied over
+          ``[t_n, t_{n+1}]`` (``PlantState_{n+1}.applied_torque``): the external disturbance as
+          the controller's model sees it (saturation and the robust inverse removed).
+
+        Only consecutive seqs are used."""
         if self.seq.size < 2:
             return np.empty(0), np.empty(0)
         consecutive = np.diff(self.seq) == 1
@@ -88,7 +96,12 @@ class Run:
         accel = np.diff(self.theta_dot)[ok] / dt[ok]
         index = np.nonzero(ok)[0]
         applied = self.applied_torque[index + 1]
-        value = accel - self.drift[index] - self.input_gain[index] * applied
+        if kind == "compound":
+            value = accel - self.drift[index] - self.virtual_control[index]
+        elif kind == "external":
+            value = accel - self.drift[index] - self.input_gain[index] * applied
+        else:
+            raise ValueError(f"unknown disturbance kind {kind!r}")
         return self.t[index], value
 
 
@@ -243,7 +256,8 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
     fig, axes = _columns(
         runs,
         "Compound disturbance: observer D_hat vs D reconstructed from measured acceleration\n"
-        "D_n = (theta_dot[n+1] - theta_dot[n])/Ts - f_n - g_n u_n  (controller's f, g; applied u)",
+        "D_n = (theta_dot[n+1] - theta_dot[n])/Ts - f_n - v_r,n;  external d_n: same - g_n u_n "
+        "instead of v_r",
         "D [rad/s^2]", height=3.6,
     )
     shown = []
@@ -260,7 +274,13 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
             if d_true.size > window:
                 ax.plot(t_true[window - 1:], np.convolve(d_true, kernel, "valid"), lw=1.2,
                         color="tab:orange", label="D reconstructed, 20 ms mean")
-        shown += [d_true[np.isfinite(d_true)], run.disturbance_estimate]
+            t_ext, d_ext = run.disturbance_reconstructed("external")
+            if d_ext.size > window:
+                ax.plot(t_ext[window - 1:], np.convolve(d_ext, kernel, "valid"), lw=1.0,
+                        color="tab:blue", ls="--", label="external d, 20 ms mean")
+        # The y range follows the steady part: the start-up transient is 100x larger.
+        steady = run.t >= min(TRANSIENT_S, 0.5 * float(run.t[-1]))
+        shown += [d_true[steady[: d_true.size]], run.disturbance_estimate[steady]]
         ax.legend(loc="best", fontsize=7)
     values = np.concatenate(shown)
     values = values[np.isfinite(values)]

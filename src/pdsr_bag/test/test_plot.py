@@ -100,16 +100,19 @@ def test_one_bag_figures_and_metrics(tmp_path):
 
 
 def test_reconstructed_disturbance(tmp_path):
-    """theta_dot grows by 0.5 rad/s^2, f = 0.1, g = 2, applied u = 0.05: D = 0.5 - 0.1 - 0.1."""
+    """theta_dot grows by 0.5 rad/s^2, f = 0.1, g = 2, v_r = 0, applied u = 0.05:
+    compound D = 0.5 - 0.1 - 0 = 0.4, external d = 0.5 - 0.1 - 2 * 0.05 = 0.3."""
     from pdsr_bag.plot import load_run
 
     bag = tmp_path / "run"
     write_run(bag, skip_command_of=1000)
     run = load_run(str(bag), "x", None, strict=False)
     assert run.seq.size == N - 1 and 1000 not in run.seq
-    _t, d = run.disturbance_reconstructed()
-    assert d.size == N - 3  # no difference across the missing seq 1000
-    np.testing.assert_allclose(d, 0.3, atol=1e-9)
+    _t, compound = run.disturbance_reconstructed("compound")
+    _t, external = run.disturbance_reconstructed("external")
+    assert compound.size == external.size == N - 3  # no difference across the missing seq 1000
+    np.testing.assert_allclose(compound, 0.4, atol=1e-9)
+    np.testing.assert_allclose(external, 0.3, atol=1e-9)
     assert run.limits == (-1.0, 1.5) and run.limits_source == "default"
 
 
