@@ -106,7 +106,7 @@ def record(rate: float, seconds: float, domain: int, tmp: Path) -> dict[str, obj
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rates", default="1000,2000,5000,10000,20000")
+    parser.add_argument("--rates", default="2000,5000,10000,20000,40000")
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--domain", type=int, default=38)
     args = parser.parse_args()

@@ -29,6 +29,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from pdsr_bag.bag_io import BagError, BagWriter
 
+DRAIN_LIMIT = 200
+"""Most queued messages of one topic written per callback (the others and the timers get a turn
+after that)."""
+
 RECORDER_PARAMETER_SPECS = [
     ParameterSpec(
         "bag.path", "",
@@ -219,8 +223,21 @@ class BagRecorder(Node):
         write = self._writer.write
         now = self.get_clock().now
 
-        def on_message(data: bytes) -> None:  # hot path: one call per message
+        taken: dict[str, object] = {}
+
+        def on_message(data: bytes) -> None:  # hot path
             write(connection, now().nanoseconds, data)
+            # Drain what is already queued on this topic: one executor round (wait set, ready
+            # scan, task) per burst instead of per message. The executor's per-message
+            # overhead, not the writer, bounds the recorder (benchmarks/recorder_rate.py).
+            take = taken.get("take")
+            if take is None:
+                return
+            for _ in range(DRAIN_LIMIT):
+                item = take(cls, True)
+                if item is None:
+                    return
+                write(connection, now().nanoseconds, item[0])
 
         self.lost[topic] = 0
 
@@ -235,6 +252,7 @@ class BagRecorder(Node):
         except Exception:  # message-lost events unsupported by this RMW: record without them
             subscription = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self._subscriptions_by_topic[topic] = subscription
+        taken["take"] = subscription.handle.take_message
         self.get_logger().info(f"recording {topic} [{msgtype}]")
 
     def close_bag(self) -> dict[str, object]:
