@@ -1,0 +1,483 @@
+"""Fault injection on the real node graph: killed nodes, rogue commands, parallel runs, a cut link.
+
+Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of its own
+test (domains 60-89 belong to this module) and is stopped by its PID in a ``finally`` even when
+the test fails. The measured numbers are printed (``pytest -s``) and are the ones quoted in
+docs/reliability.md.
+
+The recorder-killed fault is src/pdsr_bag/test/test_recorder.py::
+test_sigkill_loses_at_most_the_last_second (not repeated here).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import time
+import warnings
+from pathlib import Path
+
+import pytest
+from fault_observer import Observer
+from pdsr_sim.config_files import load_parameter_files
+from pdsr_sim.offline import parameter_files, resolve_scenario
+from pdsr_sim.offline import run as offline_run
+from pdsr_sim.simulator import PlantConfig, PlantSimulator
+from pdsr_sim.slope_profiles import SlopeSample
+from ros_processes import CONFIG_DIR, REPO_ROOT, RosProcess, node_command, wait_until
+
+RATE_HZ = 1000.0
+PERIOD_S = 1.0 / RATE_HZ
+COMMAND_TIMEOUT_S = 0.1  # config/plant.yaml
+SAFE_TORQUE = 0.0  # config/plant.yaml
+MARGIN_S = 0.15
+"""Slack on top of command_timeout + one period for DDS delivery and the VM's own stalls:
+ros2-from-pypi.md measured a few 60-150 ms stalls per 10 s on these 2-core machines."""
+START_TIMEOUT_S = 30.0
+BASE_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
+SCENARIO = "constant_slope"
+DOMAIN_CONTROLLER_KILLED = 60
+DOMAIN_PLANT_KILLED = 61
+DOMAIN_ROGUE = 62
+DOMAIN_PARAMETERS = 63
+DOMAINS_PARALLEL_RUNS = (64, 65)
+DOMAIN_NETNS = 66
+
+
+def ros_args(*overrides: str, scenario: str = SCENARIO) -> list[str]:
+    """--params-file layering of run_scenario.sh plus ``-p`` overrides."""
+    args: list[str] = []
+    for name in BASE_FILES:
+        args += ["--params-file", str(CONFIG_DIR / name)]
+    args += ["--params-file", str(CONFIG_DIR / "scenarios" / f"{scenario}.yaml")]
+    for override in overrides:
+        args += ["-p", override]
+    return args
+
+
+REALTIME = ("mode:=realtime", "horizon:=600.0")
+
+
+class Processes:
+    """Started processes, stopped by PID (reverse order) at teardown."""
+
+    def __init__(self, directory: Path, domain_id: int) -> None:
+        self.directory = directory
+        self.domain_id = domain_id
+        self.started: list[RosProcess] = []
+
+    def start(self, name: str, package: str, executable: str, *args: str,
+              prefix: tuple[str, ...] = ()) -> RosProcess:
+        command = [*prefix, *node_command(package, executable, *args)]
+        process = RosProcess(command, self.domain_id, self.directory / f"{name}.log")
+        self.started.append(process)
+        return process
+
+    def stop_all(self) -> None:
+        for process in reversed(self.started):
+            process.stop()
+
+
+@pytest.fixture
+def processes(tmp_path):
+    created: list[Processes] = []
+
+    def make(domain_id: int) -> Processes:
+        group = Processes(tmp_path, domain_id)
+        created.append(group)
+        return group
+
+    try:
+        yield make
+    finally:
+        for group in created:
+            group.stop_all()
+
+
+def kill(process: RosProcess) -> None:
+    process.process.send_signal(signal.SIGKILL)
+    process.process.wait(timeout=10)
+
+
+def latest(observer: Observer, name: str, since: float, timeout: float, predicate=None):
+    """The first /diagnostics status of ``name`` after ``since`` that satisfies ``predicate``."""
+    found = []
+
+    def check() -> bool:
+        found[:] = [d for d in observer.diagnostics_of(name, since)
+                    if predicate is None or predicate(d)]
+        return bool(found)
+
+    assert wait_until(check, timeout), (name, observer.diagnostics_of(name)[-3:])
+    return found[0]
+
+
+# -- controller killed during a realtime run ----------------------------------------------------
+SLOW_SLOPE = "control_rate_hz:=50.0"
+"""The constant slope needs no 1 kHz stream (the realtime plant holds the latest sample): the
+scheduler runs at 50 Hz so that the 2 cores serve the plant, the controller and the observer."""
+
+
+def test_controller_sigkill_safe_torque_in_time_reported_and_recovered(processes):
+    group = processes(DOMAIN_CONTROLLER_KILLED)
+    with Observer(DOMAIN_CONTROLLER_KILLED, commands=False) as observer:
+        group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args(*REALTIME, SLOW_SLOPE))
+        first = group.start("tsmc_a", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
+        plant = group.start("plant", "pdsr_sim", "plant_node",
+                            *ros_args(*REALTIME, "min_subscribers:=2"))
+        assert wait_until(lambda: len(observer.states) > 2000, START_TIMEOUT_S), plant.output()
+        # Normal control before the fault: the controller's torque (never exactly the safe 0.0).
+        recent = observer.states[-500:]
+        controlled = sum(applied != SAFE_TORQUE for _, _, applied in recent) / len(recent)
+        assert controlled > 0.9, controlled
+        before = latest(observer, "plant", time.monotonic(), 5.0)
+        trips_before = int(before.values["watchdog_trips"])
+
+        kill(first)
+        killed_at = time.monotonic()
+        report = latest(observer, "plant", killed_at, 5.0,
+                        lambda d: d.values["watchdog_active"] == "True"
+                        and int(d.values["watchdog_trips"]) > trips_before)
+        internal = float(report.values["last_trip_command_age_s"])
+        first_safe = next(w for w, _, applied in observer.states
+                          if w > killed_at and applied == SAFE_TORQUE)
+        external = first_safe - killed_at
+        print(f"\ncontroller SIGKILL: {trips_before - 1} spurious watchdog trips in the "
+              f"{len(observer.states) / RATE_HZ:.1f} s before; newest command "
+              f"{internal * 1e3:.1f} ms old at the trip (plant's clock); first safe-torque state "
+              f"seen {external * 1e3:.1f} ms after the SIGKILL (observer); bound "
+              f"{(COMMAND_TIMEOUT_S + PERIOD_S) * 1e3:.0f} ms + {MARGIN_S * 1e3:.0f} ms margin")
+        assert COMMAND_TIMEOUT_S <= internal <= COMMAND_TIMEOUT_S + PERIOD_S + MARGIN_S
+        assert external <= COMMAND_TIMEOUT_S + PERIOD_S + MARGIN_S
+        assert report.level == 2 and "watchdog" in report.message  # ERROR
+        # Still publishing plant_state under the watchdog, all with the safe torque.
+        time.sleep(0.5)
+        held = [s for s in observer.states if s[0] > first_safe + 0.01]
+        assert len(held) > 300 and all(applied == SAFE_TORQUE for _, _, applied in held)
+
+        restarted = time.monotonic()
+        group.start("tsmc_b", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
+        assert wait_until(lambda: observer.states[-1][2] != SAFE_TORQUE, START_TIMEOUT_S)
+        resumed_at = next(w for w, _, a in observer.states if w > restarted and a != SAFE_TORQUE)
+        time.sleep(1.5)
+        after = [a for w, _, a in observer.states if w > resumed_at + 0.5]
+        controlled_after = sum(a != SAFE_TORQUE for a in after) / len(after)
+        released = latest(observer, "plant", resumed_at + 0.5, 5.0)
+        uncontrolled = sum(1 for w, _, a in observer.states
+                           if killed_at < w < resumed_at and a == SAFE_TORQUE)
+        print(f"controller restart: control again {resumed_at - restarted:.2f} s after the "
+              f"start; {uncontrolled} states ({uncontrolled * PERIOD_S:.2f} s) under the safe "
+              f"torque; afterwards {100 * controlled_after:.1f} % of states controlled; plant "
+              f"diagnostics level {released.level} ('{released.message}')")
+        rates = [(round(d.wall - killed_at, 1), d.values["rate_last_period_hz"],
+                  d.values["late_commands_last_period"]) for d in observer.diagnostics_of("plant")]
+        print(f"plant (t after kill [s], steps/s, late/s): {rates}")
+        assert controlled_after > 0.9
+        assert released.values["watchdog_active"] == "False" and released.level != 2, released
+
+
+# -- plant killed ---------------------------------------------------------------------------------
+def test_plant_killed_controller_stops_commanding_and_reports(processes):
+    group = processes(DOMAIN_PLANT_KILLED)
+    with Observer(DOMAIN_PLANT_KILLED, states=False) as observer:
+        group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args(*REALTIME, SLOW_SLOPE))
+        group.start("tsmc", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
+        plant = group.start("plant", "pdsr_sim", "plant_node",
+                            *ros_args(*REALTIME, "min_subscribers:=1"))
+        assert wait_until(lambda: len(observer.commands) > 1000, START_TIMEOUT_S), plant.output()
+        running = latest(observer, "controller", time.monotonic(), 5.0)
+
+        kill(plant)
+        killed_at = time.monotonic()
+        report = latest(observer, "controller", killed_at, 5.0,
+                        lambda d: "no state for" in d.message)
+        time.sleep(1.0)
+        late = [c for c in observer.commands if c[0] > killed_at + 0.1]
+        print(f"\nplant SIGKILL: {len(observer.commands)} commands before, {len(late)} more "
+              f"than 100 ms after the kill; controller diagnostics level {running.level} "
+              f"('{running.message}') -> {report.level}: '{report.message}'")
+        assert late == []
+        assert report.level == 1  # WARN
+        assert float(report.values["seconds_since_last_state"]) > 0.5
+        commands_after = int(report.values["commands"])
+        later = latest(observer, "controller", report.wall + 0.5, 5.0)
+        assert int(later.values["commands"]) == commands_after  # silent, and says so
+        assert "no state for" in later.message
+
+
+# -- rogue commands -------------------------------------------------------------------------------
+BAD_COMMANDS = (math.nan, math.inf, -math.inf, 1e300, -1e300, 2e6)
+"""Non-finite, and beyond plant.max_command_magnitude (1e6 N m): rejected, never applied."""
+PLAUSIBLE_BUT_SATURATED = 5.0
+"""Finite, within the plausibility bound but beyond actuator.torque_max 1.5: saturated."""
+VALID = 0.5
+
+
+def test_rogue_nan_inf_and_absurd_commands_are_counted_never_applied(processes):
+    group = processes(DOMAIN_ROGUE)
+    with Observer(DOMAIN_ROGUE, name="rogue", commands=False) as rogue:
+        group.start("slope", "pdsr_sim", "slope_scheduler_node",
+                    *ros_args("mode:=realtime", "horizon:=600.0", "control_rate_hz:=200.0"))
+        plant = group.start("plant", "pdsr_sim", "plant_node",
+                            *ros_args("mode:=realtime", "horizon:=600.0",
+                                      "control_rate_hz:=200.0"))
+        assert wait_until(lambda: rogue.rogue.get_subscription_count() > 0
+                          and len(rogue.states) > 20, START_TIMEOUT_S), plant.output()
+        # A stream at about the plant's rate (the watchdog wants a command every 0.1 s).
+        sequence = [VALID] * 100
+        for value in BAD_COMMANDS:
+            sequence += [value] * 10 + [VALID] * 10  # each bad kind held for ~10 periods
+        sequence += [PLAUSIBLE_BUT_SATURATED] * 40
+        sent_bad = sum(not abs(v) <= 1e6 for v in sequence)
+        for value in sequence:
+            rogue.publish_command(value)
+            time.sleep(0.005)
+        time.sleep(0.05)
+        report = latest(rogue, "plant", time.monotonic() + 0.01, 5.0)
+        applied = [a for _, _, a in rogue.states]
+        print(f"\nrogue: {sent_bad} bad commands sent, plant counted "
+              f"{report.values['rejected_commands']} rejected, "
+              f"{report.values['saturated_commands']} saturated ticks; applied torques "
+              f"{sorted(set(applied))} over {len(applied)} states")
+        assert int(report.values["rejected_commands"]) == sent_bad
+        assert all(math.isfinite(a) and -1.0 <= a <= 1.5 for a in applied)
+        assert set(applied) <= {SAFE_TORQUE, VALID, 1.5} and VALID in applied
+        assert 1.5 in applied and int(report.values["saturated_commands"]) > 0
+        assert "rejected" in plant.output()
+
+
+@pytest.mark.parametrize("command", [*BAD_COMMANDS, 1e6 * (1 + 1e-12)])
+def test_simulator_rejects_implausible_commands_in_lockstep(command):
+    """The lockstep path (and pdsr_offline) go through PlantSimulator.actuate."""
+    sim = PlantSimulator(PlantConfig(safe_torque=-0.25))
+    slope = SlopeSample(0.0, 0.3, 0.0, 0.0)
+    assert sim.step(command, slope) == -0.25
+    assert sim.rejected_commands == 1 and sim.saturated_commands == 0
+    assert sim.step(PLAUSIBLE_BUT_SATURATED, slope) == 1.5
+    assert sim.rejected_commands == 1 and sim.saturated_commands == 1
+
+
+# -- parameters -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("package,executable,override,expected", [
+    ("pdsr_sim", "plant_node", "plant.max_command_magnitude:=1.0", "plant.max_command_magnitude"),
+    ("pdsr_sim", "plant_node", "plant.safe_torque:=3.0", "plant.safe_torque"),
+    ("pdsr_sim", "plant_node", "plant.command_timeout:=-0.1", "plant.command_timeout"),
+    ("pdsr_control", "tsmc_node", "tsmc.gamma:=-1.0", "tsmc.gamma"),
+    ("pdsr_sim", "slope_scheduler_node", "control_rate_hz:=0.0", "control_rate_hz"),
+    ("pdsr_bag", "bag_recorder", "bag.flush_period:=5.0", "bag.flush_period"),
+])
+def test_bad_parameter_at_start_exits_nonzero_naming_it_and_its_range(
+        tmp_path, package, executable, override, expected):
+    command = node_command(package, executable, *ros_args(override),
+                           "-p", f"bag.path:={tmp_path / 'bag'}")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(DOMAIN_PARAMETERS))
+    result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=60,
+                            stdin=subprocess.DEVNULL)
+    output = result.stdout + result.stderr
+    assert result.returncode != 0, output
+    assert expected in output and ("range" in output or "allowed" in output), output
+    assert "Traceback" not in output, output
+
+
+def test_run_time_changes_of_read_only_parameters_are_refused(tmp_path, processes):
+    """plant, slope scheduler and recorder parameters are fixed for a run (read-only); the
+    controller's run-time validation is src/pdsr_control/test/test_tsmc_node.py."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    group = processes(DOMAIN_PARAMETERS + 10)
+    group.start("plant", "pdsr_sim", "plant_node", *ros_args("min_subscribers:=5"))
+    group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args())
+    group.start("recorder", "pdsr_bag", "bag_recorder",
+                *ros_args(f"bag.path:={tmp_path / 'bag'}", "bag.topics:=/nothing"))
+    cases = {"plant_node": ("plant.safe_torque", 0.0),
+             "slope_scheduler_node": ("profile.offset", 0.39269908169872414),
+             "bag_recorder": ("bag.flush_period", 0.5)}
+    with Observer(DOMAIN_PARAMETERS + 10, name="parameter_client", states=False,
+                  commands=False) as client:
+        node = client.node
+        for name, (parameter, old) in cases.items():
+            setter = node.create_client(SetParameters, f"/{name}/set_parameters")
+            getter = node.create_client(GetParameters, f"/{name}/get_parameters")
+            assert setter.wait_for_service(timeout_sec=START_TIMEOUT_S), name
+            assert getter.wait_for_service(timeout_sec=START_TIMEOUT_S), name
+            request = SetParameters.Request(parameters=[Parameter(
+                name=parameter, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                     double_value=0.25))])
+            future = setter.call_async(request)
+            assert wait_until(future.done, 10.0), name
+            result = future.result().results[0]
+            assert not result.successful, (name, result)
+            future = getter.call_async(GetParameters.Request(names=[parameter]))
+            assert wait_until(future.done, 10.0), name
+            assert future.result().values[0].double_value == old, name
+            print(f"\n{name}: {parameter} := 0.25 refused ('{result.reason}'), {old} kept")
+
+
+# -- two runs at once ------------------------------------------------------------------------------
+def _same(x, y) -> bool:
+    if isinstance(x, float) and isinstance(y, float):
+        return (math.isnan(x) and math.isnan(y)) or math.isclose(x, y, rel_tol=1e-9,
+                                                                  abs_tol=1e-12)
+    return x == y
+
+
+def _metrics_close(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+
+
+def test_two_scenario_runs_in_different_domains_do_not_interfere(tmp_path):
+    from pdsr_bag.bag_io import read_messages
+
+    duration = 2.0
+    scenarios = ("constant_slope", "variable_slope")  # different slopes: cross-talk would show
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    runs = []
+    try:
+        for scenario, domain in zip(scenarios, DOMAINS_PARALLEL_RUNS, strict=True):
+            out = tmp_path / scenario
+            log = open(tmp_path / f"{scenario}.log", "w")
+            runs.append((scenario, out, log, subprocess.Popen(
+                ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), scenario,
+                 "--duration", str(duration), "--domain", str(domain), "--out", str(out)],
+                env=dict(env, ROS_DOMAIN_ID=str(domain)), stdout=log, stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL, start_new_session=True)))
+        for scenario, _out, log, process in runs:
+            code = process.wait(timeout=240)
+            log.flush()
+            assert code == 0, (tmp_path / f"{scenario}.log").read_text()[-3000:]
+    finally:
+        for _scenario, _out, log, process in runs:
+            if process.poll() is None:  # the script stops the nodes it started, by PID
+                process.send_signal(signal.SIGTERM)
+                try:
+                    process.wait(timeout=30)
+                except subprocess.TimeoutExpired:  # last resort: the session this test created
+                    os.killpg(process.pid, signal.SIGKILL)
+                    process.wait()
+            log.close()
+    steps = round(duration * RATE_HZ)
+    for scenario, out, _log, _process in runs:
+        states = sorted((msg.seq, msg) for *_, msg in read_messages(out / "bag", ["/plant_state"]))
+        seqs = [seq for seq, _ in states]
+        assert seqs == list(range(steps + 1)), (scenario, len(seqs), seqs[:3], seqs[-3:])
+        # Its own samples: the plant trajectory equals the in-process run of its scenario
+        # (pdsr_offline's core), sample by sample.
+        config_dir = CONFIG_DIR
+        parameters = load_parameter_files(parameter_files(
+            config_dir, resolve_scenario(scenario, config_dir), []))
+        parameters["horizon"] = duration
+        series = offline_run(parameters)
+        worst = max(max(abs(msg.theta - series["theta"][seq]), abs(msg.x - series["x"][seq]),
+                        abs(msg.alpha - series["alpha"][seq])) for seq, msg in states)
+        assert worst <= 1e-12, (scenario, worst)
+        commands = {msg.state_seq for *_, msg in read_messages(out / "bag", ["/torque_command"])}
+        graph = json.loads((out / "metrics.json").read_text())
+        offline_out = tmp_path / f"offline_{scenario}"
+        offline = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), "--scenario",
+                                  scenario, "--duration", str(duration), "--out",
+                                  str(offline_out)],
+                                 capture_output=True, text=True, timeout=120)
+        assert offline.returncode == 0, offline.stderr
+        alone = json.loads((offline_out / "metrics.json").read_text())
+        missing = steps + 1 - len(commands)
+        print(f"\n{scenario}: {len(seqs)} states seq 0..{steps} each once, trajectory = "
+              f"offline (max deviation {worst:.1e}); bag lacks {missing} torque_commands; "
+              f"metrics {'equal' if _metrics_close(graph, alone) else 'differ'} "
+              f"(pdsr_offline)")
+        if missing == 0:
+            assert _metrics_close(graph, alone), (scenario, graph, alone)
+        else:  # the recorder subscribed to /torque_command after the plant had started
+            assert commands == set(range(min(commands), steps + 1)), scenario
+            warnings.warn(f"{scenario}: recorder start-up race, the first {missing} "
+                          "torque_commands are not in the bag (docs/reliability.md)",
+                          stacklevel=1)
+    constant = {round(msg.alpha, 12) for *_, msg in read_messages(
+        runs[0][1] / "bag", ["/plant_state"])}
+    assert len(constant) == 1  # no sample of the variable-slope run leaked in
+
+
+# -- two network namespaces joined by a veth pair --------------------------------------------------
+NETNS_A_ADDRESS = "10.200.0.1"
+NETNS_B_ADDRESS = "10.200.0.2"
+PREFIX = "/30"
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, text=True, timeout=10)
+
+
+@pytest.fixture
+def veth_namespaces():
+    """Two fresh network namespaces (plant side A, controller side B) joined by a veth pair,
+    10.200.0.1/30 <-> 10.200.0.2/30, no other interface but lo, no default route, no bridge:
+    nothing can leave the two namespaces. Deleted at teardown, also on failure."""
+    if os.geteuid() != 0:
+        pytest.skip("network namespaces need root")
+    if shutil.which("ip") is None:
+        pytest.skip("iproute2 'ip' is not installed")
+    tag = f"{os.getpid() % 100000}"
+    ns_a, ns_b = f"pdsr_a_{tag}", f"pdsr_b_{tag}"
+    veth_a, veth_b = f"pdsra{tag}", f"pdsrb{tag}"  # <= 15 characters
+    created = []
+    try:
+        for ns in (ns_a, ns_b):
+            _ip("netns", "add", ns)
+            created.append(ns)
+        _ip("link", "add", veth_a, "type", "veth", "peer", "name", veth_b)
+        _ip("link", "set", veth_a, "netns", ns_a)
+        _ip("link", "set", veth_b, "netns", ns_b)
+        for ns, dev, address in ((ns_a, veth_a, NETNS_A_ADDRESS), (ns_b, veth_b, NETNS_B_ADDRESS)):
+            _ip("-n", ns, "addr", "add", address + PREFIX, "dev", dev)
+            _ip("-n", ns, "link", "set", "lo", "up")
+            _ip("-n", ns, "link", "set", dev, "up")
+        yield {"a": ns_a, "b": ns_b, "veth_a": veth_a, "veth_b": veth_b}
+    finally:
+        for ns in created:
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+
+
+WATCHDOG_TRIP = re.compile(r"no valid torque command within .* \(newest ([\d.]+|inf) s old\)")
+RELEASED = "torque commands are back: watchdog released"
+
+
+def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespaces, processes):
+    ns = veth_namespaces
+    routes = subprocess.run(["ip", "-n", ns["a"], "route", "show"], capture_output=True,
+                            text=True, check=True).stdout
+    assert "default" not in routes and routes.strip().startswith("10.200.0.0/30"), routes
+    group = processes(DOMAIN_NETNS)
+    in_a = ("ip", "netns", "exec", ns["a"], "env", f"ROS_STATIC_PEERS={NETNS_B_ADDRESS}")
+    in_b = ("ip", "netns", "exec", ns["b"], "env", f"ROS_STATIC_PEERS={NETNS_A_ADDRESS}")
+    # Side A: the plant and the slope (host-local to each other); side B: the controller.
+    group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args(*REALTIME), prefix=in_a)
+    group.start("tsmc", "pdsr_control", "tsmc_node", *ros_args(*REALTIME), prefix=in_b)
+    plant = group.start("plant", "pdsr_sim", "plant_node",
+                        *ros_args(*REALTIME, "min_subscribers:=1"), prefix=in_a)
+    # The plant starts only once the controller in B subscribes (discovery across the link),
+    # and the watchdog it trips before the first command is released by B's commands.
+    assert wait_until(lambda: RELEASED in plant.output(), START_TIMEOUT_S), \
+        plant.output() + group.started[1].output()
+    time.sleep(2.0)
+    assert plant.output().count(RELEASED) == 1  # no trip while the link is up
+    cut_at = time.monotonic()
+    _ip("-n", ns["a"], "link", "set", ns["veth_a"], "down")
+    assert wait_until(lambda: len(WATCHDOG_TRIP.findall(plant.output())) >= 2, 5.0), \
+        plant.output()
+    detected = time.monotonic() - cut_at
+    age = float(WATCHDOG_TRIP.findall(plant.output())[1])
+    _ip("-n", ns["a"], "link", "set", ns["veth_a"], "up")
+    restored_at = time.monotonic()
+    recovered = wait_until(lambda: plant.output().count(RELEASED) >= 2, 20.0)
+    print(f"\nveth: loop across 10.200.0.1 <-> 10.200.0.2; link cut -> watchdog after "
+          f"{detected * 1e3:.0f} ms (newest command {age * 1e3:.1f} ms old at the trip); link "
+          f"up again -> "
+          f"{'released after %.2f s' % (time.monotonic() - restored_at) if recovered else 'no'}")
+    assert COMMAND_TIMEOUT_S <= age <= COMMAND_TIMEOUT_S + PERIOD_S + MARGIN_S
+    assert recovered, plant.output()[-2000:]
