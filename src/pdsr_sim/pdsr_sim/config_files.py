@@ -53,6 +53,8 @@ def load_parameter_file(path: str | Path) -> dict[str, Any]:
         raise FileNotFoundError(f"parameter file '{path}' not found")
     try:
         document = yaml.safe_load(path.read_text())
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: malformed parameter file: not UTF-8 text") from None
     except yaml.YAMLError as error:
         reason = str(error).replace("\n", " ")
         raise ValueError(f"{path}: not valid YAML: {reason}") from None
