@@ -27,19 +27,28 @@ def load(scenario: str) -> dict[str, object]:
 
 
 def floor_loop(parameters: dict[str, object]) -> float:
-    """Wall time of integrating the plant alone over the horizon [s]."""
+    """Wall time of integrating the plant alone over the horizon [s].
+
+    Same model, disturbance, step and trajectory as the run: the torques and slope samples of
+    a prior offline run are replayed (a made-up constant torque lets theta run away, and
+    ``math.sin`` of large arguments is slower, so the floor would not be comparable)."""
     from pdsr_sim.integrator import rk4_period
+    from pdsr_sim.offline import run
     from pdsr_sim.simulator import PlantConfig, PlantSimulator
+    from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
 
     config = PlantConfig.from_parameters(parameters)
+    profile = make_slope_profile(SlopeProfileConfig.from_parameters(parameters))
+    torques = run(dict(parameters))["applied_torque"][1:]
+    period, substeps = config.period, config.substeps
+    slopes = [profile(n * period) for n in range(config.horizon_steps)]
     sim = PlantSimulator(config)
     acc, dist, force = sim._accelerations, sim._disturbance, sim._disturbance_force
     state = sim.state
-    period, substeps = config.period, config.substeps
     started = time.perf_counter()
-    for n in range(config.horizon_steps):
-        state = rk4_period(acc, state, n * period, period, substeps, 0.5, 0.3, 0.0, 0.0,
-                           dist, force)
+    for n, (torque, slope) in enumerate(zip(torques, slopes, strict=True)):
+        state = rk4_period(acc, state, n * period, period, substeps, torque, slope.alpha,
+                           slope.alpha_dot, slope.alpha_ddot, dist, force)
     return time.perf_counter() - started
 
 
