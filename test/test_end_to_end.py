@@ -13,9 +13,8 @@ import re
 import subprocess
 
 import pytest
-from ros_processes import REPO_ROOT
-
 from pdsr_bag.bag_io import read_messages
+from ros_processes import REPO_ROOT
 
 SCENARIO = "variable_slope"
 DURATION_S = 3.0
