@@ -122,8 +122,24 @@ echo "[run] scenario $name (domain $ROS_DOMAIN_ID) -> $out"
 start bag_recorder pdsr_bag bag_recorder -p use_sim_time:=true
 start tsmc_node pdsr_control tsmc_node
 start slope_scheduler_node pdsr_sim slope_scheduler_node
-sleep 1
-check_alive bag_recorder tsmc_node slope_scheduler_node
+# Start the plant only once the recorder records the streams of the other nodes, or the bag
+# would miss their first samples; then leave DDS a moment to match the subscriptions.
+RECORDER_READY_TIMEOUT_S=30
+RECORDER_MATCH_DELAY_S=0.5
+for (( waited = 0; ; waited++ )); do
+    check_alive bag_recorder tsmc_node slope_scheduler_node
+    ready=1
+    for topic in /torque_command /controller_state /slope_state; do
+        grep -q "recording $topic " "$out/logs/bag_recorder.log" 2>/dev/null || ready=0
+    done
+    [[ $ready == 1 ]] && break
+    if (( waited >= RECORDER_READY_TIMEOUT_S * 10 )); then
+        echo "run_scenario: node 'bag_recorder' did not subscribe to the graph's topics within ${RECORDER_READY_TIMEOUT_S} s (see $out/logs/bag_recorder.log)" >&2
+        exit 1
+    fi
+    sleep 0.1
+done
+sleep "$RECORDER_MATCH_DELAY_S"
 # The plant waits for the controller and the recorder on plant_state before its first step.
 start plant_node pdsr_sim plant_node -p min_subscribers:=2
 
