@@ -81,6 +81,20 @@ def paper_disturbance() -> DisturbanceFunction:
     return sinusoid(PAPER_OFFSET, PAPER_AMPLITUDE, PAPER_ANGULAR_FREQUENCY, PAPER_PHASE)
 
 
+def sinusoid_parameters(config: DisturbanceConfig) -> tuple[bool, float, float, float, float]:
+    """``(disturbed, offset, amplitude, angular_frequency, phase)`` of ``config``: every type
+    is ``offset + amplitude sin(angular_frequency t + phase)`` (``constant``: amplitude 0;
+    ``none``: not disturbed). What the kernels evaluate (:func:`pdsr_sim.kernels.plant_rhs`)."""
+    if config.type == "none":
+        return False, 0.0, 0.0, 0.0, 0.0
+    if config.type == "paper":
+        return True, PAPER_OFFSET, PAPER_AMPLITUDE, PAPER_ANGULAR_FREQUENCY, PAPER_PHASE
+    if config.type == "constant":
+        return True, float(config.offset), 0.0, 0.0, 0.0
+    return (True, float(config.offset), float(config.amplitude),
+            float(config.angular_frequency), float(config.phase))
+
+
 def make_disturbance(config: DisturbanceConfig) -> DisturbanceFunction | None:
     """The d(t) of ``config``, or ``None`` for ``none`` (so the integrator can skip it)."""
     if config.type == "none":

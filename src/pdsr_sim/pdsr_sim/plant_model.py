@@ -21,9 +21,9 @@ Variants (``MODEL_VARIANTS``):
 Units: angles [rad], rates [rad/s], accelerations [rad/s^2], generalised forces [N m].
 The motor torque enters as ``Q_phi = Q_theta = tau_m``.
 
-The functions are built once per (parameters, variant) as closures over precomputed constants:
-an 80 s run at 1 kHz with 10 RK4 substeps evaluates them 3.2 million times, and scalar ``math``
-is about an order of magnitude faster than numpy for a 2x2 system.
+The equations themselves are written once, in :mod:`pdsr_sim.kernels` (scalar ``math``,
+numpy arrays over runs, and an optional numba form are derived from that one source); this
+module names the variants and wraps the kernels as closures over one robot's constants.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from pdsr_sim import kernels
 from pdsr_sim.robot_parameters import RobotParameters
 
 MODEL_VARIANTS: tuple[str, ...] = ("full", "paper", "reduced")
@@ -60,88 +61,47 @@ DisturbanceForceFunction = Callable[[float, float], tuple[float, float]]
 """``(theta, d) -> (delta_q_phi, delta_q_theta)`` [N m] for a disturbance d [rad/s^2]."""
 
 
-def make_accelerations(params: RobotParameters, variant: str = DEFAULT_MODEL_VARIANT
-                       ) -> AccelerationFunction:
-    """Return the acceleration function of ``variant`` for ``params``.
+def robot_constants(params: RobotParameters) -> tuple[float, ...]:
+    """The constants tuple of :func:`pdsr_sim.kernels.model_constants` for ``params``."""
+    return kernels.model_constants(params.shell_mass, params.pendulum_mass, params.shell_radius,
+                                   params.pendulum_length, params.shell_inertia,
+                                   params.initial_position, params.gravity)
 
-    Raises ``ValueError`` for an unknown variant.
-    """
+
+def variant_code(variant: str) -> int:
+    """The kernels' integer code of ``variant``; ``ValueError`` naming the parameter if unknown."""
     if variant not in MODEL_VARIANTS:
         raise ValueError(f"parameter 'plant.model_variant' = {variant!r} is not one of "
                          f"{', '.join(MODEL_VARIANTS)}")
-    m_p = params.pendulum_mass
-    rho = params.shell_radius
-    r = params.pendulum_length
-    x0 = params.initial_position
-    big_m = params.total_mass
-    i_a = params.shell_inertia
-    i_c = params.contact_inertia
-    j_phi = params.phi_inertia
-    b_theta = params.theta_inertia
-    m_p_rho_r = m_p * rho * r
-    m_p_r = m_p * r
-    m_rho = big_m * rho
-    m_g_rho = big_m * params.gravity * rho
-    m_g_rg = big_m * params.gravity * params.mass_centre_radius
-    i_c_m_p_r2 = i_c * m_p * r * r
-    sin = math.sin
-    cos = math.cos
+    return kernels.VARIANT_CODES[variant]
 
-    if variant == "full":
-        def accelerations(phi: float, theta: float, phi_dot: float, theta_dot: float,
-                          alpha: float, alpha_dot: float, alpha_ddot: float,
-                          q_phi: float, q_theta: float) -> tuple[float, float]:
-            s = sin(theta)
-            c = cos(theta)
-            a = m_p_rho_r * c
-            x = x0 + rho * phi
-            w = theta_dot + alpha_dot
-            h_phi = (-(j_phi - a) * alpha_ddot - m_p_rho_r * s * w * w
-                     - m_rho * x * alpha_dot * alpha_dot + m_g_rho * sin(alpha))
-            h_theta = (m_p_r * (r - rho * c + x * s) * alpha_ddot
-                       + 2.0 * m_p_rho_r * s * phi_dot * alpha_dot
-                       - m_p_r * (x * c + rho * s) * alpha_dot * alpha_dot
-                       + m_g_rg * sin(alpha + theta))
-            f_phi = q_phi - h_phi
-            f_theta = q_theta - h_theta
-            ms = m_p_rho_r * s
-            delta = i_c_m_p_r2 + ms * ms
-            return ((b_theta * f_phi - a * f_theta) / delta,
-                    (j_phi * f_theta - a * f_phi) / delta)
-    elif variant == "paper":
-        def accelerations(phi: float, theta: float, phi_dot: float, theta_dot: float,
-                          alpha: float, alpha_dot: float, alpha_ddot: float,
-                          q_phi: float, q_theta: float) -> tuple[float, float]:
-            s = sin(theta)
-            c = cos(theta)
-            a = m_p_rho_r * c
-            x = x0 + rho * phi
-            h_phi = (-i_a * alpha_ddot - m_p_rho_r * s * (theta_dot * theta_dot
-                                                          + theta_dot * alpha_dot)
-                     - m_rho * x * alpha_dot * alpha_dot + m_g_rho * sin(alpha))
-            h_theta = (m_p_r * x * s * alpha_ddot + m_p_rho_r * s * phi_dot * alpha_dot
-                       + m_g_rg * sin(alpha + theta))
-            f_phi = q_phi - h_phi
-            f_theta = q_theta - h_theta
-            ms = m_p_rho_r * s
-            delta = i_c_m_p_r2 + ms * ms
-            return ((b_theta * f_phi - a * f_theta) / delta,
-                    (j_phi * f_theta - a * f_phi) / delta)
-    else:  # reduced
-        def accelerations(phi: float, theta: float, phi_dot: float, theta_dot: float,
-                          alpha: float, alpha_dot: float, alpha_ddot: float,
-                          q_phi: float, q_theta: float) -> tuple[float, float]:
-            s = sin(theta)
-            c = cos(theta)
-            a = m_p_rho_r * c
-            h_phi = -m_p_rho_r * s * theta_dot * theta_dot + m_g_rho * sin(alpha)
-            h_theta = m_g_rg * sin(alpha + theta)
-            f_phi = q_phi - h_phi
-            f_theta = q_theta - h_theta
-            ms = m_p_rho_r * s
-            delta = i_c_m_p_r2 + ms * ms
-            return ((b_theta * f_phi - a * f_theta) / delta,
-                    (j_phi * f_theta - a * f_phi) / delta)
+
+def injection_code(injection: str) -> int:
+    """The kernels' integer code of ``injection``; ``ValueError`` naming the parameter."""
+    if injection not in DISTURBANCE_INJECTIONS:
+        raise ValueError(
+            f"parameter 'disturbance.injection' = {injection!r} is not one of "
+            f"{', '.join(DISTURBANCE_INJECTIONS)}"
+        )
+    return kernels.INJECTION_CODES[injection]
+
+
+def make_accelerations(params: RobotParameters, variant: str = DEFAULT_MODEL_VARIANT,
+                       backend: str = "python") -> AccelerationFunction:
+    """Return the acceleration function of ``variant`` for ``params``.
+
+    The equations are :func:`pdsr_sim.kernels.accelerations` (the single source), in the form
+    ``backend`` (``python``, ``numpy``, ``numba``). Raises ``ValueError`` for an unknown variant.
+    """
+    code = variant_code(variant)
+    constants = robot_constants(params)
+    kernel = kernels.forms(backend)["accelerations"]
+
+    def accelerations(phi: float, theta: float, phi_dot: float, theta_dot: float,
+                      alpha: float, alpha_dot: float, alpha_ddot: float,
+                      q_phi: float, q_theta: float) -> tuple[float, float]:
+        return kernel(code, constants, phi, theta, phi_dot, theta_dot, alpha, alpha_dot,
+                      alpha_ddot, q_phi, q_theta)
 
     return accelerations
 
@@ -191,30 +151,17 @@ def drift(params: RobotParameters, theta: float, theta_dot: float, alpha: float)
 
 
 def make_disturbance_force(params: RobotParameters,
-                           injection: str = DEFAULT_DISTURBANCE_INJECTION
-                           ) -> DisturbanceForceFunction:
+                           injection: str = DEFAULT_DISTURBANCE_INJECTION,
+                           backend: str = "python") -> DisturbanceForceFunction:
     """Return ``(theta, d) -> (delta_q_phi, delta_q_theta)`` for ``injection`` (see
-    ``DISTURBANCE_INJECTIONS``); ``d`` is in rad/s^2 of the reduced model's theta_ddot."""
-    if injection not in DISTURBANCE_INJECTIONS:
-        raise ValueError(
-            f"parameter 'disturbance.injection' = {injection!r} is not one of "
-            f"{', '.join(DISTURBANCE_INJECTIONS)}"
-        )
-    m_p_rho_r = params.pendulum_mass * params.shell_radius * params.pendulum_length
-    j_phi = params.phi_inertia
-    i_c_b = params.contact_inertia * params.theta_inertia
-    sin = math.sin
-    cos = math.cos
+    ``DISTURBANCE_INJECTIONS``); ``d`` is in rad/s^2 of the reduced model's theta_ddot.
+    The arithmetic is :func:`pdsr_sim.kernels.disturbance_force`."""
+    code = injection_code(injection)
+    constants = robot_constants(params)
+    kernel = kernels.forms(backend)["disturbance_force"]
 
-    if injection == "matched":
-        def force(theta: float, d: float) -> tuple[float, float]:
-            ms = m_p_rho_r * sin(theta)
-            w = d * (i_c_b + ms * ms) / (j_phi - m_p_rho_r * cos(theta))
-            return w, w
-    else:
-        def force(theta: float, d: float) -> tuple[float, float]:
-            ms = m_p_rho_r * sin(theta)
-            return 0.0, d * (i_c_b + ms * ms) / j_phi
+    def force(theta: float, d: float) -> tuple[float, float]:
+        return kernel(code, constants, theta, d)
 
     return force
 

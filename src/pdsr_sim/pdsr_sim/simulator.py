@@ -14,15 +14,17 @@ from typing import Any
 
 from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
 
-from pdsr_sim import disturbances
+from pdsr_sim import disturbances, kernels
 from pdsr_sim.config_files import check_unknown_parameters
-from pdsr_sim.disturbances import DisturbanceConfig, make_disturbance
-from pdsr_sim.integrator import rk4_period
+from pdsr_sim.disturbances import DisturbanceConfig, make_disturbance, sinusoid_parameters
 from pdsr_sim.plant_model import (
     DEFAULT_MODEL_VARIANT,
     MODEL_VARIANTS,
+    injection_code,
     make_accelerations,
     make_disturbance_force,
+    robot_constants,
+    variant_code,
 )
 from pdsr_sim.robot_parameters import PARAMETER_SPECS as ROBOT_AND_ACTUATOR_SPECS
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
@@ -215,11 +217,27 @@ class PlantSimulator:
     safe torque applied instead; then the actuator limits), integrates ``[t_n, t_{n+1}]`` and
     increments ``n``. The slope sample is taken as valid at ``t_n`` (its own ``t`` is not used
     for the extrapolation).
+
+    The arithmetic is :func:`pdsr_sim.kernels.rk4` on :func:`pdsr_sim.kernels.plant_rhs`, in
+    the form ``backend`` (default :func:`pdsr_sim.kernels.default_scalar_backend`: numba when
+    installed and not disabled with ``PDSR_NUMBA=0``, else pure Python; the forms agree to the
+    bit in the tests). plant_node and pdsr_offline both use this class, so both paths always
+    run the same form on the same machine.
     """
 
-    def __init__(self, config: PlantConfig) -> None:
+    def __init__(self, config: PlantConfig, backend: str | None = None) -> None:
         self.config = config
         self.period = config.period
+        self.backend = backend or kernels.default_scalar_backend()
+        if self.backend == "numpy":
+            raise ValueError("PlantSimulator is scalar: use backend 'python' or 'numba'")
+        self._rk4 = kernels.forms(self.backend)["rk4"]
+        self._constants = robot_constants(config.robot)
+        self._variant = variant_code(config.model_variant)
+        self._injection = injection_code(config.disturbance.injection)
+        self._disturbance_parameters = sinusoid_parameters(config.disturbance)
+        self._substeps = config.substeps
+        # Python-callable views of the same equations (scripts, tests, what-if studies).
         self._accelerations = make_accelerations(config.robot, config.model_variant)
         self._disturbance = make_disturbance(config.disturbance)
         self._disturbance_force = make_disturbance_force(config.robot,
@@ -233,7 +251,8 @@ class PlantSimulator:
         """Back to the initial state at ``n = 0``; counters cleared."""
         c = self.config
         self.seq = 0
-        self.state = (c.initial_phi, c.initial_theta, c.initial_phi_dot, c.initial_theta_dot)
+        self.state = (float(c.initial_phi), float(c.initial_theta), float(c.initial_phi_dot),
+                      float(c.initial_theta_dot))
         self.applied_torque = 0.0
         self.rejected_commands = 0
         self.saturated_commands = 0
@@ -274,9 +293,9 @@ class PlantSimulator:
     def step(self, torque_command: float, slope: SlopeSample) -> float:
         """Apply ``torque_command`` [N m] over ``[t_n, t_{n+1}]``; return the applied torque."""
         torque = self.actuate(torque_command)
-        self.state = rk4_period(self._accelerations, self.state, self.t, self.period,
-                                self.config.substeps, torque, slope.alpha, slope.alpha_dot,
-                                slope.alpha_ddot, self._disturbance, self._disturbance_force)
+        ctx = (self._variant, self._injection, self._constants, self.seq * self.period, torque,
+               slope.alpha, slope.alpha_dot, slope.alpha_ddot, *self._disturbance_parameters)
+        self.state = self._rk4(ctx, *self.state, self.period, self._substeps)
         self.applied_torque = torque
         self.seq += 1
         return torque
