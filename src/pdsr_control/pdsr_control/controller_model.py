@@ -102,6 +102,12 @@ MODEL_FIELDS = (
 """The configurable fields of :class:`ControllerModel` (parameter names ``model.<field>``)."""
 
 
+def _any_below(value: float, limit: float) -> bool:
+    """``value < limit`` (the array form of this module, :mod:`pdsr_control.vector`, asks
+    whether any element is)."""
+    return value < limit
+
+
 def delta(model: ControllerModel, theta: float) -> float:
     """``Delta(theta) = I_C m_p r^2 + (m_p rho r sin theta)^2`` [kg^2 m^4], always > 0."""
     coupling_sin = model.coupling * math.sin(theta)
@@ -183,7 +189,7 @@ def equilibrium_reference(
     sin_a = math.sin(alpha)
     w = ratio_c * sin_a
     one_minus_w2 = 1.0 - w * w
-    if one_minus_w2 < CLIMB_LIMIT_MARGIN:
+    if _any_below(one_minus_w2, CLIMB_LIMIT_MARGIN):
         raise ValueError(
             f"slope alpha = {alpha:.6g} rad ({math.degrees(alpha):.3f} deg) is at or beyond the "
             f"climb limit of the controller's model ({math.degrees(model.climb_limit):.3f} deg)"

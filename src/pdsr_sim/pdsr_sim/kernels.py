@@ -165,6 +165,27 @@ def rk4(ctx, phi, theta, phi_dot, theta_dot, period, substeps):
 
 
 _rhs = plant_rhs  # the python form of rk4 integrates the plant
+prange = range
+
+
+def rk4_runs(variant, injection, constants, t0, torque, alpha, alpha_dot, alpha_ddot, disturbed,
+             d_offset, d_amplitude, d_frequency, d_phase, phi, theta, phi_dot, theta_dot, period,
+             substeps):
+    """:func:`rk4` for each run ``i`` (batch mode), in place on the state arrays.
+
+    ``constants`` is the 2-D array ``(13, runs)`` of :func:`model_constants` per run; torque
+    and slope are arrays over runs. The numba form runs the runs in parallel (``prange``).
+    """
+    for i in prange(phi.shape[0]):
+        k = constants[:, i]
+        c = (k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9], k[10], k[11], k[12])
+        ctx = (variant, injection, c, t0, torque[i], alpha[i], alpha_dot[i], alpha_ddot[i],
+               disturbed, d_offset, d_amplitude, d_frequency, d_phase)
+        phi[i], theta[i], phi_dot[i], theta_dot[i] = _rk4(ctx, phi[i], theta[i], phi_dot[i],
+                                                          theta_dot[i], period, substeps)
+
+
+_rk4 = rk4
 
 
 def _rebind(function: Callable, name: str, **bindings: Any) -> Callable:
@@ -191,6 +212,7 @@ def _numpy_forms() -> dict[str, Callable]:
                                      **trig),
         "plant_rhs": rhs,
         "rk4": _rebind(rk4, "rk4_numpy", _rhs=rhs),
+        "rk4_runs": rk4_runs,
     }
 
 
@@ -224,7 +246,9 @@ def _numba_forms() -> dict[str, Callable] | None:
         "disturbance_force": jit(_rebind(disturbance_force, "disturbance_force_numba",
                                          _force=force)),
         "plant_rhs": rhs,
-        "rk4": jit(_rebind(rk4, "rk4_numba", _rhs=rhs)),
+        "rk4": (rk4_jit := jit(_rebind(rk4, "rk4_numba", _rhs=rhs))),
+        "rk4_runs": numba.njit(cache=True, parallel=True)(
+            _rebind(rk4_runs, "rk4_runs_numba", _rk4=rk4_jit, prange=numba.prange)),
     }
 
 
@@ -237,7 +261,7 @@ def forms(backend: str) -> dict[str, Callable]:
         if backend == "python":
             _FORMS[backend] = {"accelerations": accelerations,
                                "disturbance_force": disturbance_force, "plant_rhs": plant_rhs,
-                               "rk4": rk4}
+                               "rk4": rk4, "rk4_runs": rk4_runs}
         elif backend == "numpy":
             _FORMS[backend] = _numpy_forms()
         elif backend == "numba":

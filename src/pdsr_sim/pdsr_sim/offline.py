@@ -128,7 +128,54 @@ def _parser() -> argparse.ArgumentParser:
                         help="extra ros__parameters file, layered after the scenario")
     parser.add_argument("--config-dir", type=Path, default=None,
                         help="directory of robot.yaml, ... (default $PDSR_ROOT/config)")
+    parser.add_argument("--batch", type=int, default=None, metavar="N",
+                        help="Monte Carlo: N perturbed runs at once -> DIR/batch.json "
+                             "(pdsr_sim.batch documents the distributions)")
+    parser.add_argument("--seed", type=int, default=0, help="--batch random seed")
+    parser.add_argument("--mass-spread", type=float, default=0.10,
+                        help="--batch: masses x (1 + U(-F, F))")
+    parser.add_argument("--slope-offset-spread", type=float, default=0.02,
+                        help="--batch: profile.offset + U(-R, R) [rad]")
+    parser.add_argument("--slope-amplitude-spread", type=float, default=0.10,
+                        help="--batch: profile.amplitude x (1 + U(-F, F))")
     return parser
+
+
+def run_batch_command(args: argparse.Namespace, parameters: dict[str, Any], out: Path) -> int:
+    """``--batch N``: run the variants, write ``out/batch.json``; returns the exit code."""
+    import json
+
+    from pdsr_sim import batch
+
+    started = time.perf_counter()
+    try:
+        variants = batch.sample_variants(parameters, args.batch, args.seed, args.mass_spread,
+                                         args.slope_offset_spread, args.slope_amplitude_spread)
+        series = batch.run_batch(parameters, variants)
+    except ValueError as error:
+        print(f"pdsr_offline: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    plant = PlantConfig.from_parameters(parameters)
+    metrics = batch.batch_metrics(series, plant.actuator.torque_min, plant.actuator.torque_max)
+    wall = time.perf_counter() - started
+    document = {"runs": args.batch, "seed": args.seed,
+                "distributions": {"mass_spread": args.mass_spread,
+                                  "slope_offset_spread_rad": args.slope_offset_spread,
+                                  "slope_amplitude_spread": args.slope_amplitude_spread},
+                "wall_s": wall, "wall_per_run_s": wall / args.batch,
+                "summary": batch.summarise(metrics),
+                "per_run": [{"parameters": v, "metrics": m}
+                            for v, m in zip(variants, metrics, strict=True)]}
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "batch.json").write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
+    except OSError as error:
+        print(f"pdsr_offline: error: cannot write to {out}: {error.strerror or error}",
+              file=sys.stderr)
+        return EXIT_FAILURE
+    print(f"pdsr_offline: {args.batch} runs of {series['t'][-1]:g} s in {wall:.1f} s wall "
+          f"({1e3 * wall / args.batch:.1f} ms per run); -> {out / 'batch.json'}")
+    return EXIT_OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -146,6 +193,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             parameters["horizon"] = args.duration
         if args.controller is not None:
             parameters["controller"] = args.controller
+        if args.batch is not None:
+            return run_batch_command(args, parameters, Path(args.out))
         started = time.perf_counter()
         series = run(parameters)
     except (ValueError, OSError) as error:  # FileNotFoundError is an OSError
