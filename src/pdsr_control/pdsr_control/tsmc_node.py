@@ -89,6 +89,12 @@ class TsmcNode(Node):
         self._resets = 0
         self._duplicates = 0  # states received again (same seq and stamp), answered again
         self._last_answer: tuple[TorqueCommand, ControllerState] | None = None
+        # Outgoing messages, filled in place for every state (no allocation on the hot path).
+        self._command = TorqueCommand()
+        self._internals = ControllerState()
+        self._publish_command = self._command_publisher.publish
+        self._publish_internals = self._state_publisher.publish
+        self._isfinite = math.isfinite
         self._rejected = 0
         self._saturated_in_period = 0
         self._commands_in_period = 0
@@ -145,10 +151,9 @@ class TsmcNode(Node):
         if seq == self._last_seq and stamp_ns == self._last_stamp_ns and self._last_answer:
             # The same state again (a lockstep plant re-sends after a stall): answer it again
             # without stepping the observer, so a re-send cannot change the run.
-            for publisher, message in zip(
-                (self._command_publisher, self._state_publisher), self._last_answer, strict=True
-            ):
-                publisher.publish(message)
+            command, internals = self._last_answer
+            self._publish_command(command)
+            self._publish_internals(internals)
             self._duplicates += 1
             return
         self._last_answer = None
@@ -160,30 +165,17 @@ class TsmcNode(Node):
             self._resets += 1
             self.get_logger().warn(f"state stream interrupted ({reason}): controller reset")
 
-        measurement = Measurement(
-            stamp_ns / NANOSECONDS,
-            state.theta,
-            state.theta_dot,
-            state.alpha,
-            state.alpha_dot,
-            state.alpha_ddot,
-            state.phi,
-            state.phi_dot,
-        )
-        if not all(
-            math.isfinite(v)
-            for v in (
-                state.theta,
-                state.theta_dot,
-                state.alpha,
-                state.alpha_dot,
-                state.alpha_ddot,
-                state.phi,
-                state.phi_dot,
-            )
-        ):
+        theta, theta_dot = state.theta, state.theta_dot
+        alpha, alpha_dot, alpha_ddot = state.alpha, state.alpha_dot, state.alpha_ddot
+        phi, phi_dot = state.phi, state.phi_dot
+        isfinite = self._isfinite
+        if not (isfinite(theta) and isfinite(theta_dot) and isfinite(alpha)
+                and isfinite(alpha_dot) and isfinite(alpha_ddot) and isfinite(phi)
+                and isfinite(phi_dot)):
             self._reject(seq, "non-finite values in plant_state")
             return
+        measurement = Measurement(stamp_ns / NANOSECONDS, theta, theta_dot, alpha, alpha_dot,
+                                  alpha_ddot, phi, phi_dot)
         try:
             out = self._controller.update(measurement)
         except ValueError as error:  # slope beyond the model's climb limit
@@ -198,20 +190,24 @@ class TsmcNode(Node):
         if observer_error > self._max_observer_error:
             self._max_observer_error = observer_error
 
-        command = TorqueCommand()
-        command.header.stamp = stamp
-        command.header.frame_id = state.header.frame_id
+        command = self._command
+        header = command.header
+        header.stamp.sec = stamp.sec
+        header.stamp.nanosec = stamp.nanosec
+        header.frame_id = state.header.frame_id
         command.state_seq = seq
         command.torque = out.torque
         command.torque_unsaturated = out.torque_unsaturated
-        self._command_publisher.publish(command)
+        self._publish_command(command)
         self._commands += 1
         self._commands_in_period += 1
         if out.torque != out.torque_unsaturated:
             self._saturated_in_period += 1
 
-        internals = ControllerState()
-        internals.header = command.header
+        internals = self._internals
+        internals.header.stamp.sec = stamp.sec
+        internals.header.stamp.nanosec = stamp.nanosec
+        internals.header.frame_id = header.frame_id
         internals.state_seq = seq
         internals.controller = self._controller.name
         internals.equilibrium = out.equilibrium
@@ -229,7 +225,7 @@ class TsmcNode(Node):
         internals.input_gain = out.input_gain
         internals.virtual_control = out.virtual_control
         internals.observer_reset = out.observer_reset
-        self._state_publisher.publish(internals)
+        self._publish_internals(internals)
         self._last_answer = (command, internals)
 
     def _reject(self, seq: int, why: str) -> None:
