@@ -1,12 +1,13 @@
 """Realtime mode at 1 kHz: achieved rate, late commands, command round trip, CPU per node.
 
 Runs the full graph (plant_node, slope_scheduler_node, tsmc_node, bag_recorder; the
-variable_slope scenario, ``mode: realtime``) for ``--seconds`` of wall time. The recorder runs
-on the wall clock (no ``use_sim_time``), so its receive times are a common time base for both
-directions: round trip of step n = receipt of ``TorqueCommand(state_seq=n)`` - receipt of
-``PlantState(seq=n)``; a command is late when it arrives after ``PlantState(seq=n+1)`` (the
-plant has then already stepped with the previous command) or never. The floor (same run): the
-ping-pong's round trip. CPU per node from /proc/<pid>/stat over the run.
+variable_slope scenario, ``mode: realtime``) for ``--seconds`` of wall time. Rate, late commands
+and round trips are the plant's own figures (its final log line; definitions in
+docs/architecture.md): achieved rate = steps / wall time since step 0; a step from ``t_n`` is
+late when the newest command the plant holds then does not answer ``PlantState(seq=n)``; round
+trip of state n = plant's monotonic clock from publishing ``PlantState(seq=n)`` to receiving
+``TorqueCommand(state_seq=n)``, the same measurement as the ping-pong floor (same run). The bag
+is checked for completeness (every state recorded). CPU per node from /proc/<pid>/stat.
 
     python benchmarks/realtime_1khz.py [--seconds 60] [--domain 34]
 """
@@ -14,6 +15,7 @@ ping-pong's round trip. CPU per node from /proc/<pid>/stat over the run.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import tempfile
 import time
@@ -23,7 +25,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import (
     cpu_seconds,
     param_args,
-    percentile,
     print_table,
     ros_env,
     start_node,
@@ -31,6 +32,11 @@ from _common import (
     write_result,
 )
 from lockstep_throughput import NODES, ping_pong
+
+FINAL_LINE = re.compile(
+    r"reached after (?P<steps>\d+) steps .*achieved rate: (?P<rate>[\d.]+) Hz, late commands: "
+    r"(?P<late>\d+) .*round trip p50/p99/max: (?P<p50>[\d.na]+)/(?P<p99>[\d.na]+)/"
+    r"(?P<max>[\d.na]+) ms \((?P<answered>\d+) answered\), skipped periods: (?P<skipped>\d+)")
 
 
 def run_graph(seconds: float, domain: int, tmp: Path) -> dict[str, object]:
@@ -65,32 +71,20 @@ def run_graph(seconds: float, domain: int, tmp: Path) -> dict[str, object]:
         raise RuntimeError("the plant never started: " + log.read_text()[-2000:])
     cpu = {n: (last[n] - cpu0[n]) / wall for n in procs}
 
+    final = FINAL_LINE.search(log.read_text())
+    if final is None:
+        raise RuntimeError("no final timing line in the plant log: " + log.read_text()[-2000:])
+    steps = int(final["steps"])
+
     from pdsr_bag.bag_io import read_messages
 
-    state_time: dict[int, int] = {}
-    command_time: dict[int, int] = {}
-    for topic, _type, log_ns, msg in read_messages(tmp / "bag",
-                                                   ["/plant_state", "/torque_command"]):
-        if topic == "/plant_state":
-            state_time.setdefault(msg.seq, log_ns)
-        else:
-            command_time.setdefault(msg.state_seq, log_ns)
-    seqs = sorted(state_time)
-    rtts = []
-    late = 0
-    for n in seqs[:-1]:
-        answered = command_time.get(n)
-        if answered is None or (n + 1 in state_time and answered > state_time[n + 1]):
-            late += 1
-        if answered is not None:
-            rtts.append((answered - state_time[n]) / 1e6)
-    rtts.sort()
-    span = (state_time[seqs[-1]] - state_time[seqs[0]]) / 1e9
-    return {"states": len(seqs), "commands": len(command_time),
-            "achieved_rate_hz": (len(seqs) - 1) / span if span > 0 else float("nan"),
-            "late_share": late / max(1, len(seqs) - 1),
-            "rtt_p50_ms": percentile(rtts, 0.5), "rtt_p99_ms": percentile(rtts, 0.99),
-            "rtt_max_ms": rtts[-1] if rtts else float("nan"),
+    recorded = {msg.seq for _t, _ty, _ns, msg in read_messages(tmp / "bag", ["/plant_state"])}
+    return {"steps": steps, "states_recorded": len(recorded),
+            "achieved_rate_hz": float(final["rate"]),
+            "late_commands": int(final["late"]), "late_share": int(final["late"]) / max(1, steps),
+            "answered": int(final["answered"]), "skipped_periods": int(final["skipped"]),
+            "rtt_p50_ms": float(final["p50"]), "rtt_p99_ms": float(final["p99"]),
+            "rtt_max_ms": float(final["max"]),
             "cpu_cores_by_node": cpu, "cpu_cores_total": sum(cpu.values())}
 
 
@@ -105,7 +99,9 @@ def main() -> None:
     cpu = result["cpu_cores_by_node"]
     rows = [
         ("achieved rate", f"{result['achieved_rate_hz']:.1f} Hz", "1000 Hz"),
-        ("late commands", f"{100 * result['late_share']:.2f} %", "< 2 %"),
+        ("late commands", f"{100 * result['late_share']:.2f} % ({result['late_commands']} of "
+         f"{result['steps']})", "< 2 %"),
+        ("states recorded", f"{result['states_recorded']} of {result['steps'] + 1}", "all"),
         ("round trip p50", f"{result['rtt_p50_ms']:.3f} ms "
          f"(ping-pong {floor['rtt_p50_ms']:.3f})", "-"),
         ("round trip p99", f"{result['rtt_p99_ms']:.3f} ms "

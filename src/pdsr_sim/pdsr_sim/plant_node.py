@@ -42,6 +42,7 @@ import time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
+from pdsr_control.parameter_spec import ParameterSpec
 from pdsr_control.qos import STREAM_QOS
 from pdsr_control.ros_parameters import ParameterError, declare_parameters
 from pdsr_control.spinning import spin_until_shutdown
@@ -71,9 +72,25 @@ RATE_WARN_SHARE = 0.9
 """Realtime: a step rate below this share of control_rate_hz (last second) is a WARN."""
 LATE_WARN_SHARE = 0.1
 """Realtime: more than this share of late steps (last second) is a WARN."""
+MAX_CATCH_UP_STEPS = 50
+"""Realtime: most steps one timer callback takes to catch up with the wall clock after a stall
+(rcl drops timer periods that were missed); a longer stall moves the schedule on instead."""
+SENT_RING = 256
+"""Realtime: how many recent states keep their publish time for the round-trip measurement."""
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_BAD_PARAMETER = 2
+DEFAULT_POSE_RATE_HZ = 50.0
+"""Default rate of ``pose`` [Hz]: enough for a viewer; every published pose costs a publish in
+the plant and a take in the recorder, on the critical path of each step."""
+
+NODE_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("plant.pose_rate_hz", DEFAULT_POSE_RATE_HZ,
+                  "rate of the pose topic: the pose of every round(control_rate_hz / "
+                  "pose_rate_hz)-th state (capped at control_rate_hz)", "Hz", min_value=0.0,
+                  min_exclusive=True, read_only=True),
+)
+"""Parameters of the node alone (the ROS-free PlantConfig does not know them)."""
 
 
 def step_stamp_ns(n: int, control_rate_hz: float) -> int:
@@ -91,7 +108,8 @@ class PlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        values = declare_parameters(self, PARAMETER_SPECS)
+        values = declare_parameters(self, PARAMETER_SPECS + NODE_PARAMETER_SPECS)
+        node_values = {spec.name: values.pop(spec.name) for spec in NODE_PARAMETER_SPECS}
         try:
             self.config = PlantConfig.from_parameters(values)
         except ValueError as error:
@@ -102,6 +120,9 @@ class PlantNode(Node):
         self._rate = config.control_rate_hz
         self._rho = config.robot.shell_radius
         self._robot = config.robot
+        self._pose_stride = max(1, round(self._rate / node_values["plant.pose_rate_hz"]))
+        self._period = config.period
+        self._realtime = config.mode == "realtime"
 
         self._state_pub = self.create_publisher(PlantState, "plant_state", STREAM_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, "pose", STREAM_QOS)
@@ -118,6 +139,7 @@ class PlantNode(Node):
 
         self._slopes: dict[int, SlopeSample] = {}
         self._latest_slope: SlopeSample | None = None
+        self._latest_slope_seq = 0  # realtime: the plant's seq when the latest slope arrived
         self._started = False
         self._state_published = False
         self._last_progress = time.monotonic()
@@ -132,6 +154,11 @@ class PlantNode(Node):
         self._command_seq = -1  # state_seq of the latest valid command
         self._late_commands = 0  # ticks where the answer to the previous state was missing
         self._start_wall = math.nan
+        self._schedule_start = math.nan  # realtime: t_n is due at _schedule_start + n Ts
+        self._skipped_periods = 0  # realtime: periods dropped after stalls > MAX_CATCH_UP_STEPS
+        self._sent_at = [(-1, 0.0)] * SENT_RING  # (seq, monotonic time) of published states
+        self._round_trips: list[float] = []  # s, publish of state n -> receipt of its command
+        self._last_answered = -1
         self._last_trip_command_age = math.nan
         self._max_command = config.max_command_magnitude
         # /diagnostics: the counters at the previous report
@@ -149,7 +176,8 @@ class PlantNode(Node):
             f"{config.mode} plant, model '{config.model_variant}', {self._rate:g} Hz x "
             f"{config.substeps} RK4 substeps, disturbance '{config.disturbance.type}' "
             f"({config.disturbance.injection}), actuator [{config.actuator.torque_min:g}, "
-            f"{config.actuator.torque_max:g}] N m, horizon {config.horizon:g} s"
+            f"{config.actuator.torque_max:g}] N m, horizon {config.horizon:g} s, pose at "
+            f"{self._rate / self._pose_stride:g} Hz"
         )
 
     # -- helpers ---------------------------------------------------------------------------
@@ -177,8 +205,15 @@ class PlantNode(Node):
         timing = ""
         if self.config.mode == "realtime":
             late_share = self._late_commands / max(sim.seq, 1)
+            trips = sorted(self._round_trips)
+
+            def quantile(q: float) -> float:
+                return 1e3 * trips[int(q * (len(trips) - 1))] if trips else math.nan
+
             timing = (f", achieved rate: {self._achieved_rate_hz():.1f} Hz, late commands: "
-                      f"{self._late_commands} ({100 * late_share:.2f} %)")
+                      f"{self._late_commands} ({100 * late_share:.2f} %), command round trip "
+                      f"p50/p99/max: {quantile(0.5):.3f}/{quantile(0.99):.3f}/{quantile(1.0):.3f}"
+                      f" ms ({len(trips)} answered), skipped periods: {self._skipped_periods}")
         self.get_logger().info(
             f"horizon {self.config.horizon:g} s reached after {sim.seq} steps "
             f"(rejected commands: {sim.rejected_commands + self._rejected_on_receipt}, "
@@ -210,6 +245,8 @@ class PlantNode(Node):
         msg.x = sample.x
         msg.applied_torque = sample.applied_torque
         self._state_pub.publish(msg)
+        if sample.seq % self._pose_stride:
+            return
         pose = self._pose_msg
         pose.header.stamp.sec = sec
         pose.header.stamp.nanosec = nanosec
@@ -243,8 +280,9 @@ class PlantNode(Node):
         except ValueError as error:
             self._fail(f"slope_state for t = {sample.t:.6f} s refused: {error}")
             return
-        if self.config.mode == "realtime":
+        if self._realtime:
             self._latest_slope = sample
+            self._latest_slope_seq = self.sim.seq
             return
         if k < self.sim.seq:
             return
@@ -253,7 +291,7 @@ class PlantNode(Node):
             self._try_publish_state()
 
     def _on_command(self, msg: TorqueCommand) -> None:
-        if self.config.mode == "realtime":
+        if self._realtime:
             torque = msg.torque
             if not abs(torque) <= self._max_command:  # NaN, +-inf, absurd
                 self._rejected_on_receipt += 1
@@ -263,9 +301,16 @@ class PlantNode(Node):
                                            "(safe torque applied; logged once)")
                     self._rejection_logged = True
                 return
+            now = time.monotonic()
             self._command = torque
-            self._command_time = time.monotonic()
-            self._command_seq = msg.state_seq
+            self._command_time = now
+            seq = msg.state_seq
+            self._command_seq = seq
+            if seq > self._last_answered:
+                self._last_answered = seq
+                sent_seq, sent_at = self._sent_at[seq % SENT_RING]
+                if sent_seq == seq:
+                    self._round_trips.append(now - sent_at)
             return
         sim = self.sim
         if not self._state_published or msg.state_seq != sim.seq:
@@ -279,8 +324,10 @@ class PlantNode(Node):
             self._rejection_logged = True
         self._state_published = False
         self._last_progress = time.monotonic()
-        self._publish_clock()
+        # The state first (the controller's answer is the critical path); the slope for this
+        # step came one step ahead, so /clock only asks for the next one.
         self._try_publish_state()
+        self._publish_clock()
 
     # -- lockstep --------------------------------------------------------------------------
     def _try_publish_state(self) -> None:
@@ -321,24 +368,62 @@ class PlantNode(Node):
             self._publish_clock()
 
     # -- realtime --------------------------------------------------------------------------
+    def _realtime_slope(self) -> SlopeSample:
+        """The latest slope sample extrapolated to t_n on the plant's own step clock.
+
+        The scheduler publishes at ``slope.realtime_rate_hz`` (below the control rate); the
+        sample is taken as valid when it arrived (at the plant's step ``m``) and carried to
+        ``t_n`` as ``alpha + alpha_dot dt + alpha_ddot dt^2 / 2`` with ``dt = (n - m) Ts``.
+        """
+        slope = self._latest_slope
+        dt = (self.sim.seq - self._latest_slope_seq) * self._period
+        if dt <= 0.0:
+            return slope
+        alpha_ddot = slope.alpha_ddot
+        return SlopeSample(self.sim.t, slope.alpha + (slope.alpha_dot + 0.5 * alpha_ddot * dt) * dt,
+                           slope.alpha_dot + alpha_ddot * dt, alpha_ddot)
+
     def _realtime_tick(self) -> None:
+        """Step until ``t_n`` has caught up with the wall clock since the start.
+
+        Normally one step per timer period; after a stall (rcl drops missed periods) the steps
+        that are overdue by a whole period are taken at once, up to ``MAX_CATCH_UP_STEPS``, so
+        the achieved rate is the configured one unless the process is starved for longer.
+        """
         if self.exit_code is not None:
             return
-        slope = self._latest_slope
+        now = time.monotonic()
+        sim = self.sim
         if not self._started:
-            if slope is None or not self._ready_to_start():
+            if self._latest_slope is None or not self._ready_to_start():
                 return
             self._started = True
-            self._start_wall = time.monotonic()
+            self._start_wall = self._schedule_start = now
+            self._latest_slope_seq = 0
             self.get_logger().info("subscribers and slope present: starting at t = 0")
-        else:
-            if self._command_seq != self.sim.seq:
+            self._publish_realtime_state(now)
+            return
+        # One step per timer period; more only when t_{n+1} is a whole period overdue (a tick
+        # that is merely late must not take two steps: the second would always be late).
+        due = max(1, math.floor((now - self._schedule_start) * self._rate) - sim.seq)
+        if due > MAX_CATCH_UP_STEPS:  # a long stall: move the schedule on
+            self._skipped_periods += due - MAX_CATCH_UP_STEPS
+            self._schedule_start += (due - MAX_CATCH_UP_STEPS) * self._period
+            due = MAX_CATCH_UP_STEPS
+        for _ in range(due):
+            # Late: the newest command does not answer the state this step starts from.
+            if self._command_seq != sim.seq:
                 self._late_commands += 1
-            self.sim.step(self._realtime_torque(), slope)
+            sim.step(self._realtime_torque(), self._realtime_slope())
+            self._publish_realtime_state(time.monotonic())
+            if sim.finished:  # the state at the horizon is the last one
+                self._finish()
+                return
+
+    def _publish_realtime_state(self, now: float) -> None:
+        self._sent_at[self.sim.seq % SENT_RING] = (self.sim.seq, now)
+        self._publish_state(self._realtime_slope())
         self._publish_clock()
-        self._publish_state(slope)
-        if self.sim.finished:  # the state at the horizon is the last one
-            self._finish()
 
     def _realtime_torque(self) -> float:
         """The latest valid command, or the safe torque when it is missing or too old."""

@@ -8,8 +8,11 @@ config/slope.yaml``
   sent yet (one step ahead, so the slope is off the critical path), each evaluated at
   ``k * Ts`` and stamped with it. A repeated ``/clock`` for the same ``k`` (the plant asking
   again) re-sends both.
-- ``mode: realtime``: a wall-clock timer at ``control_rate_hz``; each tick
-  publishes the profile at the elapsed wall time since start, rounded to the step grid.
+- ``mode: realtime``: a wall-clock timer at ``slope.realtime_rate_hz`` (default
+  ``DEFAULT_REALTIME_RATE_HZ``, at most ``control_rate_hz``); each tick publishes the profile at
+  the elapsed wall time since start, rounded to the step grid. The plant extrapolates the latest
+  sample to each of its steps with the sample's derivatives (plant_node), so the slope need not
+  come at the control rate.
 - At start the profile is checked over ``[0, horizon]`` against the robot's climb limit
   (``robot.*``): an impossible profile is refused (error naming the slope and the limit, exit
   code 2); a holding torque outside ``actuator.*`` is warned about.
@@ -21,6 +24,7 @@ import sys
 import time
 
 import rclpy
+from pdsr_control.parameter_spec import ParameterSpec
 from pdsr_control.qos import STREAM_QOS
 from pdsr_control.ros_parameters import ParameterError, declare_parameters
 from pdsr_control.spinning import spin_until_shutdown
@@ -41,9 +45,16 @@ NANOSECONDS = 1_000_000_000
 EXIT_OK = 0
 EXIT_BAD_PARAMETER = 2
 
+DEFAULT_REALTIME_RATE_HZ = 100.0
+"""Default realtime publishing rate of the slope [Hz] (a tenth of the usual control rate)."""
+
 PARAMETER_SPECS = (slope_profiles.PARAMETER_SPECS + ROBOT_AND_ACTUATOR_SPECS
                    + tuple(plant_spec(name) for name in ("control_rate_hz", "mode",
-                                                         "horizon")))
+                                                         "horizon"))
+                   + (ParameterSpec("slope.realtime_rate_hz", DEFAULT_REALTIME_RATE_HZ,
+                                    "realtime mode: publishing rate of slope_state (capped at "
+                                    "control_rate_hz; lockstep sends one sample per step)", "Hz",
+                                    min_value=0.0, min_exclusive=True, read_only=True),))
 """What this node declares: the profile, the robot (for the checks) and the time base."""
 
 
@@ -56,7 +67,8 @@ class SlopeSchedulerNode(Node):
         try:
             robot = RobotParameters.from_parameters(values)
             actuator = ActuatorLimits.from_parameters(values)
-            config = SlopeProfileConfig.from_parameters(values)
+            config = SlopeProfileConfig.from_parameters(
+                {k: v for k, v in values.items() if k != "slope.realtime_rate_hz"})
             self._profile = make_slope_profile(config)
             horizon = values["horizon"]
             warnings = validate_profile(self._profile, robot, actuator, horizon)
@@ -72,14 +84,16 @@ class SlopeSchedulerNode(Node):
         self._msg = SlopeState()
         self._last_sent = -1
         self._last_clock_step: int | None = None
+        publish_rate = self._rate
         if self._mode == "lockstep":
             self.create_subscription(Clock, "/clock", self._on_clock, STREAM_QOS)
         else:
             self._start = time.monotonic()
-            self.create_timer(1.0 / self._rate, self._on_timer)
+            publish_rate = min(values["slope.realtime_rate_hz"], self._rate)
+            self.create_timer(1.0 / publish_rate, self._on_timer)
         low, high = self._profile.alpha_range(horizon)
         self.get_logger().info(
-            f"{self._mode} slope '{config.type}' at {self._rate:g} Hz, alpha in "
+            f"{self._mode} slope '{config.type}' at {publish_rate:g} Hz, alpha in "
             f"[{low:.4f}, {high:.4f}] rad over {horizon:g} s (climb limit "
             f"{robot.climb_limit:.4f} rad)")
 
