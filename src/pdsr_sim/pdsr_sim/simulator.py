@@ -237,6 +237,9 @@ class PlantSimulator:
         self._injection = injection_code(config.disturbance.injection)
         self._disturbance_parameters = sinusoid_parameters(config.disturbance)
         self._substeps = config.substeps
+        if self.backend == "numba":  # compile / load numba's cache now, not in the first step
+            self._rk4((self._variant, self._injection, self._constants, 0.0, 0.0, 0.0, 0.0, 0.0,
+                       *self._disturbance_parameters), 0.0, 0.0, 0.0, 0.0, self.period, 1)
         # Python-callable views of the same equations (scripts, tests, what-if studies).
         self._accelerations = make_accelerations(config.robot, config.model_variant)
         self._disturbance = make_disturbance(config.disturbance)

@@ -7,12 +7,13 @@ import random
 
 import numpy as np
 import pytest
-from pdsr_sim import kernels
 from pdsr_sim.disturbances import DisturbanceConfig
 from pdsr_sim.plant_model import DISTURBANCE_INJECTIONS, MODEL_VARIANTS, robot_constants
 from pdsr_sim.robot_parameters import RobotParameters
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
+
+from pdsr_sim import kernels
 
 RELATIVE = 1e-12
 SEED = 7
