@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import signal
 import sys
 from datetime import datetime
@@ -60,6 +61,13 @@ RECORDER_PARAMETER_SPECS = [
     ParameterSpec(
         "bag.include_hidden", False, "also record hidden topics (a name part starting with _)",
         read_only=True,
+    ),
+    ParameterSpec(
+        "bag.niceness", 10,
+        "added to the process's nice value at start (0: unchanged): the recorder only has to keep "
+        "up on average (deep queues), so on a loaded machine the plant and the controller get "
+        "the CPU first when a state goes out",
+        min_value=0, max_value=19, read_only=True,
     ),
 ]
 
@@ -130,6 +138,11 @@ class BagRecorder(Node):
         self._include_hidden = bool(params["bag.include_hidden"])
         self._queue_depth = int(params["bag.queue_depth"])
         self._flush_period = float(params["bag.flush_period"])
+        if int(params["bag.niceness"]) > 0:
+            try:
+                os.nice(int(params["bag.niceness"]))
+            except OSError as error:  # not allowed here: record at the normal priority
+                self.get_logger().warn(f"bag.niceness not applied: {error}")
         self._writer = BagWriter(self._path)
         self._writer.open()  # BagError if the path exists
         self._writer.set_custom_data("pdsr_bag.recorder_parameters", json.dumps(params))

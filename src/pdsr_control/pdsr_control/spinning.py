@@ -20,6 +20,7 @@ import os
 from collections.abc import Callable
 
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -38,9 +39,10 @@ def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False) ->
     """Spin ``node`` until ``done()`` or the context shuts down (SIGINT/SIGTERM).
 
     rclpy's signal handler shuts the context down on SIGINT/SIGTERM; a loop that is just
-    building its wait set then raises ``RCLError`` ("context is not valid") instead of
-    ``ExternalShutdownException``. Both mean "stop" here, so neither escapes as a traceback;
-    an ``RCLError`` while the context is still valid is a real error and is raised.
+    building its wait set or taking a message then raises ``RCLError`` ("context is not
+    valid"), ``InvalidHandle`` or a pybind ``RuntimeError`` instead of
+    ``ExternalShutdownException``. All mean "stop" here, so none escapes as a traceback; the
+    same errors while the context is still valid are real errors and are raised.
     """
     use_executor = os.environ.get(SPIN_ENV, "waitset") == "executor"
     try:
@@ -50,7 +52,7 @@ def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False) ->
             _WaitSetLoop(node).run(done)
     except ExternalShutdownException:
         pass
-    except RCLError:
+    except (RCLError, InvalidHandle, RuntimeError):
         if node.context.ok():
             raise
 
