@@ -11,6 +11,7 @@ import json
 import math
 import re
 import subprocess
+from dataclasses import astuple
 
 import pytest
 from pdsr_bag.bag_io import read_messages
@@ -98,6 +99,30 @@ def test_two_lockstep_runs_give_identical_traces(lockstep_runs) -> None:
     first, second = (plant_trace(run / "bag") for run in lockstep_runs)
     assert len(first) > 1
     assert first == second
+
+
+def test_offline_bag_equals_the_recorded_bag(lockstep_runs, tmp_path) -> None:
+    """pdsr_offline --bag writes the same topics, types, seqs and values as the graph."""
+    offline = subprocess.run(
+        ["pdsr_offline", "--scenario", SCENARIO, "--duration", str(DURATION_S), "--bag",
+         "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
+    )
+    assert offline.returncode == 0, offline.stderr
+    recorded, written = lockstep_runs[0] / "bag", tmp_path / "bag"
+    for topic in ("/plant_state", "/slope_state", "/torque_command", "/controller_state"):
+        # Field values, not message objects: each reader's typestore makes classes of its own.
+        ours = [(msgtype, astuple(msg)) for _t, msgtype, _time, msg in
+                read_messages(written, [topic])]
+        theirs = [(msgtype, astuple(msg)) for _t, msgtype, _time, msg in
+                  read_messages(recorded, [topic])]
+        if topic == "/slope_state":
+            # The scheduler runs one step ahead (and re-sends after a stall): compare the
+            # distinct samples of the run's steps.
+            by_stamp = {fields[0][0]: (msgtype, fields) for msgtype, fields in theirs}
+            theirs = [by_stamp[fields[0][0]] for _msgtype, fields in ours]
+        assert len(ours) == len(theirs) > 0, topic
+        assert ours == theirs, topic
 
 
 def test_figures_are_written(lockstep_runs) -> None:

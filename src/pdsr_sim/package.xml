@@ -14,6 +14,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>pdsr_msgs</exec_depend>
   <exec_depend>pdsr_control</exec_depend>
+  <exec_depend>pdsr_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

@@ -9,7 +9,8 @@ One source, three derived forms (``BACKENDS``):
     Copies of the same code objects with ``sin``/``cos`` bound to ``numpy.sin``/``numpy.cos``:
     every state variable and every model constant may be an array over runs (batch mode).
 ``numba``
-    ``numba.njit`` of the same functions (optional extra, ``requirements-python.txt``, installed by scripts/setup.sh). Used by
+    ``numba.njit`` of the same functions (``requirements-python.txt``, installed by
+    scripts/setup.sh; optional at run time). Used by
     :class:`pdsr_sim.simulator.PlantSimulator` when numba is importable, unless
     ``PDSR_NUMBA=0`` (``PDSR_NUMBA=1`` makes a missing numba an error).
 
@@ -270,7 +271,7 @@ def forms(backend: str) -> dict[str, Callable]:
             raise ValueError(f"unknown kernel backend {backend!r} (one of {', '.join(BACKENDS)})")
     result = _FORMS[backend]
     if result is None:
-        raise ImportError("numba is not installed (scripts/setup.sh installs it; or pip install numba)")
+        raise ImportError("numba is not installed (scripts/setup.sh installs it)")
     return result
 
 
@@ -295,5 +296,5 @@ def default_scalar_backend() -> str:
         return "numba"
     if wanted:
         raise ImportError(f"{NUMBA_ENV}=1 but numba is not installed "
-                          "(scripts/setup.sh installs it; or pip install numba)")
+                          "(scripts/setup.sh installs it)")
     return "python"

@@ -14,8 +14,10 @@ Parameter layering (later overrides earlier): ``config/robot.yaml``, ``plant.yam
 (``config/scenarios/NAME.yaml`` or a path), each ``--params-file``, then ``--duration``
 (-> ``horizon``) and ``--controller`` (-> ``controller``). Writes ``DIR/metrics.json``
 (:mod:`pdsr_control.metrics`, error = theta - controller equilibrium, limits = actuator) and
-``DIR/parameters.yaml`` (the merged parameters). Exit codes: 0 ok, 1 output not writable,
-2 bad arguments/parameters/files (always a one-line error, never a traceback).
+``DIR/parameters.yaml`` (the merged parameters), and with ``--bag`` ``DIR/bag``: a rosbag2
+MCAP bag of the same topics, stamps and seqs as a recorded lockstep run. Exit codes: 0 ok,
+1 output not writable, 2 bad arguments/parameters/files (always a one-line error, never a
+traceback).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pdsr_bag.bag_io import BagError
 
 from pdsr_sim.config_files import load_parameter_files
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
@@ -69,10 +72,12 @@ def parameter_files(config_dir: Path, scenario: Path | None,
     return files + [Path(p) for p in extra]
 
 
-def run(parameters: dict[str, Any]) -> dict[str, list[float]]:
+def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, list[float]]:
     """Run the closed loop over the horizon; return the per-sample series.
 
-    Raises ``ValueError`` for a bad parameter or an impossible slope profile.
+    With ``bag_path``, every step also goes into a bag in the layout of a recorded lockstep
+    run (:mod:`pdsr_sim.offline_bag`). Raises ``ValueError`` for a bad parameter or an
+    impossible slope profile, ``BagError`` when the bag cannot be written (e.g. it exists).
     """
     from pdsr_control.controller_base import Measurement
     from pdsr_control.controllers import make_controller
@@ -89,6 +94,11 @@ def run(parameters: dict[str, Any]) -> dict[str, list[float]]:
                          f"differs from the plant's ({plant_config.control_rate_hz})")
     controller = make_controller(controller_config)
     sim = PlantSimulator(plant_config)
+    bag = None
+    if bag_path is not None:
+        from pdsr_sim.offline_bag import OfflineBag
+
+        bag = OfflineBag(bag_path, parameters, plant_config.control_rate_hz)
     series: dict[str, list[float]] = {key: [] for key in (
         "t", "theta", "theta_dot", "alpha", "phi", "phi_dot", "x", "applied_torque", "error",
         "equilibrium", "torque", "torque_unsaturated")}
@@ -105,9 +115,13 @@ def run(parameters: dict[str, Any]) -> dict[str, list[float]]:
         series["error"].append(sample.theta - out.equilibrium)
         series["torque"].append(out.torque)
         series["torque_unsaturated"].append(out.torque_unsaturated)
+        if bag is not None:
+            bag.write_step(sample, slope, out, controller.name)
         if sim.finished:
             break
         sim.step(out.torque, slope)
+    if bag is not None:
+        bag.close()
     series["rejected_commands"] = [sim.rejected_commands]
     return series
 
@@ -128,6 +142,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="extra ros__parameters file, layered after the scenario")
     parser.add_argument("--config-dir", type=Path, default=None,
                         help="directory of robot.yaml, ... (default $PDSR_ROOT/config)")
+    parser.add_argument("--bag", action="store_true",
+                        help="also write DIR/bag, a rosbag2 MCAP bag in the layout of a "
+                             "recorded lockstep run (for pdsr_plot, bag_player)")
     parser.add_argument("--batch", type=int, default=None, metavar="N",
                         help="Monte Carlo: N perturbed runs at once -> DIR/batch.json "
                              "(pdsr_sim.batch documents the distributions)")
@@ -196,8 +213,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.batch is not None:
             return run_batch_command(args, parameters, Path(args.out))
         started = time.perf_counter()
-        series = run(parameters)
-    except (ValueError, OSError) as error:  # FileNotFoundError is an OSError
+        bag_path = None
+        if args.bag:
+            bag_path = Path(args.out) / "bag"
+            bag_path.parent.mkdir(parents=True, exist_ok=True)
+        series = run(parameters, bag_path)
+    except (ValueError, OSError, BagError) as error:  # FileNotFoundError is an OSError
         print(f"pdsr_offline: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     from pdsr_control.metrics import compute_metrics, write_metrics

@@ -3,22 +3,27 @@
 ``plant_node --ros-args --params-file config/robot.yaml --params-file config/plant.yaml ...``
 
 - Publishes ``plant_state`` (pdsr_msgs/PlantState), ``pose`` (geometry_msgs/PoseStamped, frame
-  ``world``: shell centre on the tilted plane, shell rotation about z), ``/clock``
+  ``world``: shell centre on the tilted plane, shell rotation about z; every
+  ``round(control_rate_hz / plant.pose_rate_hz)``-th state, default 50 Hz), ``/clock``
   (rosgraph_msgs/Clock: the plant is the simulation-time source) and ``/diagnostics`` (once a
   second, wall clock). Subscribes ``torque_command`` and ``slope_state``. QoS
   ``pdsr_control.qos.STREAM_QOS``; relative names.
-- ``mode: lockstep`` (default; docs/architecture.md): publish ``/clock = t_n``; once the
-  slope for ``t_n`` is there publish ``PlantState(seq=n)``; on the command with
-  ``state_seq == n`` integrate one period and go on. Before step 0 it waits for
-  ``min_subscribers`` subscribers of ``plant_state`` and a ``torque_command`` publisher.
+- ``mode: lockstep`` (default; docs/architecture.md): once the slope for ``t_n`` is there
+  publish ``PlantState(seq=n)``, then ``/clock = t_n`` (the scheduler sends the slope one step
+  ahead); on the command with ``state_seq == n`` integrate one period and go on. Before
+  step 0 it waits for ``min_subscribers`` subscribers of ``plant_state`` and a
+  ``torque_command`` publisher.
   If nothing arrives for ``LOCKSTEP_RESEND_PERIOD_S`` it re-publishes ``/clock`` (missing slope)
   or the state (missing command) once per period of that length, so a message lost while
   discovery was still matching cannot deadlock the run.
-- ``mode: realtime``: wall-clock timer at the control rate; the latest command and slope
-  are held; the watchdog applies ``plant.safe_torque`` when the newest valid command is older
-  than ``plant.command_timeout`` (logged once, and once more on recovery). A tick whose
-  latest command does not answer the previous state (``state_seq != seq``) counts as a late
-  command; the late count and the achieved rate are on ``/diagnostics`` and in the final log.
+- ``mode: realtime``: wall-clock timer at the control rate (steps overdue by a whole period
+  after a stall are taken at once, up to ``MAX_CATCH_UP_STEPS``); the latest command is held,
+  the latest slope sample is extrapolated to ``t_n`` with its derivatives; the watchdog applies
+  ``plant.safe_torque`` when the newest valid command is older than ``plant.command_timeout``
+  (logged once, and once more on recovery). The step from ``t_n`` is late when the newest
+  command does not answer ``PlantState(seq=n)`` (definition: docs/architecture.md); the late
+  count, the achieved rate and the command round trips (publish of state n -> receipt of its
+  command, plant's monotonic clock) are on ``/diagnostics`` and in the final log line.
 - Non-finite commands and commands beyond ``plant.max_command_magnitude`` are never applied
   (the safe torque is, and they are counted as rejected); finite ones beyond the actuator limits
   are saturated by the actuator (counted as saturated).
@@ -54,12 +59,17 @@ from rosgraph_msgs.msg import Clock
 
 from pdsr_msgs.msg import PlantState, SlopeState, TorqueCommand
 from pdsr_sim.pose import shell_orientation, shell_position
-from pdsr_sim.simulator import PARAMETER_SPECS, PlantConfig, PlantSimulator
+from pdsr_sim.simulator import (
+    NANOSECONDS,
+    PARAMETER_SPECS,
+    PlantConfig,
+    PlantSimulator,
+    step_stamp_ns,
+)
 from pdsr_sim.slope_profiles import SlopeSample, check_slope
 
 NODE_NAME = "plant_node"
 WORLD_FRAME = "world"
-NANOSECONDS = 1_000_000_000
 DELIVERY_TIMEOUT_S = 5.0
 """How long the plant waits at the end for subscribers to acknowledge its last samples [s]."""
 LOCKSTEP_RESEND_PERIOD_S = 1.0
@@ -91,11 +101,6 @@ NODE_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
                   min_exclusive=True, read_only=True),
 )
 """Parameters of the node alone (the ROS-free PlantConfig does not know them)."""
-
-
-def step_stamp_ns(n: int, control_rate_hz: float) -> int:
-    """Stamp of step ``n``: round(n / rate) in integer nanoseconds (computed from ``n``)."""
-    return round(n * NANOSECONDS / control_rate_hz)
 
 
 def stamp_step(sec: int, nanosec: int, control_rate_hz: float) -> int:

@@ -51,6 +51,15 @@ actuator saturates them (counted as saturated). 1e6 keeps the "no saturation" sc
 limits valid; docs/reliability.md."""
 
 
+NANOSECONDS = 1_000_000_000
+
+
+def step_stamp_ns(n: int, control_rate_hz: float) -> int:
+    """Stamp of step ``n`` in integer nanoseconds, ``round(n / rate)``: computed from ``n``,
+    never accumulated, so the node graph and the offline runner stamp alike."""
+    return round(n * NANOSECONDS / control_rate_hz)
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """Everything the plant needs; defaults are the model-notes reference set."""
