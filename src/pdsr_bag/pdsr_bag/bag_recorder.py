@@ -64,10 +64,15 @@ RECORDER_PARAMETER_SPECS = [
     ),
     ParameterSpec(
         "bag.niceness", 10,
-        "added to the process's nice value at start (0: unchanged): the recorder only has to keep "
-        "up on average (deep queues), so on a loaded machine the plant and the controller get "
-        "the CPU first when a state goes out",
+        "realtime mode: added to the process's nice value at start (0: unchanged), so that the "
+        "plant and the controller get the CPU first when a state goes out (the recorder only "
+        "has to keep up on average); not applied in lockstep, where nothing waits for it and a "
+        "starved recorder could fall more than a publisher history behind",
         min_value=0, max_value=19, read_only=True,
+    ),
+    ParameterSpec(
+        "mode", "lockstep", "run-wide mode of the graph (lockstep or realtime); the recorder "
+        "only uses it for bag.niceness", choices=("lockstep", "realtime"), read_only=True,
     ),
 ]
 
@@ -138,7 +143,7 @@ class BagRecorder(Node):
         self._include_hidden = bool(params["bag.include_hidden"])
         self._queue_depth = int(params["bag.queue_depth"])
         self._flush_period = float(params["bag.flush_period"])
-        if int(params["bag.niceness"]) > 0:
+        if params["mode"] == "realtime" and int(params["bag.niceness"]) > 0:
             try:
                 os.nice(int(params["bag.niceness"]))
             except OSError as error:  # not allowed here: record at the normal priority
