@@ -4,8 +4,9 @@
 Raw subscriptions hand the serialized CDR bytes straight to the writer (no deserialization).
 Topics are discovered every ``bag.discovery_period``; the pending chunk is flushed every
 ``bag.flush_period`` (<= 1 s), so a SIGKILL loses at most that much. SIGINT/SIGTERM close the
-bag with complete metadata. Receive times (MCAP log_time) are the node clock, i.e. simulation
-time with ``use_sim_time``.
+bag with complete metadata. Receive times (MCAP log_time): the middleware's receive time (system
+clock) or, with ``use_sim_time``, the simulation time when the message is taken. In realtime mode
+the recorder runs at ``bag.niceness`` and takes messages at most every ``bag.batch_period``.
 """
 
 from __future__ import annotations
@@ -71,8 +72,18 @@ RECORDER_PARAMETER_SPECS = [
         min_value=0, max_value=19, read_only=True,
     ),
     ParameterSpec(
+        "bag.batch_period", 0.005,
+        "realtime mode: shortest wall time between two rounds of taking messages (0: wake for "
+        "every message). Each wake costs the recorder a wait-set round; batching ~25 messages "
+        "per wake at 1 kHz cut it from ~0.37 to ~0.15 cores. Without use_sim_time the receive "
+        "times are the middleware's, so batching does not shift them; with use_sim_time they "
+        "are the simulation time at the take, up to this much later. 0 in lockstep",
+        unit="s", min_value=0.0, max_value=0.1, read_only=True,
+    ),
+    ParameterSpec(
         "mode", "lockstep", "run-wide mode of the graph (lockstep or realtime); the recorder "
-        "only uses it for bag.niceness", choices=("lockstep", "realtime"), read_only=True,
+        "only uses it for bag.niceness and bag.batch_period", choices=("lockstep", "realtime"),
+        read_only=True,
     ),
 ]
 
@@ -143,7 +154,9 @@ class BagRecorder(Node):
         self._include_hidden = bool(params["bag.include_hidden"])
         self._queue_depth = int(params["bag.queue_depth"])
         self._flush_period = float(params["bag.flush_period"])
-        if params["mode"] == "realtime" and int(params["bag.niceness"]) > 0:
+        realtime = params["mode"] == "realtime"
+        self.batch_period = float(params["bag.batch_period"]) if realtime else 0.0
+        if realtime and int(params["bag.niceness"]) > 0:
             try:
                 os.nice(int(params["bag.niceness"]))
             except OSError as error:  # not allowed here: record at the normal priority
@@ -240,11 +253,15 @@ class BagRecorder(Node):
             return
         write = self._writer.write
         now = self.get_clock().now
+        # Receive time: the middleware's (system clock, as the node clock without sim time; not
+        # shifted by batching), or the simulation time at the take with use_sim_time.
+        sim_time = bool(self.get_parameter("use_sim_time").value)
 
         taken: dict[str, object] = {}
 
-        def on_message(data: bytes) -> None:  # hot path
-            write(connection, now().nanoseconds, data)
+        def on_message(data: bytes, info: dict) -> None:  # hot path
+            write(connection, now().nanoseconds if sim_time else info["received_timestamp"],
+                  data)
             # Drain what is already queued on this topic: one executor round (wait set, ready
             # scan, task) per burst instead of per message. The executor's per-message
             # overhead, not the writer, bounds the recorder (benchmarks/recorder_rate.py).
@@ -255,7 +272,8 @@ class BagRecorder(Node):
                 item = take(cls, True)
                 if item is None:
                     return
-                write(connection, now().nanoseconds, item[0])
+                write(connection,
+                      now().nanoseconds if sim_time else item[1]["received_timestamp"], item[0])
 
         self.lost[topic] = 0
 
@@ -310,7 +328,8 @@ def main(args=None) -> int:
     code = 0
     try:
         recorder = BagRecorder()
-        spin_until_shutdown(recorder, done=lambda: stop["requested"])
+        spin_until_shutdown(recorder, done=lambda: stop["requested"],
+                            min_round_period_s=recorder.batch_period)
     except (BagError, ParameterError) as error:
         print(f"bag_recorder: error: {error}", file=sys.stderr, flush=True)
         code = 1

@@ -17,6 +17,7 @@ Two loops behind one entry, :func:`spin_until_shutdown`:
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Callable
 
 from rclpy._rclpy_pybind11 import RCLError
@@ -35,8 +36,12 @@ SPIN_ENV = "PDSR_SPIN"
 """Environment variable choosing the loop: ``waitset`` (default) or ``executor``."""
 
 
-def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False) -> None:
+def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False,
+                        min_round_period_s: float = 0.0) -> None:
     """Spin ``node`` until ``done()`` or the context shuts down (SIGINT/SIGTERM).
+
+    ``min_round_period_s`` > 0 (wait-set loop only): at most one round per that much wall time;
+    messages queue meanwhile and are taken together (fewer wakes, later takes).
 
     rclpy's signal handler shuts the context down on SIGINT/SIGTERM; a loop that is just
     building its wait set or taking a message then raises ``RCLError`` ("context is not
@@ -49,7 +54,7 @@ def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False) ->
         if use_executor or list(node.clients) or list(node.guards):
             _spin_executor(node, done)
         else:
-            _WaitSetLoop(node).run(done)
+            _WaitSetLoop(node).run(done, min_round_period_s)
     except ExternalShutdownException:
         pass
     except (RCLError, InvalidHandle, RuntimeError):
@@ -77,12 +82,17 @@ class _WaitSetLoop:
         self._wait_set = None
         self._counts: tuple[int, ...] | None = None
 
-    def run(self, done: Callable[[], bool]) -> None:
+    def run(self, done: Callable[[], bool], min_round_period_s: float = 0.0) -> None:
         context = self._context
         timeout_ns = int(SPIN_PERIOD_S * 1e9)
         try:
             while context.ok() and not done():
+                started = time.monotonic()
                 self._round(timeout_ns)
+                if min_round_period_s > 0.0:
+                    rest = started + min_round_period_s - time.monotonic()
+                    if rest > 0.0:
+                        time.sleep(rest)
         finally:
             self._wait_set = None
             try:
