@@ -26,6 +26,7 @@ import rclpy
 from rclpy.node import Node
 from pdsr_msgs.msg import ControllerState, PlantState, SlopeState, TorqueCommand
 from pdsr_control.qos import STREAM_QOS
+from pdsr_control.spinning import spin_until_shutdown
 
 rclpy.init()
 node = Node("echo")
@@ -36,7 +37,7 @@ for msg_type in (PlantState, SlopeState, TorqueCommand, ControllerState):
     keep.append(node.create_subscription(
         msg_type, "echo_in/" + name, lambda msg, p=publisher: p.publish(msg), STREAM_QOS))
 try:
-    rclpy.spin(node)
+    spin_until_shutdown(node)
 except KeyboardInterrupt:
     pass
 finally:
