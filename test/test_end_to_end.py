@@ -125,6 +125,52 @@ def test_offline_bag_equals_the_recorded_bag(lockstep_runs, tmp_path) -> None:
         assert ours == theirs, topic
 
 
+def test_recorded_bag_reads_with_rosbags_and_mcap(lockstep_runs) -> None:
+    """The bag of the real nodes, read with rosbags and with mcap + mcap-ros2-support, holds
+    what the nodes published: one state per step (seq 0..N) with the values that the same
+    core code computes in this process, and one command and controller state per state."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from pdsr_bag.bag_io import make_typestore
+    from pdsr_sim.config_files import load_parameter_files
+    from pdsr_sim.offline import run
+    from rosbags.rosbag2 import Reader
+
+    run_dir = lockstep_runs[0]
+    files = (run_dir / "parameter_files.txt").read_text().split()
+    expected = run(load_parameter_files(files))
+    samples = len(expected["t"])
+    assert samples == round(DURATION_S * CONTROL_RATE_HZ) + 1
+
+    def check(per_topic: dict[str, list]) -> None:
+        states = sorted(per_topic["/plant_state"], key=lambda m: m.seq)
+        assert [m.seq for m in states] == list(range(samples))
+        assert [m.theta for m in states] == expected["theta"]
+        assert [m.x for m in states] == expected["x"]
+        commands = sorted(per_topic["/torque_command"], key=lambda m: m.state_seq)
+        assert [m.state_seq for m in commands] == list(range(samples))
+        assert [m.torque for m in commands] == expected["torque"]
+        internals = sorted(per_topic["/controller_state"], key=lambda m: m.state_seq)
+        assert [m.equilibrium for m in internals] == expected["equilibrium"]
+
+    typestore = make_typestore()
+    with_rosbags: dict[str, list] = {}
+    with Reader(run_dir / "bag") as reader:
+        for connection, _time, raw in reader.messages():
+            with_rosbags.setdefault(connection.topic, []).append(
+                typestore.deserialize_cdr(raw, connection.msgtype))
+    check(with_rosbags)
+
+    with_mcap: dict[str, list] = {}
+    (mcap_file,) = (run_dir / "bag").glob("*.mcap")
+    with mcap_file.open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _schema, channel, _message, decoded in reader.iter_decoded_messages():
+            with_mcap.setdefault(channel.topic, []).append(decoded)
+    check(with_mcap)
+    assert {t: len(m) for t, m in with_mcap.items()} == {t: len(m) for t, m in with_rosbags.items()}
+
+
 def test_figures_are_written(lockstep_runs) -> None:
     for name in ("output", "tracking_error", "control_input"):
         figure = lockstep_runs[0] / "plots" / f"{name}.png"
