@@ -168,7 +168,7 @@ for name in tsmc_node slope_scheduler_node bag_recorder; do
 done
 echo "[run] bag closed: $out/bag"
 
-pdsr_plot "$out/bag" --out "$out/plots" --metrics "$out/metrics.json"
+pdsr_plot "$out/bag" --labels "$name" --out "$out/plots" --metrics "$out/metrics.json"
 python3 - "$out/metrics.json" <<'PYEOF'
 import json, sys
 metrics = json.load(open(sys.argv[1]))
