@@ -70,6 +70,8 @@ from pdsr_sim.slope_profiles import SlopeSample, check_slope
 
 NODE_NAME = "plant_node"
 WORLD_FRAME = "world"
+PROGRESS_REPORTS = 10
+"""How many progress lines ("t = ... s of ... s") a run logs; scripts/run_scenario.sh shows them."""
 DELIVERY_TIMEOUT_S = 5.0
 """How long the plant waits at the end for subscribers to acknowledge its last samples [s]."""
 LOCKSTEP_RESEND_PERIOD_S = 1.0
@@ -126,6 +128,7 @@ class PlantNode(Node):
         self._rho = config.robot.shell_radius
         self._robot = config.robot
         self._pose_stride = max(1, round(self._rate / node_values["plant.pose_rate_hz"]))
+        self._progress_stride = max(1, round(config.horizon * self._rate / PROGRESS_REPORTS))
         self._period = config.period
         self._realtime = config.mode == "realtime"
 
@@ -250,6 +253,8 @@ class PlantNode(Node):
         msg.x = sample.x
         msg.applied_torque = sample.applied_torque
         self._state_pub.publish(msg)
+        if not sample.seq % self._progress_stride:
+            self.get_logger().info(f"t = {sample.t:g} s of {self.config.horizon:g} s")
         if sample.seq % self._pose_stride:
             return
         pose = self._pose_msg
