@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
+
+from pdsr_control.position_hold import PositionHold, PositionHoldConfig
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,3 +119,50 @@ class OutputLimits:
                 f"output.torque_min ({self.torque_min} N m) must be smaller than "
                 f"output.torque_max ({self.torque_max} N m)"
             )
+
+
+class SlidingModeController:
+    """What the TSMC and the SMC share: model, gains, output limits, boundary layer and the
+    optional position-hold outer loop, validated at construction and on :meth:`configure`.
+
+    Subclasses add their law in ``update`` and their own state in :meth:`reset` (calling
+    ``super().reset()``); ``gains`` is the law's own validated gains dataclass.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        gains: Any,
+        limits: OutputLimits,
+        control_period: float,
+        boundary_width: float = 0.0,
+        position_hold: PositionHoldConfig | None = None,
+    ) -> None:
+        if not (math.isfinite(control_period) and control_period > 0.0):
+            raise ValueError(f"control period must be > 0 s, got {control_period!r}")
+        self._period = control_period
+        self._hold = PositionHold(position_hold or PositionHoldConfig(), control_period)
+        self.configure(model, gains, limits, boundary_width, position_hold)
+        self.reset()
+
+    def configure(
+        self,
+        model: Any,
+        gains: Any,
+        limits: OutputLimits,
+        boundary_width: float = 0.0,
+        position_hold: PositionHoldConfig | None = None,
+    ) -> None:
+        """Replace model, gains and limits at run time, keeping the law's state."""
+        if not (math.isfinite(boundary_width) and boundary_width >= 0.0):
+            raise ValueError(f"boundary_layer.width must be >= 0, got {boundary_width!r}")
+        self.model = model
+        self.gains = gains
+        self.limits = limits
+        self.boundary_width = boundary_width
+        if position_hold is not None:
+            self._hold.configure(position_hold)
+
+    def reset(self) -> None:
+        """Forget the position-hold state."""
+        self._hold.reset()

@@ -20,14 +20,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pdsr_control.controller_base import ControlOutput, Measurement, OutputLimits
+from pdsr_control.controller_base import (
+    ControlOutput,
+    Measurement,
+    SlidingModeController,
+)
 from pdsr_control.controller_model import (
-    ControllerModel,
     drift,
     equilibrium_reference,
     input_gain,
 )
-from pdsr_control.position_hold import PositionHold, PositionHoldConfig
 from pdsr_control.sliding import robust_inverse, saturate, switch
 
 
@@ -58,48 +60,19 @@ class SmcGains:
                 )
 
 
-class SmcController:
-    """Baseline SMC; one :meth:`update` per control period (see module docstring)."""
+class SmcController(SlidingModeController):
+    """Baseline SMC; one :meth:`update` per control period (see module docstring).
+
+    Built as ``SmcController(model, gains: SmcGains, limits, control_period, boundary_width,
+    position_hold)`` (:class:`pdsr_control.controller_base.SlidingModeController`).
+    """
 
     name = "smc"
-
-    def __init__(
-        self,
-        model: ControllerModel,
-        gains: SmcGains,
-        limits: OutputLimits,
-        control_period: float,
-        boundary_width: float = 0.0,
-        position_hold: PositionHoldConfig | None = None,
-    ) -> None:
-        if not (math.isfinite(control_period) and control_period > 0.0):
-            raise ValueError(f"control period must be > 0 s, got {control_period!r}")
-        self._hold = PositionHold(position_hold or PositionHoldConfig(), control_period)
-        self.configure(model, gains, limits, boundary_width, position_hold)
-        self.reset()
-
-    def configure(
-        self,
-        model: ControllerModel,
-        gains: SmcGains,
-        limits: OutputLimits,
-        boundary_width: float = 0.0,
-        position_hold: PositionHoldConfig | None = None,
-    ) -> None:
-        """Replace model, gains and limits at run time."""
-        if not (math.isfinite(boundary_width) and boundary_width >= 0.0):
-            raise ValueError(f"boundary_layer.width must be >= 0, got {boundary_width!r}")
-        self.model = model
-        self.gains = gains
-        self.limits = limits
-        self.boundary_width = boundary_width
-        if position_hold is not None:
-            self._hold.configure(position_hold)
 
     def reset(self) -> None:
         """Forget the position-hold state; the next output reports ``observer_reset``."""
         self._fresh = True
-        self._hold.reset()
+        super().reset()
 
     def update(self, measurement: Measurement) -> ControlOutput:
         gains = self.gains

@@ -38,14 +38,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pdsr_control.controller_base import ControlOutput, Measurement, OutputLimits
+from pdsr_control.controller_base import (
+    ControlOutput,
+    Measurement,
+    OutputLimits,
+    SlidingModeController,
+)
 from pdsr_control.controller_model import (
     ControllerModel,
     drift,
     equilibrium_reference,
     input_gain,
 )
-from pdsr_control.position_hold import PositionHold, PositionHoldConfig
+from pdsr_control.position_hold import PositionHoldConfig
 from pdsr_control.sliding import (
     check_odd_ratio,
     robust_inverse,
@@ -107,26 +112,14 @@ class TsmcGains:
             )
 
 
-class TsmcController:
-    """Paper TSMC + observer; one :meth:`update` per control period (see module docstring)."""
+class TsmcController(SlidingModeController):
+    """Paper TSMC + observer; one :meth:`update` per control period (see module docstring).
+
+    Built as ``TsmcController(model, gains: TsmcGains, limits, control_period,
+    boundary_width, position_hold)`` (:class:`pdsr_control.controller_base.SlidingModeController`).
+    """
 
     name = "tsmc"
-
-    def __init__(
-        self,
-        model: ControllerModel,
-        gains: TsmcGains,
-        limits: OutputLimits,
-        control_period: float,
-        boundary_width: float = 0.0,
-        position_hold: PositionHoldConfig | None = None,
-    ) -> None:
-        if not (math.isfinite(control_period) and control_period > 0.0):
-            raise ValueError(f"control period must be > 0 s, got {control_period!r}")
-        self._period = control_period
-        self._hold = PositionHold(position_hold or PositionHoldConfig(), control_period)
-        self.configure(model, gains, limits, boundary_width, position_hold)
-        self.reset()
 
     def configure(
         self,
@@ -137,14 +130,7 @@ class TsmcController:
         position_hold: PositionHoldConfig | None = None,
     ) -> None:
         """Replace model, gains and limits at run time, keeping the observer state."""
-        if not (math.isfinite(boundary_width) and boundary_width >= 0.0):
-            raise ValueError(f"boundary_layer.width must be >= 0, got {boundary_width!r}")
-        self.model = model
-        self.gains = gains
-        self.limits = limits
-        self.boundary_width = boundary_width
-        if position_hold is not None:
-            self._hold.configure(position_hold)
+        super().configure(model, gains, limits, boundary_width, position_hold)
         self._e0 = gains.p0 / gains.q0
         self._e1 = gains.p1 / gains.q1
         self._e2 = gains.p2 / gains.q2
@@ -152,7 +138,7 @@ class TsmcController:
     def reset(self) -> None:
         """Forget the observer state and the position-hold state."""
         self._z: float | None = None
-        self._hold.reset()
+        super().reset()
 
     @property
     def observer_state(self) -> float | None:
