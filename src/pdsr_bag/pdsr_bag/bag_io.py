@@ -47,6 +47,10 @@ PROJECT_MSG_PACKAGES = ("pdsr_msgs",)
 DEFAULT_FLUSH_PERIOD_S = 0.5
 
 
+INFINITE_DURATION = QosTime(9223372036, 854775807)
+"""rosbag2's "infinite" QoS duration (what ``ros2 bag`` stores for unset deadlines etc.)."""
+
+
 class BagError(Exception):
     """A bag that cannot be written or read; the message is one line, for the user."""
 
@@ -152,7 +156,7 @@ def make_qos(
     keep_all: bool = False,
 ) -> Qos:
     """A rosbags ``Qos`` (for the metadata's ``offered_qos_profiles``) with infinite durations."""
-    infinite = QosTime(9223372036, 854775807)
+    infinite = INFINITE_DURATION
     return Qos(
         history=QosHistory.KEEP_ALL if keep_all else QosHistory.KEEP_LAST,
         depth=depth,
@@ -163,6 +167,38 @@ def make_qos(
         liveliness=QosLiveliness.AUTOMATIC,
         liveliness_lease_duration=infinite,
         avoid_ros_namespace_conventions=False,
+    )
+
+
+def qos_from_profile(profile: Any) -> Qos:
+    """A publisher's offered QoS (an rclpy ``QoSProfile``) as a rosbags ``Qos`` for the metadata.
+
+    Durations that are unset or infinite become rosbag2's infinite duration; unknown enum
+    values become ``UNKNOWN``.
+    """
+
+    def duration(value: Any) -> QosTime:
+        nanoseconds = int(getattr(value, "nanoseconds", 0))
+        if nanoseconds <= 0 or nanoseconds >= 2**63 - 1:
+            return INFINITE_DURATION
+        return QosTime(nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000)
+
+    def enum(kind: Any, value: Any, default: Any) -> Any:
+        try:
+            return kind[value.name.upper()]
+        except (KeyError, AttributeError):
+            return default
+
+    return Qos(
+        history=enum(QosHistory, profile.history, QosHistory.UNKNOWN),
+        depth=int(profile.depth),
+        reliability=enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
+        durability=enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
+        deadline=duration(profile.deadline),
+        lifespan=duration(profile.lifespan),
+        liveliness=enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
+        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
     )
 
 

@@ -29,7 +29,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from pdsr_bag.bag_io import BagError, BagWriter
+from pdsr_bag.bag_io import BagError, BagWriter, qos_from_profile
 
 DRAIN_LIMIT = 200
 """Most queued messages of one topic written per callback (the others and the timers get a turn
@@ -86,42 +86,6 @@ RECORDER_PARAMETER_SPECS = [
         read_only=True,
     ),
 ]
-
-
-def _qos_to_bag(profile) -> object:
-    """rclpy QoSProfile (as offered by a publisher) -> rosbags Qos for the metadata."""
-    from rosbags.interfaces import (
-        Qos,
-        QosDurability,
-        QosHistory,
-        QosLiveliness,
-        QosReliability,
-        QosTime,
-    )
-
-    def duration(value) -> QosTime:
-        nanoseconds = int(getattr(value, "nanoseconds", 0))
-        if nanoseconds <= 0 or nanoseconds >= 2**63 - 1:
-            return QosTime(9223372036, 854775807)
-        return QosTime(nanoseconds // 1_000_000_000, nanoseconds % 1_000_000_000)
-
-    def enum(kind, value, default):
-        try:
-            return kind[value.name.upper()]
-        except (KeyError, AttributeError):
-            return default
-
-    return Qos(
-        history=enum(QosHistory, profile.history, QosHistory.UNKNOWN),
-        depth=int(profile.depth),
-        reliability=enum(QosReliability, profile.reliability, QosReliability.UNKNOWN),
-        durability=enum(QosDurability, profile.durability, QosDurability.UNKNOWN),
-        deadline=duration(profile.deadline),
-        lifespan=duration(profile.lifespan),
-        liveliness=enum(QosLiveliness, profile.liveliness, QosLiveliness.UNKNOWN),
-        liveliness_lease_duration=duration(profile.liveliness_lease_duration),
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
-    )
 
 
 def message_class(msgtype: str):
@@ -246,7 +210,8 @@ class BagRecorder(Node):
             ),
         )
         try:
-            connection = self._writer.add_topic(topic, msgtype, [_qos_to_bag(p) for p in offered])
+            offered_qos = [qos_from_profile(p) for p in offered]
+            connection = self._writer.add_topic(topic, msgtype, offered_qos)
         except BagError as error:
             self.get_logger().warn(f"not recording {topic}: {error}")
             self._skipped.add(topic)
