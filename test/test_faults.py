@@ -445,6 +445,7 @@ def veth_namespaces():
 
 WATCHDOG_TRIP = re.compile(r"no valid torque command within .* \(newest ([\d.]+|inf) s old\)")
 RELEASED = "torque commands are back: watchdog released"
+FIRST_COMMAND = "first torque command received"
 
 
 def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespaces, processes):
@@ -457,24 +458,31 @@ def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespac
     in_b = ("ip", "netns", "exec", ns["b"], "env", f"ROS_STATIC_PEERS={NETNS_A_ADDRESS}")
     # Side A: the plant and the slope (host-local to each other); side B: the controller.
     group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args(*REALTIME), prefix=in_a)
-    group.start("tsmc", "pdsr_control", "tsmc_node", *ros_args(*REALTIME), prefix=in_b)
+    tsmc = group.start("tsmc", "pdsr_control", "tsmc_node", *ros_args(*REALTIME), prefix=in_b)
     plant = group.start("plant", "pdsr_sim", "plant_node",
                         *ros_args(*REALTIME, "min_subscribers:=1"), prefix=in_a)
     # The plant starts only once the controller in B subscribes (discovery across the link),
-    # and the watchdog it trips before the first command is released by B's commands.
-    assert wait_until(lambda: RELEASED in plant.output(), START_TIMEOUT_S), \
-        plant.output() + group.started[1].output()
+    # and B's commands reach it. Whether the start-up watchdog trips before the first command
+    # is a race (an answer within one period beats it), so only later trips are counted.
+    assert wait_until(lambda: FIRST_COMMAND in plant.output(), START_TIMEOUT_S), \
+        plant.output() + tsmc.output()
+    wait_until(lambda: plant.output().count(RELEASED) == len(WATCHDOG_TRIP.findall(
+        plant.output())), 1.0)  # a start-up trip, if any, is released by the same commands
+    trips_before, released_before = (len(WATCHDOG_TRIP.findall(plant.output())),
+                                     plant.output().count(RELEASED))
+    assert trips_before == released_before <= 1, plant.output()
     time.sleep(2.0)
-    assert plant.output().count(RELEASED) == 1  # no trip while the link is up
+    assert len(WATCHDOG_TRIP.findall(plant.output())) == trips_before, \
+        plant.output()  # no trip while the link is up
     cut_at = time.monotonic()
     _ip("-n", ns["a"], "link", "set", ns["veth_a"], "down")
-    assert wait_until(lambda: len(WATCHDOG_TRIP.findall(plant.output())) >= 2, 5.0), \
+    assert wait_until(lambda: len(WATCHDOG_TRIP.findall(plant.output())) > trips_before, 5.0), \
         plant.output()
     detected = time.monotonic() - cut_at
-    age = float(WATCHDOG_TRIP.findall(plant.output())[1])
+    age = float(WATCHDOG_TRIP.findall(plant.output())[trips_before])
     _ip("-n", ns["a"], "link", "set", ns["veth_a"], "up")
     restored_at = time.monotonic()
-    recovered = wait_until(lambda: plant.output().count(RELEASED) >= 2, 20.0)
+    recovered = wait_until(lambda: plant.output().count(RELEASED) > released_before, 20.0)
     print(f"\nveth: loop across 10.200.0.1 <-> 10.200.0.2; link cut -> watchdog after "
           f"{detected * 1e3:.0f} ms (newest command {age * 1e3:.1f} ms old at the trip); link "
           f"up again -> "

@@ -312,9 +312,11 @@ class PlantNode(Node):
                     self._rejection_logged = True
                 return
             now = time.monotonic()
+            seq = msg.state_seq
+            if self._command_time == -math.inf:
+                self.get_logger().info(f"first torque command received (answers state seq {seq})")
             self._command = torque
             self._command_time = now
-            seq = msg.state_seq
             self._command_seq = seq
             if seq > self._last_answered:
                 self._last_answered = seq
