@@ -39,6 +39,9 @@ MARGIN_S = 0.15
 """Slack on top of command_timeout + one period for DDS delivery and the VM's own stalls:
 ros2-from-pypi.md measured a few 60-150 ms stalls per 10 s on these 2-core machines."""
 START_TIMEOUT_S = 30.0
+HELD_SPAN_S = 0.4
+"""Of the 0.5 s waited after the trip, the span the safe-torque states must cover (a count
+would depend on the rate the loaded VM achieves)."""
 BASE_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
 SCENARIO = "constant_slope"
 DOMAIN_CONTROLLER_KILLED = 60
@@ -147,8 +150,9 @@ def test_controller_sigkill_safe_torque_in_time_reported_and_recovered(processes
         first_safe = next(w for w, _, applied in observer.states
                           if w > killed_at and applied == SAFE_TORQUE)
         external = first_safe - killed_at
-        print(f"\ncontroller SIGKILL: {trips_before - 1} spurious watchdog trips in the "
-              f"{len(observer.states) / RATE_HZ:.1f} s before; newest command "
+        print(f"\ncontroller SIGKILL: {trips_before} watchdog trips in the "
+              f"{len(observer.states) / RATE_HZ:.1f} s before (one at start-up unless the first "
+              f"command beat the first period); newest command "
               f"{internal * 1e3:.1f} ms old at the trip (plant's clock); first safe-torque state "
               f"seen {external * 1e3:.1f} ms after the SIGKILL (observer); bound "
               f"{(COMMAND_TIMEOUT_S + PERIOD_S) * 1e3:.0f} ms + {MARGIN_S * 1e3:.0f} ms margin")
@@ -158,7 +162,8 @@ def test_controller_sigkill_safe_torque_in_time_reported_and_recovered(processes
         # Still publishing plant_state under the watchdog, all with the safe torque.
         time.sleep(0.5)
         held = [s for s in observer.states if s[0] > first_safe + 0.01]
-        assert len(held) > 300 and all(applied == SAFE_TORQUE for _, _, applied in held)
+        assert held and held[-1][0] - held[0][0] > HELD_SPAN_S, held[-1:]
+        assert all(applied == SAFE_TORQUE for _, _, applied in held)
 
         restarted = time.monotonic()
         group.start("tsmc_b", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
@@ -462,27 +467,27 @@ def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespac
     plant = group.start("plant", "pdsr_sim", "plant_node",
                         *ros_args(*REALTIME, "min_subscribers:=1"), prefix=in_a)
     # The plant starts only once the controller in B subscribes (discovery across the link),
-    # and B's commands reach it. Whether the start-up watchdog trips before the first command
-    # is a race (an answer within one period beats it), so only later trips are counted.
+    # and B's commands reach it. A start-up trip before the first command, or a trip in one of
+    # the VM's stalls, is possible, so the test only needs the watchdog released before the cut
+    # and counts the trips after it.
     assert wait_until(lambda: FIRST_COMMAND in plant.output(), START_TIMEOUT_S), \
         plant.output() + tsmc.output()
-    wait_until(lambda: plant.output().count(RELEASED) == len(WATCHDOG_TRIP.findall(
-        plant.output())), 1.0)  # a start-up trip, if any, is released by the same commands
-    trips_before, released_before = (len(WATCHDOG_TRIP.findall(plant.output())),
-                                     plant.output().count(RELEASED))
-    assert trips_before == released_before <= 1, plant.output()
-    time.sleep(2.0)
-    assert len(WATCHDOG_TRIP.findall(plant.output())) == trips_before, \
-        plant.output()  # no trip while the link is up
+
+    def trips_and_releases() -> tuple[int, int]:
+        log = plant.output()
+        return len(WATCHDOG_TRIP.findall(log)), log.count(RELEASED)
+
+    time.sleep(2.0)  # the loop keeps running across the link
+    assert wait_until(lambda: len(set(trips_and_releases())) == 1, 5.0), plant.output()
+    trips_before, released_before = trips_and_releases()
     cut_at = time.monotonic()
     _ip("-n", ns["a"], "link", "set", ns["veth_a"], "down")
-    assert wait_until(lambda: len(WATCHDOG_TRIP.findall(plant.output())) > trips_before, 5.0), \
-        plant.output()
+    assert wait_until(lambda: trips_and_releases()[0] > trips_before, 5.0), plant.output()
     detected = time.monotonic() - cut_at
     age = float(WATCHDOG_TRIP.findall(plant.output())[trips_before])
     _ip("-n", ns["a"], "link", "set", ns["veth_a"], "up")
     restored_at = time.monotonic()
-    recovered = wait_until(lambda: plant.output().count(RELEASED) > released_before, 20.0)
+    recovered = wait_until(lambda: trips_and_releases()[1] > released_before, 20.0)
     print(f"\nveth: loop across 10.200.0.1 <-> 10.200.0.2; link cut -> watchdog after "
           f"{detected * 1e3:.0f} ms (newest command {age * 1e3:.1f} ms old at the trip); link "
           f"up again -> "
