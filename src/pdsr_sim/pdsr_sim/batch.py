@@ -26,8 +26,11 @@ runs, or the numba form run by run in parallel when numba is installed), the con
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
 import types
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -49,6 +52,13 @@ DEFAULT_SLOPE_OFFSET_SPREAD = 0.02
 DEFAULT_SLOPE_AMPLITUDE_SPREAD = 0.10
 PERTURBED = ("robot.shell_mass", "robot.pendulum_mass", "profile.offset", "profile.amplitude")
 PERCENTILES = (5, 50, 95)
+CHUNK_BYTES = 2 << 30
+"""Memory of the per-sample series (4 float64 per run and sample) one :func:`run_study` chunk
+may take: the more runs integrated together, the less numpy's per-call cost per run
+(docs/performance.md), but an 80 s run at 1 kHz holds 2.6 MB."""
+MAX_CHUNK_RUNS = 4096
+"""Beyond this many runs per chunk the per-call cost no longer shrinks measurably."""
+SERIES_PER_RUN = 4  # error, torque, torque_unsaturated, x
 
 _NP_MATH = types.SimpleNamespace(sin=np.sin, cos=np.cos)
 
@@ -186,10 +196,59 @@ def batch_metrics(series: Mapping[str, np.ndarray], torque_min: float, torque_ma
     """:func:`pdsr_control.metrics.compute_metrics` of each run."""
     from pdsr_control.metrics import compute_metrics
 
-    runs = series["error"].shape[1]
-    return [compute_metrics(series["t"], series["error"][:, i], series["torque"][:, i],
-                            series["torque_unsaturated"][:, i], series["x"][:, i], None,
-                            torque_min, torque_max) for i in range(runs)]
+    # One transposed copy per signal, so that each run's samples are contiguous.
+    error, torque, unsaturated, x = (np.ascontiguousarray(series[key].T) for key in (
+        "error", "torque", "torque_unsaturated", "x"))
+    return [compute_metrics(series["t"], error[i], torque[i], unsaturated[i], x[i], None,
+                            torque_min, torque_max) for i in range(error.shape[0])]
+
+
+def _study_chunk(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
+                 backend: str | None, threads: int | None) -> list[dict[str, float | None]]:
+    """:func:`run_batch` + :func:`batch_metrics` of one chunk; ``threads``: numba's thread
+    count in this process (``None``: numba's default)."""
+    if threads is not None and kernels.numba_available():
+        import numba
+
+        numba.set_num_threads(threads)
+    actuator = PlantConfig.from_parameters(parameters).actuator
+    return batch_metrics(run_batch(parameters, variants, backend), actuator.torque_min,
+                         actuator.torque_max)
+
+
+def default_workers() -> int:
+    """The CPUs this process may run on."""
+    return len(os.sched_getaffinity(0))
+
+
+def chunk_runs_for(samples: int) -> int:
+    """Runs per chunk such that a chunk's series of ``samples`` samples fit ``CHUNK_BYTES``."""
+    per_run = SERIES_PER_RUN * np.dtype(float).itemsize * samples
+    return max(1, min(MAX_CHUNK_RUNS, CHUNK_BYTES // per_run))
+
+
+def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
+              backend: str | None = None, workers: int = 1,
+              chunk_runs: int | None = None) -> list[dict[str, float | None]]:
+    """Metrics of every variant, in order: :func:`run_batch` over chunks of at most
+    ``chunk_runs`` variants (default :func:`chunk_runs_for` the horizon), spread over
+    ``workers`` processes (each with one numba thread) when > 1."""
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    if chunk_runs is None:
+        chunk_runs = chunk_runs_for(PlantConfig.from_parameters(parameters).horizon_steps + 1)
+    if chunk_runs < 1:
+        raise ValueError(f"chunk_runs must be >= 1, got {chunk_runs}")
+    size = min(chunk_runs, math.ceil(len(variants) / workers))
+    chunks = [variants[i:i + size] for i in range(0, len(variants), size)]
+    if workers == 1 or len(chunks) == 1:
+        return [m for chunk in chunks for m in _study_chunk(parameters, chunk, backend, None)]
+    # spawn, not fork: numba's thread pool and the parent's state are not fork-safe.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=context) as pool:
+        futures = [pool.submit(_study_chunk, dict(parameters), list(chunk), backend, 1)
+                   for chunk in chunks]
+        return [m for future in futures for m in future.result()]
 
 
 def summarise(metrics: Sequence[Mapping[str, float | None]]) -> dict[str, dict[str, Any]]:

@@ -155,6 +155,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="--batch: profile.offset + U(-R, R) [rad]")
     parser.add_argument("--slope-amplitude-spread", type=float, default=0.10,
                         help="--batch: profile.amplitude x (1 + U(-F, F))")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="--batch: processes (default: the CPUs available)")
     return parser
 
 
@@ -168,14 +170,13 @@ def run_batch_command(args: argparse.Namespace, parameters: dict[str, Any], out:
     try:
         variants = batch.sample_variants(parameters, args.batch, args.seed, args.mass_spread,
                                          args.slope_offset_spread, args.slope_amplitude_spread)
-        series = batch.run_batch(parameters, variants)
+        workers = batch.default_workers() if args.workers is None else args.workers
+        metrics = batch.run_study(parameters, variants, workers=workers)
     except ValueError as error:
         print(f"pdsr_offline: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    plant = PlantConfig.from_parameters(parameters)
-    metrics = batch.batch_metrics(series, plant.actuator.torque_min, plant.actuator.torque_max)
     wall = time.perf_counter() - started
-    document = {"runs": args.batch, "seed": args.seed,
+    document = {"runs": args.batch, "seed": args.seed, "workers": workers,
                 "distributions": {"mass_spread": args.mass_spread,
                                   "slope_offset_spread_rad": args.slope_offset_spread,
                                   "slope_amplitude_spread": args.slope_amplitude_spread},
@@ -190,8 +191,10 @@ def run_batch_command(args: argparse.Namespace, parameters: dict[str, Any], out:
         print(f"pdsr_offline: error: cannot write to {out}: {error.strerror or error}",
               file=sys.stderr)
         return EXIT_FAILURE
-    print(f"pdsr_offline: {args.batch} runs of {series['t'][-1]:g} s in {wall:.1f} s wall "
-          f"({1e3 * wall / args.batch:.1f} ms per run); -> {out / 'batch.json'}")
+    horizon = PlantConfig.from_parameters(parameters).horizon
+    print(f"pdsr_offline: {args.batch} runs of {horizon:g} s in {wall:.1f} s wall "
+          f"({1e3 * wall / args.batch:.1f} ms per run, {workers} processes); -> "
+          f"{out / 'batch.json'}")
     return EXIT_OK
 
 

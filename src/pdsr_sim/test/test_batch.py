@@ -95,3 +95,17 @@ def test_batch_refuses_bad_arguments(tmp_path, capsys):
     assert main(["--batch", "2", "--mass-spread", "1.5", "--config-dir", str(CONFIG_DIR),
                  "--out", str(tmp_path)]) == 2
     assert "--mass-spread" in capsys.readouterr().err
+
+
+def test_study_in_chunks_and_processes_keeps_every_run_in_order():
+    parameters = _parameters()
+    variants = batch.sample_variants(parameters, 5, seed=3)
+    whole = batch.batch_metrics(batch.run_batch(parameters, variants), -1.0, 1.5)
+    assert len({m["final_position_offset"] for m in whole}) == 5  # the variants differ
+    for workers, chunk_runs in ((1, 2), (2, 2), (2, 512)):
+        study = batch.run_study(parameters, variants, workers=workers, chunk_runs=chunk_runs)
+        assert len(study) == len(variants)
+        for expected, got in zip(whole, study, strict=True):
+            _assert_metrics_equal(expected, got)
+    with pytest.raises(ValueError, match="--workers must be >= 1"):
+        batch.run_study(parameters, variants, workers=0)
