@@ -3,12 +3,13 @@
 Floor: a loop that only integrates the scenario's plant (model variant, disturbance, RK4
 substeps, control period) over the horizon in pure Python, replaying a run's torques. Measured
 in the same run: ``pdsr_sim.offline.run`` with the pure-Python kernels (``PDSR_NUMBA=0``) and
-with numba (if installed), and the batch mode (``pdsr_sim.batch``) per 80 s run, numpy and
-numba, extrapolated from ``--batch-runs`` runs over ``--batch-horizon`` s (the cost per run and
-simulated second is constant). Median of ``--repeats``.
+with numba (if installed), median of ``--repeats``; and once, the Monte Carlo study
+(``pdsr_sim.batch.run_study``, as ``pdsr_offline --batch``: ``--batch-runs`` perturbed runs of
+the full horizon, metrics included, numba or else numpy, ``--batch-workers`` processes) at the
+configured RK4 substeps and at one substep per period, with the metric deviation that costs.
 
     python benchmarks/offline_speed.py [--scenario variable_slope] [--repeats 3]
-        [--batch-runs 128] [--batch-horizon 4]
+        [--batch-runs 512] [--batch-workers N]
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import BASE_FILES, CONFIG, median, print_table, write_result
 
 NUMBA_ENV = "PDSR_NUMBA"
+COARSE_SUBSTEPS = 1
+"""The batch is also timed with one RK4 step per control period (1 ms at 1 kHz)."""
 
 
 def load(scenario: str) -> dict[str, object]:
@@ -70,54 +73,74 @@ def offline_run(parameters: dict[str, object], numba: bool) -> float:
         os.environ.pop(NUMBA_ENV, None)
 
 
-def batch_run(parameters: dict[str, object], backend: str, runs: int, horizon: float) -> float:
-    """Wall time per run, scaled to the scenario's horizon [s]."""
+def batch_run(parameters: dict[str, object], backend: str, runs: int, workers: int) -> float:
+    """Wall time per run of a Monte Carlo study over the full horizon, metrics included [s]:
+    what ``pdsr_offline --batch RUNS --workers WORKERS`` spends, without writing the JSON."""
     from pdsr_sim import batch
 
-    short = dict(parameters, horizon=horizon)
-    variants = batch.sample_variants(short, runs, seed=0)
     started = time.perf_counter()
-    batch.run_batch(short, variants, backend)
-    wall = time.perf_counter() - started
-    return wall / runs * float(parameters.get("horizon", 80.0)) / horizon
+    variants = batch.sample_variants(parameters, runs, seed=0)
+    batch.run_study(parameters, variants, backend, workers)
+    return (time.perf_counter() - started) / runs
+
+
+def coarse_step_deviation(parameters: dict[str, object], substeps: int) -> float:
+    """Largest relative difference of a single run's metrics with ``plant.substeps`` =
+    ``substeps`` against the configured substeps (the accuracy the faster batch trades)."""
+    from pdsr_control.metrics import compute_metrics
+    from pdsr_sim.offline import run
+
+    def metrics(p: dict[str, object]) -> dict[str, float | None]:
+        series = run(dict(p))
+        return compute_metrics(series["t"], series["error"], series["torque"],
+                               series["torque_unsaturated"], series["x"], None, -1.0, 1.5)
+
+    fine, coarse = metrics(parameters), metrics(dict(parameters, **{"plant.substeps": substeps}))
+    return max(abs(coarse[k] - v) / max(abs(v), 1e-300) for k, v in fine.items()
+               if v is not None)
 
 
 def main() -> None:
-    from pdsr_sim import kernels
+    from pdsr_sim import batch, kernels
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="variable_slope")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--batch-runs", type=int, default=128)
-    parser.add_argument("--batch-horizon", type=float, default=4.0)
+    parser.add_argument("--batch-runs", type=int, default=512)
+    parser.add_argument("--batch-workers", type=int, default=None,
+                        help="processes of the batch study (default: the CPUs available)")
     args = parser.parse_args()
     parameters = load(args.scenario)
     horizon = float(parameters.get("horizon", 80.0))
     has_numba = kernels.numba_available()
+    backend = "numba" if has_numba else "numpy"
+    workers = args.batch_workers or batch.default_workers()
     if has_numba:  # compile (or load the cache) outside the timing
         offline_run(dict(parameters, horizon=0.01), numba=True)
-        batch_run(parameters, "numba", 2, 0.01)
-    samples: dict[str, list[float]] = {"floor": [], "offline_python": [], "offline_numba": [],
-                                       "batch_numpy": [], "batch_numba": []}
+        batch_run(dict(parameters, horizon=0.01), backend, 2, 1)
+    samples: dict[str, list[float]] = {"floor": [], "offline_python": [], "offline_numba": []}
     for _ in range(args.repeats):
         samples["floor"].append(floor_loop(parameters))
         samples["offline_python"].append(offline_run(parameters, numba=False))
-        samples["batch_numpy"].append(batch_run(parameters, "numpy", args.batch_runs,
-                                                args.batch_horizon))
         if has_numba:
             samples["offline_numba"].append(offline_run(parameters, numba=True))
-            samples["batch_numba"].append(batch_run(parameters, "numba", args.batch_runs,
-                                                    args.batch_horizon))
     med = {key: median(values) for key, values in samples.items()}
+    # The batch study runs once, over the full horizon (it takes a minute).
+    med["batch"] = batch_run(parameters, backend, args.batch_runs, workers)
+    coarse = dict(parameters, **{"plant.substeps": COARSE_SUBSTEPS})
+    med["batch_coarse"] = batch_run(coarse, backend, args.batch_runs, workers)
+    deviation = coarse_step_deviation(parameters, COARSE_SUBSTEPS)
     floor = med["floor"]
     best_offline = med["offline_numba"] if has_numba else med["offline_python"]
-    best_batch = med["batch_numba"] if has_numba else med["batch_numpy"]
     result = {"scenario": args.scenario, "horizon_s": horizon, "numba": has_numba,
-              "batch_runs": args.batch_runs, "batch_horizon_s": args.batch_horizon,
+              "batch_backend": backend, "batch_runs": args.batch_runs, "batch_workers": workers,
+              "batch_coarse_substeps": COARSE_SUBSTEPS,
+              "batch_coarse_max_relative_metric_deviation": deviation,
               "floor_wall_s": floor, "medians_s": med, "samples_s": samples,
               "ratios_to_floor": {k: v / floor for k, v in med.items()},
               "target_offline_wall_s": 2.0, "offline_met": best_offline < 2.0,
-              "target_batch_per_run_s": 0.020, "batch_met": best_batch < 0.020}
+              "target_batch_per_run_s": 0.020, "batch_met": med["batch"] < 0.020,
+              "batch_coarse_met": med["batch_coarse"] < 0.020}
 
     def row(name: str, key: str, target: str) -> tuple[str, str, str]:
         value = med[key]
@@ -126,13 +149,14 @@ def main() -> None:
         return (name, f"{value:.3f} s ({value / floor:.3f} x floor)", target)
 
     print_table(f"Offline runner, {args.scenario} ({horizon:g} s simulated, median of "
-                f"{args.repeats}; batch: {args.batch_runs} runs x {args.batch_horizon:g} s, "
-                f"per {horizon:g} s run)", [
+                f"{args.repeats}; batch: {args.batch_runs} runs of {horizon:g} s, {backend}, "
+                f"{workers} processes, metrics included, per run)", [
         row("floor (pure-Python integrate only)", "floor", "-"),
         row("pdsr_offline, pure Python", "offline_python", "< 2 s"),
         row("pdsr_offline, numba kernel", "offline_numba", "< 2 s"),
-        row("batch per run, numpy", "batch_numpy", "< 0.020 s"),
-        row("batch per run, numba", "batch_numba", "< 0.020 s"),
+        row("batch per run, configured substeps", "batch", "< 0.020 s"),
+        row(f"batch per run, plant.substeps {COARSE_SUBSTEPS} (metrics within "
+            f"{deviation:.1e} relative)", "batch_coarse", "< 0.020 s"),
     ])
     write_result("offline_speed", result)
 
