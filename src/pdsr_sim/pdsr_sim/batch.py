@@ -1,9 +1,10 @@
 """Batch Monte Carlo: many parameter variants of one scenario in one vectorised run (no ROS).
 
 ``pdsr_offline --batch N [--seed S] [--mass-spread F] [--slope-offset-spread R]
-[--slope-amplitude-spread F] --scenario ... --out DIR`` writes ``DIR/batch.json``: every run's
-perturbed parameters and metrics (:mod:`pdsr_control.metrics`) and a summary (mean, p5, p50,
-p95 per metric).
+[--slope-amplitude-spread F] [--workers W] --scenario ... --out DIR`` writes
+``DIR/batch.json``: every run's perturbed parameters and metrics (:mod:`pdsr_control.metrics`)
+and a summary (mean, p5, p50, p95 per metric). :func:`run_study` runs the variants in
+memory-bounded chunks over ``W`` processes.
 
 Distributions (independent, ``numpy.random.default_rng(seed)``), per run ``i``:
 
