@@ -87,13 +87,10 @@ def batch_run(parameters: dict[str, object], backend: str, runs: int, workers: i
 def coarse_step_deviation(parameters: dict[str, object], substeps: int) -> float:
     """Largest relative difference of a single run's metrics with ``plant.substeps`` =
     ``substeps`` against the configured substeps (the accuracy the faster batch trades)."""
-    from pdsr_control.metrics import compute_metrics
-    from pdsr_sim.offline import run
+    from pdsr_sim import batch
 
     def metrics(p: dict[str, object]) -> dict[str, float | None]:
-        series = run(dict(p))
-        return compute_metrics(series["t"], series["error"], series["torque"],
-                               series["torque_unsaturated"], series["x"], None, -1.0, 1.5)
+        return batch.run_study(p, [{}])[0]  # one run with the actuator limits of ``p``
 
     fine, coarse = metrics(parameters), metrics(dict(parameters, **{"plant.substeps": substeps}))
     return max(abs(coarse[k] - v) / max(abs(v), 1e-300) for k, v in fine.items()
