@@ -20,7 +20,7 @@ SERVER = """
 import rclpy
 from rclpy.node import Node
 from pdsr_msgs.msg import PlantState, TorqueCommand
-from pdsr_control.qos import STREAM_QOS
+from pdsr_common.qos import STREAM_QOS
 rclpy.init()
 node = Node("pong")
 pub = node.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
@@ -45,7 +45,7 @@ def measure(seconds: float, domain_id: int) -> dict[str, float]:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     import rclpy
-    from pdsr_control.qos import STREAM_QOS
+    from pdsr_common.qos import STREAM_QOS
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 

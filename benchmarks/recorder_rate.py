@@ -26,7 +26,7 @@ PUBLISHER = """
 import sys, time, rclpy
 from rclpy.node import Node
 from pdsr_msgs.msg import PlantState
-from pdsr_control.qos import STREAM_QOS
+from pdsr_common.qos import STREAM_QOS
 rate, seconds = float(sys.argv[1]), float(sys.argv[2])
 rclpy.init()
 node = Node("bench_publisher")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from pdsr_control.qos import STREAM_QOS
+from pdsr_common.qos import STREAM_QOS
 from rclpy.executors import SingleThreadedExecutor
 
 from pdsr_msgs.msg import PlantState, TorqueCommand

@@ -276,7 +276,7 @@ def test_simulator_rejects_implausible_commands_in_lockstep(command):
     ("pdsr_sim", "slope_scheduler_node", "control_rate_hz:=0.0", "control_rate_hz"),
     ("pdsr_bag", "bag_recorder", "bag.flush_period:=5.0", "bag.flush_period"),
 ])
-def test_bad_parameter_at_start_exits_nonzero_naming_it_and_its_range(
+def test_bad_parameter_at_start_exits_2_naming_it_and_its_range(
         tmp_path, package, executable, override, expected):
     command = node_command(package, executable, *ros_args(override),
                            "-p", f"bag.path:={tmp_path / 'bag'}")
@@ -285,7 +285,7 @@ def test_bad_parameter_at_start_exits_nonzero_naming_it_and_its_range(
     result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=60,
                             stdin=subprocess.DEVNULL)
     output = result.stdout + result.stderr
-    assert result.returncode != 0, output
+    assert result.returncode == 2, output  # one exit code for a refused parameter, every node
     assert expected in output and ("range" in output or "allowed" in output), output
     assert "Traceback" not in output, output
 

@@ -8,7 +8,7 @@ import time
 import pytest
 import rclpy
 from builtin_interfaces.msg import Time
-from pdsr_control.qos import STREAM_QOS
+from pdsr_common.qos import STREAM_QOS
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -25,8 +25,8 @@ ECHO_NODE = """
 import rclpy
 from rclpy.node import Node
 from pdsr_msgs.msg import ControllerState, PlantState, SlopeState, TorqueCommand
-from pdsr_control.qos import STREAM_QOS
-from pdsr_control.spinning import spin_until_shutdown
+from pdsr_common.qos import STREAM_QOS
+from pdsr_common.spinning import spin_until_shutdown
 
 rclpy.init()
 node = Node("echo")

@@ -11,6 +11,8 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>pdsr_msgs</exec_depend>
+  <exec_depend>pdsr_common</exec_depend>
+  <!-- pdsr_control: only pdsr_plot's metrics (pdsr_control.metrics) -->
   <exec_depend>pdsr_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -11,8 +11,9 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>pdsr_msgs</exec_depend>
+  <exec_depend>pdsr_common</exec_depend>
+  <!-- pdsr_control: only the offline runner (pdsr_offline drives the controller core) -->
   <exec_depend>pdsr_control</exec_depend>
   <exec_depend>pdsr_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

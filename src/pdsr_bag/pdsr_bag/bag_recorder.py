@@ -19,18 +19,18 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-import rclpy
-from pdsr_control.parameter_spec import ParameterSpec
-from pdsr_control.ros_parameters import ParameterError, declare_parameters
-from pdsr_control.spinning import spin_until_shutdown
+from pdsr_common.node_main import run_node
+from pdsr_common.parameter_spec import ParameterSpec
+from pdsr_common.ros_parameters import declare_parameters
+from pdsr_common.spinning import spin_until_shutdown
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from pdsr_bag.bag_io import BagError, BagWriter, qos_from_profile
 
+NODE_NAME = "bag_recorder"
 DRAIN_LIMIT = 200
 """Most queued messages of one topic written per callback (the others and the timers get a turn
 after that)."""
@@ -110,7 +110,7 @@ class BagRecorder(Node):
     """Records every (or the selected) topic of the graph into one bag."""
 
     def __init__(self) -> None:
-        super().__init__("bag_recorder")
+        super().__init__(NODE_NAME)
         params = declare_parameters(self, RECORDER_PARAMETER_SPECS)
         self._path = Path(str(params["bag.path"])) if params["bag.path"] else default_bag_path()
         raw_topics = str(params["bag.topics"]).replace(",", " ").split()
@@ -281,31 +281,25 @@ class BagRecorder(Node):
         return summary
 
 
-def main(args=None) -> int:
-    rclpy.init(args=args)
-    recorder = None
+def main(args: list[str] | None = None) -> int:
+    """Record until Ctrl-C or SIGTERM (the bag is closed with complete metadata); exit code."""
     stop = {"requested": False}
 
     def on_sigterm(signum, frame) -> None:
         stop["requested"] = True
 
-    signal.signal(signal.SIGTERM, on_sigterm)
-    code = 0
-    try:
-        recorder = BagRecorder()
+    def make_recorder() -> BagRecorder:
+        # After rclpy.init (which installs its own SIGTERM handler): SIGTERM ends the spin loop
+        # while the context is still valid, so the bag is closed and logged normally.
+        signal.signal(signal.SIGTERM, on_sigterm)
+        return BagRecorder()
+
+    def spin(recorder: BagRecorder) -> None:
         spin_until_shutdown(recorder, done=lambda: stop["requested"],
                             min_round_period_s=recorder.batch_period)
-    except (BagError, ParameterError) as error:
-        print(f"bag_recorder: error: {error}", file=sys.stderr, flush=True)
-        code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if recorder is not None:
-            recorder.close_bag()
-            recorder.destroy_node()
-        rclpy.try_shutdown()
-    return code
+
+    return run_node(make_recorder, NODE_NAME, args, spin=spin, failures=(BagError,),
+                    cleanup=BagRecorder.close_bag)
 
 
 if __name__ == "__main__":

@@ -14,9 +14,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from pdsr_common.parameter_spec import ParameterSpec, ParameterValue, resolve_parameters
+
 from pdsr_control.controller_base import OutputLimits
 from pdsr_control.controller_model import MODEL_FIELDS, ControllerModel
-from pdsr_control.parameter_spec import ParameterSpec, ParameterValue, resolve_parameters
 from pdsr_control.position_hold import PositionHoldConfig
 from pdsr_control.smc import SmcGains
 from pdsr_control.tsmc import TsmcGains

@@ -4,10 +4,10 @@
 
 - Subscribes ``plant_state`` (pdsr_msgs/PlantState); for every state it publishes at once a
   ``torque_command`` (TorqueCommand, ``state_seq`` = the state's ``seq``, stamp = its stamp) and
-  a ``controller_state`` (ControllerState). Relative names, ``pdsr_control.qos.STREAM_QOS``.
+  a ``controller_state`` (ControllerState). Relative names, ``pdsr_common.qos.STREAM_QOS``.
 - Parameters: :data:`pdsr_control.parameters.PARAMETER_SPECS` (``controller``,
   ``control_rate_hz`` fixed at start; the rest may change at run time, validated: a refused
-  change keeps the old value). A bad value at start: error naming it, exit code 1.
+  change keeps the old value). A bad value at start: error naming it, exit code 2.
 - Stale data: the node only acts on arriving states. When the stream resumes after a gap (seq
   advanced by more than ``gap_threshold + 1``, seq or stamp stepped back or stood still, or the
   stamp advanced by more than ``(gap_threshold + 1.5)`` periods), the controller is reset
@@ -32,18 +32,15 @@ import math
 import sys
 import time
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
-from rclpy.logging import get_logger
+from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.node_main import run_node
+from pdsr_common.qos import STREAM_QOS
+from pdsr_common.ros_parameters import ParameterError, declare_parameters, on_parameter_change
 from rclpy.node import Node
 
 from pdsr_control.controller_base import Measurement
 from pdsr_control.controllers import make_controller, update_parameters
 from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig
-from pdsr_control.qos import STREAM_QOS
-from pdsr_control.ros_parameters import ParameterError, declare_parameters, on_parameter_change
-from pdsr_control.spinning import spin_until_shutdown
 from pdsr_msgs.msg import ControllerState, PlantState, TorqueCommand
 
 NODE_NAME = "tsmc_node"
@@ -78,7 +75,7 @@ class TsmcNode(Node):
         self._state_publisher = self.create_publisher(
             ControllerState, "controller_state", STREAM_QOS
         )
-        self._diagnostics_publisher = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diagnostics = DiagnosticsReporter(self, "controller", "pdsr")
         self.create_subscription(PlantState, "plant_state", self._on_plant_state, STREAM_QOS)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
@@ -252,70 +249,46 @@ class TsmcNode(Node):
         self._report_time, self._report_states = now, self._states
         self._report_rejected, self._report_resets = self._rejected, self._resets
         self._report_non_finite = self._non_finite_outputs
-        status = DiagnosticStatus()
-        status.name = f"{self.get_fully_qualified_name()}: controller"
-        status.hardware_id = "pdsr"
         if rejected or non_finite:
-            status.level = DiagnosticStatus.ERROR
-            status.message = (f"{rejected} states rejected"
-                              + (f", {non_finite} non-finite outputs" if non_finite else ""))
+            level = ERROR
+            message = (f"{rejected} states rejected"
+                       + (f", {non_finite} non-finite outputs" if non_finite else ""))
         elif self._states == 0:
-            status.level = DiagnosticStatus.WARN
-            status.message = "no plant_state received"
+            level = WARN
+            message = "no plant_state received"
         elif silence > STATE_SILENCE_WARN_S:
-            status.level = DiagnosticStatus.WARN
-            status.message = f"no state for {silence:.1f} s: not commanding"
+            level = WARN
+            message = f"no state for {silence:.1f} s: not commanding"
         elif resets:
-            status.level = DiagnosticStatus.WARN
-            status.message = f"observer re-initialised after {resets} gap(s)"
+            level = WARN
+            message = f"observer re-initialised after {resets} gap(s)"
         elif share > SATURATION_WARN_SHARE:
-            status.level = DiagnosticStatus.WARN
-            status.message = "command mostly saturated"
+            level = WARN
+            message = "command mostly saturated"
         else:
-            status.level = DiagnosticStatus.OK
-            status.message = "running"
-        status.values = [
-            KeyValue(key=key, value=str(value))
-            for key, value in (
-                ("controller", self._controller.name),
-                ("states", self._states),
-                ("commands", self._commands),
-                ("configured_rate_hz", f"{self._config.control_rate_hz:g}"),
-                ("state_rate_last_period_hz", f"{rate:.1f}"),
-                ("seconds_since_last_state", f"{silence:.3f}"),
-                ("controller_resets", self._resets),
-                ("duplicate_states", self._duplicates),
-                ("rejected_states", self._rejected),
-                ("rejected_states_last_period", rejected),
-                ("non_finite_outputs", self._non_finite_outputs),
-                ("observer_max_abs_s_last_period", f"{observer_error:.6g}"),
-                ("saturated_share_last_period", f"{share:.3f}"),
-                ("last_seq", self._last_seq),
-            )
-        ]
-        report = DiagnosticArray()
-        report.header.stamp = self.get_clock().now().to_msg()
-        report.status = [status]
-        self._diagnostics_publisher.publish(report)
+            level = OK
+            message = "running"
+        self._diagnostics.publish(level, message, (
+            ("controller", self._controller.name),
+            ("states", self._states),
+            ("commands", self._commands),
+            ("configured_rate_hz", f"{self._config.control_rate_hz:g}"),
+            ("state_rate_last_period_hz", f"{rate:.1f}"),
+            ("seconds_since_last_state", f"{silence:.3f}"),
+            ("controller_resets", self._resets),
+            ("duplicate_states", self._duplicates),
+            ("rejected_states", self._rejected),
+            ("rejected_states_last_period", rejected),
+            ("non_finite_outputs", self._non_finite_outputs),
+            ("observer_max_abs_s_last_period", f"{observer_error:.6g}"),
+            ("saturated_share_last_period", f"{share:.3f}"),
+            ("last_seq", self._last_seq),
+        ))
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = TsmcNode()
-        spin_until_shutdown(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as error:
-        get_logger(NODE_NAME).fatal(f"refusing to start: {error}")
-        code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Run the controller until Ctrl-C; return the exit code."""
+    return run_node(TsmcNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from ament_index_python.packages import (  # noqa: E402
     PackageNotFoundError,
     get_package_prefix,
 )
-from pdsr_control.qos import STREAM_QOS  # noqa: E402
+from pdsr_common.qos import STREAM_QOS  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 
@@ -236,7 +236,7 @@ def test_negative_gain_at_run_time_is_refused_and_valid_one_applied(tester):
     assert tester.spin_until(lambda: answered(tester, 1))
 
 
-def test_bad_parameter_at_start_exits_non_zero_naming_it():
+def test_bad_parameter_at_start_exits_2_naming_it():
     result = subprocess.run(
         [str(executable()), "--ros-args", "-p", "smc.lambda:=-10.0"],
         env=environment(BAD_START_DOMAIN_ID),
@@ -244,5 +244,5 @@ def test_bad_parameter_at_start_exits_non_zero_naming_it():
         text=True,
         timeout=TIMEOUT_S,
     )
-    assert result.returncode != 0
+    assert result.returncode == 2  # the exit code of a refused parameter (pdsr_common.node_main)
     assert "smc.lambda" in result.stdout + result.stderr

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pdsr_control.parameter_spec import ParameterSpec
+from pdsr_common.parameter_spec import ParameterSpec
 
 PARAMETERS_KEY = "ros__parameters"
 

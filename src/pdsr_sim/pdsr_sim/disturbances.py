@@ -11,7 +11,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
 
 from pdsr_sim.plant_model import DEFAULT_DISTURBANCE_INJECTION, DISTURBANCE_INJECTIONS
 

@@ -7,7 +7,7 @@
   ``round(control_rate_hz / plant.pose_rate_hz)``-th state, default 50 Hz), ``/clock``
   (rosgraph_msgs/Clock: the plant is the simulation-time source) and ``/diagnostics`` (once a
   second, wall clock). Subscribes ``torque_command`` and ``slope_state``. QoS
-  ``pdsr_control.qos.STREAM_QOS``; relative names.
+  ``pdsr_common.qos.STREAM_QOS``; relative names.
 - ``mode: lockstep`` (default; docs/architecture.md): once the slope for ``t_n`` is there
   publish ``PlantState(seq=n)``, then ``/clock = t_n`` (the scheduler sends the slope one step
   ahead); on the command with ``state_seq == n`` integrate one period and go on. Before
@@ -44,16 +44,14 @@ import math
 import sys
 import time
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from pdsr_control.parameter_spec import ParameterSpec
-from pdsr_control.qos import STREAM_QOS
-from pdsr_control.ros_parameters import ParameterError, declare_parameters
-from pdsr_control.spinning import spin_until_shutdown
+from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
+from pdsr_common.parameter_spec import ParameterSpec
+from pdsr_common.qos import STREAM_QOS
+from pdsr_common.ros_parameters import ParameterError, declare_parameters
+from pdsr_common.spinning import spin_until_shutdown
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
-from rclpy.logging import get_logger
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -89,9 +87,6 @@ MAX_CATCH_UP_STEPS = 50
 (rcl drops timer periods that were missed); a longer stall moves the schedule on instead."""
 SENT_RING = 256
 """Realtime: how many recent states keep their publish time for the round-trip measurement."""
-EXIT_OK = 0
-EXIT_FAILURE = 1
-EXIT_BAD_PARAMETER = 2
 DEFAULT_POSE_RATE_HZ = 50.0
 """Default rate of ``pose`` [Hz]: enough for a viewer; every published pose costs a publish in
 the plant and a take in the recorder, on the critical path of each step."""
@@ -135,7 +130,7 @@ class PlantNode(Node):
         self._state_pub = self.create_publisher(PlantState, "plant_state", STREAM_QOS)
         self._pose_pub = self.create_publisher(PoseStamped, "pose", STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS)
-        self._diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diagnostics = DiagnosticsReporter(self, "plant", "pdsr_sim")
         self.create_subscription(TorqueCommand, "torque_command", self._on_command, STREAM_QOS)
         self.create_subscription(SlopeState, "slope_state", self._on_slope, STREAM_QOS)
 
@@ -471,9 +466,9 @@ class PlantNode(Node):
         realtime = config.mode == "realtime"
         running = self._started and self.exit_code is None
         problems = []
-        level = DiagnosticStatus.OK
+        level = OK
         if running and self._watchdog_active:
-            level = DiagnosticStatus.ERROR
+            level = ERROR
             problems.append("watchdog: safe torque applied")
         if rejected_now:
             problems.append(f"{rejected_now} implausible commands rejected")
@@ -481,16 +476,12 @@ class PlantNode(Node):
             problems.append(f"rate {rate:.0f} Hz below {config.control_rate_hz:g} Hz")
         if running and realtime and steps and late > LATE_WARN_SHARE * steps:
             problems.append(f"{late} of {steps} steps late")
-        if problems and level == DiagnosticStatus.OK:
-            level = DiagnosticStatus.WARN
-        status = DiagnosticStatus()
-        status.name = f"{self.get_fully_qualified_name()}: plant"
-        status.hardware_id = "pdsr_sim"
-        status.level = level
-        status.message = ("; ".join(problems) if problems else
-                          "running" if running else
-                          "waiting to start" if not self._started else "finished")
-        status.values = [KeyValue(key=key, value=str(value)) for key, value in (
+        if problems and level == OK:
+            level = WARN
+        message = ("; ".join(problems) if problems else
+                   "running" if running else
+                   "waiting to start" if not self._started else "finished")
+        self._diagnostics.publish(level, message, (
             ("mode", config.mode), ("seq", sim.seq), ("t", f"{sim.t:.6f}"),
             ("configured_rate_hz", f"{config.control_rate_hz:g}"),
             ("achieved_rate_hz", f"{self._achieved_rate_hz():.1f}"),
@@ -502,35 +493,20 @@ class PlantNode(Node):
             ("watchdog_active", self._watchdog_active), ("watchdog_trips", self._watchdog_trips),
             ("last_trip_command_age_s", f"{self._last_trip_command_age:.4f}"),
             ("command_timeout_s", f"{config.command_timeout:g}"),
-        )]
-        report = DiagnosticArray()
-        report.header.stamp = self.get_clock().now().to_msg()
-        report.status = [status]
-        self._diagnostics_pub.publish(report)
+        ))
+
+
+def _spin(node: PlantNode) -> int | None:
+    """Spin until the horizon, an error or Ctrl-C; the plant's exit code, if it finished."""
+    spin_until_shutdown(node, done=lambda: node.exit_code is not None)
+    if node.exit_code is not None and not node.wait_for_delivery():
+        node.get_logger().warn("some subscribers did not acknowledge the last samples")
+    return node.exit_code
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the plant until the horizon, an error or Ctrl-C; return the exit code."""
-    rclpy.init(args=args)
-    node = None
-    code = EXIT_OK
-    try:
-        node = PlantNode()
-        spin_until_shutdown(node, done=lambda: node.exit_code is not None)
-        if node.exit_code is not None:
-            code = node.exit_code
-            if not node.wait_for_delivery():
-                node.get_logger().warn("some subscribers did not acknowledge the last samples")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as error:
-        get_logger(NODE_NAME).fatal(f"refusing to start: {error}")
-        code = EXIT_BAD_PARAMETER
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(PlantNode, NODE_NAME, args, spin=_spin)
 
 
 if __name__ == "__main__":

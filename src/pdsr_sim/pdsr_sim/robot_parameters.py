@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
 
 DEFAULT_SHELL_MASS = 0.3
 """m_s [kg]."""

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
 
 from pdsr_sim import disturbances, kernels
 from pdsr_sim.config_files import check_unknown_parameters

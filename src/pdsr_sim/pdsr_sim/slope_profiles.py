@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pdsr_control.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
 
 from pdsr_sim.config_files import check_unknown_parameters
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters

@@ -23,13 +23,10 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
-from pdsr_control.parameter_spec import ParameterSpec
-from pdsr_control.qos import STREAM_QOS
-from pdsr_control.ros_parameters import ParameterError, declare_parameters
-from pdsr_control.spinning import spin_until_shutdown
-from rclpy.executors import ExternalShutdownException
-from rclpy.logging import get_logger
+from pdsr_common.node_main import run_node
+from pdsr_common.parameter_spec import ParameterSpec
+from pdsr_common.qos import STREAM_QOS
+from pdsr_common.ros_parameters import ParameterError, declare_parameters
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -42,8 +39,6 @@ from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile, vali
 
 NODE_NAME = "slope_scheduler_node"
 NANOSECONDS = 1_000_000_000
-EXIT_OK = 0
-EXIT_BAD_PARAMETER = 2
 
 DEFAULT_REALTIME_RATE_HZ = 100.0
 """Default realtime publishing rate of the slope [Hz] (a tenth of the usual control rate)."""
@@ -125,22 +120,7 @@ class SlopeSchedulerNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the scheduler until Ctrl-C; return the exit code."""
-    rclpy.init(args=args)
-    node = None
-    code = EXIT_OK
-    try:
-        node = SlopeSchedulerNode()
-        spin_until_shutdown(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as error:
-        get_logger(NODE_NAME).fatal(f"refusing to start: {error}")
-        code = EXIT_BAD_PARAMETER
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(SlopeSchedulerNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,7 @@ class FakeController:
     """A minimal controller: records plant_state and publishes torque_command on request."""
 
     def __init__(self, context) -> None:
-        from pdsr_control.qos import STREAM_QOS
+        from pdsr_common.qos import STREAM_QOS
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
@@ -187,9 +187,9 @@ def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_
     ("slope_scheduler_node", {"profile.type": "piecewise", "profile.file": "/nonexistent.csv"},
      "profile.file"),
 ])
-def test_bad_parameters_exit_nonzero_naming_the_parameter(domain_id, start_node, node, params,
-                                                          expected):
+def test_bad_parameters_exit_2_naming_the_parameter(domain_id, start_node, node, params,
+                                                    expected):
     process = start_node(node, params, domain_id)
     code = process.wait(EXIT_TIMEOUT_S)
-    assert code != 0
+    assert code == 2  # the exit code of a refused parameter (pdsr_common.node_main)
     assert expected in process.output(), process.output()

@@ -4,7 +4,7 @@ A :class:`ParameterSpec` names one parameter, its default, unit, allowed range
 and whether it may change at run time. The ROS-free cores build their config
 dataclasses from a flat ``{name: value}`` mapping validated against the specs;
 the nodes declare ROS parameters from the same specs
-(:mod:`pdsr_control.ros_parameters`), so defaults and ranges live in one place.
+(:mod:`pdsr_common.ros_parameters`), so defaults and ranges live in one place.
 """
 
 from __future__ import annotations

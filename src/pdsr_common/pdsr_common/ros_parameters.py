@@ -13,7 +13,7 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from pdsr_control.parameter_spec import ParameterSpec, ParameterValue
+from pdsr_common.parameter_spec import ParameterSpec, ParameterValue
 
 
 class ParameterError(ValueError):
