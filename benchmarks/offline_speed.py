@@ -90,7 +90,7 @@ def coarse_step_deviation(parameters: dict[str, object], substeps: int) -> float
     from pdsr_sim import batch
 
     def metrics(p: dict[str, object]) -> dict[str, float | None]:
-        return batch.run_study(p, [{}])[0]  # one run with the actuator limits of ``p``
+        return batch.run_study(p, [{}]).metrics[0]  # one run with the actuator limits of ``p``
 
     fine, coarse = metrics(parameters), metrics(dict(parameters, **{"plant.substeps": substeps}))
     return max(abs(coarse[k] - v) / max(abs(v), 1e-300) for k, v in fine.items()

@@ -1,12 +1,13 @@
-"""Batch Monte Carlo: many parameter variants of one scenario in one vectorised run (no ROS).
+"""Batch studies: many parameter variants of one scenario, vectorised over runs (no ROS).
 
 ``pdsr_offline --batch N [--seed S] [--mass-spread F] [--slope-offset-spread R]
-[--slope-amplitude-spread F] [--workers W] --scenario ... --out DIR`` writes
-``DIR/batch.json``: every run's perturbed parameters and metrics (:mod:`pdsr_control.metrics`)
-and a summary (mean, p5, p50, p95 per metric). :func:`run_study` runs the variants in
-memory-bounded chunks over ``W`` processes.
+[--slope-amplitude-spread F] [--sweep NAME=START:STOP:COUNT ...] [--workers W]
+[--scheduler local|tcp://HOST:PORT] [--keep-series I,J] --scenario ... --out DIR`` writes
+``DIR/batch.json`` and ``DIR/batch.csv``: every run's parameters and metrics
+(:mod:`pdsr_control.metrics`) and a summary (mean, p5, p50, p95 per metric).
+:func:`run_study` runs the variants in chunks over ``W`` local processes or on a Dask cluster.
 
-Distributions (independent, ``numpy.random.default_rng(seed)``), per run ``i``:
+Monte Carlo distributions (independent, ``numpy.random.default_rng(seed)``), per run ``i``:
 
 - ``robot.shell_mass`` and ``robot.pendulum_mass``: nominal times ``1 + U(-F, F)`` with
   ``F = --mass-spread`` (default 0.10, i.e. +-10 %); the plant's masses only: the controller
@@ -15,23 +16,39 @@ Distributions (independent, ``numpy.random.default_rng(seed)``), per run ``i``:
 - ``profile.amplitude``: nominal times ``1 + U(-F, F)``, ``F = --slope-amplitude-spread``
   (default 0.10).
 
+Sweeps (:func:`sweep_variants`): ``--sweep NAME=START:STOP:COUNT`` takes ``COUNT`` evenly
+spaced values of the float parameter ``NAME`` (``numpy.linspace``); several ``--sweep`` give
+their grid product. Each grid point runs the nominal parameters, or with ``--batch N`` the
+same ``N`` Monte Carlo draws about that point (common random numbers).
+
 Each variant is validated as a single run would be (robot parameters, climb limit).
 
 Same source as ``pdsr_offline``: the plant is :func:`pdsr_sim.kernels.rk4` (numpy form over
 runs, or the numba form run by run in parallel when numba is installed), the controller is
 :mod:`pdsr_control.vector` (the scalar controllers' update code on arrays), the slope is
 ``SineProfile.__call__``'s code on arrays. The protocol is the offline runner's: sample at
-``t_n``, controller, actuator, integrate.
+``t_n``, controller, actuator, integrate. The metrics are accumulated while stepping
+(:class:`pdsr_control.metrics.MetricsAccumulator`): a run in flight holds a few numbers, not
+its series; the series of selected runs can be kept for plotting.
+
+Runs of one :func:`run_batch` share everything but the robot (``robot.*``) and the slope's
+offset and amplitude (those are arrays over runs); :func:`run_study` groups the variants so
+(a sweep over a controller gain or the control rate gives one group per value).
 """
 
 from __future__ import annotations
 
+import difflib
+import itertools
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import time
 import types
-from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -53,13 +70,19 @@ DEFAULT_SLOPE_OFFSET_SPREAD = 0.02
 DEFAULT_SLOPE_AMPLITUDE_SPREAD = 0.10
 PERTURBED = ("robot.shell_mass", "robot.pendulum_mass", "profile.offset", "profile.amplitude")
 PERCENTILES = (5, 50, 95)
-CHUNK_BYTES = 2 << 30
-"""Memory of the per-sample series (4 float64 per run and sample) one :func:`run_study` chunk
-may take: the more runs integrated together, the less numpy's per-call cost per run
-(docs/performance.md), but an 80 s run at 1 kHz holds 2.6 MB."""
 MAX_CHUNK_RUNS = 4096
-"""Beyond this many runs per chunk the per-call cost no longer shrinks measurably."""
-SERIES_PER_RUN = 4  # error, torque, torque_unsaturated, x
+"""Beyond this many runs per chunk numpy's per-call cost per run no longer shrinks measurably."""
+MIN_CHUNK_RUNS = 64
+"""Default chunks hold at least this many runs (fewer, and the per-call cost dominates)."""
+CHUNKS_PER_WORKER = 4
+"""Default chunks per worker: finished chunks report progress and survive a Ctrl-C."""
+METRICS_BLOCK = 256
+"""Samples buffered per run before the metrics accumulator's numpy pass (32 B each)."""
+SERIES_KEYS = ("error", "torque", "torque_unsaturated", "x")
+"""The per-sample series a kept run stores (and ``t``)."""
+VECTOR_PREFIXES = ("robot.",)
+VECTOR_PARAMETERS = ("profile.offset", "profile.amplitude")
+"""Parameters that may differ between the runs of one :func:`run_batch` (arrays over runs)."""
 
 _NP_MATH = types.SimpleNamespace(sin=np.sin, cos=np.cos)
 
@@ -93,22 +116,139 @@ def sample_variants(parameters: Mapping[str, Any], runs: int, seed: int,
             for row in draws.tolist()]
 
 
+NOT_SWEEPABLE_PREFIXES = ("bag.",)
+NOT_SWEEPABLE = ("plant.command_timeout", "profile.step_time", "profile.ramp_rate",
+                 "profile.ramp_start", "profile.ramp_end")
+"""Float parameters a batch run does not read (recorder, realtime watchdog, profile types the
+batch does not run): sweeping them would change nothing, so it is refused."""
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """``--sweep NAME=START:STOP:COUNT``: ``COUNT`` values ``numpy.linspace(START, STOP)``."""
+
+    name: str
+    start: float
+    stop: float
+    count: int
+
+    @property
+    def values(self) -> list[float]:
+        return np.linspace(self.start, self.stop, self.count).tolist()
+
+
+def sweepable_parameters(parameters: Mapping[str, Any]) -> list[str]:
+    """The float parameters of ``parameters`` a batch run reads (names, sorted)."""
+    return sorted(name for name, value in parameters.items()
+                  if isinstance(value, float) and name not in NOT_SWEEPABLE
+                  and not name.startswith(NOT_SWEEPABLE_PREFIXES))
+
+
+def parse_sweep(text: str, parameters: Mapping[str, Any]) -> Sweep:
+    """Parse and validate ``NAME=START:STOP:COUNT`` against the float parameters of
+    ``parameters``; ``ValueError`` naming the closest known parameter for an unknown one."""
+    name, equals, spec = text.partition("=")
+    name = name.strip()
+    parts = spec.split(":")
+    if not equals or not name or len(parts) != 3:
+        raise ValueError(f"--sweep {text!r}: expected NAME=START:STOP:COUNT")
+    known = sweepable_parameters(parameters)
+    if name not in known:
+        if name in parameters:
+            raise ValueError(f"--sweep: parameter '{name}' = {parameters[name]!r} is not a "
+                             "float parameter a batch run reads")
+        close = difflib.get_close_matches(name, known, n=1, cutoff=0.0)
+        hint = f" (closest: {close[0]})" if close else ""
+        raise ValueError(f"--sweep: unknown parameter '{name}'{hint}")
+    try:
+        start, stop = float(parts[0]), float(parts[1])
+        count = int(parts[2])
+    except ValueError:
+        raise ValueError(f"--sweep {text!r}: START and STOP must be numbers, COUNT an "
+                         "integer") from None
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise ValueError(f"--sweep {text!r}: START and STOP must be finite")
+    if count < 1:
+        raise ValueError(f"--sweep {text!r}: COUNT must be >= 1")
+    if count == 1 and start != stop:
+        raise ValueError(f"--sweep {text!r}: one value needs START == STOP")
+    return Sweep(name, start, stop, count)
+
+
+def sweep_points(sweeps: Sequence[Sweep]) -> list[dict[str, float]]:
+    """The grid product of ``sweeps`` (the first varies slowest), one dict per point."""
+    names = [s.name for s in sweeps]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--sweep: a parameter is swept twice ({', '.join(names)})")
+    return [dict(zip(names, point, strict=True))
+            for point in itertools.product(*(s.values for s in sweeps))]
+
+
+def sweep_variants(parameters: Mapping[str, Any], points: Sequence[Mapping[str, float]],
+                   runs_per_point: int | None, seed: int, **spreads: float
+                   ) -> list[dict[str, float]]:
+    """The variants of a sweep, point after point (:func:`sweep_points`): the point itself
+    (``runs_per_point`` None) or ``runs_per_point`` Monte Carlo draws of
+    :func:`sample_variants` about it (the same seed at every point: common random numbers).
+    ``spreads``: the keyword arguments of :func:`sample_variants`."""
+    variants = []
+    for point in points:
+        if runs_per_point is None:
+            variants.append(dict(point))
+            continue
+        merged = {**parameters, **point}
+        for draw in sample_variants(merged, runs_per_point, seed, **spreads):
+            variants.append({**point, **draw})
+    return variants
+
+
+def is_vector_parameter(name: str) -> bool:
+    """True if runs of one :func:`run_batch` may differ in parameter ``name``."""
+    return name in VECTOR_PARAMETERS or name.startswith(VECTOR_PREFIXES)
+
+
+def group_key(variant: Mapping[str, float]) -> tuple:
+    """The overrides of ``variant`` that :func:`run_batch` cannot vary within a chunk."""
+    return tuple(sorted((k, v) for k, v in variant.items() if not is_vector_parameter(k)))
+
+
+@dataclass
+class BatchResult:
+    """What :func:`run_batch` returns: per-run metrics (in order) and the kept series.
+
+    ``series[i]`` (for ``i`` in ``keep``) holds ``t`` and ``SERIES_KEYS`` as 1-D arrays.
+    """
+
+    metrics: list[dict[str, float | None]]
+    series: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+
+
 def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
-              backend: str | None = None) -> dict[str, np.ndarray]:
+              backend: str | None = None, keep: Sequence[int] = (),
+              block: int = METRICS_BLOCK) -> BatchResult:
     """Run every variant (``parameters`` updated by it) over the horizon at once.
 
     ``backend``: ``numba`` (plant kernel per run, parallel) or ``numpy`` (arrays over runs);
-    default numba when available (``PDSR_NUMBA=0``: numpy). Returns per-sample arrays of shape
-    ``(samples, runs)``: ``t`` (1-D), ``error``, ``torque``, ``torque_unsaturated``, ``x``.
+    default numba when available (``PDSR_NUMBA=0``: numpy). The metrics are accumulated while
+    stepping; ``keep``: indices of the variants whose per-sample series are stored too.
+    Variants may differ only in ``robot.*`` and ``profile.offset``/``profile.amplitude``
+    (:func:`run_study` groups them so); else ``ValueError``.
     """
     from pdsr_control.controller_base import Measurement
+    from pdsr_control.metrics import MetricsAccumulator
     from pdsr_control.parameters import ControllerConfig
     from pdsr_control.vector import make_vector_controller
 
+    if not variants:
+        raise ValueError("a batch needs at least one variant")
     if backend is None:
         backend = "numba" if kernels.default_scalar_backend() == "numba" else "numpy"
+    shared = group_key(variants[0])
     configs = []
     for variant in variants:
+        if group_key(variant) != shared:
+            raise ValueError("batch variants may differ only in robot.* and the slope offset/"
+                             "amplitude (run_study groups the others)")
         merged = {**parameters, **variant}
         plant = PlantConfig.from_parameters(merged)
         slope_config = SlopeProfileConfig.from_parameters(merged)
@@ -116,18 +256,19 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
                          plant.horizon)
         configs.append((plant, slope_config))
     plant0, slope0 = configs[0]
-    for plant, slope in configs:
-        if plant.robot.shell_radius != plant0.robot.shell_radius or plant.actuator != \
-                plant0.actuator or plant.disturbance != plant0.disturbance or \
-                plant.model_variant != plant0.model_variant or plant.horizon != plant0.horizon:
-            raise ValueError("batch variants may differ only in masses and slope offset/amplitude")
-        if slope.type != slope0.type:
-            raise ValueError("batch variants must share the slope profile type")
-    controller_config = ControllerConfig.from_parameters(parameters)
+    for plant, slope in configs:  # what the arrays below cannot vary (a check of the above)
+        if replace(plant, robot=plant0.robot) != plant0 or replace(
+                slope, offset=slope0.offset, amplitude=slope0.amplitude) != slope0:
+            raise ValueError("batch variants may differ only in robot.* and the slope offset/"
+                             "amplitude")
+    controller_config = ControllerConfig.from_parameters({**parameters, **variants[0]})
     if controller_config.control_rate_hz != plant0.control_rate_hz:
         raise ValueError(f"the controller's control_rate_hz ({controller_config.control_rate_hz}) "
                          f"differs from the plant's ({plant0.control_rate_hz})")
     runs = len(configs)
+    keep = sorted(set(keep))
+    if keep and not (0 <= keep[0] and keep[-1] < runs):
+        raise ValueError(f"keep indices must be in [0, {runs}), got {keep}")
 
     def column(values: list[float]) -> np.ndarray:
         return np.array(values, dtype=float)
@@ -160,19 +301,21 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     theta = plant0.initial_theta * ones
     phi_dot = plant0.initial_phi_dot * ones
     theta_dot = plant0.initial_theta_dot * ones
-    shape = (steps + 1, runs)
-    out = {"error": np.empty(shape), "torque": np.empty(shape),
-           "torque_unsaturated": np.empty(shape), "x": np.empty(shape)}
+    accumulator = MetricsAccumulator(runs, torque_min=limits.torque_min,
+                                     torque_max=limits.torque_max, block=block)
+    kept = np.empty((len(SERIES_KEYS), steps + 1, len(keep))) if keep else None
     rk4, rk4_runs = forms["rk4"], forms["rk4_runs"]
     for n in range(steps + 1):
         t = n * period
         slope = profile(t)
         result = controller.update(Measurement(t, theta, theta_dot, slope.alpha, slope.alpha_dot,
                                                slope.alpha_ddot, phi, phi_dot))
-        out["error"][n] = theta - result.equilibrium
-        out["torque"][n] = result.torque
-        out["torque_unsaturated"][n] = result.torque_unsaturated
-        out["x"][n] = x0 + rho * phi
+        error = theta - result.equilibrium
+        x = x0 + rho * phi
+        accumulator.add_sample(t, error, result.torque, result.torque_unsaturated, x)
+        if kept is not None:
+            for j, values in enumerate((error, result.torque, result.torque_unsaturated, x)):
+                kept[j, n] = np.broadcast_to(values, (runs,))[keep]
         if n == steps:
             break
         command = np.where(np.abs(result.torque) <= bound, result.torque, safe)
@@ -188,33 +331,36 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
         else:
             rk4_runs(variant, injection, constants_2d, t, torque, alpha, alpha_dot, alpha_ddot,
                      *disturbance, phi, theta, phi_dot, theta_dot, period, substeps)
-    out["t"] = np.arange(steps + 1) * period
-    return out
+    series = {}
+    if kept is not None:
+        t_all = np.arange(steps + 1) * period
+        for j, i in enumerate(keep):
+            series[i] = {"t": t_all, **{key: kept[k, :, j].copy()
+                                        for k, key in enumerate(SERIES_KEYS)}}
+    return BatchResult(accumulator.results(), series)
 
 
-def batch_metrics(series: Mapping[str, np.ndarray], torque_min: float, torque_max: float
-                  ) -> list[dict[str, float | None]]:
-    """:func:`pdsr_control.metrics.compute_metrics` of each run."""
+def series_metrics(series: Mapping[str, np.ndarray], torque_min: float, torque_max: float
+                   ) -> dict[str, float | None]:
+    """:func:`pdsr_control.metrics.compute_metrics` of one kept series (see
+    :class:`BatchResult`)."""
     from pdsr_control.metrics import compute_metrics
 
-    # One transposed copy per signal, so that each run's samples are contiguous.
-    error, torque, unsaturated, x = (np.ascontiguousarray(series[key].T) for key in (
-        "error", "torque", "torque_unsaturated", "x"))
-    return [compute_metrics(series["t"], error[i], torque[i], unsaturated[i], x[i], None,
-                            torque_min, torque_max) for i in range(error.shape[0])]
+    return compute_metrics(series["t"], series["error"], series["torque"],
+                           series["torque_unsaturated"], series["x"], None, torque_min,
+                           torque_max)
 
 
 def _study_chunk(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
-                 backend: str | None, threads: int | None) -> list[dict[str, float | None]]:
-    """:func:`run_batch` + :func:`batch_metrics` of one chunk; ``threads``: numba's thread
-    count in this process (``None``: numba's default)."""
+                 backend: str | None, threads: int | None, keep: Sequence[int] = ()
+                 ) -> BatchResult:
+    """:func:`run_batch` of one chunk; ``threads``: numba's thread count in this process
+    (``None``: numba's default)."""
     if threads is not None and kernels.numba_available():
         import numba
 
         numba.set_num_threads(threads)
-    actuator = PlantConfig.from_parameters(parameters).actuator
-    return batch_metrics(run_batch(parameters, variants, backend), actuator.torque_min,
-                         actuator.torque_max)
+    return run_batch(parameters, variants, backend, keep)
 
 
 def default_workers() -> int:
@@ -222,41 +368,232 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0))
 
 
-def chunk_runs_for(samples: int) -> int:
-    """Runs per chunk such that a chunk's series of ``samples`` samples fit ``CHUNK_BYTES``."""
-    per_run = SERIES_PER_RUN * np.dtype(float).itemsize * samples
-    return max(1, min(MAX_CHUNK_RUNS, CHUNK_BYTES // per_run))
+def default_chunk_runs(runs: int, workers: int) -> int:
+    """Runs per chunk: ``CHUNKS_PER_WORKER`` chunks per worker, within
+    ``[MIN_CHUNK_RUNS, MAX_CHUNK_RUNS]``, and no more than an even share per worker."""
+    share = math.ceil(runs / workers)
+    wanted = math.ceil(runs / (workers * CHUNKS_PER_WORKER))
+    return max(1, min(share, MAX_CHUNK_RUNS, max(MIN_CHUNK_RUNS, wanted)))
+
+
+def plan_chunks(variants: Sequence[Mapping[str, float]], chunk_runs: int) -> list[list[int]]:
+    """Indices of the variants per chunk: variants grouped by :func:`group_key` (in order of
+    first appearance), each group cut into chunks of at most ``chunk_runs``."""
+    if chunk_runs < 1:
+        raise ValueError(f"chunk_runs must be >= 1, got {chunk_runs}")
+    groups: dict[tuple, list[int]] = {}
+    for i, variant in enumerate(variants):
+        groups.setdefault(group_key(variant), []).append(i)
+    return [members[j:j + chunk_runs] for members in groups.values()
+            for j in range(0, len(members), chunk_runs)]
+
+
+@dataclass
+class Study:
+    """What :func:`run_study` returns.
+
+    Attributes:
+        metrics: per variant, in order: its metrics, or None if it did not finish
+            (interrupted study).
+        series: the kept series by variant index (see :class:`BatchResult`).
+        interrupted: True if a ``KeyboardInterrupt`` (Ctrl-C) stopped the study.
+        engine: ``"in-process"``, ``"pool"`` or ``"dask"``.
+    """
+
+    metrics: list[dict[str, float | None] | None]
+    series: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+    interrupted: bool = False
+    engine: str = "in-process"
+
+    @property
+    def completed(self) -> int:
+        """Runs that finished."""
+        return sum(m is not None for m in self.metrics)
+
+
+ProgressCallback = Callable[[int, int], None]
+"""Called as ``progress(runs_done, runs_total)`` after each finished chunk."""
+
+
+class StderrProgress:
+    """A :data:`ProgressCallback` printing ``runs done / total``, the rate and an ETA to a
+    stream (stderr), on the first finished chunk, then at most every ``interval`` seconds,
+    and at the end."""
+
+    def __init__(self, prefix: str = "pdsr_offline", interval: float = 5.0,
+                 stream: Any = None, clock: Callable[[], float] = time.monotonic) -> None:
+        self._prefix = prefix
+        self._interval = interval
+        self._stream = stream
+        self._clock = clock
+        self._started = clock()
+        self._printed: float | None = None
+
+    def __call__(self, done: int, total: int) -> None:
+        now = self._clock()
+        if self._printed is not None and done < total and now - self._printed < self._interval:
+            return
+        self._printed = now
+        elapsed = now - self._started
+        eta = elapsed / done * (total - done) if done else math.inf
+        print(f"{self._prefix}: {done}/{total} runs done ({100.0 * done / total:.0f} %), "
+              f"{elapsed:.0f} s elapsed, ETA {_duration(eta)}",
+              file=self._stream or sys.stderr, flush=True)
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "unknown"
+    if seconds < 120.0:
+        return f"{seconds:.0f} s"
+    if seconds < 7200.0:
+        return f"{seconds / 60.0:.1f} min"
+    return f"{seconds / 3600.0:.1f} h"
+
+
+def _ignore_sigint() -> None:
+    """Pool worker initializer: Ctrl-C reaches the whole process group; only the parent
+    handles it (and then stops the workers)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _chunk_task(task: tuple) -> tuple[int, BatchResult]:
+    index, parameters, variants, backend, keep = task
+    return index, _study_chunk(parameters, variants, backend, 1, keep)
 
 
 def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
-              backend: str | None = None, workers: int = 1,
-              chunk_runs: int | None = None) -> list[dict[str, float | None]]:
-    """Metrics of every variant, in order: :func:`run_batch` over chunks of at most
-    ``chunk_runs`` variants (default :func:`chunk_runs_for` the horizon), spread over
-    ``workers`` processes (each with one numba thread) when > 1."""
+              backend: str | None = None, workers: int = 1, chunk_runs: int | None = None,
+              scheduler: str | None = None, keep_series: Sequence[int] = (),
+              progress: ProgressCallback | None = None) -> Study:
+    """Metrics of every variant, in order (see :class:`Study`).
+
+    The variants run in chunks of :func:`plan_chunks` (``chunk_runs`` default
+    :func:`default_chunk_runs`). Engines: ``scheduler`` None: ``workers`` local processes
+    (one numba thread each; in this process when 1); ``"local"``: a Dask ``LocalCluster`` of
+    ``workers`` single-threaded worker processes; ``"tcp://HOST:PORT"`` (any Dask address):
+    that cluster's workers. Every engine computes the same chunks, so the same numbers.
+    ``keep_series``: variant indices whose series are kept. A ``KeyboardInterrupt`` stops
+    the study and returns what finished (``interrupted``).
+    """
     if workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
-    if chunk_runs is None:
-        chunk_runs = chunk_runs_for(PlantConfig.from_parameters(parameters).horizon_steps + 1)
-    if chunk_runs < 1:
-        raise ValueError(f"chunk_runs must be >= 1, got {chunk_runs}")
-    size = min(chunk_runs, math.ceil(len(variants) / workers))
-    chunks = [variants[i:i + size] for i in range(0, len(variants), size)]
-    if workers == 1 or len(chunks) == 1:
-        return [m for chunk in chunks for m in _study_chunk(parameters, chunk, backend, None)]
+    runs = len(variants)
+    if runs == 0:
+        raise ValueError("a study needs at least one variant")
+    keep = set(keep_series)
+    if keep and not (0 <= min(keep) and max(keep) < runs):
+        raise ValueError(f"--keep-series indices must be in [0, {runs}), got "
+                         f"{sorted(keep)}")
+    client = cluster = None
+    if scheduler is not None:
+        client, cluster = _dask_client(scheduler, workers)
+        workers = max(1, sum(client.nthreads().values()))
+    try:
+        chunks = plan_chunks(variants, chunk_runs or default_chunk_runs(runs, workers))
+        tasks = [(c, dict(parameters), [dict(variants[i]) for i in chunk], backend,
+                  [j for j, i in enumerate(chunk) if i in keep])
+                 for c, chunk in enumerate(chunks)]
+        study = Study([None] * runs)
+        done = 0
+
+        def collect(c: int, result: BatchResult) -> None:
+            nonlocal done
+            for j, i in enumerate(chunks[c]):
+                study.metrics[i] = result.metrics[j]
+                if j in result.series:
+                    study.series[i] = result.series[j]
+            done += len(chunks[c])
+            if progress is not None:
+                progress(done, runs)
+
+        try:
+            if client is not None:
+                study.engine = "dask"
+                _run_dask(client, tasks, collect)
+            elif workers == 1 or len(chunks) == 1:
+                for c, chunk_parameters, chunk_variants, chunk_backend, chunk_keep in tasks:
+                    collect(c, _study_chunk(chunk_parameters, chunk_variants, chunk_backend,
+                                            None, chunk_keep))
+            else:
+                study.engine = "pool"
+                _run_pool(min(workers, len(chunks)), tasks, collect)
+        except KeyboardInterrupt:
+            study.interrupted = True
+        return study
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _run_pool(processes: int, tasks: list[tuple], collect: Callable) -> None:
     # spawn, not fork: numba's thread pool and the parent's state are not fork-safe.
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=context) as pool:
-        futures = [pool.submit(_study_chunk, dict(parameters), list(chunk), backend, 1)
-                   for chunk in chunks]
-        return [m for future in futures for m in future.result()]
+    pool = context.Pool(processes, initializer=_ignore_sigint)
+    try:
+        for c, result in pool.imap_unordered(_chunk_task, tasks):
+            collect(c, result)
+        pool.close()
+    except BaseException:
+        pool.terminate()  # stops the running chunks too (Ctrl-C, an error in a chunk)
+        raise
+    finally:
+        pool.join()
 
 
-def summarise(metrics: Sequence[Mapping[str, float | None]]) -> dict[str, dict[str, Any]]:
-    """Per metric: count of runs with a value, mean, p5, p50, p95 (``None`` values left out)."""
+def _dask_client(scheduler: str, workers: int) -> tuple[Any, Any]:
+    """A ``distributed.Client`` for ``scheduler`` (and the ``LocalCluster`` it started)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as error:
+        raise ValueError("--scheduler needs dask.distributed (scripts/setup.sh installs it): "
+                         f"{error}") from error
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        try:
+            return Client(cluster), cluster
+        except BaseException:
+            cluster.close()
+            raise
+    if "://" not in scheduler:
+        raise ValueError(f"--scheduler must be 'local' or an address like tcp://HOST:PORT, got "
+                         f"{scheduler!r}")
+    try:
+        return Client(scheduler, timeout=DASK_CONNECT_TIMEOUT), None
+    except OSError as error:
+        raise ValueError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from error
+
+
+DASK_CONNECT_TIMEOUT = "30s"
+"""How long to wait for a Dask scheduler to answer."""
+
+
+def _run_dask(client: Any, tasks: list[tuple], collect: Callable) -> None:
+    from distributed import as_completed
+
+    futures = [client.submit(_chunk_task, task, pure=False, key=f"pdsr-chunk-{task[0]}")
+               for task in tasks]
+    try:
+        for future in as_completed(futures):
+            collect(*future.result())
+    except BaseException:
+        client.cancel(futures)
+        raise
+
+
+def summarise(metrics: Sequence[Mapping[str, float | None] | None]
+              ) -> dict[str, dict[str, Any]]:
+    """Per metric: count of runs with a value, mean, p5, p50, p95 (``None`` values and
+    unfinished runs left out)."""
+    finished = [m for m in metrics if m is not None]
     summary: dict[str, dict[str, Any]] = {}
-    for key in metrics[0]:
-        values = np.array([m[key] for m in metrics if m[key] is not None], dtype=float)
+    if not finished:
+        return summary
+    for key in finished[0]:
+        values = np.array([m[key] for m in finished if m[key] is not None], dtype=float)
         entry: dict[str, Any] = {"runs_with_value": int(values.size)}
         if values.size:
             entry["mean"] = float(np.mean(values))

@@ -18,6 +18,13 @@ Parameter layering (later overrides earlier): ``config/robot.yaml``, ``plant.yam
 MCAP bag of the same topics, stamps and seqs as a recorded lockstep run. Exit codes: 0 ok,
 1 output not writable, 2 bad arguments/parameters/files (always a one-line error, never a
 traceback).
+
+Studies (:mod:`pdsr_sim.batch`): ``--batch N`` (Monte Carlo) and/or ``--sweep
+NAME=START:STOP:COUNT`` (grid) write ``DIR/batch.json`` and ``DIR/batch.csv`` (one row per
+run), on ``--workers`` local processes or on a Dask cluster (``--scheduler local`` or
+``tcp://HOST:PORT``); progress on stderr; ``--keep-series I,J`` also writes those runs'
+series to ``DIR/series/run_I.npz``. Ctrl-C stops a study, writes the runs that finished and
+exits 130.
 """
 
 from __future__ import annotations
@@ -146,8 +153,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="also write DIR/bag, a rosbag2 MCAP bag in the layout of a "
                              "recorded lockstep run (for pdsr_plot, bag_player)")
     parser.add_argument("--batch", type=int, default=None, metavar="N",
-                        help="Monte Carlo: N perturbed runs at once -> DIR/batch.json "
-                             "(pdsr_sim.batch documents the distributions)")
+                        help="Monte Carlo: N perturbed runs (per --sweep point) -> "
+                             "DIR/batch.json, DIR/batch.csv (pdsr_sim.batch documents the "
+                             "distributions)")
     parser.add_argument("--seed", type=int, default=0, help="--batch random seed")
     parser.add_argument("--mass-spread", type=float, default=0.10,
                         help="--batch: masses x (1 + U(-F, F))")
@@ -155,47 +163,151 @@ def _parser() -> argparse.ArgumentParser:
                         help="--batch: profile.offset + U(-R, R) [rad]")
     parser.add_argument("--slope-amplitude-spread", type=float, default=0.10,
                         help="--batch: profile.amplitude x (1 + U(-F, F))")
+    parser.add_argument("--sweep", action="append", default=[],
+                        metavar="NAME=START:STOP:COUNT",
+                        help="study over COUNT evenly spaced values of the float parameter "
+                             "NAME (repeat for a grid); one nominal run per point, or --batch "
+                             "N Monte Carlo runs per point")
     parser.add_argument("--workers", type=int, default=None,
-                        help="--batch: processes (default: the CPUs available)")
+                        help="--batch: processes, or LocalCluster workers with --scheduler "
+                             "local (default: the CPUs available)")
+    parser.add_argument("--scheduler", default=None, metavar="local|tcp://HOST:PORT",
+                        help="--batch: run the chunks on a Dask cluster (local: a "
+                             "LocalCluster of --workers processes)")
+    parser.add_argument("--chunk-runs", type=int, default=None, metavar="R",
+                        help="--batch: runs per chunk (default: about 4 chunks per worker, "
+                             "64 to 4096 runs)")
+    parser.add_argument("--keep-series", default="", metavar="I,J,...",
+                        help="--batch: also write the per-sample series of these runs "
+                             "(indices) to DIR/series/run_I.npz")
     return parser
 
 
+EXIT_INTERRUPTED = 130
+"""A study stopped by Ctrl-C (128 + SIGINT), after writing the runs that finished."""
+
+
+def _parse_indices(text: str) -> list[int]:
+    try:
+        return [int(part) for part in text.replace(",", " ").split()]
+    except ValueError:
+        raise ValueError(f"--keep-series must be comma-separated run indices, got {text!r}"
+                         ) from None
+
+
 def run_batch_command(args: argparse.Namespace, parameters: dict[str, Any], out: Path) -> int:
-    """``--batch N``: run the variants, write ``out/batch.json``; returns the exit code."""
+    """``--batch N`` / ``--sweep``: run the study, write ``out/batch.json`` and
+    ``out/batch.csv``; returns the exit code."""
     import json
 
     from pdsr_sim import batch
 
     started = time.perf_counter()
+    spreads = {"mass_spread": args.mass_spread,
+               "slope_offset_spread": args.slope_offset_spread,
+               "slope_amplitude_spread": args.slope_amplitude_spread}
     try:
-        variants = batch.sample_variants(parameters, args.batch, args.seed, args.mass_spread,
-                                         args.slope_offset_spread, args.slope_amplitude_spread)
+        if args.batch is not None and args.batch < 1:
+            raise ValueError(f"--batch must be >= 1, got {args.batch}")
+        if args.chunk_runs is not None and args.chunk_runs < 1:
+            raise ValueError(f"--chunk-runs must be >= 1, got {args.chunk_runs}")
+        sweeps = [batch.parse_sweep(text, parameters) for text in args.sweep]
+        points = batch.sweep_points(sweeps) if sweeps else []
+        if sweeps:
+            variants = batch.sweep_variants(parameters, points, args.batch, args.seed,
+                                            **spreads)
+        else:
+            variants = batch.sample_variants(parameters, args.batch, args.seed, **spreads)
+        per_point = 1 if args.batch is None else args.batch
+        keep = _parse_indices(args.keep_series)
+        for index in range(0, len(variants), per_point):  # fail before starting, not on a worker
+            _validate_variant(parameters, variants[index])
         workers = batch.default_workers() if args.workers is None else args.workers
-        metrics = batch.run_study(parameters, variants, workers=workers)
+        study = batch.run_study(parameters, variants, workers=workers,
+                                chunk_runs=args.chunk_runs, scheduler=args.scheduler,
+                                keep_series=keep, progress=batch.StderrProgress())
     except ValueError as error:
         print(f"pdsr_offline: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     wall = time.perf_counter() - started
-    document = {"runs": args.batch, "seed": args.seed, "workers": workers,
+    total = len(variants)
+    rows = []
+    for i, (variant, metrics) in enumerate(zip(variants, study.metrics, strict=True)):
+        if metrics is None:
+            continue
+        row: dict[str, Any] = {"run": i}
+        if points:
+            row["sweep"] = points[i // per_point]
+        row["parameters"] = variant
+        row["metrics"] = metrics
+        rows.append(row)
+    document = {"runs": total, "completed_runs": study.completed,
+                "interrupted": study.interrupted, "seed": args.seed, "engine": study.engine,
+                "workers": workers, "scheduler": args.scheduler,
+                "monte_carlo_runs_per_point": args.batch,
                 "distributions": {"mass_spread": args.mass_spread,
                                   "slope_offset_spread_rad": args.slope_offset_spread,
                                   "slope_amplitude_spread": args.slope_amplitude_spread},
-                "wall_s": wall, "wall_per_run_s": wall / args.batch,
-                "summary": batch.summarise(metrics),
-                "per_run": [{"parameters": v, "metrics": m}
-                            for v, m in zip(variants, metrics, strict=True)]}
+                "sweep": [{"name": s.name, "start": s.start, "stop": s.stop, "count": s.count,
+                           "values": s.values} for s in sweeps],
+                "wall_s": wall, "wall_per_run_s": wall / max(study.completed, 1),
+                "summary": batch.summarise(study.metrics),
+                "per_run": rows}
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "batch.json").write_text(json.dumps(document, indent=2, allow_nan=False) + "\n")
+        _write_csv(out / "batch.csv", rows)
+        if study.series:
+            import numpy as np
+
+            (out / "series").mkdir(exist_ok=True)
+            for i, series in sorted(study.series.items()):
+                np.savez(out / "series" / f"run_{i}.npz", **series)
     except OSError as error:
         print(f"pdsr_offline: error: cannot write to {out}: {error.strerror or error}",
               file=sys.stderr)
         return EXIT_FAILURE
     horizon = PlantConfig.from_parameters(parameters).horizon
-    print(f"pdsr_offline: {args.batch} runs of {horizon:g} s in {wall:.1f} s wall "
-          f"({1e3 * wall / args.batch:.1f} ms per run, {workers} processes); -> "
+    if study.interrupted:
+        print(f"pdsr_offline: interrupted: {study.completed} of {total} runs finished in "
+              f"{wall:.1f} s wall; -> {out / 'batch.json'}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(f"pdsr_offline: {total} runs of {horizon:g} s in {wall:.1f} s wall "
+          f"({1e3 * wall / total:.1f} ms per run, {workers} {study.engine} workers); -> "
           f"{out / 'batch.json'}")
     return EXIT_OK
+
+
+def _validate_variant(parameters: dict[str, Any], variant: dict[str, float]) -> None:
+    """The checks of a single run on ``parameters`` updated by ``variant`` (ValueError)."""
+    from pdsr_control.parameters import ControllerConfig
+
+    merged = {**parameters, **variant}
+    plant = PlantConfig.from_parameters(merged)
+    validate_profile(make_slope_profile(SlopeProfileConfig.from_parameters(merged)),
+                     plant.robot, plant.actuator, plant.horizon)
+    ControllerConfig.from_parameters(merged)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """One row per finished run: ``run``, the sweep point (``sweep.NAME``), the run's
+    parameters and metrics (empty cell: no value)."""
+    import csv
+
+    columns: dict[str, None] = {"run": None}
+    for row in rows:
+        for group in ("sweep", "parameters", "metrics"):
+            for key in row.get(group, {}):
+                columns[f"{group}.{key}" if group == "sweep" else key] = None
+    with path.open("w", newline="") as stream:
+        writer = csv.DictWriter(stream, fieldnames=list(columns))
+        writer.writeheader()
+        for row in rows:
+            flat: dict[str, Any] = {"run": row["run"]}
+            flat.update({f"sweep.{k}": v for k, v in row.get("sweep", {}).items()})
+            flat.update(row["parameters"])
+            flat.update({k: ("" if v is None else v) for k, v in row["metrics"].items()})
+            writer.writerow(flat)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -213,7 +325,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             parameters["horizon"] = args.duration
         if args.controller is not None:
             parameters["controller"] = args.controller
-        if args.batch is not None:
+        if args.batch is not None or args.sweep:
             return run_batch_command(args, parameters, Path(args.out))
         started = time.perf_counter()
         bag_path = None

@@ -49,7 +49,7 @@ def test_batch_of_identical_runs_equals_scalar_runs(backend, scenario):
     parameters = _parameters(scenario)
     variants = batch.sample_variants(parameters, 3, seed=1, mass_spread=0.0,
                                      slope_offset_spread=0.0, slope_amplitude_spread=0.0)
-    metrics = batch.batch_metrics(batch.run_batch(parameters, variants, backend), -1.0, 1.5)
+    metrics = batch.run_batch(parameters, variants, backend).metrics
     expected = _scalar_metrics(parameters)
     for got in metrics:
         _assert_metrics_equal(expected, got)
@@ -59,7 +59,7 @@ def test_batch_of_identical_runs_equals_scalar_runs(backend, scenario):
 def test_each_perturbed_run_equals_its_scalar_run(backend):
     parameters = _parameters()
     variants = batch.sample_variants(parameters, 3, seed=5)
-    metrics = batch.batch_metrics(batch.run_batch(parameters, variants, backend), -1.0, 1.5)
+    metrics = batch.run_batch(parameters, variants, backend).metrics
     for variant, got in zip(variants, metrics, strict=True):
         _assert_metrics_equal(_scalar_metrics({**parameters, **variant}), got)
     assert len({m["final_position_offset"] for m in metrics}) == 3  # the variants differ
@@ -100,12 +100,129 @@ def test_batch_refuses_bad_arguments(tmp_path, capsys):
 def test_study_in_chunks_and_processes_keeps_every_run_in_order():
     parameters = _parameters()
     variants = batch.sample_variants(parameters, 5, seed=3)
-    whole = batch.batch_metrics(batch.run_batch(parameters, variants), -1.0, 1.5)
+    whole = batch.run_batch(parameters, variants).metrics
     assert len({m["final_position_offset"] for m in whole}) == 5  # the variants differ
     for workers, chunk_runs in ((1, 2), (2, 2), (2, 512)):
         study = batch.run_study(parameters, variants, workers=workers, chunk_runs=chunk_runs)
-        assert len(study) == len(variants)
-        for expected, got in zip(whole, study, strict=True):
+        assert len(study.metrics) == len(variants) and not study.interrupted
+        for expected, got in zip(whole, study.metrics, strict=True):
             _assert_metrics_equal(expected, got)
     with pytest.raises(ValueError, match="--workers must be >= 1"):
         batch.run_study(parameters, variants, workers=0)
+
+
+STREAMING_RELATIVE = 1e-12
+LONG_DURATION = 2.6  # [s] so that the windows from 1 s and 2 s after the start hold samples
+
+
+def test_streaming_metrics_equal_the_metrics_of_the_stored_series():
+    """Both laws, the nominal robot and robots far from the controller's model (the SMC
+    never settles on those: its error stays outside both bands to the end)."""
+    settled = []
+    for scenario in ("variable_slope", "variable_slope_smc"):
+        parameters = dict(_parameters(scenario), horizon=LONG_DURATION)
+        variants = [{}, {"robot.gravity": 14.0}, {"robot.pendulum_length": 0.06},
+                    *batch.sample_variants(parameters, 2, seed=7, mass_spread=0.3)]
+        result = batch.run_batch(parameters, variants, "numpy", keep=range(len(variants)),
+                                 block=97)
+        for i, streamed in enumerate(result.metrics):
+            stored = batch.series_metrics(result.series[i], -1.0, 1.5)
+            assert stored.keys() == streamed.keys()
+            for key, value in stored.items():
+                if value is None:
+                    assert streamed[key] is None, key
+                else:
+                    assert abs(streamed[key] - value) <= STREAMING_RELATIVE * abs(value), (
+                        scenario, i, key, value, streamed[key])
+            settled += [streamed["settling_time_1e-2"], streamed["settling_time_1e-3"]]
+            assert streamed["mean_error_after_2s"] is not None
+    # the check covers runs that settle and runs that never do
+    assert None in settled and any(value is not None for value in settled)
+
+
+def test_kept_series_are_those_of_the_scalar_run():
+    parameters = _parameters()
+    variants = batch.sample_variants(parameters, 3, seed=4)
+    result = batch.run_batch(parameters, variants, "numpy", keep=[2])
+    assert list(result.series) == [2]
+    scalar = run({**parameters, **variants[2]})
+    kept = result.series[2]
+    assert kept["t"].size == len(scalar["t"]) == round(DURATION * 1000) + 1
+    for key in batch.SERIES_KEYS:
+        assert max(abs(a - b) for a, b in zip(kept[key], scalar[key], strict=True)) <= 1e-9
+
+
+def test_sweep_names_are_validated_with_the_closest_known_one():
+    parameters = _parameters()
+    assert batch.parse_sweep("tsmc.k=500:1500:3", parameters).values == [500.0, 1000.0, 1500.0]
+    with pytest.raises(ValueError, match=r"unknown parameter 'tsmc.kk' \(closest: tsmc.k\)"):
+        batch.parse_sweep("tsmc.kk=1:2:2", parameters)
+    with pytest.raises(ValueError, match=r"closest: profile\.amplitude"):
+        batch.parse_sweep("profile.amplitud=0:0.1:2", parameters)
+    with pytest.raises(ValueError, match="not a float parameter"):
+        batch.parse_sweep("plant.substeps=1:10:2", parameters)
+    with pytest.raises(ValueError, match="not a float parameter"):
+        batch.parse_sweep("plant.command_timeout=0.1:0.2:2", parameters)  # realtime only
+    for bad in ("tsmc.k", "tsmc.k=1:2", "tsmc.k=a:2:2", "tsmc.k=1:2:0", "tsmc.k=1:2:1",
+                "tsmc.k=1:inf:2"):
+        with pytest.raises(ValueError, match="--sweep"):
+            batch.parse_sweep(bad, parameters)
+
+
+def test_sweep_grid_runs_equal_their_scalar_runs(tmp_path):
+    """Two swept parameters, one a controller gain (a group per value) and one the slope
+    amplitude (vectorised within a group): every grid point equals pdsr_offline of it."""
+    parameters = _parameters()
+    sweeps = [batch.parse_sweep("tsmc.k=800:1000:2", parameters),
+              batch.parse_sweep("profile.amplitude=0:0.3:3", parameters)]
+    points = batch.sweep_points(sweeps)
+    assert points == [{"tsmc.k": k, "profile.amplitude": a}
+                      for k in (800.0, 1000.0) for a in (0.0, 0.15, 0.3)]
+    variants = batch.sweep_variants(parameters, points, None, 0)
+    assert [len(c) for c in batch.plan_chunks(variants, 64)] == [3, 3]
+    study = batch.run_study(parameters, variants, workers=1)
+    for variant, got in zip(variants, study.metrics, strict=True):
+        _assert_metrics_equal(_scalar_metrics({**parameters, **variant}), got)
+    assert len({m["control_total_variation"] for m in study.metrics}) == 6  # all differ
+
+
+def test_sweep_with_monte_carlo_writes_one_row_per_run(tmp_path):
+    out = tmp_path / "study"
+    args = ["--scenario", "variable_slope", "--duration", "0.05", "--config-dir",
+            str(CONFIG_DIR), "--sweep", "tsmc.delta=50:150:3", "--batch", "2", "--seed", "3",
+            "--workers", "1", "--keep-series", "1,4", "--out", str(out)]
+    assert main(args) == 0
+    document = json.loads((out / "batch.json").read_text())
+    assert document["runs"] == document["completed_runs"] == 6
+    rows = document["per_run"]
+    assert [r["sweep"]["tsmc.delta"] for r in rows] == [50.0, 50.0, 100.0, 100.0, 150.0, 150.0]
+    # common random numbers: the same two draws at every point
+    masses = [r["parameters"]["robot.shell_mass"] for r in rows]
+    assert masses[0::2] == [masses[0]] * 3 and masses[1::2] == [masses[1]] * 3
+    assert masses[0] != masses[1]
+    import csv
+
+    with (out / "batch.csv").open() as stream:
+        table = list(csv.DictReader(stream))
+    assert [int(r["run"]) for r in table] == list(range(6))
+    assert [float(r["sweep.tsmc.delta"]) for r in table] == [50.0, 50.0, 100.0, 100.0,
+                                                           150.0, 150.0]
+    assert float(table[3]["u_max"]) == rows[3]["metrics"]["u_max"]
+    import numpy as np
+
+    for i in (1, 4):
+        kept = np.load(out / "series" / f"run_{i}.npz")
+        assert kept["t"].size == 51 and float(kept["torque"].max()) == pytest.approx(
+            rows[i]["metrics"]["u_max"], rel=1e-12)
+    assert sorted(p.name for p in (out / "series").iterdir()) == ["run_1.npz", "run_4.npz"]
+
+
+def test_sweep_refusals_on_the_command_line(tmp_path, capsys):
+    base = ["--scenario", "variable_slope", "--config-dir", str(CONFIG_DIR), "--out",
+            str(tmp_path)]
+    assert main([*base, "--sweep", "tsmc.gama=1:2:2"]) == 2
+    assert "closest: tsmc.gamma" in capsys.readouterr().err
+    assert main([*base, "--sweep", "tsmc.k=-1:1:2"]) == 2  # checked before the study starts
+    assert "tsmc.k" in capsys.readouterr().err
+    assert main([*base, "--batch", "2", "--keep-series", "5"]) == 2
+    assert "--keep-series" in capsys.readouterr().err
