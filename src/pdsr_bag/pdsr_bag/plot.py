@@ -10,6 +10,9 @@ column per bag, side by side): ``output.png`` (theta and the desired output),
 (estimated vs reconstructed compound disturbance), ``position.png`` and ``control_zoom.png``.
 ``metrics.json`` comes from :mod:`pdsr_control.metrics`: the metrics object itself for one bag,
 ``{label: metrics}`` for several.
+
+``pdsr_plot --study DIR/batch.json --out DIR [--parameter NAME] [--metric KEY ...]`` draws a
+batch study instead (:mod:`pdsr_bag.study_plot`).
 """
 
 from __future__ import annotations
@@ -336,7 +339,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(args=None) -> int:
-    options = build_parser().parse_args(args if args is not None else sys.argv[1:])
+    args = list(args if args is not None else sys.argv[1:])
+    if any(a == "--study" or a.startswith("--study=") for a in args):
+        from pdsr_bag import study_plot
+
+        return study_plot.main(args)
+    options = build_parser().parse_args(args)
     labels = options.labels or [Path(bag.rstrip("/")).name for bag in options.bags]
     if len(labels) != len(options.bags):
         print(f"pdsr_plot: error: {len(options.bags)} bags but {len(labels)} labels",
