@@ -17,6 +17,15 @@
       safe_torque: 0.0         # [N m] applied without a valid fresh command (within actuator.*)
       max_command_magnitude: 1000000.0  # [N m] plausibility bound: beyond it (or NaN/inf) a command
                                    # is rejected and counted, the safe torque applied
+    sensor:                    # what plant_state reports (pdsr_sim.sensors); all 0 = perfect (default)
+      seed: 0                  # numpy default_rng seed of the noise (4 draws per sample, fixed order)
+      theta_noise_std: 0.0     # [rad] Gaussian noise std on theta
+      theta_dot_noise_std: 0.0 # [rad/s]
+      phi_noise_std: 0.0       # [rad]
+      phi_dot_noise_std: 0.0   # [rad/s]
+      quantization_step: 0.0   # [rad] encoder resolution of theta and phi (nearest count, after the noise)
+      delay_periods: 0         # plant_state at step n reports the reading of step n - k (first one before)
+      # With any of these on, plant_node also publishes the true state on plant_truth.
     disturbance:
       type: paper              # paper | none | constant | sinusoid
       injection: matched       # matched: motor torque d / g(theta) | theta: theta-only force

@@ -6,12 +6,15 @@
   ``world``: shell centre on the tilted plane, shell rotation about z; every
   ``round(control_rate_hz / plant.pose_rate_hz)``-th state, default 50 Hz), ``/clock``
   (rosgraph_msgs/Clock: the plant is the simulation-time source) and ``/diagnostics`` (once a
-  second, wall clock). Subscribes ``torque_command`` and ``slope_state``. QoS
-  ``pdsr_common.qos.STREAM_QOS``; relative names.
+  second, wall clock); with the sensor model on (``sensor.*``), ``plant_state`` is what the
+  sensors report and ``plant_truth`` (pdsr_msgs/PlantState, same seq and stamp, published
+  right after it) the true state, which ``pose`` shows. Subscribes ``torque_command`` and
+  ``slope_state``. QoS ``pdsr_common.qos.STREAM_QOS``; relative names.
 - ``mode: lockstep`` (default; docs/architecture.md): once the slope for ``t_n`` is there
   publish ``PlantState(seq=n)``, then ``/clock = t_n`` (the scheduler sends the slope one step
   ahead); on the command with ``state_seq == n`` integrate one period and go on. Before
-  step 0 it waits for ``min_subscribers`` subscribers of ``plant_state`` and a
+  step 0 it waits for ``min_subscribers`` subscribers of ``plant_state`` (with the sensor
+  model on also ``min_subscribers - 1`` of ``plant_truth``: all but the controller) and a
   ``torque_command`` publisher.
   If nothing arrives for ``LOCKSTEP_RESEND_PERIOD_S`` it re-publishes ``/clock`` (missing slope)
   or the state (missing command) once per period of that length, so a message lost while
@@ -61,6 +64,7 @@ from pdsr_sim.simulator import (
     NANOSECONDS,
     PARAMETER_SPECS,
     PlantConfig,
+    PlantSample,
     PlantSimulator,
     step_stamp_ns,
 )
@@ -128,6 +132,10 @@ class PlantNode(Node):
         self._realtime = config.mode == "realtime"
 
         self._state_pub = self.create_publisher(PlantState, "plant_state", STREAM_QOS)
+        # The true state only when it may differ from plant_state (sensor model on): no extra
+        # publish on the step's path and no extra topic in the bags of a perfect sensor.
+        self._truth_pub = (self.create_publisher(PlantState, "plant_truth", STREAM_QOS)
+                           if self.sim.sensors_enabled else None)
         self._pose_pub = self.create_publisher(PoseStamped, "pose", STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS)
         self._diagnostics = DiagnosticsReporter(self, "plant", "pdsr_sim")
@@ -136,6 +144,7 @@ class PlantNode(Node):
 
         # Prebuilt messages for the hot path.
         self._state_msg = PlantState()
+        self._truth_msg = PlantState()
         self._pose_msg = PoseStamped()
         self._pose_msg.header.frame_id = WORLD_FRAME
         self._clock_msg = Clock()
@@ -181,6 +190,7 @@ class PlantNode(Node):
             f"({config.disturbance.injection}), actuator [{config.actuator.torque_min:g}, "
             f"{config.actuator.torque_max:g}] N m, horizon {config.horizon:g} s, pose at "
             f"{self._rate / self._pose_stride:g} Hz"
+            + (", sensor model on (plant_truth: the true state)" if self._truth_pub else "")
         )
 
     # -- helpers ---------------------------------------------------------------------------
@@ -196,7 +206,8 @@ class PlantNode(Node):
         """
         timeout = Duration(seconds=timeout_s)
         return all(publisher.wait_for_all_acked(timeout)
-                   for publisher in (self._state_pub, self._pose_pub, self._clock_pub))
+                   for publisher in (self._state_pub, self._truth_pub, self._pose_pub,
+                                     self._clock_pub) if publisher is not None)
 
     def _achieved_rate_hz(self) -> float:
         """Realtime steps per wall-clock second since the start (NaN in lockstep/before start)."""
@@ -231,10 +242,8 @@ class PlantNode(Node):
         stamp.sec, stamp.nanosec = divmod(ns, NANOSECONDS)
         self._clock_pub.publish(self._clock_msg)
 
-    def _publish_state(self, slope: SlopeSample) -> None:
-        sample = self.sim.sample(slope)
-        sec, nanosec = divmod(step_stamp_ns(sample.seq, self._rate), NANOSECONDS)
-        msg = self._state_msg
+    @staticmethod
+    def _fill_state(msg: PlantState, sample: PlantSample, sec: int, nanosec: int) -> None:
         msg.header.stamp.sec = sec
         msg.header.stamp.nanosec = nanosec
         msg.seq = sample.seq
@@ -247,7 +256,16 @@ class PlantNode(Node):
         msg.phi_dot = sample.phi_dot
         msg.x = sample.x
         msg.applied_torque = sample.applied_torque
-        self._state_pub.publish(msg)
+
+    def _publish_state(self, slope: SlopeSample) -> None:
+        sample = self.sim.sample(slope)
+        sec, nanosec = divmod(step_stamp_ns(sample.seq, self._rate), NANOSECONDS)
+        self._fill_state(self._state_msg, sample, sec, nanosec)
+        self._state_pub.publish(self._state_msg)
+        if self._truth_pub is not None:  # after the state: the controller's answer comes first
+            sample = self.sim.true_sample(slope)
+            self._fill_state(self._truth_msg, sample, sec, nanosec)
+            self._truth_pub.publish(self._truth_msg)
         if not sample.seq % self._progress_stride:
             self.get_logger().info(f"t = {sample.t:g} s of {self.config.horizon:g} s")
         if sample.seq % self._pose_stride:
@@ -264,6 +282,11 @@ class PlantNode(Node):
 
     def _ready_to_start(self) -> bool:
         if self._state_pub.get_subscription_count() < self.config.min_subscribers:
+            return False
+        # Every plant_state subscriber but the controller (a recorder) is expected on
+        # plant_truth too, so that a bag holds the true state from step 0.
+        if self._truth_pub is not None and (self._truth_pub.get_subscription_count()
+                                            < self.config.min_subscribers - 1):
             return False
         if self.config.mode == "realtime":
             return True

@@ -14,7 +14,7 @@ from typing import Any
 
 from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
 
-from pdsr_sim import disturbances, kernels
+from pdsr_sim import disturbances, kernels, sensors
 from pdsr_sim.config_files import check_unknown_parameters
 from pdsr_sim.disturbances import DisturbanceConfig, make_disturbance, sinusoid_parameters
 from pdsr_sim.plant_model import (
@@ -28,6 +28,7 @@ from pdsr_sim.plant_model import (
 )
 from pdsr_sim.robot_parameters import PARAMETER_SPECS as ROBOT_AND_ACTUATOR_SPECS
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
+from pdsr_sim.sensors import Sensor, SensorConfig
 from pdsr_sim.slope_profiles import SlopeSample
 
 MODES: tuple[str, ...] = ("lockstep", "realtime")
@@ -67,6 +68,7 @@ class PlantConfig:
     robot: RobotParameters = field(default_factory=RobotParameters)
     actuator: ActuatorLimits = field(default_factory=ActuatorLimits)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
     model_variant: str = DEFAULT_MODEL_VARIANT
     control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
     substeps: int = DEFAULT_SUBSTEPS
@@ -129,13 +131,15 @@ class PlantConfig:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
         """Build from a flat parameter mapping (``robot.*``, ``actuator.*``, ``disturbance.*``,
-        ``plant.*``); missing keys take the defaults; raises ``ValueError`` naming a bad one."""
+        ``sensor.*``, ``plant.*``); missing keys take the defaults; raises ``ValueError``
+        naming a bad one."""
         check_unknown_parameters(values, PARAMETER_SPECS, OWNED_PREFIXES)
         v = resolve_parameters(PLANT_PARAMETER_SPECS, values)
         return cls(
             robot=RobotParameters.from_parameters(values),
             actuator=ActuatorLimits.from_parameters(values),
             disturbance=DisturbanceConfig.from_parameters(values),
+            sensor=SensorConfig.from_parameters(values),
             **{_field_name(spec.name): v[spec.name] for spec in PLANT_PARAMETER_SPECS},
         )
 
@@ -181,11 +185,12 @@ PLANT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
 ``horizon`` and ``min_subscribers`` are run-wide (top level: the controller, the slope scheduler
 and scripts/run_scenario.sh use the same names); the rest is under ``plant.*``."""
 
-OWNED_PREFIXES: tuple[str, ...] = ("robot.", "actuator.", "disturbance.", "plant.")
+OWNED_PREFIXES: tuple[str, ...] = ("robot.", "actuator.", "disturbance.", "sensor.", "plant.")
 """Parameter namespaces that belong to the plant alone (unknown keys there are refused)."""
 
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ROBOT_AND_ACTUATOR_SPECS + disturbances.PARAMETER_SPECS + PLANT_PARAMETER_SPECS
+    ROBOT_AND_ACTUATOR_SPECS + disturbances.PARAMETER_SPECS + sensors.PARAMETER_SPECS
+    + PLANT_PARAMETER_SPECS
 )
 """Every parameter of the plant (what plant_node declares)."""
 
@@ -202,7 +207,8 @@ def plant_spec(name: str) -> ParameterSpec:
 class PlantSample:
     """One sample of the plant, with the fields of ``pdsr_msgs/PlantState``.
 
-    ``applied_torque`` [N m] is what the actuator applied over the period that ended at ``t``.
+    ``applied_torque`` [N m] is what the actuator applied over the period that ended at ``t``
+    (always the true value, also in a sensor reading).
     """
 
     seq: int
@@ -226,6 +232,13 @@ class PlantSimulator:
     safe torque applied instead; then the actuator limits), integrates ``[t_n, t_{n+1}]`` and
     increments ``n``. The slope sample is taken as valid at ``t_n`` (its own ``t`` is not used
     for the extrapolation).
+
+    Sensors (``config.sensor``, :mod:`pdsr_sim.sensors`): ``sample`` is what the sensors report
+    for ``t_n`` (theta, theta_dot, phi, phi_dot and ``x = x0 + rho phi`` from the reading; the
+    slope and ``applied_torque`` as they are), ``true_sample`` the true state. The reading of
+    ``t_n`` is taken once, when the plant reaches ``t_n`` (reset, step), so calling ``sample``
+    again (a re-sent state) reports the same values. With the sensor model off (default) both
+    are the same object's values and nothing is drawn.
 
     The arithmetic is :func:`pdsr_sim.kernels.rk4` on :func:`pdsr_sim.kernels.plant_rhs`, in
     the form ``backend`` (default :func:`pdsr_sim.kernels.default_scalar_backend`: numba when
@@ -257,6 +270,7 @@ class PlantSimulator:
         self._rho = config.robot.shell_radius
         self._x0 = config.robot.initial_position
         self._max_command = config.max_command_magnitude
+        self._sensor = Sensor(config.sensor) if config.sensor.enabled else None
         self.reset()
 
     def reset(self) -> None:
@@ -268,6 +282,18 @@ class PlantSimulator:
         self.applied_torque = 0.0
         self.rejected_commands = 0
         self.saturated_commands = 0
+        if self._sensor is not None:
+            self._sensor.reset()
+            self._read_sensors()
+
+    @property
+    def sensors_enabled(self) -> bool:
+        """True when ``sample`` reports a sensor reading that may differ from the truth."""
+        return self._sensor is not None
+
+    def _read_sensors(self) -> None:
+        phi, theta, phi_dot, theta_dot = self.state
+        self._reading = self._sensor.read(theta, theta_dot, phi, phi_dot)
 
     @property
     def t(self) -> float:
@@ -285,7 +311,17 @@ class PlantSimulator:
         return self._x0 + self._rho * self.state[0]
 
     def sample(self, slope: SlopeSample) -> PlantSample:
-        """The state at ``t_n`` with the slope ``slope`` (the sample for ``t_n``)."""
+        """What the sensors report for ``t_n``, with the slope ``slope`` (the sample for
+        ``t_n``); the true state when the sensor model is off."""
+        if self._sensor is None:
+            return self.true_sample(slope)
+        theta, theta_dot, phi, phi_dot = self._reading
+        return PlantSample(self.seq, self.t, theta, theta_dot, slope.alpha, slope.alpha_dot,
+                           slope.alpha_ddot, phi, phi_dot, self._x0 + self._rho * phi,
+                           self.applied_torque)
+
+    def true_sample(self, slope: SlopeSample) -> PlantSample:
+        """The true state at ``t_n`` with the slope ``slope`` (the sample for ``t_n``)."""
         phi, theta, phi_dot, theta_dot = self.state
         return PlantSample(self.seq, self.t, theta, theta_dot, slope.alpha, slope.alpha_dot,
                            slope.alpha_ddot, phi, phi_dot, self._x0 + self._rho * phi,
@@ -310,4 +346,6 @@ class PlantSimulator:
         self.state = self._rk4(ctx, *self.state, self.period, self._substeps)
         self.applied_torque = torque
         self.seq += 1
+        if self._sensor is not None:
+            self._read_sensors()
         return torque
