@@ -4,7 +4,10 @@
               [--zoom START] [--zoom-width S] [--strict]
 
 BAG is a rosbag2 directory or a bare .mcap. Samples are joined on the plant's sequence number
-(``PlantState.seq == TorqueCommand.state_seq == ControllerState.state_seq``). Figures (one
+(``PlantState.seq == TorqueCommand.state_seq == ControllerState.state_seq``). When the bag has
+``plant_truth`` (the simulator's true state, published with the sensor model on), the figures
+and metrics use it and ``output.png`` also shows the theta that ``plant_state`` reported;
+without it (a perfect sensor, a real robot) ``plant_state`` is taken as the truth. Figures (one
 column per bag, side by side): ``output.png`` (theta and the desired output),
 ``tracking_error.png``, ``control_input.png`` (with the torque limits), ``disturbance.png``
 (estimated vs reconstructed compound disturbance), ``position.png`` and ``control_zoom.png``.
@@ -32,6 +35,8 @@ DEFAULT_LIMITS = (-1.0, 1.5)
 PLANT = "pdsr_msgs/msg/PlantState"
 COMMAND = "pdsr_msgs/msg/TorqueCommand"
 CONTROLLER = "pdsr_msgs/msg/ControllerState"
+TRUTH_TOPIC = "plant_truth"
+"""Last name part of the topic with the true state (same type as plant_state)."""
 TRANSIENT_S = 0.5
 """Start-up time left out of the disturbance figure's y range [s]."""
 LIMIT_KEYS = (("actuator.torque_min", "actuator.torque_max"),
@@ -69,6 +74,8 @@ class Run:
     limits: tuple[float, float]
     limits_source: str
     truncated: bool
+    theta_measured: np.ndarray | None = None
+    """theta as plant_state reported it, when the bag also has plant_truth (else None)."""
 
     @property
     def error(self) -> np.ndarray:
@@ -128,11 +135,13 @@ def _limits_from_bag(reader: BagReader) -> tuple[tuple[float, float], str] | Non
 def load_run(path: str, label: str, limits: tuple[float, float] | None, strict: bool) -> Run:
     reader = BagReader(path, allow_truncated=not strict)
     plants: dict[int, object] = {}
+    truths: dict[int, object] = {}
     commands: dict[int, object] = {}
     controls: dict[int, object] = {}
     for item in reader.messages():
         if item.msgtype == PLANT:
-            plants[int(item.message.seq)] = item.message
+            by_seq = truths if item.topic.rsplit("/", 1)[-1] == TRUTH_TOPIC else plants
+            by_seq[int(item.message.seq)] = item.message
         elif item.msgtype == COMMAND:
             commands[int(item.message.state_seq)] = item.message
         elif item.msgtype == CONTROLLER:
@@ -144,7 +153,10 @@ def load_run(path: str, label: str, limits: tuple[float, float] | None, strict: 
                                       ("ControllerState", controls)) if not got]
     if missing:
         raise BagError(f"{path}: no {', '.join(missing)} messages (not a pdsr run)")
-    seqs = sorted(set(plants) & set(commands) & set(controls))
+    seqs = set(plants) & set(commands) & set(controls)
+    if truths:
+        seqs &= set(truths)
+    seqs = sorted(seqs)
     if len(seqs) < 2:
         raise BagError(f"{path}: fewer than two samples with PlantState, TorqueCommand and "
                        "ControllerState of the same seq")
@@ -152,7 +164,8 @@ def load_run(path: str, label: str, limits: tuple[float, float] | None, strict: 
         chosen, source = limits, "--limits"
     else:
         chosen, source = _limits_from_bag(reader) or (DEFAULT_LIMITS, "default")
-    p = [plants[s] for s in seqs]
+    measured = [plants[s] for s in seqs]
+    p = [truths[s] for s in seqs] if truths else measured
     c = [commands[s] for s in seqs]
     k = [controls[s] for s in seqs]
 
@@ -180,6 +193,7 @@ def load_run(path: str, label: str, limits: tuple[float, float] | None, strict: 
         limits=(float(chosen[0]), float(chosen[1])),
         limits_source=source,
         truncated=reader.truncated,
+        theta_measured=arr(m.theta for m in measured) if truths else None,
     )
 
 
@@ -222,6 +236,9 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
 
     fig, axes = _columns(runs, "Output theta and desired output theta_e", "angle [rad]")
     for ax, run in zip(axes, runs, strict=True):
+        if run.theta_measured is not None:
+            ax.plot(run.t, run.theta_measured, ".", ms=1.5, color="tab:gray", alpha=0.5,
+                    label="theta reported by the sensors")
         ax.plot(run.t, run.theta, label="theta (output)", lw=1.2)
         ax.plot(run.t, run.reference, "--", label="desired output", lw=1.2)
         if np.max(np.abs(run.equilibrium - run.reference)) > 1e-9:

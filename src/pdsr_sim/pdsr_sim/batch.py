@@ -23,6 +23,11 @@ same ``N`` Monte Carlo draws about that point (common random numbers).
 
 Each variant is validated as a single run would be (robot parameters, climb limit).
 
+The sensor model (``sensor.*``, :mod:`pdsr_sim.sensors`) is each run's own: a variant may set
+``sensor.*`` keys (e.g. its own ``sensor.seed``); run ``i`` then gets the readings that
+``pdsr_offline`` with those parameters gets (:class:`pdsr_sim.sensors.SensorBank`). The
+metrics are taken on the true state.
+
 Same source as ``pdsr_offline``: the plant is :func:`pdsr_sim.kernels.rk4` (numpy form over
 runs, or the numba form run by run in parallel when numba is installed), the controller is
 :mod:`pdsr_control.vector` (the scalar controllers' update code on arrays), the slope is
@@ -56,6 +61,7 @@ import numpy as np
 from pdsr_sim import kernels
 from pdsr_sim.disturbances import sinusoid_parameters
 from pdsr_sim.plant_model import injection_code, variant_code
+from pdsr_sim.sensors import SensorBank
 from pdsr_sim.simulator import PlantConfig
 from pdsr_sim.slope_profiles import (
     ConstantProfile,
@@ -80,7 +86,7 @@ METRICS_BLOCK = 256
 """Samples buffered per run before the metrics accumulator's numpy pass (32 B each)."""
 SERIES_KEYS = ("error", "torque", "torque_unsaturated", "x")
 """The per-sample series a kept run stores (and ``t``)."""
-VECTOR_PREFIXES = ("robot.",)
+VECTOR_PREFIXES = ("robot.", "sensor.")
 VECTOR_PARAMETERS = ("profile.offset", "profile.amplitude")
 """Parameters that may differ between the runs of one :func:`run_batch` (arrays over runs)."""
 
@@ -231,8 +237,9 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     ``backend``: ``numba`` (plant kernel per run, parallel) or ``numpy`` (arrays over runs);
     default numba when available (``PDSR_NUMBA=0``: numpy). The metrics are accumulated while
     stepping; ``keep``: indices of the variants whose per-sample series are stored too.
-    Variants may differ only in ``robot.*`` and ``profile.offset``/``profile.amplitude``
-    (:func:`run_study` groups them so); else ``ValueError``.
+    Variants may differ only in ``robot.*``, ``sensor.*`` and
+    ``profile.offset``/``profile.amplitude`` (:func:`run_study` groups them so); else
+    ``ValueError``.
     """
     from pdsr_control.controller_base import Measurement
     from pdsr_control.metrics import MetricsAccumulator
@@ -247,8 +254,8 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     configs = []
     for variant in variants:
         if group_key(variant) != shared:
-            raise ValueError("batch variants may differ only in robot.* and the slope offset/"
-                             "amplitude (run_study groups the others)")
+            raise ValueError("batch variants may differ only in robot.*, sensor.* and the slope "
+                             "offset/amplitude (run_study groups the others)")
         merged = {**parameters, **variant}
         plant = PlantConfig.from_parameters(merged)
         slope_config = SlopeProfileConfig.from_parameters(merged)
@@ -257,10 +264,10 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
         configs.append((plant, slope_config))
     plant0, slope0 = configs[0]
     for plant, slope in configs:  # what the arrays below cannot vary (a check of the above)
-        if replace(plant, robot=plant0.robot) != plant0 or replace(
+        if replace(plant, robot=plant0.robot, sensor=plant0.sensor) != plant0 or replace(
                 slope, offset=slope0.offset, amplitude=slope0.amplitude) != slope0:
-            raise ValueError("batch variants may differ only in robot.* and the slope offset/"
-                             "amplitude")
+            raise ValueError("batch variants may differ only in robot.*, sensor.* and the slope "
+                             "offset/amplitude")
     controller_config = ControllerConfig.from_parameters({**parameters, **variants[0]})
     if controller_config.control_rate_hz != plant0.control_rate_hz:
         raise ValueError(f"the controller's control_rate_hz ({controller_config.control_rate_hz}) "
@@ -304,12 +311,19 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     accumulator = MetricsAccumulator(runs, torque_min=limits.torque_min,
                                      torque_max=limits.torque_max, block=block)
     kept = np.empty((len(SERIES_KEYS), steps + 1, len(keep))) if keep else None
+    sensors = (SensorBank([p.sensor for p, _ in configs], samples=steps + 1)
+               if any(p.sensor.enabled for p, _ in configs) else None)
     rk4, rk4_runs = forms["rk4"], forms["rk4_runs"]
     for n in range(steps + 1):
         t = n * period
         slope = profile(t)
-        result = controller.update(Measurement(t, theta, theta_dot, slope.alpha, slope.alpha_dot,
-                                               slope.alpha_ddot, phi, phi_dot))
+        if sensors is None:
+            measured = (theta, theta_dot, phi, phi_dot)
+        else:
+            measured = sensors.read(theta, theta_dot, phi, phi_dot)
+        result = controller.update(Measurement(t, measured[0], measured[1], slope.alpha,
+                                               slope.alpha_dot, slope.alpha_ddot, measured[2],
+                                               measured[3]))
         error = theta - result.equilibrium
         x = x0 + rho * phi
         accumulator.add_sample(t, error, result.torque, result.torque_unsaturated, x)

@@ -7,7 +7,9 @@ Executes exactly the lockstep protocol of docs/architecture.md with the same cor
 the nodes: for ``n = 0, 1, ...``: slope sample at ``t_n = n Ts``; ``PlantSample`` at ``t_n``;
 controller update; stop at the horizon (the sample at the horizon is the last one, as in a
 lockstep bag); else integrate ``[t_n, t_{n+1}]`` with the command. So a lockstep bag and an
-offline run give the same numbers.
+offline run give the same numbers. With the sensor model on (``sensor.*``) the controller gets
+the sensor reading (``plant_state``) and the metrics are taken on the true state
+(``plant_truth``), as ``pdsr_plot`` does with a bag.
 
 Parameter layering (later overrides earlier): ``config/robot.yaml``, ``plant.yaml``,
 ``slope.yaml``, ``tsmc.yaml``, ``recorder.yaml`` (those present), the scenario
@@ -82,6 +84,9 @@ def parameter_files(config_dir: Path, scenario: Path | None,
 def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, list[float]]:
     """Run the closed loop over the horizon; return the per-sample series.
 
+    ``theta``, ``theta_dot``, ``phi``, ``phi_dot``, ``x`` and ``error`` are the true state's;
+    ``*_measured`` what the sensors reported to the controller (the same without a sensor model).
+
     With ``bag_path``, every step also goes into a bag in the layout of a recorded lockstep
     run (:mod:`pdsr_sim.offline_bag`). Raises ``ValueError`` for a bad parameter or an
     impossible slope profile, ``BagError`` when the bag cannot be written (e.g. it exists).
@@ -105,25 +110,32 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
     if bag_path is not None:
         from pdsr_sim.offline_bag import OfflineBag
 
-        bag = OfflineBag(bag_path, parameters, plant_config.control_rate_hz)
+        bag = OfflineBag(bag_path, parameters, plant_config.control_rate_hz,
+                         truth=sim.sensors_enabled)
+    measured_keys = ("theta", "theta_dot", "phi", "phi_dot")
     series: dict[str, list[float]] = {key: [] for key in (
         "t", "theta", "theta_dot", "alpha", "phi", "phi_dot", "x", "applied_torque", "error",
-        "equilibrium", "torque", "torque_unsaturated")}
+        "equilibrium", "torque", "torque_unsaturated",
+        *(f"{key}_measured" for key in measured_keys))}
     while True:
         slope = profile(sim.t)
         sample = sim.sample(slope)
+        truth = sim.true_sample(slope) if sim.sensors_enabled else sample
         out = controller.update(Measurement(sample.t, sample.theta, sample.theta_dot,
                                             sample.alpha, sample.alpha_dot, sample.alpha_ddot,
                                             sample.phi, sample.phi_dot))
         for key in ("t", "theta", "theta_dot", "alpha", "phi", "phi_dot", "x",
                     "applied_torque"):
-            series[key].append(getattr(sample, key))
+            series[key].append(getattr(truth, key))
+        for key in measured_keys:
+            series[f"{key}_measured"].append(getattr(sample, key))
         series["equilibrium"].append(out.equilibrium)
-        series["error"].append(sample.theta - out.equilibrium)
+        series["error"].append(truth.theta - out.equilibrium)
         series["torque"].append(out.torque)
         series["torque_unsaturated"].append(out.torque_unsaturated)
         if bag is not None:
-            bag.write_step(sample, slope, out, controller.name)
+            bag.write_step(sample, slope, out, controller.name,
+                           truth if sim.sensors_enabled else None)
         if sim.finished:
             break
         sim.step(out.torque, slope)

@@ -1,7 +1,8 @@
 """Write an offline run as a bag in the layout of a recorded lockstep run (``pdsr_offline --bag``).
 
 Topics, types, stamps and ``seq`` are those of the node graph: ``/plant_state``,
-``/slope_state``, ``/torque_command`` and ``/controller_state``, stamped with the simulation
+``/slope_state``, ``/torque_command`` and ``/controller_state`` (and ``/plant_truth`` with the
+sensor model on, as plant_node publishes it), stamped with the simulation
 time of the step (``step_stamp_ns``), log time = that stamp. The layered parameters go into the
 bag's custom data ``pdsr_bag.parameters`` as the recorder stores them, so ``pdsr_plot`` and
 ``bag_player`` treat the bag like a recorded one. ROS-free: messages are built and serialized
@@ -21,6 +22,7 @@ from pdsr_sim.slope_profiles import SlopeSample
 
 TOPICS = {
     "/plant_state": "pdsr_msgs/msg/PlantState",
+    "/plant_truth": "pdsr_msgs/msg/PlantState",
     "/slope_state": "pdsr_msgs/msg/SlopeState",
     "/torque_command": "pdsr_msgs/msg/TorqueCommand",
     "/controller_state": "pdsr_msgs/msg/ControllerState",
@@ -30,7 +32,9 @@ TOPICS = {
 class OfflineBag:
     """A rosbag2 (MCAP) bag that an offline run writes sample by sample; a context manager."""
 
-    def __init__(self, path: Path, parameters: dict[str, Any], control_rate_hz: float) -> None:
+    def __init__(self, path: Path, parameters: dict[str, Any], control_rate_hz: float,
+                 truth: bool = False) -> None:
+        """``truth``: also write ``/plant_truth`` (the sensor model is on)."""
         from pdsr_bag.bag_io import BagWriter, make_qos
 
         self._rate = control_rate_hz
@@ -41,7 +45,7 @@ class OfflineBag:
         self._serialize = self._writer.typestore.serialize_cdr
         self._connections = {
             topic: self._writer.add_topic(topic, msgtype, [make_qos()])
-            for topic, msgtype in TOPICS.items()
+            for topic, msgtype in TOPICS.items() if truth or topic != "/plant_truth"
         }
 
     def _header(self, stamp_ns: int) -> Any:
@@ -61,20 +65,26 @@ class OfflineBag:
         slope: SlopeSample,
         out: ControlOutput,
         controller: str,
+        truth: PlantSample | None = None,
     ) -> None:
-        """One step as the graph publishes it: the slope, the state, the command answering
-        it and the controller's internals (the state at the horizon is answered too)."""
+        """One step as the graph publishes it: the slope, the state (``sample``: what the
+        sensors report), the true state (``truth``, when the bag has ``/plant_truth``), the
+        command answering it and the controller's internals (the state at the horizon is
+        answered too)."""
         stamp_ns = step_stamp_ns(sample.seq, self._rate)
         header = self._header(stamp_ns)
         types = self._types
         self._write("/slope_state", stamp_ns, types[TOPICS["/slope_state"]](
             header=header, alpha=slope.alpha, alpha_dot=slope.alpha_dot,
             alpha_ddot=slope.alpha_ddot))
-        self._write("/plant_state", stamp_ns, types[TOPICS["/plant_state"]](
-            header=header, seq=sample.seq, theta=sample.theta, theta_dot=sample.theta_dot,
-            alpha=sample.alpha, alpha_dot=sample.alpha_dot, alpha_ddot=sample.alpha_ddot,
-            phi=sample.phi, phi_dot=sample.phi_dot, x=sample.x,
-            applied_torque=sample.applied_torque))
+        for topic, state in (("/plant_state", sample), ("/plant_truth", truth)):
+            if state is None:
+                continue
+            self._write(topic, stamp_ns, types[TOPICS[topic]](
+                header=header, seq=state.seq, theta=state.theta, theta_dot=state.theta_dot,
+                alpha=state.alpha, alpha_dot=state.alpha_dot, alpha_ddot=state.alpha_ddot,
+                phi=state.phi, phi_dot=state.phi_dot, x=state.x,
+                applied_torque=state.applied_torque))
         self._write("/torque_command", stamp_ns, types[TOPICS["/torque_command"]](
             header=header, state_seq=sample.seq, torque=out.torque,
             torque_unsaturated=out.torque_unsaturated))
