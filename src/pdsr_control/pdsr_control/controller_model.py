@@ -186,14 +186,23 @@ def equilibrium_reference(
         ValueError: at or beyond the climb limit (the derivatives diverge there).
     """
     ratio_c = model.shell_radius / model.mass_centre_radius
-    sin_a = math.sin(alpha)
-    w = ratio_c * sin_a
-    one_minus_w2 = 1.0 - w * w
-    if _any_below(one_minus_w2, CLIMB_LIMIT_MARGIN):
+    w = ratio_c * math.sin(alpha)
+    if _any_below(1.0 - w * w, CLIMB_LIMIT_MARGIN):
         raise ValueError(
             f"slope alpha = {alpha:.6g} rad ({math.degrees(alpha):.3f} deg) is at or beyond the "
             f"climb limit of the controller's model ({math.degrees(model.climb_limit):.3f} deg)"
         )
+    return equilibrium_terms(ratio_c, alpha, alpha_dot, alpha_ddot)
+
+
+def equilibrium_terms(
+    ratio_c: float, alpha: float, alpha_dot: float, alpha_ddot: float
+) -> tuple[float, float, float]:
+    """The arithmetic of :func:`equilibrium_reference` for ``c = rho / r_G = ratio_c``, without
+    its climb-limit check (plain floats: the compiled batch law calls it too)."""
+    sin_a = math.sin(alpha)
+    w = ratio_c * sin_a
+    one_minus_w2 = 1.0 - w * w
     root = math.sqrt(one_minus_w2)
     h = ratio_c * math.cos(alpha) / root
     h_prime = ratio_c * (ratio_c * ratio_c - 1.0) * sin_a / (one_minus_w2 * root)

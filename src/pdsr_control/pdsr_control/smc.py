@@ -90,17 +90,10 @@ class SmcController(SlidingModeController):
 
         f = drift(model, theta, theta_dot, measurement.alpha)
         g = input_gain(model, theta)
-        error = theta - reference
-        error_dot = theta_dot - reference_dot
-        surface = error_dot + gains.lambda_ * error
-        virtual_control = (
-            -f
-            + reference_ddot
-            - gains.lambda_ * error_dot
-            - gains.switching_gain * switch(surface, self.boundary_width)
-        )
-        torque_unsaturated = robust_inverse(g, gains.tau, virtual_control)
-        torque = saturate(torque_unsaturated, self.limits.torque_min, self.limits.torque_max)
+        torque, torque_unsaturated, error, error_dot, surface, virtual_control = smc_law(
+            theta, theta_dot, reference, reference_dot, reference_ddot, f, g, gains.lambda_,
+            gains.switching_gain, gains.tau, self.boundary_width, self.limits.torque_min,
+            self.limits.torque_max)
         return ControlOutput(
             torque=torque,
             torque_unsaturated=torque_unsaturated,
@@ -120,3 +113,24 @@ class SmcController(SlidingModeController):
             virtual_control=virtual_control,
             observer_reset=fresh,
         )
+
+
+def smc_law(theta, theta_dot, reference, reference_dot, reference_ddot, f, g, lambda_,
+            switching_gain, tau, width, torque_min, torque_max):
+    """One sample of the SMC law (module docstring), on plain numbers: the measured ``theta``,
+    ``theta_dot``, the reference and its derivatives, the model's ``f``, ``g``, the gains of
+    :class:`SmcGains`, the boundary layer ``width`` and the output limits [N m]. Returns
+    ``(torque, torque_unsaturated, error, error_dot, surface, virtual_control)``; the
+    controller and the compiled batch law (:mod:`pdsr_control.compiled`) both run it."""
+    error = theta - reference
+    error_dot = theta_dot - reference_dot
+    surface = error_dot + lambda_ * error
+    virtual_control = (
+        -f
+        + reference_ddot
+        - lambda_ * error_dot
+        - switching_gain * switch(surface, width)
+    )
+    torque_unsaturated = robust_inverse(g, tau, virtual_control)
+    torque = saturate(torque_unsaturated, torque_min, torque_max)
+    return torque, torque_unsaturated, error, error_dot, surface, virtual_control

@@ -159,36 +159,14 @@ class TsmcController(SlidingModeController):
         observer_reset = self._z is None
         z = theta_dot if observer_reset else self._z
 
-        width = self.boundary_width
         f = drift(model, theta, theta_dot, measurement.alpha)
         g = input_gain(model, theta)
-
-        s = z - theta_dot
-        switch_s = switch(s, width)
-        observer_terms = (
-            -gains.k * s
-            - gains.gamma * switch_s
-            - gains.epsilon * sig(s, self._e0)
-            - abs(f) * switch_s
-        )
-        disturbance_estimate = observer_terms - f
-
-        s1 = theta - reference
-        s1_dot = theta_dot - reference_dot
-        s2 = s1_dot + gains.alpha1 * s1 + gains.beta1 * sig(s1, self._e1) + s
-        virtual_control = (
-            -f
-            + reference_ddot
-            - gains.alpha1 * s1_dot
-            - gains.beta1 * sig_rate(s1, s1_dot, self._e1, gains.eta)
-            - disturbance_estimate
-            - gains.delta * s2
-            - gains.mu * sig(s2, self._e2)
-        )
-        torque_unsaturated = robust_inverse(g, gains.tau, virtual_control)
-        torque = saturate(torque_unsaturated, self.limits.torque_min, self.limits.torque_max)
-
-        self._z = z + self._period * (observer_terms + virtual_control)
+        (torque, torque_unsaturated, self._z, s, s1, s1_dot, s2, disturbance_estimate,
+         virtual_control) = tsmc_law(
+            z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g, gains.k,
+            gains.gamma, gains.epsilon, self._e0, gains.alpha1, gains.beta1, self._e1,
+            gains.delta, gains.mu, self._e2, gains.tau, gains.eta, self.boundary_width,
+            self._period, self.limits.torque_min, self.limits.torque_max)
 
         return ControlOutput(
             torque=torque,
@@ -209,3 +187,40 @@ class TsmcController(SlidingModeController):
             virtual_control=virtual_control,
             observer_reset=observer_reset,
         )
+
+
+def tsmc_law(z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g, k, gamma,
+             epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta, width, period,
+             torque_min, torque_max):
+    """One sample of the TSMC law and observer (module docstring), on plain numbers.
+
+    Inputs: observer state ``z`` [rad/s]; the measured ``theta``, ``theta_dot``; the reference
+    and its derivatives; the model's ``f``, ``g`` at the sample; the gains of
+    :class:`TsmcGains` with the exponents ``e0 = p0/q0``, ``e1``, ``e2``; the boundary layer
+    ``width``; the control ``period`` [s]; the output limits [N m]. Returns ``(torque,
+    torque_unsaturated, z_next, s, s1, s1_dot, s2, disturbance_estimate, virtual_control)``.
+    :meth:`TsmcController.update` and the compiled batch law (:mod:`pdsr_control.compiled`)
+    both run this code.
+    """
+    s = z - theta_dot
+    switch_s = switch(s, width)
+    observer_terms = -k * s - gamma * switch_s - epsilon * sig(s, e0) - abs(f) * switch_s
+    disturbance_estimate = observer_terms - f
+
+    s1 = theta - reference
+    s1_dot = theta_dot - reference_dot
+    s2 = s1_dot + alpha1 * s1 + beta1 * sig(s1, e1) + s
+    virtual_control = (
+        -f
+        + reference_ddot
+        - alpha1 * s1_dot
+        - beta1 * sig_rate(s1, s1_dot, e1, eta)
+        - disturbance_estimate
+        - delta * s2
+        - mu * sig(s2, e2)
+    )
+    torque_unsaturated = robust_inverse(g, tau, virtual_control)
+    torque = saturate(torque_unsaturated, torque_min, torque_max)
+    z_next = z + period * (observer_terms + virtual_control)
+    return (torque, torque_unsaturated, z_next, s, s1, s1_dot, s2, disturbance_estimate,
+            virtual_control)

@@ -1,12 +1,12 @@
 """Array forms of the control laws: the same source as the scalar controllers, over N runs.
 
 :class:`VectorTsmcController` and :class:`VectorSmcController` run the code objects of
-``TsmcController.update`` / ``SmcController.update`` (and of ``drift``, ``input_gain``,
-``equilibrium_reference``, ``PositionHold.shape``) with their globals rebound to numpy
-equivalents of the scalar helpers: ``math.*`` -> numpy ufuncs, ``sig``/``sig_rate``/``switch``/
-``saturate`` -> elementwise versions with the same arithmetic. Each measurement field may be an
-array over runs; the controller's model and gains are shared by all runs. The scalar path (the
-node's) is untouched and pays nothing for this.
+``TsmcController.update`` / ``SmcController.update`` (and of ``tsmc_law``/``smc_law``,
+``drift``, ``input_gain``, ``equilibrium_reference``, ``PositionHold.shape``) with their globals
+rebound to numpy equivalents of the scalar helpers: ``math.*`` -> numpy ufuncs,
+``sig``/``sig_rate``/``switch``/``saturate`` -> elementwise versions with the same arithmetic.
+Each measurement field may be an array over runs; the controller's model and gains are shared
+by all runs. The scalar path (the node's) is untouched and pays nothing for this.
 
 numpy's ``sin``/``cos`` give the same bits as ``math``'s, but its ``power`` and ``arcsin`` may
 differ from libm's by one ulp, so a vector run equals the scalar run to rounding, not bit for
@@ -63,13 +63,17 @@ def _any_below(value, limit) -> bool:
     return bool(np.any(value < limit))
 
 
+_HELPERS = {"sig": sig, "sig_rate": sig_rate, "switch": switch, "saturate": saturate}
 _MODEL = {
     "drift": _rebind(controller_model.drift, math=_NP_MATH),
     "input_gain": _rebind(controller_model.input_gain, math=_NP_MATH),
-    "equilibrium_reference": _rebind(controller_model.equilibrium_reference, math=_NP_MATH,
-                                     _any_below=_any_below),
+    "equilibrium_reference": _rebind(
+        controller_model.equilibrium_reference, math=_NP_MATH, _any_below=_any_below,
+        equilibrium_terms=_rebind(controller_model.equilibrium_terms, math=_NP_MATH)),
 }
-_LAW = {"sig": sig, "sig_rate": sig_rate, "switch": switch, "saturate": saturate, **_MODEL}
+_LAW = {**_HELPERS, **_MODEL,
+        "tsmc_law": _rebind(tsmc.tsmc_law, **_HELPERS),
+        "smc_law": _rebind(smc.smc_law, **_HELPERS)}
 
 
 class _VectorPositionHold(position_hold.PositionHold):

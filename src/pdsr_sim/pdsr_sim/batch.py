@@ -30,7 +30,9 @@ metrics are taken on the true state.
 
 Same source as ``pdsr_offline``: the plant is :func:`pdsr_sim.kernels.rk4` (numpy form over
 runs, or the numba form run by run in parallel when numba is installed), the controller is
-:mod:`pdsr_control.vector` (the scalar controllers' update code on arrays), the slope is
+:mod:`pdsr_control.compiled` with numba (the scalar law functions compiled, one call per step
+for all runs; not with position hold) or else :mod:`pdsr_control.vector` (the scalar
+controllers' update code on arrays), the slope is
 ``SineProfile.__call__``'s code on arrays. The protocol is the offline runner's: sample at
 ``t_n``, controller, actuator, integrate. The metrics are accumulated while stepping
 (:class:`pdsr_control.metrics.MetricsAccumulator`): a run in flight holds a few numbers, not
@@ -229,13 +231,19 @@ class BatchResult:
     series: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
 
 
+LAWS = ("compiled", "numpy")
+
+
 def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
               backend: str | None = None, keep: Sequence[int] = (),
-              block: int = METRICS_BLOCK) -> BatchResult:
+              block: int = METRICS_BLOCK, law: str | None = None) -> BatchResult:
     """Run every variant (``parameters`` updated by it) over the horizon at once.
 
     ``backend``: ``numba`` (plant kernel per run, parallel) or ``numpy`` (arrays over runs);
-    default numba when available (``PDSR_NUMBA=0``: numpy). The metrics are accumulated while
+    default numba when available (``PDSR_NUMBA=0``: numpy). ``law``: ``compiled``
+    (:mod:`pdsr_control.compiled`, numba) or ``numpy`` (:mod:`pdsr_control.vector`); default
+    compiled with the numba backend when the configuration allows (no position hold), else
+    numpy. The metrics are accumulated while
     stepping; ``keep``: indices of the variants whose per-sample series are stored too.
     Variants may differ only in ``robot.*``, ``sensor.*`` and
     ``profile.offset``/``profile.amplitude`` (:func:`run_study` groups them so); else
@@ -298,7 +306,19 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     disturbance = sinusoid_parameters(plant0.disturbance)
     variant = variant_code(plant0.model_variant)
     injection = injection_code(plant0.disturbance.injection)
-    controller = make_vector_controller(controller_config)
+    if law is None:
+        from pdsr_control import compiled
+
+        law = "compiled" if backend == "numba" and compiled.supports(controller_config) \
+            else "numpy"
+    if law == "compiled":
+        from pdsr_control.compiled import CompiledController
+
+        controller = CompiledController(controller_config, runs)
+    elif law == "numpy":
+        controller = make_vector_controller(controller_config)
+    else:
+        raise ValueError(f"unknown batch law {law!r} (one of {', '.join(LAWS)})")
     forms = kernels.forms(backend)
     period, substeps, steps = plant0.period, plant0.substeps, plant0.horizon_steps
     limits, safe, bound = plant0.actuator, plant0.safe_torque, plant0.max_command_magnitude
@@ -321,8 +341,11 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
             measured = (theta, theta_dot, phi, phi_dot)
         else:
             measured = sensors.read(theta, theta_dot, phi, phi_dot)
+        # phi is copied: the integrators update the state arrays in place, and the position
+        # hold keeps the first sample's phi as its reference
         result = controller.update(Measurement(t, measured[0], measured[1], slope.alpha,
-                                               slope.alpha_dot, slope.alpha_ddot, measured[2],
+                                               slope.alpha_dot, slope.alpha_ddot,
+                                               np.array(measured[2], dtype=float),
                                                measured[3]))
         error = theta - result.equilibrium
         x = x0 + rho * phi

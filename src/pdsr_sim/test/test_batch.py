@@ -226,3 +226,37 @@ def test_sweep_refusals_on_the_command_line(tmp_path, capsys):
     assert "tsmc.k" in capsys.readouterr().err
     assert main([*base, "--batch", "2", "--keep-series", "5"]) == 2
     assert "--keep-series" in capsys.readouterr().err
+
+
+COMPILED_RELATIVE = 1e-12
+
+
+@pytest.mark.skipif(not kernels.numba_available(), reason="numba not installed")
+@pytest.mark.parametrize("scenario", ["variable_slope", "variable_slope_smc"])
+def test_compiled_batch_law_equals_the_scalar_runs(scenario):
+    """The closed loop with the compiled law (the default with numba) against pdsr_offline's
+    class-based controller, run by run (numba plant on both sides)."""
+    parameters = dict(_parameters(scenario), horizon=LONG_DURATION)
+    variants = batch.sample_variants(parameters, 3, seed=9)
+    result = batch.run_batch(parameters, variants, "numba", law="compiled")
+    assert result.metrics == batch.run_batch(parameters, variants, "numba").metrics  # default
+    for variant, got in zip(variants, result.metrics, strict=True):
+        expected = _scalar_metrics({**parameters, **variant})
+        for key, value in expected.items():
+            if value is None:
+                assert got[key] is None, key
+            else:
+                assert abs(got[key] - value) <= COMPILED_RELATIVE * abs(value), (
+                    key, value, got[key])
+
+
+def test_batch_law_falls_back_to_numpy_where_it_must():
+    parameters = _parameters("variable_slope_position_hold")
+    variants = batch.sample_variants(parameters, 2, seed=1)
+    held = batch.run_batch(parameters, variants, "numpy").metrics  # numpy law, position hold
+    for variant, got in zip(variants, held, strict=True):
+        _assert_metrics_equal(_scalar_metrics({**parameters, **variant}), got)
+    with pytest.raises(ValueError, match="position_hold"):
+        batch.run_batch(parameters, variants, "numpy", law="compiled")
+    with pytest.raises(ValueError, match="unknown batch law"):
+        batch.run_batch(parameters, variants, "numpy", law="fast")

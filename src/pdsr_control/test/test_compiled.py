@@ -1,0 +1,99 @@
+"""The compiled batch law follows the scalar controller sample by sample over a run."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from pdsr_control.controller_base import Measurement
+from pdsr_control.controllers import make_controller
+from pdsr_control.parameters import ControllerConfig
+from pdsr_control.position_hold import PositionHoldConfig
+from pdsr_control_test_plant import (
+    ReferencePlant,
+    ReferenceRobot,
+    paper_disturbance,
+    paper_variable_slope,
+)
+
+from pdsr_control import compiled
+
+RELATIVE = 1e-12
+DURATION = 1.5  # [s] through the reaching phase into the chattering regime
+COPIES = 3
+CONFIGS = {
+    "tsmc": ControllerConfig(),
+    "tsmc_boundary_layer": ControllerConfig(boundary_width=0.05),
+    "smc": ControllerConfig(controller="smc"),
+    "smc_boundary_layer": ControllerConfig(controller="smc", boundary_width=0.5),
+}
+FORMS = ["python"] + (["numba"] if compiled.available() else [])
+
+
+def scalar_run(config):
+    """The class-based controller in closed loop with the independent test plant; returns the
+    measurements it saw and its outputs (and its observer state after each sample)."""
+    controller = make_controller(config)
+    plant = ReferencePlant(ReferenceRobot(), paper_variable_slope, paper_disturbance,
+                           substeps=1)
+    measurements, outputs = [], []
+    for n in range(round(DURATION / config.control_period)):
+        t = n * config.control_period
+        phi, theta, phi_dot, theta_dot = plant.state
+        alpha, alpha_dot, alpha_ddot = paper_variable_slope(t)
+        m = Measurement(t, theta, theta_dot, alpha, alpha_dot, alpha_ddot, phi, phi_dot)
+        out = controller.update(m)
+        measurements.append(m)
+        outputs.append((out.torque, out.torque_unsaturated, out.equilibrium,
+                        getattr(controller, "observer_state", None)))
+        plant.step(out.torque)
+    return measurements, outputs
+
+
+def _close(a: float, b: float) -> bool:
+    return abs(a - b) <= RELATIVE * max(abs(b), 1.0)
+
+
+@pytest.mark.parametrize("form", FORMS)
+@pytest.mark.parametrize("name", list(CONFIGS))
+def test_compiled_law_equals_the_scalar_controller_over_a_run(name, form):
+    config = CONFIGS[name]
+    measurements, outputs = scalar_run(config)
+    law = compiled.CompiledController(config, COPIES, python=form == "python")
+    saturated = 0
+    for m, (torque, unsaturated, equilibrium, z_next) in zip(measurements, outputs,
+                                                             strict=True):
+        # the same measurement in every run: each copy must give the scalar result
+        got = law.update(Measurement(m.t, *(np.full(COPIES, v) for v in (
+            m.theta, m.theta_dot, m.alpha, m.alpha_dot, m.alpha_ddot, m.phi, m.phi_dot))))
+        for values, expected in ((got.torque, torque), (got.torque_unsaturated, unsaturated),
+                                 (got.equilibrium, equilibrium)):
+            assert all(_close(float(v), expected) for v in values), (m.t, values, expected)
+        if z_next is not None:
+            assert all(_close(float(v), z_next) for v in law._z), (m.t, law._z, z_next)
+        saturated += unsaturated != torque
+    # the run covers both the saturated and the unsaturated law (TSMC) or at least moves
+    assert len({o[0] for o in outputs}) > 100
+    if name == "tsmc":
+        assert 0 < saturated < len(outputs)
+
+
+def test_compiled_law_refuses_what_it_does_not_run():
+    config = dataclasses.replace(ControllerConfig(),
+                                 position_hold=PositionHoldConfig(enabled=True))
+    assert not compiled.supports(config) and compiled.supports(ControllerConfig())
+    with pytest.raises(ValueError, match="position_hold"):
+        compiled.CompiledController(config, 2, python=True)
+
+
+@pytest.mark.parametrize("form", FORMS)
+def test_compiled_law_refuses_a_slope_beyond_the_climb_limit(form):
+    law = compiled.CompiledController(ControllerConfig(), 2, python=form == "python")
+    limit = ControllerConfig().model.climb_limit
+    alpha = np.array([0.1, limit + 0.01])
+    with pytest.raises(ValueError, match="climb limit"):
+        law.update(Measurement(0.0, np.zeros(2), np.zeros(2), alpha))
+    assert math.isfinite(law.update(Measurement(0.0, np.zeros(2), np.zeros(2),
+                                                np.array([0.1, 0.2]))).torque[1])
