@@ -18,4 +18,5 @@ python benchmarks/offline_speed.py --repeats "$repeats"
 python benchmarks/recorder_rate.py --domain 38
 python benchmarks/lockstep_throughput.py --repeats "$repeats" --domain 30
 python benchmarks/realtime_1khz.py --seconds "$realtime_s" --domain 34
+python benchmarks/sensor_cost.py --repeats "$repeats" --domain 44
 echo "[bench] all done in $(( SECONDS - started )) s; JSON in results/"
