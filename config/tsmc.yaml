@@ -6,6 +6,10 @@
     controller: tsmc              # tsmc (paper) | smc (baseline); fixed at start
     control_rate_hz: 1000.0       # [Hz]; k * Ts >= 2 is unstable (model-notes item 8)
     gap_threshold: 10             # missing samples tolerated before an observer reset
+    discretization: explicit      # explicit (paper) | implicit (backward Euler of the sliding
+                                  # terms, docs/implicit-discretization.md); fixed at start
+    implicit.disturbance_prediction: true  # implicit TSMC: predict s with the drift and the
+                                  # one-step-delayed disturbance estimate (false: y = s_n)
 
     # The controller's own model of the robot (may differ from the plant's: model mismatch).
     model.shell_mass: 0.3         # m_s [kg]

@@ -109,7 +109,16 @@ fi
 build_stamp="$WS/install/.pdsr-source.sha256"
 src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' \
             | LC_ALL=C sort | xargs sha256sum | sha256sum | cut -d' ' -f1)-$want"
-if [[ "$(cat "$build_stamp" 2>/dev/null)" != "$src_hash" ]]; then
+# rosidl turns .msg files into .idl at CMake configure time: a changed message needs a
+# re-configure, or the generated Python classes keep the old fields.
+msgs_stamp="$WS/install/.pdsr-msgs.sha256"
+msgs_hash="$(cd "$ROOT" && find src -path '*/msg/*.msg' | LC_ALL=C sort | xargs sha256sum \
+             | sha256sum | cut -d' ' -f1)"
+configure=()
+if [[ -d "$WS/build" && "$(cat "$msgs_stamp" 2>/dev/null)" != "$msgs_hash" ]]; then
+    configure=(--cmake-force-configure)
+fi
+if [[ "$(cat "$build_stamp" 2>/dev/null)" != "$src_hash" || ${#configure[@]} -gt 0 ]]; then
     step "colcon build in ros2_ws/ (about 10 s)"
     mkdir -p "$WS/log"
     (
@@ -120,11 +129,12 @@ if [[ "$(cat "$build_stamp" 2>/dev/null)" != "$src_hash" ]]; then
             export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
         fi
         cd "$WS"
-        colcon --log-base log build --base-paths ../src --symlink-install \
+        colcon --log-base log build --base-paths ../src --symlink-install "${configure[@]}" \
             --event-handlers console_cohesion- status- \
             --cmake-args -DPython3_EXECUTABLE="$PY" -DBUILD_TESTING=OFF > "$WS/log/last_setup_build.txt" 2>&1 \
             || { tail -n 40 "$WS/log/last_setup_build.txt" >&2; exit 1; }
     ) || fail "colcon-build" "colcon build failed (full log: ros2_ws/log/last_setup_build.txt)"
     echo "$src_hash" > "$build_stamp"
+    echo "$msgs_hash" > "$msgs_stamp"
 fi
 step "ready: source scripts/env.sh"

@@ -87,6 +87,9 @@ def _sample_messages() -> list:
         input_gain=33.0,
         virtual_control=4.25,
         observer_reset=True,
+        sample_period=0.004,
+        disturbance_prediction=-2.75,
+        disturbance_prediction_valid=True,
     )
     controller.header.stamp = _stamp(3, 3)
     return [plant, slope, command, controller]
@@ -171,6 +174,9 @@ def test_message_fields_match_the_contract(message) -> None:
             "input_gain",
             "virtual_control",
             "observer_reset",
+            "sample_period",
+            "disturbance_prediction",
+            "disturbance_prediction_valid",
         ],
     }
     assert list(message.get_fields_and_field_types()) == contract[type(message).__name__]

@@ -145,8 +145,9 @@ def available() -> bool:
 
 def supports(config: Any) -> bool:
     """True if the compiled law runs ``config`` (a :class:`pdsr_control.parameters.
-    ControllerConfig`): no position hold."""
-    return not config.position_hold.enabled
+    ControllerConfig`): no position hold, the explicit discretization (the implicit one runs
+    in the numpy vector form)."""
+    return not config.position_hold.enabled and not config.discretization.implicit
 
 
 CompiledOutput = namedtuple("CompiledOutput", ("torque", "torque_unsaturated", "equilibrium"))

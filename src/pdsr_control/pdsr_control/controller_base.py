@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 from pdsr_control.position_hold import PositionHold, PositionHoldConfig
+from pdsr_control.sample_period import PeriodRule, SamplePeriod
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,6 +29,9 @@ class Measurement:
         alpha_ddot: [rad/s^2].
         phi: shell rotation relative to the plane [rad], > 0 rolls uphill.
         phi_dot: [rad/s].
+        applied_torque: the motor torque really applied over the period that ended at this
+            sample (``PlantState.applied_torque``) [N m]; NaN = not reported (the implicit
+            TSMC then predicts without the delayed disturbance estimate).
     """
 
     t: float
@@ -38,6 +42,7 @@ class Measurement:
     alpha_ddot: float = 0.0
     phi: float = 0.0
     phi_dot: float = 0.0
+    applied_torque: float = math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +68,13 @@ class ControlOutput:
         input_gain: controller model's ``g(theta)`` [rad/s^2 per N m].
         virtual_control: ``v_r`` [rad/s^2].
         observer_reset: true on the sample where the observer was (re)initialised.
+        sample_period: the period the law integrated with on this sample [s]
+            (``1 / control_rate_hz``, or from the stamps: :mod:`pdsr_control.sample_period`).
+        disturbance_prediction: implicit TSMC: the one-step-delayed estimate ``d_hat`` of the
+            lumped disturbance used in the prediction [rad/s^2]; 0 otherwise.
+        disturbance_prediction_valid: implicit TSMC with prediction: false on a sample where
+            ``d_hat`` was set to 0 (first sample, after a reset or a missed sample, or
+            ``applied_torque`` not reported); false for every other law.
     """
 
     torque: float
@@ -82,6 +94,42 @@ class ControlOutput:
     input_gain: float
     virtual_control: float
     observer_reset: bool
+    sample_period: float = math.nan
+    disturbance_prediction: float = 0.0
+    disturbance_prediction_valid: bool = False
+
+
+DISCRETIZATIONS = ("explicit", "implicit")
+"""``explicit``: the laws evaluated at the sample, explicit Euler (the paper as written);
+``implicit``: backward Euler of the set-valued and fractional terms (docs)."""
+
+
+@dataclass(frozen=True)
+class Discretization:
+    """How the sampled law is computed (parameters ``discretization``, ``implicit.*``).
+
+    Attributes:
+        method: ``"explicit"`` (default, the paper) or ``"implicit"``.
+        disturbance_prediction: implicit TSMC only: predict the observer variable with the
+            drift and the one-step-delayed disturbance estimate (true), or use ``y = s_n``.
+    """
+
+    method: str = "explicit"
+    disturbance_prediction: bool = True
+
+    def __post_init__(self) -> None:
+        if self.method not in DISCRETIZATIONS:
+            raise ValueError(
+                f"parameter 'discretization' = {self.method!r} is not one of {DISCRETIZATIONS}"
+            )
+        if not isinstance(self.disturbance_prediction, bool):
+            raise ValueError("parameter 'implicit.disturbance_prediction' must be a bool, got "
+                             f"{self.disturbance_prediction!r}")
+
+    @property
+    def implicit(self) -> bool:
+        """True for ``method == "implicit"``."""
+        return self.method == "implicit"
 
 
 @runtime_checkable
@@ -127,6 +175,7 @@ class SlidingModeController:
 
     Subclasses add their law in ``update`` and their own state in :meth:`reset` (calling
     ``super().reset()``); ``gains`` is the law's own validated gains dataclass.
+    ``discretization`` is fixed at construction.
     """
 
     def __init__(
@@ -137,10 +186,13 @@ class SlidingModeController:
         control_period: float,
         boundary_width: float = 0.0,
         position_hold: PositionHoldConfig | None = None,
+        discretization: Discretization | None = None,
     ) -> None:
         if not (math.isfinite(control_period) and control_period > 0.0):
             raise ValueError(f"control period must be > 0 s, got {control_period!r}")
         self._period = control_period
+        self.discretization = discretization or Discretization()
+        self._sample_period = SamplePeriod(PeriodRule(control_period))
         self._hold = PositionHold(position_hold or PositionHoldConfig(), control_period)
         self.configure(model, gains, limits, boundary_width, position_hold)
         self.reset()
@@ -156,6 +208,9 @@ class SlidingModeController:
         """Replace model, gains and limits at run time, keeping the law's state."""
         if not (math.isfinite(boundary_width) and boundary_width >= 0.0):
             raise ValueError(f"boundary_layer.width must be >= 0, got {boundary_width!r}")
+        if boundary_width > 0.0 and self.discretization.implicit:
+            raise ValueError("boundary_layer.width > 0 and discretization 'implicit' exclude "
+                             "each other (the implicit law replaces sign() by a projection)")
         self.model = model
         self.gains = gains
         self.limits = limits
@@ -164,5 +219,6 @@ class SlidingModeController:
             self._hold.configure(position_hold)
 
     def reset(self) -> None:
-        """Forget the position-hold state."""
+        """Forget the position-hold state and the stamps of the period estimate."""
         self._hold.reset()
+        self._sample_period.reset()

@@ -23,6 +23,7 @@ def make_controller(config: ControllerConfig) -> Controller:
             config.control_period,
             config.boundary_width,
             config.position_hold,
+            config.discretization,
         )
     if config.controller == "smc":
         return SmcController(
@@ -32,6 +33,7 @@ def make_controller(config: ControllerConfig) -> Controller:
             config.control_period,
             config.boundary_width,
             config.position_hold,
+            config.discretization,
         )
     raise ValueError(f"unknown controller {config.controller!r}")
 
@@ -39,13 +41,16 @@ def make_controller(config: ControllerConfig) -> Controller:
 def apply_config(controller: Controller, config: ControllerConfig) -> None:
     """Give a running controller new model, gains, limits and options; its state is kept.
 
-    ``config.controller`` and ``config.control_rate_hz`` must not differ from the ones the
-    controller was made with (make a new controller for that).
+    ``config.controller``, ``config.control_rate_hz`` and ``config.discretization`` must not
+    differ from the ones the controller was made with (make a new controller for that).
     """
     if config.controller != controller.name:
         raise ValueError(
             f"parameter 'controller' cannot change at run time ({controller.name!r} running)"
         )
+    if config.discretization != controller.discretization:  # type: ignore[attr-defined]
+        raise ValueError("parameters 'discretization' and 'implicit.disturbance_prediction' "
+                         "cannot change at run time")
     gains = config.tsmc if config.controller == "tsmc" else config.smc
     controller.configure(  # type: ignore[attr-defined]
         config.model, gains, config.limits, config.boundary_width, config.position_hold

@@ -16,7 +16,7 @@ from typing import Any
 
 from pdsr_common.parameter_spec import ParameterSpec, ParameterValue, resolve_parameters
 
-from pdsr_control.controller_base import OutputLimits
+from pdsr_control.controller_base import DISCRETIZATIONS, Discretization, OutputLimits
 from pdsr_control.controller_model import MODEL_FIELDS, ControllerModel
 from pdsr_control.position_hold import PositionHoldConfig
 from pdsr_control.smc import SmcGains
@@ -43,6 +43,8 @@ class ControllerConfig:
         position_hold: outer loop (``position_hold.*``), off by default.
         limits: output saturation (``output.torque_min/max``) [N m].
         gap_threshold: missing samples (seq) tolerated before an observer reset (node only).
+        discretization: ``discretization`` (explicit = the paper) and
+            ``implicit.disturbance_prediction``; fixed at start.
     """
 
     controller: str = "tsmc"
@@ -54,6 +56,7 @@ class ControllerConfig:
     position_hold: PositionHoldConfig = field(default_factory=PositionHoldConfig)
     limits: OutputLimits = field(default_factory=OutputLimits)
     gap_threshold: int = DEFAULT_GAP_THRESHOLD
+    discretization: Discretization = field(default_factory=Discretization)
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLER_CHOICES:
@@ -68,6 +71,9 @@ class ControllerConfig:
             )
         if self.gap_threshold < 0:
             raise ValueError(f"parameter 'gap_threshold' must be >= 0, got {self.gap_threshold}")
+        if self.boundary_width > 0.0 and self.discretization.implicit:
+            raise ValueError("parameter 'boundary_layer.width' must be 0 with discretization "
+                             "'implicit' (the implicit law replaces sign() by a projection)")
 
     @property
     def control_period(self) -> float:
@@ -102,6 +108,8 @@ _BINDINGS: dict[str, tuple[str | None, str]] = {
     "control_rate_hz": (None, "control_rate_hz"),
     "gap_threshold": (None, "gap_threshold"),
     "boundary_layer.width": (None, "boundary_width"),
+    "discretization": ("discretization", "method"),
+    "implicit.disturbance_prediction": ("discretization", "disturbance_prediction"),
     **{f"model.{name}": ("model", name) for name in MODEL_FIELDS},
     **{f"tsmc.{f.name}": ("tsmc", f.name) for f in fields(TsmcGains)},
     "smc.lambda": ("smc", "lambda_"),
@@ -123,6 +131,7 @@ def _build(values: Mapping[str, ParameterValue]) -> ControllerConfig:
         smc=SmcGains(**groups["smc"]),
         position_hold=PositionHoldConfig(**groups["position_hold"]),
         limits=OutputLimits(**groups["limits"]),
+        discretization=Discretization(**groups["discretization"]),
         **groups[None],
     )
 
@@ -132,6 +141,11 @@ _DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "control_rate_hz": ("control rate; the observer integrates with 1/control_rate_hz", "Hz"),
     "gap_threshold": ("missing samples tolerated before the observer is reset", "samples"),
     "boundary_layer.width": ("boundary layer of sign(): sat(x/width); 0 = off (paper)", ""),
+    "discretization": ("sampled law: 'explicit' (paper, explicit Euler) or 'implicit' "
+                       "(backward Euler of the sliding-mode terms)", ""),
+    "implicit.disturbance_prediction": ("implicit TSMC: predict the observer variable with the "
+                                        "drift and the one-step-delayed disturbance estimate "
+                                        "(false: y = s_n)", ""),
     "model.shell_mass": ("controller model: shell mass m_s", "kg"),
     "model.pendulum_mass": ("controller model: pendulum mass m_p", "kg"),
     "model.shell_radius": ("controller model: shell radius rho", "m"),
@@ -165,12 +179,15 @@ _DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "output.torque_max": ("controller output saturation, upper", "N m"),
 }
 
-_READ_ONLY = frozenset({"controller", "control_rate_hz"})
+_READ_ONLY = frozenset(
+    {"controller", "control_rate_hz", "discretization", "implicit.disturbance_prediction"}
+)
 _NON_NEGATIVE = frozenset(
     {"gap_threshold", "boundary_layer.width", "position_hold.kp", "position_hold.kd"}
 )
 _UNBOUNDED = frozenset(
-    {"controller", "position_hold.enabled", "output.torque_min", "output.torque_max"}
+    {"controller", "discretization", "implicit.disturbance_prediction", "position_hold.enabled",
+     "output.torque_min", "output.torque_max"}
 )
 
 
@@ -183,6 +200,8 @@ def _make_specs() -> tuple[ParameterSpec, ...]:
         kwargs: dict[str, Any] = {}
         if name == "controller":
             kwargs["choices"] = CONTROLLER_CHOICES
+        elif name == "discretization":
+            kwargs["choices"] = DISCRETIZATIONS
         elif name in _UNBOUNDED:
             pass
         elif name in _NON_NEGATIVE:

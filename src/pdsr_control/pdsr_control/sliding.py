@@ -7,6 +7,8 @@
 - :func:`switch`: ``sign(x)`` or, with a boundary layer, ``sat(x / width)``.
 - :func:`robust_inverse`: the singularity-robust inverse ``v = g (g^2 + tau)^-1 v_r``.
 - :func:`saturate`: clamp to ``[low, high]``.
+- :func:`implicit_step`: one backward-Euler step of ``x_dot = -a x - b sig(x)^p - c Sgn(x)``
+  (the implicit discretization of a sliding-mode term, docs/implicit-discretization.md).
 """
 
 from __future__ import annotations
@@ -106,3 +108,76 @@ def check_odd_ratio(name_p: str, p: int, name_q: str, q: int) -> float:
     if p >= q:
         raise ValueError(f"parameters '{name_p}' < '{name_q}' required, got {p}/{q}")
     return p / q
+
+
+IMPLICIT_MAX_ITERATIONS = 60
+"""Cap of the Newton iterations of :func:`implicit_root` (convergence takes < 10; the cap
+only guards against a non-finite input)."""
+IMPLICIT_RELATIVE_TOLERANCE = 4e-16
+"""Newton stops when its step is below this share of the root."""
+
+
+def implicit_root(rhs: float, linear: float, fractional: float, exponent: float) -> float:
+    """The root ``r >= 0`` of ``linear r + fractional r^exponent = rhs``.
+
+    ``linear > 0``, ``fractional >= 0``, ``0 < exponent < 1``; 0 for ``rhs <= 0``. The left
+    side is strictly increasing and concave in ``r``, so Newton started at a point left of the
+    root increases monotonically to it and cannot overshoot; the start
+    ``min(rhs / (2 linear), (rhs / (2 fractional))^(1/exponent))`` is left of the root (each
+    term is at most ``rhs / 2`` there). Iterates are clamped to ``rhs / linear`` (an upper
+    bound), so the result always lies in the bracket. A root below the smallest float is 0.
+    """
+    if not rhs > 0.0:
+        return 0.0
+    upper = rhs / linear
+    r = 0.5 * upper
+    if fractional > 0.0:
+        r = min(r, (0.5 * rhs / fractional) ** (1.0 / exponent))
+        if r == 0.0:  # the root is below the smallest float (rhs ~ 1e-300)
+            return 0.0
+    for _ in range(IMPLICIT_MAX_ITERATIONS):
+        power = r**exponent
+        residual = linear * r + fractional * power - rhs
+        slope = linear + fractional * exponent * power / r
+        step = residual / slope
+        new = r - step
+        if new > upper:
+            new = upper
+        if not new > r:  # converged: Newton from the left no longer moves right
+            break
+        converged = new - r <= IMPLICIT_RELATIVE_TOLERANCE * new
+        r = new
+        if converged:
+            break
+    return r
+
+
+def implicit_step(
+    y: float, period: float, linear: float, fractional: float, exponent: float,
+    switching: float,
+) -> tuple[float, float]:
+    """One backward-Euler step of ``x_dot = -a x - b sig(x)^p - c Sgn(x)`` from ``y``.
+
+    Solves the inclusion ``x = y - Ts (a x + b sig(x, p) + c Sgn(x))`` (unique solution):
+    ``x = 0`` when ``|y| <= Ts c`` (the multiplier of ``Sgn`` is then ``y / (Ts c)``), else
+    ``x = sign(y) r`` with ``(1 + Ts a) r + Ts b r^p = |y| - Ts c``.
+
+    Args:
+        y: the predicted value of the sliding variable (unit U).
+        period: ``Ts`` [s], > 0.
+        linear: ``a`` [1/s], >= 0.
+        fractional: ``b`` [U^(1-p)/s], >= 0.
+        exponent: ``p``, 0 < p < 1 (not used when ``fractional == 0``).
+        switching: ``c`` [U/s], >= 0.
+
+    Returns:
+        ``(x, (x - y) / Ts)``: the next value [U] and the term's value [U/s], an element of
+        ``-a x - b sig(x, p) - c Sgn(x)``; for ``a = b = 0`` it is ``-c sat(y / (Ts c))``.
+    """
+    band = period * switching
+    magnitude = abs(y)
+    if magnitude <= band:
+        return 0.0, -y / period
+    r = implicit_root(magnitude - band, 1.0 + period * linear, period * fractional, exponent)
+    x = r if y > 0.0 else -r
+    return x, (x - y) / period

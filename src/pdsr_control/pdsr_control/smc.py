@@ -13,6 +13,11 @@ no observer: the disturbance is rejected by the switching term only. With
 ``boundary_layer.width > 0``, ``sign(s)`` becomes ``sat(s / width)``. All quantities are
 evaluated at the sample, as in :mod:`pdsr_control.tsmc`; SMC has no internal state except
 the position-hold outer loop.
+
+``discretization: implicit`` (option): the switching term is evaluated at the next value of
+``s``, ``x = s_n - Ts K Sgn(x)`` (:func:`pdsr_control.sliding.implicit_step`), i.e.
+``-K Sgn(s)`` becomes ``-K sat(s_n / (Ts K))`` with ``Ts`` from
+:mod:`pdsr_control.sample_period`; no disturbance estimate, by design (it stays the baseline).
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from pdsr_control.controller_model import (
     equilibrium_reference,
     input_gain,
 )
-from pdsr_control.sliding import robust_inverse, saturate, switch
+from pdsr_control.sliding import implicit_step, robust_inverse, saturate, switch
 
 
 @dataclass(frozen=True)
@@ -90,10 +95,18 @@ class SmcController(SlidingModeController):
 
         f = drift(model, theta, theta_dot, measurement.alpha)
         g = input_gain(model, theta)
-        torque, torque_unsaturated, error, error_dot, surface, virtual_control = smc_law(
-            theta, theta_dot, reference, reference_dot, reference_ddot, f, g, gains.lambda_,
-            gains.switching_gain, gains.tau, self.boundary_width, self.limits.torque_min,
-            self.limits.torque_max)
+        if self.discretization.implicit:
+            period = self._sample_period.update(measurement.t)
+            torque, torque_unsaturated, error, error_dot, surface, virtual_control = (
+                smc_implicit_law(theta, theta_dot, reference, reference_dot, reference_ddot, f,
+                                 g, gains.lambda_, gains.switching_gain, gains.tau, period,
+                                 self.limits.torque_min, self.limits.torque_max))
+        else:
+            period = self._period
+            torque, torque_unsaturated, error, error_dot, surface, virtual_control = smc_law(
+                theta, theta_dot, reference, reference_dot, reference_ddot, f, g, gains.lambda_,
+                gains.switching_gain, gains.tau, self.boundary_width, self.limits.torque_min,
+                self.limits.torque_max)
         return ControlOutput(
             torque=torque,
             torque_unsaturated=torque_unsaturated,
@@ -112,6 +125,7 @@ class SmcController(SlidingModeController):
             input_gain=g,
             virtual_control=virtual_control,
             observer_reset=fresh,
+            sample_period=period,
         )
 
 
@@ -131,6 +145,20 @@ def smc_law(theta, theta_dot, reference, reference_dot, reference_ddot, f, g, la
         - lambda_ * error_dot
         - switching_gain * switch(surface, width)
     )
+    torque_unsaturated = robust_inverse(g, tau, virtual_control)
+    torque = saturate(torque_unsaturated, torque_min, torque_max)
+    return torque, torque_unsaturated, error, error_dot, surface, virtual_control
+
+
+def smc_implicit_law(theta, theta_dot, reference, reference_dot, reference_ddot, f, g, lambda_,
+                     switching_gain, tau, period, torque_min, torque_max):
+    """:func:`smc_law` with ``-K sign(s)`` replaced by its implicit step over ``period`` [s]
+    (``-K sat(s / (Ts K))``, module docstring); same inputs and outputs, no ``width``."""
+    error = theta - reference
+    error_dot = theta_dot - reference_dot
+    surface = error_dot + lambda_ * error
+    _, switching = implicit_step(surface, period, 0.0, 0.0, 0.5, switching_gain)
+    virtual_control = -f + reference_ddot - lambda_ * error_dot + switching
     torque_unsaturated = robust_inverse(g, tau, virtual_control)
     torque = saturate(torque_unsaturated, torque_min, torque_max)
     return torque, torque_unsaturated, error, error_dot, surface, virtual_control

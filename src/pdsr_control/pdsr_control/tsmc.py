@@ -31,6 +31,21 @@ Sampled-time interpretation (what this code computes at sample ``n``, period ``T
 Note (model-notes item 8): substituting ``v_r`` gives ``z_dot`` without the ``k s`` term, but
 ``u`` contains ``+k s``; in closed loop ``s_{n+1} ~ (1 - k Ts) s_n``, so the sampled loop is
 unstable for ``k Ts >= 2`` (500 Hz and slower at ``k = 1000``).
+
+``discretization: implicit`` (option; derivation in docs/implicit-discretization.md), at
+sample ``n`` with the period ``Ts`` of :mod:`pdsr_control.sample_period`::
+
+    d_hat  = (theta_dot_n - theta_dot_{n-1}) / Ts - f_{n-1} - g_{n-1} u_{n-1}
+             (u_{n-1} = Measurement.applied_torque of sample n; 0 on the first sample, after
+             a reset or a missed sample, and with implicit.disturbance_prediction false)
+    y      = s_n - Ts (f_n + d_hat)        (prediction; y = s_n without it)
+    C      = (x - y) / Ts,  x = y - Ts (k x + (gamma + |f|) Sgn(x) + eps sig(x, p0/q0))
+    D_hat  = C - f
+    R      = (x2 - s2) / Ts,  x2 = s2 - Ts (delta x2 + mu sig(x2, p2/q2))
+    v_r    = -f + y_d_ddot - alpha1 s1_dot - beta1 d/dt sig(s1, p1/q1) - D_hat + R
+    z_{n+1} = z_n + Ts (C + v_r)
+
+each inclusion solved by :func:`pdsr_control.sliding.implicit_step`.
 """
 
 from __future__ import annotations
@@ -53,6 +68,7 @@ from pdsr_control.controller_model import (
 from pdsr_control.position_hold import PositionHoldConfig
 from pdsr_control.sliding import (
     check_odd_ratio,
+    implicit_step,
     robust_inverse,
     saturate,
     sig,
@@ -136,8 +152,9 @@ class TsmcController(SlidingModeController):
         self._e2 = gains.p2 / gains.q2
 
     def reset(self) -> None:
-        """Forget the observer state and the position-hold state."""
+        """Forget the observer state, the previous sample and the position-hold state."""
         self._z: float | None = None
+        self._previous: tuple[float, float, float] | None = None  # theta_dot, f, g of n-1
         super().reset()
 
     @property
@@ -146,6 +163,8 @@ class TsmcController(SlidingModeController):
         return self._z
 
     def update(self, measurement: Measurement) -> ControlOutput:
+        if self.discretization.implicit:
+            return self._update_implicit(measurement)
         gains = self.gains
         model = self.model
         theta = measurement.theta
@@ -186,6 +205,83 @@ class TsmcController(SlidingModeController):
             input_gain=g,
             virtual_control=virtual_control,
             observer_reset=observer_reset,
+            sample_period=self._period,
+        )
+
+    def _update_implicit(self, measurement: Measurement) -> ControlOutput:
+        """The ``implicit`` law of the module docstring."""
+        gains = self.gains
+        model = self.model
+        theta = measurement.theta
+        theta_dot = measurement.theta_dot
+        theta_e, theta_e_dot, theta_e_ddot = equilibrium_reference(
+            model, measurement.alpha, measurement.alpha_dot, measurement.alpha_ddot
+        )
+        reference, reference_dot, reference_ddot = self._hold.shape(
+            measurement.phi, measurement.phi_dot, theta_e, theta_e_dot, theta_e_ddot
+        )
+        period = self._sample_period.update(measurement.t)
+        observer_reset = self._z is None
+        z = theta_dot if observer_reset else self._z
+
+        f = drift(model, theta, theta_dot, measurement.alpha)
+        g = input_gain(model, theta)
+        s = z - theta_dot
+
+        previous = self._previous
+        self._previous = (theta_dot, f, g)
+        predict = self.discretization.disturbance_prediction
+        if predict and previous is not None and self._sample_period.consecutive:
+            d_hat, valid = delayed_disturbance(
+                theta_dot, previous[0], previous[1], previous[2], measurement.applied_torque,
+                period,
+            )
+        else:
+            d_hat, valid = 0.0, False
+        y = s - period * (f + d_hat) if predict else s
+        _, correction = implicit_step(
+            y, period, gains.k, gains.epsilon, self._e0, gains.gamma + abs(f)
+        )
+        disturbance_estimate = correction - f
+
+        s1 = theta - reference
+        s1_dot = theta_dot - reference_dot
+        s2 = s1_dot + gains.alpha1 * s1 + gains.beta1 * sig(s1, self._e1) + s
+        _, reaching = implicit_step(s2, period, gains.delta, gains.mu, self._e2, 0.0)
+        virtual_control = (
+            -f
+            + reference_ddot
+            - gains.alpha1 * s1_dot
+            - gains.beta1 * sig_rate(s1, s1_dot, self._e1, gains.eta)
+            - disturbance_estimate
+            + reaching
+        )
+        torque_unsaturated = robust_inverse(g, gains.tau, virtual_control)
+        torque = saturate(torque_unsaturated, self.limits.torque_min, self.limits.torque_max)
+
+        self._z = z + period * (correction + virtual_control)
+
+        return ControlOutput(
+            torque=torque,
+            torque_unsaturated=torque_unsaturated,
+            equilibrium=theta_e,
+            reference=reference,
+            reference_dot=reference_dot,
+            reference_ddot=reference_ddot,
+            error=s1,
+            error_dot=s1_dot,
+            s1=s1,
+            s2=s2,
+            observer_z=z,
+            observer_s=s,
+            disturbance_estimate=disturbance_estimate,
+            drift=f,
+            input_gain=g,
+            virtual_control=virtual_control,
+            observer_reset=observer_reset,
+            sample_period=period,
+            disturbance_prediction=d_hat,
+            disturbance_prediction_valid=valid,
         )
 
 
@@ -224,3 +320,19 @@ def tsmc_law(z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g
     z_next = z + period * (observer_terms + virtual_control)
     return (torque, torque_unsaturated, z_next, s, s1, s1_dot, s2, disturbance_estimate,
             virtual_control)
+
+
+def delayed_disturbance(
+    theta_dot: float, previous_theta_dot: float, previous_drift: float, previous_gain: float,
+    applied_torque: float, period: float,
+) -> tuple[float, bool]:
+    """One-step-delayed estimate of the lumped disturbance on ``theta_ddot`` [rad/s^2].
+
+    ``d_hat = (theta_dot_n - theta_dot_{n-1}) / Ts - f_{n-1} - g_{n-1} u_{n-1}`` with
+    ``u_{n-1}`` the torque applied over ``[t_{n-1}, t_n]`` [N m]. Returns ``(d_hat, True)``,
+    or ``(0, False)`` when ``applied_torque`` is not finite (not reported).
+    """
+    if not math.isfinite(applied_torque):
+        return 0.0, False
+    return ((theta_dot - previous_theta_dot) / period - previous_drift
+            - previous_gain * applied_torque), True

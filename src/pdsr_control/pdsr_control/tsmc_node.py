@@ -108,7 +108,11 @@ class TsmcNode(Node):
             f"output limits [{self._config.limits.torque_min:g}, "
             f"{self._config.limits.torque_max:g}] N m, "
             f"position hold {'on' if self._config.position_hold.enabled else 'off'}, "
-            f"boundary layer {self._config.boundary_width:g}"
+            f"boundary layer {self._config.boundary_width:g}, "
+            f"{self._config.discretization.method} discretization"
+            + (f" (disturbance prediction "
+               f"{'on' if self._config.discretization.disturbance_prediction else 'off'})"
+               if self._config.discretization.implicit else "")
         )
 
     # -- parameters ----------------------------------------------------------------------------
@@ -172,7 +176,7 @@ class TsmcNode(Node):
             self._reject(seq, "non-finite values in plant_state")
             return
         measurement = Measurement(stamp_ns / NANOSECONDS, theta, theta_dot, alpha, alpha_dot,
-                                  alpha_ddot, phi, phi_dot)
+                                  alpha_ddot, phi, phi_dot, state.applied_torque)
         try:
             out = self._controller.update(measurement)
         except ValueError as error:  # slope beyond the model's climb limit
@@ -222,6 +226,9 @@ class TsmcNode(Node):
         internals.input_gain = out.input_gain
         internals.virtual_control = out.virtual_control
         internals.observer_reset = out.observer_reset
+        internals.sample_period = out.sample_period
+        internals.disturbance_prediction = out.disturbance_prediction
+        internals.disturbance_prediction_valid = out.disturbance_prediction_valid
         self._publish_internals(internals)
         self._last_answer = (command, internals)
 

@@ -1,12 +1,16 @@
 """Array forms of the control laws: the same source as the scalar controllers, over N runs.
 
 :class:`VectorTsmcController` and :class:`VectorSmcController` run the code objects of
-``TsmcController.update`` / ``SmcController.update`` (and of ``tsmc_law``/``smc_law``,
-``drift``, ``input_gain``, ``equilibrium_reference``, ``PositionHold.shape``) with their globals
-rebound to numpy equivalents of the scalar helpers: ``math.*`` -> numpy ufuncs,
-``sig``/``sig_rate``/``switch``/``saturate`` -> elementwise versions with the same arithmetic.
-Each measurement field may be an array over runs; the controller's model and gains are shared
-by all runs. The scalar path (the node's) is untouched and pays nothing for this.
+``TsmcController.update`` / ``SmcController.update`` (and of ``tsmc_law``/``smc_law``/
+``smc_implicit_law``, ``drift``, ``input_gain``, ``equilibrium_reference``,
+``PositionHold.shape``) with their globals rebound to numpy equivalents of the scalar helpers:
+``math.*`` -> numpy ufuncs, ``sig``/``sig_rate``/``switch``/``saturate``/``implicit_step``/
+``delayed_disturbance`` -> elementwise versions with the same arithmetic. Each measurement field
+may be an array over runs; the controller's model and gains are shared by all runs. The scalar
+path (the node's) is untouched and pays nothing for this.
+
+The implicit TSMC keeps this sample's ``theta_dot`` array for the next update: a caller must
+not modify a measurement's arrays in place afterwards (pass copies).
 
 numpy's ``sin``/``cos`` give the same bits as ``math``'s, but its ``power`` and ``arcsin`` may
 differ from libm's by one ulp, so a vector run equals the scalar run to rounding, not bit for
@@ -21,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pdsr_control import controller_model, position_hold, smc, tsmc
+from pdsr_control import controller_model, position_hold, sliding, smc, tsmc
 
 _NP_MATH = types.SimpleNamespace(sin=np.sin, cos=np.cos, asin=np.arcsin, sqrt=np.sqrt,
                                  degrees=np.degrees, isfinite=np.isfinite)
@@ -59,11 +63,63 @@ def saturate(value, low, high):
     return np.minimum(np.maximum(value, low), high)
 
 
+def implicit_root(rhs, linear, fractional, exponent):
+    """Elementwise :func:`pdsr_control.sliding.implicit_root` (same iteration; an element
+    stops where the scalar loop would stop, so each element takes the scalar path)."""
+    rhs = np.asarray(rhs, dtype=float)
+    positive = rhs > 0.0
+    safe_rhs = np.where(positive, rhs, 1.0)
+    linear = np.broadcast_to(linear, rhs.shape)
+    upper = safe_rhs / linear
+    r = 0.5 * upper
+    fractional = np.broadcast_to(np.asarray(fractional, dtype=float), rhs.shape)
+    has_fraction = fractional > 0.0
+    if np.any(has_fraction):
+        with np.errstate(divide="ignore"):
+            bound = (0.5 * safe_rhs / np.where(has_fraction, fractional, 1.0)) ** (1.0 / exponent)
+        r = np.where(has_fraction, np.minimum(r, bound), r)
+    positive &= r > 0.0  # a root below the smallest float is 0, as in the scalar form
+    r = np.where(positive, r, 1.0)
+    active = positive.copy()
+    for _ in range(sliding.IMPLICIT_MAX_ITERATIONS):
+        if not active.any():
+            break
+        power = r**exponent
+        residual = linear * r + fractional * power - safe_rhs
+        slope = linear + fractional * exponent * power / r
+        new = np.minimum(r - residual / slope, upper)
+        moves = active & (new > r)
+        converged = new - r <= sliding.IMPLICIT_RELATIVE_TOLERANCE * new
+        r = np.where(moves, new, r)
+        active = moves & ~converged
+    return np.where(positive, r, 0.0)
+
+
+def implicit_step(y, period, linear, fractional, exponent, switching):
+    """Elementwise :func:`pdsr_control.sliding.implicit_step`."""
+    y = np.asarray(y, dtype=float)
+    band = period * switching
+    magnitude = np.abs(y)
+    r = implicit_root(magnitude - band, 1.0 + period * linear, period * fractional, exponent)
+    x = np.where(magnitude <= band, 0.0, np.where(y > 0.0, r, -r))
+    return x, (x - y) / period
+
+
+def delayed_disturbance(theta_dot, previous_theta_dot, previous_drift, previous_gain,
+                        applied_torque, period):
+    """Elementwise :func:`pdsr_control.tsmc.delayed_disturbance` (validity per run)."""
+    reported = np.isfinite(applied_torque)
+    value = ((theta_dot - previous_theta_dot) / period - previous_drift
+             - previous_gain * np.where(reported, applied_torque, 0.0))
+    return np.where(reported, value, 0.0), reported
+
+
 def _any_below(value, limit) -> bool:
     return bool(np.any(value < limit))
 
 
-_HELPERS = {"sig": sig, "sig_rate": sig_rate, "switch": switch, "saturate": saturate}
+_HELPERS = {"sig": sig, "sig_rate": sig_rate, "switch": switch, "saturate": saturate,
+            "implicit_step": implicit_step, "delayed_disturbance": delayed_disturbance}
 _MODEL = {
     "drift": _rebind(controller_model.drift, math=_NP_MATH),
     "input_gain": _rebind(controller_model.input_gain, math=_NP_MATH),
@@ -73,7 +129,8 @@ _MODEL = {
 }
 _LAW = {**_HELPERS, **_MODEL,
         "tsmc_law": _rebind(tsmc.tsmc_law, **_HELPERS),
-        "smc_law": _rebind(smc.smc_law, **_HELPERS)}
+        "smc_law": _rebind(smc.smc_law, **_HELPERS),
+        "smc_implicit_law": _rebind(smc.smc_implicit_law, **_HELPERS)}
 
 
 class _VectorPositionHold(position_hold.PositionHold):
@@ -84,6 +141,7 @@ class VectorTsmcController(tsmc.TsmcController):
     """:class:`pdsr_control.tsmc.TsmcController` over arrays of runs (same update source)."""
 
     update = _rebind(tsmc.TsmcController.update, **_LAW)
+    _update_implicit = _rebind(tsmc.TsmcController._update_implicit, **_LAW)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
@@ -105,4 +163,4 @@ def make_vector_controller(config) -> tsmc.TsmcController | smc.SmcController:
     cls = {"tsmc": VectorTsmcController, "smc": VectorSmcController}[config.controller]
     gains = config.tsmc if config.controller == "tsmc" else config.smc
     return cls(config.model, gains, config.limits, config.control_period, config.boundary_width,
-               config.position_hold)
+               config.position_hold, config.discretization)

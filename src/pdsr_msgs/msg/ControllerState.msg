@@ -21,3 +21,7 @@ float64 drift                     # controller model's f(theta, theta_dot, alpha
 float64 input_gain                # controller model's g(theta) [rad/s^2 per N m]
 float64 virtual_control           # v_r [rad/s^2] (SMC: the commanded theta_ddot)
 bool observer_reset               # true on the sample where the observer was (re)initialised
+float64 sample_period             # period the law integrated with [s]: 1/control_rate_hz, or (implicit) from regular stamps
+float64 disturbance_prediction    # implicit TSMC: one-step-delayed lumped disturbance estimate d_hat [rad/s^2] (else 0)
+bool disturbance_prediction_valid # implicit TSMC with prediction: false where d_hat was set to 0 (first sample,
+                                  # after a reset or a missed sample, applied_torque not finite); false for other laws

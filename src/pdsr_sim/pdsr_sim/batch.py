@@ -334,6 +334,7 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     sensors = (SensorBank([p.sensor for p, _ in configs], samples=steps + 1)
                if any(p.sensor.enabled for p, _ in configs) else None)
     rk4, rk4_runs = forms["rk4"], forms["rk4_runs"]
+    applied = np.zeros(runs)  # the torque applied over the period that ended at sample n
     for n in range(steps + 1):
         t = n * period
         slope = profile(t)
@@ -341,12 +342,14 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
             measured = (theta, theta_dot, phi, phi_dot)
         else:
             measured = sensors.read(theta, theta_dot, phi, phi_dot)
-        # phi is copied: the integrators update the state arrays in place, and the position
-        # hold keeps the first sample's phi as its reference
-        result = controller.update(Measurement(t, measured[0], measured[1], slope.alpha,
+        # phi and theta_dot are copied: the integrators update the state arrays in place, the
+        # position hold keeps the first sample's phi as its reference and the implicit TSMC
+        # keeps this sample's theta_dot for the next one
+        result = controller.update(Measurement(t, measured[0],
+                                               np.array(measured[1], dtype=float), slope.alpha,
                                                slope.alpha_dot, slope.alpha_ddot,
                                                np.array(measured[2], dtype=float),
-                                               measured[3]))
+                                               measured[3], applied))
         error = theta - result.equilibrium
         x = x0 + rho * phi
         accumulator.add_sample(t, error, result.torque, result.torque_unsaturated, x)
@@ -357,6 +360,7 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
             break
         command = np.where(np.abs(result.torque) <= bound, result.torque, safe)
         torque = np.minimum(np.maximum(command, limits.torque_min), limits.torque_max)
+        applied = torque
         alpha = slope.alpha * ones
         alpha_dot = slope.alpha_dot * ones
         alpha_ddot = slope.alpha_ddot * ones

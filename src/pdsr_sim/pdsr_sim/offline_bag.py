@@ -96,7 +96,9 @@ class OfflineBag:
             observer_z=out.observer_z, observer_s=out.observer_s,
             disturbance_estimate=out.disturbance_estimate, drift=out.drift,
             input_gain=out.input_gain, virtual_control=out.virtual_control,
-            observer_reset=out.observer_reset))
+            observer_reset=out.observer_reset, sample_period=out.sample_period,
+            disturbance_prediction=out.disturbance_prediction,
+            disturbance_prediction_valid=out.disturbance_prediction_valid))
 
     def close(self) -> None:
         self._writer.close()

@@ -44,7 +44,8 @@ def _assert_metrics_equal(expected: dict, got: dict) -> None:
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize("scenario", ["variable_slope", "variable_slope_smc"])
+@pytest.mark.parametrize("scenario", ["variable_slope", "variable_slope_smc",
+                                      "variable_slope_implicit", "variable_slope_smc_implicit"])
 def test_batch_of_identical_runs_equals_scalar_runs(backend, scenario):
     parameters = _parameters(scenario)
     variants = batch.sample_variants(parameters, 3, seed=1, mass_spread=0.0,
@@ -56,8 +57,9 @@ def test_batch_of_identical_runs_equals_scalar_runs(backend, scenario):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_each_perturbed_run_equals_its_scalar_run(backend):
-    parameters = _parameters()
+@pytest.mark.parametrize("scenario", ["variable_slope", "variable_slope_implicit_250hz"])
+def test_each_perturbed_run_equals_its_scalar_run(backend, scenario):
+    parameters = _parameters(scenario)
     variants = batch.sample_variants(parameters, 3, seed=5)
     metrics = batch.run_batch(parameters, variants, backend).metrics
     for variant, got in zip(variants, metrics, strict=True):

@@ -1,0 +1,243 @@
+"""discretization: implicit: hand-computed samples of the TSMC and SMC, stability at 100 Hz."""
+
+import math
+
+import pytest
+from pdsr_control.controller_base import Discretization, Measurement, OutputLimits
+from pdsr_control.controller_model import ControllerModel, drift, equilibrium_angle, input_gain
+from pdsr_control.controllers import make_controller, update_parameters
+from pdsr_control.parameters import ControllerConfig
+from pdsr_control.smc import SmcController, SmcGains
+from pdsr_control.tsmc import TsmcController, TsmcGains, delayed_disturbance
+
+MODEL = ControllerModel()
+ALPHA = math.pi / 8
+THETA_E = equilibrium_angle(MODEL, ALPHA)
+IMPLICIT = Discretization("implicit")
+WIDE = OutputLimits(-1e6, 1e6)
+
+
+def test_tsmc_first_two_samples_hand_computed():
+    controller = TsmcController(MODEL, TsmcGains(), OutputLimits(), 1e-3,
+                                discretization=IMPLICIT)
+    theta = THETA_E + 1e-3
+    f0 = drift(MODEL, theta, 0.0, ALPHA)
+    g0 = input_gain(MODEL, theta)
+    assert f0 == pytest.approx(-105.359494, rel=1e-8)  # the model at theta_e + 1 mrad
+    assert g0 == pytest.approx(139.805150, rel=1e-8)
+
+    first = controller.update(Measurement(0.0, theta, 0.0, ALPHA, applied_torque=0.0))
+    # z0 = theta_dot0 = 0 -> s = 0; no previous sample -> d_hat = 0 (and said so).
+    assert first.observer_reset is True
+    assert first.disturbance_prediction == 0.0
+    assert first.disturbance_prediction_valid is False
+    assert first.sample_period == 1e-3
+    # y = s - Ts (f0 + 0) = 0.1053595; band Ts (gamma + |f0|) = 0.1153595 > |y| -> x = 0,
+    # the correction is -y / Ts = f0 and D_hat = C - f0 = 0 (the explicit law gives -f0).
+    assert first.disturbance_estimate == pytest.approx(0.0, abs=1e-9)
+    # s2 = 100 * 1e-3 + 0.7 * (1e-3)^0.6 = 0.1110943 (as the explicit law)
+    assert first.s2 == pytest.approx(0.11109425, rel=1e-7)
+    # reaching: 1.1 r + 6e-4 r^0.6 = 0.11109425; r^0.6(0.10085706) = 0.25247814,
+    # r = (0.11109425 - 1.5148688e-4) / 1.1 = 0.10085706 -> R = (r - s2) / Ts = -10.237193
+    # v_r = -f0 + R = 105.359494 - 10.237193 = 95.122301
+    assert first.virtual_control == pytest.approx(95.122301, rel=1e-6)
+    # z1 = z0 + Ts (C + v_r) = 1e-3 (-105.359494 + 95.122301) = -0.010237193
+    assert controller.observer_state == pytest.approx(-0.010237193, rel=1e-6)
+
+    # Second sample: theta_dot = 0.2 rad/s, 0.5 N m applied over the first period.
+    second = controller.update(Measurement(1e-3, theta, 0.2, ALPHA, applied_torque=0.5))
+    f1 = drift(MODEL, theta, 0.2, ALPHA)
+    assert f1 == pytest.approx(-105.383336, rel=1e-8)
+    # d_hat = (0.2 - 0) / 1e-3 - f0 - g0 * 0.5 = 200 + 105.359494 - 69.902575 = 235.456919
+    assert second.disturbance_prediction_valid is True
+    assert second.disturbance_prediction == pytest.approx(235.456919, rel=1e-8)
+    # s = z1 - theta_dot = -0.010237193 - 0.2 = -0.210237193 (!= 0: the switching terms act)
+    assert second.observer_s == pytest.approx(-0.210237193, rel=1e-8)
+    # y = s - Ts (f1 + d_hat) = -0.210237193 - 1e-3 (-105.383336 + 235.456919) = -0.340310776
+    # band = Ts (10 + 105.383336) = 0.115383336 < |y| -> x = -r,
+    # (1 + 1000 Ts) r + 0.8 Ts r^(7/9) = 0.340310776 - 0.115383336 = 0.224927441:
+    # r^(7/9)(0.11239065) = 0.18267496 -> r = (0.224927441 - 1.4613997e-4) / 2 = 0.11239065
+    # C = (x - y) / Ts = (-0.11239065 + 0.340310776) / 1e-3 = 227.920126
+    # D_hat = C - f1 = 227.920126 + 105.383336 = 333.303462
+    assert second.disturbance_estimate == pytest.approx(333.303462, rel=1e-7)
+    # s2 = 0.2 + 0.1 + 0.7 * 0.0158489 - 0.210237193 = 0.10085706
+    assert second.s2 == pytest.approx(0.10085706, rel=1e-7)
+    # reaching: 1.1 r + 6e-4 r^0.6 = 0.10085706, r^0.6(0.09155829) = 0.23824215,
+    # r = (0.10085706 - 1.4294529e-4) / 1.1 = 0.09155829 -> R = -9.298774
+    # d/dt sig(s1) = 0.6 (1e-3)^-0.4 * 0.2 = 1.9018718
+    # v_r = -f1 - 100 * 0.2 - 0.7 * 1.9018718 - D_hat + R
+    #     = 105.383336 - 20 - 1.331310 - 333.303462 - 9.298774 = -258.550210
+    assert second.virtual_control == pytest.approx(-258.550210, rel=1e-7)
+    # u = g v_r / (g^2 + tau) = 139.805150 * -258.550210 / 19545.4799 = -1.849360 -> limit -1
+    assert second.torque_unsaturated == pytest.approx(-1.849360, rel=1e-6)
+    assert second.torque == -1.0
+    # z2 = z1 + Ts (C + v_r) = -0.010237193 + 1e-3 (227.920126 - 258.550210) = -0.040867277
+    assert controller.observer_state == pytest.approx(-0.040867277, rel=1e-7)
+
+
+def test_tsmc_without_prediction_uses_y_equal_s():
+    controller = TsmcController(MODEL, TsmcGains(), OutputLimits(), 1e-3,
+                                discretization=Discretization("implicit", False))
+    theta = THETA_E + 1e-3
+    first = controller.update(Measurement(0.0, theta, 0.0, ALPHA, applied_torque=0.0))
+    # y = s = 0 -> x = 0, C = 0, D_hat = -f0 (as the explicit law on its first sample)
+    assert first.disturbance_estimate == pytest.approx(105.359494, rel=1e-8)
+    # v_r = -f0 - D_hat + R = R = -10.237193
+    assert first.virtual_control == pytest.approx(-10.237193, rel=1e-6)
+    second = controller.update(Measurement(1e-3, theta, 0.2, ALPHA, applied_torque=0.5))
+    assert second.disturbance_prediction == 0.0
+    assert second.disturbance_prediction_valid is False
+    # z1 = Ts v_r = -0.010237193; s = z1 - 0.2 = -0.210237193 = y; band 0.115383336 ->
+    # 2 r + 8e-4 r^(7/9) = 0.094853857, r^(7/9)(0.0473896) = 0.0933202 -> r = 0.04738960
+    # C = (-0.04738960 + 0.210237193) / 1e-3 = 162.847592, D_hat = C - f1 = 268.230928
+    assert second.disturbance_estimate == pytest.approx(268.230928, rel=1e-7)
+
+
+def test_prediction_is_dropped_after_a_missed_sample_and_a_reset():
+    controller = TsmcController(MODEL, TsmcGains(), WIDE, 1e-3, discretization=IMPLICIT)
+    theta = THETA_E
+    for n in range(3):
+        out = controller.update(Measurement(n * 1e-3, theta, 0.0, ALPHA, applied_torque=0.7))
+    assert out.disturbance_prediction_valid is True
+    skipped = controller.update(Measurement(4e-3, theta, 0.0, ALPHA, applied_torque=0.7))
+    assert skipped.disturbance_prediction_valid is False  # sample 3 missing: step 2 Ts
+    assert skipped.disturbance_prediction == 0.0
+    unknown = controller.update(Measurement(5e-3, theta, 0.0, ALPHA))  # applied_torque nan
+    assert unknown.disturbance_prediction_valid is False
+    controller.reset()
+    after = controller.update(Measurement(6e-3, theta, 0.0, ALPHA, applied_torque=0.7))
+    assert after.observer_reset is True and after.disturbance_prediction_valid is False
+
+
+def test_delayed_disturbance_is_the_velocity_balance():
+    # theta_dot rose by 0.01 rad/s in 1 ms: 10 rad/s^2 observed; f = -100, g = 150,
+    # u = 0.6 N m explain -100 + 90 = -10, so d_hat = 10 - (-10) = 20.
+    assert delayed_disturbance(0.01, 0.0, -100.0, 150.0, 0.6, 1e-3)[0] == pytest.approx(20.0)
+
+
+def test_smc_implicit_is_the_projection():
+    controller = SmcController(MODEL, SmcGains(), WIDE, 1e-3, discretization=IMPLICIT)
+    f = drift(MODEL, THETA_E + 5e-4, 0.0, ALPHA)
+    out = controller.update(Measurement(0.0, THETA_E + 5e-4, 0.0, ALPHA))
+    # s = lambda e = 10 * 5e-4 = 5e-3 < Ts K = 1e-2 -> x = 0, term = -s / Ts = -5 (= -K/2)
+    assert out.s2 == pytest.approx(5e-3, rel=1e-9)
+    assert out.virtual_control == pytest.approx(-f - 5.0, rel=1e-9)
+    out = controller.update(Measurement(1e-3, THETA_E + 2e-3, 0.0, ALPHA))
+    # s = 0.02 > Ts K: x = 0.01, term = (0.01 - 0.02) / Ts = -10 = -K
+    f = drift(MODEL, THETA_E + 2e-3, 0.0, ALPHA)
+    assert out.virtual_control == pytest.approx(-f - 10.0, rel=1e-9)
+    assert out.disturbance_estimate == 0.0  # no estimate, by design
+
+
+def test_explicit_ignores_applied_torque_bit_for_bit():
+    outputs = []
+    for applied in (math.nan, 0.3):
+        controller = make_controller(ControllerConfig())
+        outputs.append([controller.update(Measurement(n * 1e-3, THETA_E + 1e-3, 0.01 * n, ALPHA,
+                                                      applied_torque=applied))
+                        for n in range(5)])
+    assert outputs[0] == outputs[1]
+
+
+def test_parameters_select_and_validate_the_discretization():
+    config = ControllerConfig.from_parameters({"discretization": "implicit",
+                                               "implicit.disturbance_prediction": False})
+    controller = make_controller(config)
+    assert controller.discretization == Discretization("implicit", False)
+    assert ControllerConfig().discretization.method == "explicit"  # the default: the paper
+    with pytest.raises(ValueError, match="discretization"):
+        ControllerConfig.from_parameters({"discretization": "trapezoidal"})
+    with pytest.raises(ValueError, match=r"boundary_layer\.width"):
+        ControllerConfig.from_parameters({"discretization": "implicit",
+                                          "boundary_layer.width": 0.01})
+    with pytest.raises(ValueError, match="run time"):
+        update_parameters(controller, config, {"discretization": "explicit"})
+
+
+def closed_loop(controller, period, duration, disturbance=5.0, alpha=ALPHA, theta0=0.0):
+    """theta_ddot = f + g u + d with the controller's own f, g (RK4, u held per period);
+    the measurement reports the torque applied over the previous period."""
+    theta, theta_dot, applied = theta0, 0.0, 0.0
+    errors = []
+    steps = 8
+    h = period / steps
+    for n in range(round(duration / period)):
+        if not (abs(theta) < 10.0 and abs(theta_dot) < 1e4):
+            errors.append(math.inf)
+            break
+        out = controller.update(Measurement(n * period, theta, theta_dot, alpha,
+                                            applied_torque=applied))
+        errors.append(theta - out.equilibrium)
+        u = applied = out.torque
+
+        def acc(th, thd, u=u):
+            return drift(MODEL, th, thd, alpha) + input_gain(MODEL, th) * u + disturbance
+
+        for _ in range(steps):
+            k1 = (theta_dot, acc(theta, theta_dot))
+            k2 = (theta_dot + h / 2 * k1[1], acc(theta + h / 2 * k1[0], theta_dot + h / 2 * k1[1]))
+            k3 = (theta_dot + h / 2 * k2[1], acc(theta + h / 2 * k2[0], theta_dot + h / 2 * k2[1]))
+            k4 = (theta_dot + h * k3[1], acc(theta + h * k3[0], theta_dot + h * k3[1]))
+            theta += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            theta_dot += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    return errors
+
+
+@pytest.mark.parametrize(("rate_hz", "bound"), [(250.0, 1e-7), (100.0, 1e-4)])
+def test_implicit_tsmc_is_stable_where_the_explicit_one_is_not(rate_hz, bound):
+    period = 1.0 / rate_hz
+    implicit = TsmcController(MODEL, TsmcGains(), OutputLimits(), period,
+                              discretization=IMPLICIT)
+    errors = closed_loop(implicit, period, 3.0, theta0=THETA_E + 0.05)
+    late = [abs(e) for e in errors[round(2.0 / period):]]
+    assert len(errors) == round(3.0 / period)
+    # A constant disturbance is estimated one period late exactly; what is left at 100 Hz is
+    # the explicit (sampled) s1 terms of the law at alpha1 Ts = 1.
+    assert max(late) < bound
+    explicit = TsmcController(MODEL, TsmcGains(), OutputLimits(), period)
+    errors = closed_loop(explicit, period, 3.0, theta0=THETA_E + 0.05)
+    # k Ts >= 2: the explicit observer is unstable; only the saturation bounds the error
+    assert max(abs(e) for e in errors[round(2.0 / period):]) > 1e-3
+
+
+def test_implicit_smc_is_stable_at_100_hz():
+    period = 0.01
+    controller = SmcController(MODEL, SmcGains(), OutputLimits(), period,
+                               discretization=IMPLICIT)
+    errors = closed_loop(controller, period, 5.0, theta0=THETA_E + 0.05)
+    # no disturbance estimate: the projection of K sign(s) leaves s ~ Ts d, e ~ Ts d / lambda
+    late = [abs(e) for e in errors[round(3.0 / period):]]
+    assert max(late) < 5.0 * period / SmcGains().lambda_
+
+
+@pytest.mark.parametrize("controller_name", ["tsmc", "smc"])
+@pytest.mark.parametrize("prediction", [True, False])
+def test_vector_law_equals_the_scalar_law_run_by_run(controller_name, prediction):
+    np = pytest.importorskip("numpy")
+    from pdsr_control.vector import make_vector_controller
+
+    config = ControllerConfig.from_parameters({
+        "controller": controller_name, "discretization": "implicit",
+        "implicit.disturbance_prediction": prediction, "control_rate_hz": 250.0})
+    runs, samples = 4, 60
+    rng = np.random.default_rng(7)
+    theta = THETA_E + np.cumsum(rng.normal(0.0, 2e-3, (samples, runs)), axis=0)
+    theta_dot = rng.normal(0.0, 0.3, (samples, runs))
+    applied = rng.uniform(-1.0, 1.5, (samples, runs))
+    alpha = ALPHA + 0.01 * np.arange(runs)  # a different slope per run
+    vector_controller = make_vector_controller(config)
+    scalar_controllers = [make_controller(config) for _ in range(runs)]
+    for n in range(samples):
+        t = n * config.control_period
+        got = vector_controller.update(Measurement(t, theta[n], theta_dot[n], alpha,
+                                                   applied_torque=applied[n]))
+        for i, scalar in enumerate(scalar_controllers):
+            expected = scalar.update(Measurement(t, float(theta[n, i]), float(theta_dot[n, i]),
+                                                 float(alpha[i]),
+                                                 applied_torque=float(applied[n, i])))
+            for name in ("torque_unsaturated", "s2", "observer_s", "disturbance_estimate",
+                         "disturbance_prediction", "virtual_control"):
+                value = np.broadcast_to(getattr(got, name), (runs,))[i]
+                assert value == pytest.approx(getattr(expected, name), rel=1e-9, abs=1e-9), name
+            valid = np.broadcast_to(got.disturbance_prediction_valid, (runs,))[i]
+            assert bool(valid) == expected.disturbance_prediction_valid

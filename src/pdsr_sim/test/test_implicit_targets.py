@@ -1,0 +1,62 @@
+"""Issue targets of the implicit TSMC on the offline runner (full model, paper disturbance).
+
+Over 4 s instead of the targets' 80 s, so the suite stays fast; the 80 s figures are in
+docs/paper-reproduction.md (scripts/ablation.py). Each target below also fails for the
+explicit (paper) discretization, which is checked too, so the tests can fail.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pdsr_sim.config_files import load_parameter_files
+from pdsr_sim.offline import parameter_files, resolve_scenario, run
+
+pytest.importorskip("pdsr_control")
+from pdsr_control.metrics import compute_metrics
+
+CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
+DURATION_S = 4.0
+TRANSIENT_S = 0.2
+"""The saturated samples must all lie in the start transient (target settling <= 0.2 s)."""
+
+
+def metrics_of(scenario: str, **overrides) -> tuple[dict, dict]:
+    files = parameter_files(CONFIG_DIR, resolve_scenario(scenario, CONFIG_DIR), [])
+    parameters = {**load_parameter_files(files), "horizon": DURATION_S, **overrides}
+    series = run(parameters)
+    metrics = compute_metrics(series["t"], series["error"], series["torque"],
+                              series["torque_unsaturated"], series["x"], None, -1.0, 1.5)
+    return metrics, series
+
+
+def saturated_after(series: dict, t0: float) -> int:
+    t = np.asarray(series["t"])
+    torque = np.asarray(series["torque"])
+    raw = np.asarray(series["torque_unsaturated"])
+    return int(np.count_nonzero((torque != raw)[t > t0]))
+
+
+@pytest.mark.parametrize("scenario", ["variable_slope_implicit", "variable_slope_implicit_250hz"])
+def test_implicit_tsmc_meets_the_targets(scenario):
+    metrics, series = metrics_of(scenario)
+    assert metrics["rms_error_after_1s"] <= 1e-6
+    assert metrics["settling_time_1e-3"] <= TRANSIENT_S
+    assert metrics["control_variation_rate_after_2s"] <= 1.0
+    assert saturated_after(series, TRANSIENT_S) == 0
+
+
+def test_implicit_tsmc_at_100_hz_does_not_diverge():
+    metrics, _ = metrics_of("variable_slope_implicit", control_rate_hz=100.0,
+                            **{"plant.substeps": 100})
+    assert metrics["rms_error_after_1s"] <= 1e-4
+    assert metrics["max_abs_error_after_2s"] <= 1e-3
+
+
+def test_the_explicit_tsmc_misses_the_same_targets():
+    metrics, series = metrics_of("variable_slope")
+    assert metrics["rms_error_after_1s"] > 1e-4  # the O(Ts) bias of the observer
+    assert metrics["control_variation_rate_after_2s"] > 100.0  # bang-bang
+    assert saturated_after(series, TRANSIENT_S) > 0.2 * len(series["t"])
