@@ -1,0 +1,212 @@
+#!/usr/bin/env python3
+"""The discretization ablation: explicit / implicit without / with the disturbance prediction.
+
+    scripts/ablation.py [--duration S] [--rates 1000 500 250 100] [--jobs N] [--no-noise]
+                        [--out DIR]                         (default: 80 s, runs/ablation)
+
+Runs ``pdsr_offline``'s closed loop (full model, paper disturbance, saturation [-1, 1.5] N m,
+variable slope) for every combination of controller (TSMC: explicit, implicit with
+``y = s_n``, implicit with the prediction; SMC: explicit, implicit), control rate (the plant
+keeps its 1e-4 s RK4 step) and sensor (perfect; theta noise 2e-4 rad and theta_dot noise
+5e-3 rad/s, seed 1). Writes ``DIR/ablation.json`` (every run's metrics), ``DIR/ablation.md``
+(the table of docs/paper-reproduction.md) and ``DIR/figures/*.png`` (error, control input,
+0.2 s zoom of the control input). Needs ``source scripts/env.sh``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG_DIR = ROOT / "config"
+PLANT_STEP_S = 1e-4
+"""RK4 step of the plant at every control rate [s] (substeps = 1 / (rate * step))."""
+NOISE = {"sensor.seed": 1, "sensor.theta_noise_std": 2e-4, "sensor.theta_dot_noise_std": 5e-3}
+"""The issue's sensor noise: theta [rad], theta_dot [rad/s] (standard deviations)."""
+DIVERGED_RAD = 0.1
+"""A run whose |e| exceeds this after 2 s counts as diverged."""
+ZOOM_START_S, ZOOM_SPAN_S = 40.0, 0.2
+FIGURE_DPI = 70
+TITLES = {"error": "tracking error |e|", "control": "control input",
+          "control_zoom": f"control input, {ZOOM_SPAN_S:g} s zoom at t = {ZOOM_START_S:g} s"}
+VARIANTS = {
+    # name: (scenario, parameters)
+    "TSMC explicit": ("variable_slope", {"discretization": "explicit"}),
+    "TSMC implicit, y = s_n": ("variable_slope", {"discretization": "implicit",
+                                                  "implicit.disturbance_prediction": False}),
+    "TSMC implicit + prediction": ("variable_slope", {"discretization": "implicit",
+                                                      "implicit.disturbance_prediction": True}),
+    "SMC explicit": ("variable_slope_smc", {"discretization": "explicit"}),
+    "SMC implicit": ("variable_slope_smc", {"discretization": "implicit"}),
+}
+METRICS = ("rms_error_after_1s", "max_abs_error_after_2s", "control_variation_rate_after_2s",
+           "saturated_fraction", "settling_time_1e-3")
+
+
+def case_parameters(variant: str, rate_hz: float, noisy: bool, duration: float) -> dict:
+    """The merged parameters of one run (the scenario's files, then the overrides)."""
+    from pdsr_sim.config_files import load_parameter_files
+    from pdsr_sim.offline import parameter_files, resolve_scenario
+
+    scenario, overrides = VARIANTS[variant]
+    files = parameter_files(CONFIG_DIR, resolve_scenario(scenario, CONFIG_DIR), [])
+    parameters = load_parameter_files(files)
+    parameters.update(overrides)
+    parameters.update({"control_rate_hz": rate_hz, "horizon": duration,
+                       "plant.substeps": round(1.0 / (rate_hz * PLANT_STEP_S))})
+    if noisy:
+        parameters.update(NOISE)
+    return parameters
+
+
+def run_case(case: tuple[str, float, bool, float]) -> dict:
+    """Metrics (and a thinned trace for the figures) of one run."""
+    from pdsr_control.metrics import compute_metrics
+    from pdsr_sim.offline import run
+
+    variant, rate_hz, noisy, duration = case
+    series = run(case_parameters(variant, rate_hz, noisy, duration))
+    t = np.asarray(series["t"])
+    error = np.asarray(series["error"])
+    torque = np.asarray(series["torque"])
+    metrics = compute_metrics(t, error, torque, np.asarray(series["torque_unsaturated"]),
+                              np.asarray(series["x"]), None, -1.0, 1.5)
+    late = np.abs(error[t >= 2.0])
+    metrics["diverged"] = bool(late.size and (not np.all(np.isfinite(late))
+                                              or late.max() > DIVERGED_RAD))
+    stride = max(1, round(rate_hz / 100.0))  # 100 points per second for the full-run plots
+    zoom_start = min(ZOOM_START_S, duration / 2)
+    zoom = (t >= zoom_start) & (t <= zoom_start + ZOOM_SPAN_S)
+    trace = {"t": t[::stride].tolist(), "error": error[::stride].tolist(),
+             "torque": torque[::stride].tolist(), "zoom_t": t[zoom].tolist(),
+             "zoom_torque": torque[zoom].tolist()}
+    return {"variant": variant, "rate_hz": rate_hz, "noisy": noisy, "metrics": metrics,
+            "trace": trace}
+
+
+def fmt(value: float | None, key: str) -> str:
+    if value is None:
+        return "-"
+    if key == "saturated_fraction":
+        return f"{100 * value:.1f} %"
+    if key.startswith("settling"):
+        return f"{value:.3g}"
+    return f"{value:.2g}"
+
+
+def markdown(results: list[dict]) -> str:
+    lines = ["| sensor | rate [Hz] | law | rms e after 1 s [rad] | max abs e after 2 s [rad] | "
+             "TV/s after 2 s [N m/s] | saturated | settling 1e-3 [s] |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in results:
+        m = r["metrics"]
+        cells = [fmt(m[key], key) for key in METRICS]
+        if m["diverged"]:
+            cells[0] += " (diverged)"
+        lines.append(f"| {'noise' if r['noisy'] else 'perfect'} | {r['rate_hz']:g} | "
+                     f"{r['variant']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def figures(results: list[dict], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    rates = sorted({r["rate_hz"] for r in results}, reverse=True)
+    for noisy in sorted({r["noisy"] for r in results}):
+        tag = "noise" if noisy else "perfect"
+        chosen = [r for r in results if r["noisy"] == noisy]
+        for kind in ("error", "control", "control_zoom"):
+            fig, axes = plt.subplots(len(rates), 2, figsize=(9, 1.9 * len(rates)),
+                                     sharex=True, squeeze=False)
+            for row, rate in enumerate(rates):
+                for col, law in enumerate(("TSMC", "SMC")):
+                    ax = axes[row][col]
+                    for r in chosen:
+                        if r["rate_hz"] != rate or not r["variant"].startswith(law):
+                            continue
+                        tr = r["trace"]
+                        label = r["variant"].removeprefix(law + " ")
+                        if kind == "error":
+                            e = np.abs(np.asarray(tr["error"]))
+                            ax.semilogy(tr["t"], np.maximum(e, 1e-12), lw=0.6, label=label)
+                        elif kind == "control":
+                            ax.plot(tr["t"], tr["torque"], lw=0.5, label=label)
+                        else:
+                            ax.step(tr["zoom_t"], tr["zoom_torque"], lw=0.7, where="post",
+                                    label=label)
+                    ax.set_title(f"{law}, {rate:g} Hz", fontsize=8)
+                    ax.tick_params(labelsize=7)
+                    if row == 0:
+                        ax.legend(fontsize=6, loc="upper right")
+            ylabel = {"error": "|e| [rad]", "control": "u [N m]",
+                      "control_zoom": "u [N m]"}[kind]
+            for ax in axes[:, 0]:
+                ax.set_ylabel(ylabel, fontsize=7)
+            for ax in axes[-1]:
+                ax.set_xlabel("t [s]", fontsize=7)
+            fig.suptitle(f"{TITLES[kind]} ({tag} sensor)", fontsize=9)
+            fig.tight_layout()
+            path = out / f"{kind}_{tag}.png"
+            fig.savefig(path, dpi=FIGURE_DPI)
+            plt.close(fig)
+            written.append(path)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ablation.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--duration", type=float, default=80.0, help="horizon [s] (80)")
+    parser.add_argument("--rates", type=float, nargs="+", default=[1000.0, 500.0, 250.0, 100.0],
+                        help="control rates [Hz]")
+    parser.add_argument("--jobs", type=int, default=1, help="processes (1)")
+    parser.add_argument("--no-noise", action="store_true", help="only the perfect sensor")
+    parser.add_argument("--out", type=Path, default=ROOT / "runs" / "ablation")
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.duration) and args.duration > 2.0):
+        parser.error("--duration must be > 2 s (the metrics start at 2 s)")
+    for rate in args.rates:
+        steps = 1.0 / (rate * PLANT_STEP_S)
+        if not (rate > 0 and abs(steps - round(steps)) < 1e-9):
+            parser.error(f"--rates: {rate:g} Hz is not a whole number of {PLANT_STEP_S:g} s steps")
+    noise = [False] if args.no_noise else [False, True]
+    if True in noise:
+        try:
+            import pdsr_sim.sensors  # noqa: F401  (the sensor model that reads sensor.*)
+        except ImportError:
+            parser.error("this pdsr_sim has no sensor model (pdsr_sim.sensors): use --no-noise")
+    cases = [(variant, rate, noisy, args.duration)
+             for noisy in noise for rate in args.rates for variant in VARIANTS]
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        results = []
+        for result in pool.map(run_case, cases):
+            m = result["metrics"]
+            print(f"{'noise' if result['noisy'] else 'perfect':7s} {result['rate_hz']:6g} Hz "
+                  f"{result['variant']:28s} rms {m['rms_error_after_1s']:.3g} "
+                  f"TV/s {m['control_variation_rate_after_2s']:.3g}", flush=True)
+            results.append(result)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "figures").mkdir(exist_ok=True)
+    table = [{k: v for k, v in r.items() if k != "trace"} for r in results]
+    (args.out / "ablation.json").write_text(json.dumps(
+        {"duration_s": args.duration, "noise": NOISE, "plant_step_s": PLANT_STEP_S,
+         "runs": table}, indent=2, allow_nan=False) + "\n")
+    (args.out / "ablation.md").write_text(markdown(results))
+    for path in figures(results, args.out / "figures"):
+        print(f"figure: {path}")
+    print(f"table: {args.out / 'ablation.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
