@@ -1,7 +1,8 @@
 """Shared helpers of the benchmark scripts (not a test module).
 
-Every DDS process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ``ROS_DOMAIN_ID`` of its
-own from 30-59; processes are stopped by PID only (SIGINT, then SIGTERM, then SIGKILL).
+Every DDS process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, the machine-only DDS profile
+(config/fastdds_local.xml, through scripts/dds_profile.py) and a ``ROS_DOMAIN_ID`` of its own
+from 30-59; processes are stopped by PID only (SIGINT, then SIGTERM, then SIGKILL).
 """
 
 from __future__ import annotations
@@ -21,13 +22,15 @@ RESULTS = ROOT / "results"
 CONFIG = ROOT / "config"
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 BASE_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
+sys.path.insert(0, str(ROOT / "scripts"))
+from dds_profile import dds_environment  # noqa: E402  (scripts/ is not a package)
 
 
 def ros_env(domain: int) -> dict[str, str]:
     if not 30 <= domain <= 59:
         raise ValueError(f"benchmark domains are 30-59, got {domain}")
-    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                PYTHONUNBUFFERED="1")
+    return dict(os.environ, **dds_environment(), ROS_DOMAIN_ID=str(domain),
+                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
 
 
 def machine() -> dict[str, object]:

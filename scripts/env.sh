@@ -1,5 +1,6 @@
 # Source me (bash): the pdsr venv, the built ros2_ws workspace and a host-local ROS environment.
 #   source scripts/env.sh
+#   PDSR_NETWORK=eth0,192.168.1.20 source scripts/env.sh   # also DDS on eth0, peer 192.168.1.20
 # Run scripts/setup.sh first. ROS_DOMAIN_ID keeps a value already set; the default is 42.
 
 _pdsr_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -36,5 +37,19 @@ export PATH
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export PYTHONUNBUFFERED=1
+# DDS stays on this machine: config/fastdds_local.xml (shared memory, UDP on loopback only).
+# PDSR_NETWORK=IFACE[,PEER...] is the one switch that also opens IFACE and discovers the PEERs
+# (docs/reliability.md, "Security"); scripts/dds_profile.py writes the export lines.
+if [[ -z "${PDSR_NETWORK:-}" && -n "${ROS_STATIC_PEERS:-}" ]]; then
+    echo "scripts/env.sh: ROS_STATIC_PEERS='$ROS_STATIC_PEERS' cleared: DDS is restricted to this" \
+         "machine; set PDSR_NETWORK=IFACE,PEER... to reach other computers" >&2
+fi
+if ! _pdsr_dds="$(python3 "$_pdsr_root/scripts/dds_profile.py" exports \
+        ${PDSR_NETWORK:+--network "$PDSR_NETWORK" --dir "$_pdsr_venv/share/pdsr"})"; then
+    [[ $_pdsr_nounset == 1 ]] && set -u
+    unset _pdsr_root _pdsr_venv _pdsr_nounset _pdsr_dds
+    return 1 2>/dev/null || exit 1
+fi
+eval "$_pdsr_dds"
 [[ $_pdsr_nounset == 1 ]] && set -u
-unset _pdsr_root _pdsr_venv _pdsr_nounset
+unset _pdsr_root _pdsr_venv _pdsr_nounset _pdsr_dds

@@ -23,6 +23,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+from dds_profile import dds_environment
 from fault_observer import Observer
 from pdsr_sim.config_files import load_parameter_files
 from pdsr_sim.offline import parameter_files, resolve_scenario
@@ -414,6 +415,11 @@ NETNS_B_ADDRESS = "10.200.0.2"
 PREFIX = "/30"
 
 
+def dds_switch(network: str, directory: Path) -> list[str]:
+    """``NAME=VALUE`` arguments of ``env`` for the DDS environment of PDSR_NETWORK=network."""
+    return [f"{name}={value}" for name, value in dds_environment(network, directory).items()]
+
+
 def _ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, text=True, timeout=10)
 
@@ -459,8 +465,12 @@ def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespac
                             text=True, check=True).stdout
     assert "default" not in routes and routes.strip().startswith("10.200.0.0/30"), routes
     group = processes(DOMAIN_NETNS)
-    in_a = ("ip", "netns", "exec", ns["a"], "env", f"ROS_STATIC_PEERS={NETNS_B_ADDRESS}")
-    in_b = ("ip", "netns", "exec", ns["b"], "env", f"ROS_STATIC_PEERS={NETNS_A_ADDRESS}")
+    # Each side opens its veth end with the cross-host switch (PDSR_NETWORK=IFACE,PEER of
+    # scripts/env.sh); the default profile would keep DDS on each namespace's loopback.
+    in_a = ("ip", "netns", "exec", ns["a"], "env", *dds_switch(
+        f"{ns['veth_a']},{NETNS_B_ADDRESS}", group.directory / "dds_a"))
+    in_b = ("ip", "netns", "exec", ns["b"], "env", *dds_switch(
+        f"{ns['veth_b']},{NETNS_A_ADDRESS}", group.directory / "dds_b"))
     # Side A: the plant and the slope (host-local to each other); side B: the controller.
     group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args(*REALTIME), prefix=in_a)
     tsmc = group.start("tsmc", "pdsr_control", "tsmc_node", *ros_args(*REALTIME), prefix=in_b)
