@@ -109,7 +109,9 @@ def default_bag_path() -> Path:
 class BagRecorder(Node):
     """Records every (or the selected) topic of the graph into one bag."""
 
-    def __init__(self) -> None:
+    def __init__(self, standalone: bool = True) -> None:
+        """``standalone=False``: the recorder shares its process (the container), so it leaves
+        the nice value alone (it would slow the plant too)."""
         super().__init__(NODE_NAME)
         params = declare_parameters(self, RECORDER_PARAMETER_SPECS)
         self._path = Path(str(params["bag.path"])) if params["bag.path"] else default_bag_path()
@@ -120,7 +122,7 @@ class BagRecorder(Node):
         self._flush_period = float(params["bag.flush_period"])
         realtime = params["mode"] == "realtime"
         self.batch_period = float(params["bag.batch_period"]) if realtime else 0.0
-        if realtime and int(params["bag.niceness"]) > 0:
+        if realtime and standalone and int(params["bag.niceness"]) > 0:
             try:
                 os.nice(int(params["bag.niceness"]))
             except OSError as error:  # not allowed here: record at the normal priority
@@ -217,7 +219,7 @@ class BagRecorder(Node):
             self._skipped.add(topic)
             return
         write = self._writer.write
-        now = self.get_clock().now
+        clock = self.get_clock().handle  # .get_now(): no rclpy Time object per message
         # Receive time: the middleware's (system clock, as the node clock without sim time; not
         # shifted by batching), or the simulation time at the take with use_sim_time.
         sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -225,8 +227,8 @@ class BagRecorder(Node):
         taken: dict[str, object] = {}
 
         def on_message(data: bytes, info: dict) -> None:  # hot path
-            write(connection, now().nanoseconds if sim_time else info["received_timestamp"],
-                  data)
+            write(connection,
+                  clock.get_now().nanoseconds if sim_time else info["received_timestamp"], data)
             # Drain what is already queued on this topic: one executor round (wait set, ready
             # scan, task) per burst instead of per message. The executor's per-message
             # overhead, not the writer, bounds the recorder (benchmarks/recorder_rate.py).
@@ -237,8 +239,8 @@ class BagRecorder(Node):
                 item = take(cls, True)
                 if item is None:
                     return
-                write(connection,
-                      now().nanoseconds if sim_time else item[1]["received_timestamp"], item[0])
+                write(connection, clock.get_now().nanoseconds if sim_time
+                      else item[1]["received_timestamp"], item[0])
 
         self.lost[topic] = 0
 

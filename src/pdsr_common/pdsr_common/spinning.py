@@ -1,14 +1,18 @@
-"""Spin a node until its work is done or the process is asked to stop (Ctrl-C, SIGTERM).
+"""Spin a node (or several) until the work is done or the process is asked to stop (Ctrl-C,
+SIGTERM).
 
-Two loops behind one entry, :func:`spin_until_shutdown`:
+Two loops behind two entries, :func:`spin_until_shutdown` (one node) and
+:func:`spin_nodes_until_shutdown` (several nodes of one context on one thread, the component
+container of pdsr_bringup):
 
-- ``waitset`` (default): a loop over one ``rclpy`` wait set that is refilled from the node's
+- ``waitset`` (default): a loop over one ``rclpy`` wait set that is refilled from the nodes'
   entities on every wake (and re-created only when their number changes). Ready subscriptions
-  are drained (every queued message, in arrival order per topic) *before* ready timers run, so a
-  realtime plant's tick sees a command that had already arrived. It calls the callbacks directly:
-  no Task, coroutine, guard-condition round or timeout timer per callback, which is what made the
-  rclpy executor cost about half of each node's CPU (docs/performance.md). Callback groups are
-  irrelevant on one thread and ignored; coroutine callbacks are not supported (none exist here).
+  of all nodes are drained (every queued message, in arrival order per topic) *before* ready
+  timers run, so a realtime plant's tick sees a command that had already arrived. It calls the
+  callbacks directly: no Task, coroutine, guard-condition round or timeout timer per callback,
+  which is what made the rclpy executor cost about half of each node's CPU
+  (docs/performance.md). Callback groups are irrelevant on one thread and ignored; coroutine
+  callbacks are not supported (none exist here).
 - ``executor``: rclpy's ``SingleThreadedExecutor`` with ``spin_once`` (the former loop; for
   comparison, or when a node has clients or guard conditions the wait-set loop does not serve).
   Choose it with ``PDSR_SPIN=executor`` in the environment.
@@ -16,9 +20,10 @@ Two loops behind one entry, :func:`spin_until_shutdown`:
 
 from __future__ import annotations
 
+import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import InvalidHandle
@@ -32,6 +37,12 @@ SPIN_PERIOD_S = 0.1
 """Longest wait of one round: how soon a stop request or ``done()`` is seen [s]."""
 DRAIN_LIMIT = 1000
 """Most messages taken from one subscription per wake (the others and the timers get a turn)."""
+ENTITY_REFRESH_PERIOD_S = 0.1
+"""Longest time before entities created outside a timer or service callback are waited on [s]."""
+SWEEP_BUDGET_S = 0.005
+"""Longest time one round keeps sweeping the subscriptions before the timers get a turn [s]."""
+EVENT_PERIOD_S = 0.05
+"""Shortest time between two rounds that wait on the QoS event handlers [s]."""
 SPIN_ENV = "PDSR_SPIN"
 """Environment variable choosing the loop: ``waitset`` (default) or ``executor``."""
 
@@ -49,38 +60,93 @@ def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False,
     ``ExternalShutdownException``. All mean "stop" here, so none escapes as a traceback; the
     same errors while the context is still valid are real errors and are raised.
     """
+    spin_nodes_until_shutdown([node], done, min_round_period_s)
+
+
+def spin_nodes_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
+                              min_round_period_s: float = 0.0) -> None:
+    """Spin every node of ``nodes`` (one context) on this thread until ``done()`` or shutdown.
+
+    One wait set holds the entities of all nodes; per wake the ready subscriptions of all nodes
+    are drained (in the order of ``nodes``) before any ready timer runs. Otherwise as
+    :func:`spin_until_shutdown`.
+    """
+    nodes = list(nodes)
+    if not nodes:
+        raise ValueError("no nodes to spin")
+    context = nodes[0].context
+    if any(node.context is not context for node in nodes):
+        raise ValueError("the nodes spun together must share one context")
     use_executor = os.environ.get(SPIN_ENV, "waitset") == "executor"
     try:
-        if use_executor or list(node.clients) or list(node.guards):
-            _spin_executor(node, done)
+        if use_executor or any(list(node.clients) or list(node.guards) for node in nodes):
+            _spin_executor(nodes, done)
         else:
-            _WaitSetLoop(node).run(done, min_round_period_s)
+            _WaitSetLoop(nodes).run(done, min_round_period_s)
     except ExternalShutdownException:
         pass
     except (RCLError, InvalidHandle, RuntimeError):
-        if node.context.ok():
+        if context.ok():
             raise
 
 
-def _spin_executor(node: Node, done: Callable[[], bool]) -> None:
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
+def drain_nodes(nodes: Sequence[Node], max_rounds: int = 1000) -> int:
+    """Handle what is already queued for ``nodes`` without waiting; returns the rounds taken.
+
+    Rounds with a zero timeout until one finds no subscription ready (or ``max_rounds``): after
+    the run-ending node stopped, the messages its last publications caused (the answer to the
+    last state, the recorder's copies) are still taken and handled. Wait-set loop only.
+    """
+    loop = _WaitSetLoop(list(nodes))
     try:
-        while node.context.ok() and not done():
+        for rounds in range(1, max_rounds + 1):
+            if not loop.round(0):
+                return rounds
+        return max_rounds
+    except (ExternalShutdownException, RCLError, InvalidHandle, RuntimeError):
+        if nodes and nodes[0].context.ok():
+            raise
+        return 0
+    finally:
+        loop.close()
+
+
+def _spin_executor(nodes: Sequence[Node], done: Callable[[], bool]) -> None:
+    context = nodes[0].context
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while context.ok() and not done():
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     finally:
         executor.shutdown(timeout_sec=0)
 
 
 class _WaitSetLoop:
-    """One thread, one wait set, direct callback calls (see the module docstring)."""
+    """One thread, one wait set over the entities of all nodes, direct callback calls (see the
+    module docstring).
 
-    def __init__(self, node: Node) -> None:
-        self._node = node
-        self._context = node.context
+    Per round the loop only refills the wait set from cached entity lists; the lists are
+    collected again after a round that ran a timer or a waitable (where nodes create entities,
+    e.g. the recorder's discovery), at least every ``ENTITY_REFRESH_PERIOD_S`` and after an
+    entity was destroyed. The QoS event handlers (waitables: message-lost and
+    incompatible-QoS events, two or three per publisher and subscription) are waited on at most
+    every ``EVENT_PERIOD_S``; their counts accumulate meanwhile, so nothing is lost.
+    """
+
+    def __init__(self, nodes: Sequence[Node]) -> None:
+        self._nodes = list(nodes)
+        self._context = self._nodes[0].context
         self._sigint = SignalHandlerGuardCondition(self._context)
         self._wait_set = None
         self._counts: tuple[int, ...] | None = None
+        self._refresh_due = -math.inf
+        self._events_due = -math.inf
+        self._subscriptions: list[tuple] = []
+        self._timers: list = []
+        self._services: list = []
+        self._waitables: list = []
 
     def run(self, done: Callable[[], bool], min_round_period_s: float = 0.0) -> None:
         context = self._context
@@ -88,24 +154,32 @@ class _WaitSetLoop:
         try:
             while context.ok() and not done():
                 started = time.monotonic()
-                self._round(timeout_ns)
+                self.round(timeout_ns)
                 if min_round_period_s > 0.0:
                     rest = started + min_round_period_s - time.monotonic()
                     if rest > 0.0:
                         time.sleep(rest)
         finally:
-            self._wait_set = None
-            try:
-                self._sigint.destroy()
-            except Exception:  # already gone at shutdown
-                pass
+            self.close()
 
-    def _round(self, timeout_ns: int) -> None:
-        node = self._node
-        subscriptions = list(node.subscriptions)
-        timers = list(node.timers)
-        services = list(node.services)
-        waitables = list(node.waitables)
+    def close(self) -> None:
+        self._wait_set = None
+        try:
+            self._sigint.destroy()
+        except Exception:  # already gone at shutdown
+            pass
+
+    def _refresh(self, now: float) -> None:
+        """Collect the nodes' entities; a new wait set when their numbers changed."""
+        subscriptions: list[Subscription] = []
+        timers = []
+        services = []
+        waitables = []
+        for node in self._nodes:
+            subscriptions.extend(node.subscriptions)
+            timers.extend(node.timers)
+            services.extend(node.services)
+            waitables.extend(node.waitables)
         counts = (len(subscriptions), len(timers), len(services), len(waitables))
         if counts != self._counts:
             events = sum(w.get_num_entities().num_events for w in waitables)
@@ -116,60 +190,105 @@ class _WaitSetLoop:
                                             counts[1] + extra_timers, 0, counts[2], events,
                                             self._context.handle)
             self._counts = counts
+        self._subscriptions = [
+            (sub.handle, sub.handle.pointer, sub.handle.take_message, sub.msg_type, sub.raw,
+             sub.callback, sub._callback_type is not Subscription.CallbackType.MessageOnly)
+            for sub in subscriptions]
+        self._timers = [(timer.handle, timer.handle.pointer, timer) for timer in timers]
+        self._services = [(service.handle, service.handle.pointer, service)
+                          for service in services]
+        self._waitables = waitables
+        self._refresh_due = now + ENTITY_REFRESH_PERIOD_S
+
+    def round(self, timeout_ns: int) -> bool:
+        """Wait up to ``timeout_ns`` and handle what is ready; True if a subscription was."""
+        now = time.monotonic()
+        if now >= self._refresh_due:
+            self._refresh(now)
+        with_events = now >= self._events_due
+        if not with_events:
+            timeout_ns = min(timeout_ns, max(0, int((self._events_due - now) * 1e9)))
         wait_set = self._wait_set
         wait_set.clear_entities()
-        for sub in subscriptions:
-            wait_set.add_subscription(sub.handle)
-        for timer in timers:
-            wait_set.add_timer(timer.handle)
-        for service in services:
-            wait_set.add_service(service.handle)
-        wait_set.add_guard_condition(self._sigint.handle)
-        for waitable in waitables:
-            waitable.add_to_wait_set(wait_set)
+        try:
+            for handle, *_rest in self._subscriptions:
+                wait_set.add_subscription(handle)
+            for handle, _pointer, _timer in self._timers:
+                wait_set.add_timer(handle)
+            for handle, _pointer, _service in self._services:
+                wait_set.add_service(handle)
+            wait_set.add_guard_condition(self._sigint.handle)
+            waitables = self._waitables if with_events else ()
+            for waitable in waitables:
+                waitable.add_to_wait_set(wait_set)
+        except InvalidHandle:  # an entity was destroyed: collect them again next round
+            if not self._context.ok():
+                raise ExternalShutdownException() from None
+            self._refresh_due = -math.inf
+            return False
         wait_set.wait(timeout_ns)
         if not self._context.ok():
             raise ExternalShutdownException()
 
         ready_subs = wait_set.get_ready_entities("subscription")
-        ready_timers = wait_set.get_ready_entities("timer")
-        ready_services = wait_set.get_ready_entities("service")
-        ready_waitables = [w for w in waitables if w.is_ready(wait_set)]
         if ready_subs:
-            for sub in subscriptions:
-                if sub.handle.pointer in ready_subs:
-                    _drain(sub)
-        for waitable in ready_waitables:
-            _run_coroutine(waitable.execute(waitable.take_data()))
-        if ready_timers:
-            for timer in timers:
-                handle = timer.handle
-                if handle.pointer in ready_timers and handle.is_timer_ready():
-                    handle.call_timer()
-                    timer.callback()
-        if ready_services:
-            for service in services:
-                if service.handle.pointer in ready_services:
-                    request, header = service.handle.service_take_request(
-                        service.srv_type.Request)
-                    if header is not None:
-                        service.send_response(
-                            service.callback(request, service.srv_type.Response()), header)
+            subscriptions = self._subscriptions
+            for _handle, pointer, take, msg_type, raw, callback, with_info in subscriptions:
+                if pointer in ready_subs:
+                    _drain_take(take, msg_type, raw, callback, with_info)
+            # The callbacks published: what they sent to subscriptions of this process (other
+            # nodes of a container) is queued already. Take it without another wait (a wait
+            # costs ~0.1 ms here even when something is ready): sweep every subscription until
+            # one sweep takes nothing, within SWEEP_BUDGET_S so that timers still run.
+            deadline = now + SWEEP_BUDGET_S
+            monotonic = time.monotonic
+            while True:
+                taken = 0
+                for _handle, _pointer, take, msg_type, raw, callback, with_info in subscriptions:
+                    taken += _drain_take(take, msg_type, raw, callback, with_info)
+                if not taken or monotonic() >= deadline:
+                    break
+        ran_other = False
+        if with_events:
+            self._events_due = time.monotonic() + EVENT_PERIOD_S
+            for waitable in [w for w in waitables if w.is_ready(wait_set)]:
+                _run_coroutine(waitable.execute(waitable.take_data()))
+                ran_other = True
+        if self._timers:
+            ready_timers = wait_set.get_ready_entities("timer")
+            if ready_timers:
+                for handle, pointer, timer in self._timers:
+                    if pointer in ready_timers and handle.is_timer_ready():
+                        handle.call_timer()
+                        timer.callback()
+                        ran_other = True
+        if self._services:
+            ready_services = wait_set.get_ready_entities("service")
+            if ready_services:
+                for handle, pointer, service in self._services:
+                    if pointer in ready_services:
+                        request, header = handle.service_take_request(service.srv_type.Request)
+                        if header is not None:
+                            service.send_response(
+                                service.callback(request, service.srv_type.Response()), header)
+                        ran_other = True
+        if ran_other:  # timers and services are where nodes create entities
+            self._refresh_due = -math.inf
+        return bool(ready_subs)
 
 
-def _drain(sub: Subscription) -> None:
-    """Take and handle every queued message of ``sub`` (at most ``DRAIN_LIMIT``)."""
-    take = sub.handle.take_message
-    msg_type, raw, callback = sub.msg_type, sub.raw, sub.callback
-    with_info = sub._callback_type is not Subscription.CallbackType.MessageOnly
-    for _ in range(DRAIN_LIMIT):
+def _drain_take(take, msg_type, raw: bool, callback, with_info: bool) -> int:
+    """Take and handle every queued message of one subscription (at most ``DRAIN_LIMIT``);
+    returns how many."""
+    for count in range(DRAIN_LIMIT):
         taken = take(msg_type, raw)
         if taken is None:
-            return
+            return count
         if with_info:
             callback(*taken)
         else:
             callback(taken[0])
+    return DRAIN_LIMIT
 
 
 def _run_coroutine(coroutine) -> None:

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pdsr_bringup</name>
+  <version>0.1.0</version>
+  <description>Component container: the plant, slope scheduler, controller and recorder nodes in one process, served by one wait-set loop.</description>
+  <maintainer email="pdsr@example.org">pdsr developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>pdsr_common</exec_depend>
+  <exec_depend>pdsr_control</exec_depend>
+  <exec_depend>pdsr_sim</exec_depend>
+  <exec_depend>pdsr_bag</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

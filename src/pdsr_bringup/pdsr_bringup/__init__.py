@@ -1,0 +1,1 @@
+"""Bring-up of the pdsr graph: the component container (several nodes in one process)."""

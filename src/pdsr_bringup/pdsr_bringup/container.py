@@ -1,0 +1,158 @@
+"""container: several pdsr nodes in one process, served by one wait-set loop (composition).
+
+``ros2 run pdsr_bringup container plant_node slope_scheduler_node tsmc_node bag_recorder
+--ros-args --params-file A --params-file B ...``
+
+- Constructs the named nodes (:data:`pdsr_bringup.registry.NODES`, or ``module:Class``) in one
+  context, in the order given, and serves all of them from one thread
+  (:func:`pdsr_common.spinning.spin_nodes_until_shutdown`: ready subscriptions of every node
+  before any timer). Topics stay DDS topics: outside processes see and may join the graph.
+- Arguments: the global ``--ros-args`` (parameter files, ``-p``, remappings, ``__ns``) apply to
+  every node, exactly as when each runs alone; ``/NODE_NAME:`` keys of a parameter file and
+  node-prefixed rules (``-r NODE:__node:=NEW``, ``-r NODE:FROM:=TO``, ``-p NODE:NAME:=VALUE``)
+  to one node. A global ``__node:=`` is refused when more than one node is named (they would
+  all get that name).
+- The run-ending node is the one with an ``exit_code`` attribute (plant_node, or a driver):
+  when it sets it, the container waits until that node's samples are acknowledged, takes what
+  is still queued (the answer to the last state, the recorder's copies), stops every node
+  (the recorder closes its bag) and exits with that code. Without such a node it runs until
+  SIGINT/SIGTERM.
+- SIGINT/SIGTERM stop every node cleanly (the bag is closed with complete metadata); exit 0.
+- A node that fails to construct stops the container with one error line naming it: exit 2
+  for a refused parameter, 1 otherwise (pdsr_common.node_main's policy); a bad command line
+  exits 2 with usage.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+import rclpy
+from pdsr_common.node_main import EXIT_BAD_PARAMETER, EXIT_FAILURE, EXIT_OK
+from pdsr_common.ros_parameters import ParameterError
+from pdsr_common.spinning import drain_nodes, spin_nodes_until_shutdown
+from rclpy._rclpy_pybind11 import RCLInvalidROSArgsError
+from rclpy.executors import ExternalShutdownException
+from rclpy.logging import get_logger
+from rclpy.utilities import remove_ros_args
+
+from pdsr_bringup.registry import NODES, NodeEntry, resolve
+
+LOGGER_NAME = "container"
+EXIT_USAGE = 2
+USAGE = ("usage: container NODE [NODE ...] [--ros-args ...]\n"
+         f"  NODE: {', '.join(NODES)}, or module:Class (a Node subclass)")
+GLOBAL_NAME_REMAPS = ("__node:=", "__name:=")
+
+
+def global_node_renames(args: Sequence[str]) -> list[str]:
+    """The ``-r __node:=NAME`` rules of ``args`` that carry no node prefix (apply to all)."""
+    found = []
+    in_ros_args = False
+    tokens = list(args)
+    for i, token in enumerate(tokens):
+        if token == "--ros-args":
+            in_ros_args = True
+        elif token == "--":
+            in_ros_args = False
+        elif in_ros_args and token in ("-r", "--remap") and i + 1 < len(tokens):
+            rule = tokens[i + 1]
+            if rule.startswith(GLOBAL_NAME_REMAPS):
+                found.append(rule)
+    return found
+
+
+def parse_command_line(args: Sequence[str]) -> list[NodeEntry]:
+    """The node entries named on the command line (``args`` without the program name).
+
+    ValueError (one line) for no nodes, an unknown node, a node named twice or a global
+    ``__node:=`` with several nodes.
+    """
+    specs = remove_ros_args(["container", *args])[1:]
+    if not specs:
+        raise ValueError("no node named")
+    entries = [resolve(spec) for spec in specs]
+    seen = set()
+    for entry in entries:
+        if entry.name in seen:
+            raise ValueError(f"node '{entry.name}' named twice (one node of each name; run "
+                             "another container, or rename it with NODE:__node:=NEW)")
+        seen.add(entry.name)
+    renames = global_node_renames(args)
+    if renames and len(entries) > 1:
+        raise ValueError(f"'{renames[0]}' would give every node that name; prefix it with the "
+                         "node, e.g. -r plant_node:__node:=plant")
+    return entries
+
+
+def first_line(error: BaseException) -> str:
+    """``Type: first line of the message``, for one-line error reports."""
+    text = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
+
+
+def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
+    """Construct, spin and stop the nodes of ``entries``; returns the exit code."""
+    rclpy.init(args=["container", *args])
+    logger = get_logger(LOGGER_NAME)
+    constructed: list[tuple[NodeEntry, object]] = []
+    code = EXIT_OK
+    try:
+        for entry in entries:
+            try:
+                node = entry.load()(**entry.kwargs)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                raise
+            except Exception as error:  # any failure: one line naming the node, then stop
+                logger.fatal(f"node '{entry.name}' failed to start: {first_line(error)}")
+                return EXIT_BAD_PARAMETER if isinstance(error, ParameterError) else EXIT_FAILURE
+            constructed.append((entry, node))
+        nodes = [node for _entry, node in constructed]
+        enders = [node for node in nodes if hasattr(node, "exit_code")]
+
+        def ended() -> bool:
+            return any(node.exit_code is not None for node in enders)
+
+        logger.info(f"serving {', '.join(n.get_fully_qualified_name() for n in nodes)}"
+                    f" on one thread{'' if enders else ' until SIGINT/SIGTERM'}")
+        spin_nodes_until_shutdown(nodes, done=ended)
+        ender = next((node for node in enders if node.exit_code is not None), None)
+        if ender is not None:
+            code = ender.exit_code
+            wait_for_delivery = getattr(ender, "wait_for_delivery", None)
+            if wait_for_delivery is not None and not wait_for_delivery():
+                logger.warn("some subscribers did not acknowledge the last samples")
+            # The ender is done: its callbacks must not run again (a plant would step on).
+            drain_nodes([node for node in nodes if node is not ender])
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for entry, node in reversed(constructed):
+            if entry.stop_method is not None:
+                try:
+                    getattr(node, entry.stop_method)()
+                except Exception as error:
+                    print(f"[{LOGGER_NAME}] node '{entry.name}': {entry.stop_method} failed: "
+                          f"{first_line(error)}", file=sys.stderr, flush=True)
+                    code = code or EXIT_FAILURE
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def main(args: list[str] | None = None) -> int:
+    args = sys.argv[1:] if args is None else list(args)
+    try:
+        if any(arg in ("-h", "--help") for arg in remove_ros_args(["container", *args])[1:]):
+            print(USAGE)
+            return EXIT_OK
+        entries = parse_command_line(args)
+    except (ValueError, RCLInvalidROSArgsError) as error:
+        print(f"container: error: {error}\n{USAGE}", file=sys.stderr)
+        return EXIT_USAGE
+    return run(entries, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
