@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Run one of the paper's scenarios through the real node graph: plant_node, slope_scheduler_node,
-# tsmc_node and bag_recorder as separate ROS 2 processes over DDS, recorded to an MCAP bag, then
-# plotted and measured with pdsr_plot.
+# tsmc_node and bag_recorder as separate ROS 2 processes over DDS (or, with --composed, as nodes of
+# one pdsr_bringup container process, still over DDS), recorded to an MCAP bag, then plotted and
+# measured with pdsr_plot.
 #
 #   scripts/run_scenario.sh NAME|PATH [--duration S] [--mode lockstep|realtime]
-#                           [--controller tsmc|smc] [--out DIR] [--domain ID]
+#                           [--controller tsmc|smc] [--out DIR] [--domain ID] [--composed]
 #
 # NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file.
 # Output: DIR/bag/, DIR/plots/*.png, DIR/metrics.json, DIR/logs/*.log, DIR/parameters.yaml.
@@ -13,12 +14,12 @@
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '5,7p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '6,8p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 die() { echo "run_scenario: $*" >&2; exit 2; }
 
 [[ $# -ge 1 ]] || usage
 scenario="$1"; shift
-duration="" mode="" controller="" out="" domain=""
+duration="" mode="" controller="" out="" domain="" composed=0
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --duration) duration="${2:?--duration needs a value}"; shift 2 ;;
@@ -26,6 +27,7 @@ while [[ $# -gt 0 ]]; do
         --controller) controller="${2:?--controller needs a value}"; shift 2 ;;
         --out) out="${2:?--out needs a value}"; shift 2 ;;
         --domain) domain="${2:?--domain needs a value}"; shift 2 ;;
+        --composed) composed=1; shift ;;
         -h|--help) usage ;;
         *) die "unknown argument '$1'" ;;
     esac
@@ -118,6 +120,43 @@ check_alive() {
     done
 }
 
+wait_for_plant() {
+    # Show the plant's progress lines (from LOG) while process NAME runs; then its exit code.
+    local name="$1" log="$2" progress started=$SECONDS
+    while kill -0 "${pids[$name]}" 2>/dev/null; do
+        [[ $# -gt 2 ]] && check_alive "${@:3}"
+        progress="$(grep -o 't = [0-9.]* s.*' "$log" 2>/dev/null | tail -n 1 || true)"
+        printf '\r[run] %4d s wall  %s' "$(( SECONDS - started ))" "$progress"
+        sleep 1
+    done
+    echo
+    plant_code=0
+    wait "${pids[$name]}" || plant_code=$?
+    unset "pids[$name]"
+    if [[ $plant_code != 0 ]]; then
+        echo "run_scenario: node '$name' failed (exit $plant_code); last lines of $log:" >&2
+        tail -n 15 "$log" >&2
+        exit 1
+    fi
+}
+
+run_composed() {
+    # One process: the container constructs every node before it serves any, so the recorder
+    # (constructed last) subscribes to all topics before the plant's first step. The
+    # node-specific parameters of the separate layout's -p go in /NODE: keys.
+    local composed_params="$out/composed.yaml"
+    printf '%s\n' "# Node-specific parameters of the composed run (scripts/run_scenario.sh)." \
+        "/plant_node:" "  ros__parameters:" "    min_subscribers: 2" \
+        "/bag_recorder:" "  ros__parameters:" "    use_sim_time: true" > "$composed_params"
+    echo "[run] scenario $name (composed, domain $ROS_DOMAIN_ID) -> $out"
+    "$ROOT/scripts/ros2_run.sh" pdsr_bringup container tsmc_node slope_scheduler_node plant_node \
+        bag_recorder --ros-args "${ros_params[@]}" --params-file "$composed_params" \
+        > "$out/logs/container.log" 2>&1 &
+    pids[container]=$!
+    wait_for_plant container "$out/logs/container.log"
+}
+
+run_separate() {
 echo "[run] scenario $name (domain $ROS_DOMAIN_ID) -> $out"
 start bag_recorder pdsr_bag bag_recorder -p use_sim_time:=true
 start tsmc_node pdsr_control tsmc_node
@@ -143,22 +182,7 @@ sleep "$RECORDER_MATCH_DELAY_S"
 # The plant waits for the controller and the recorder on plant_state before its first step.
 start plant_node pdsr_sim plant_node -p min_subscribers:=2
 
-started=$SECONDS
-while kill -0 "${pids[plant_node]}" 2>/dev/null; do
-    check_alive bag_recorder tsmc_node slope_scheduler_node
-    progress="$(grep -o 't = [0-9.]* s.*' "$out/logs/plant_node.log" 2>/dev/null | tail -n 1 || true)"
-    printf '\r[run] %4d s wall  %s' "$(( SECONDS - started ))" "$progress"
-    sleep 1
-done
-echo
-plant_code=0
-wait "${pids[plant_node]}" || plant_code=$?
-unset "pids[plant_node]"
-if [[ $plant_code != 0 ]]; then
-    echo "run_scenario: node 'plant_node' failed (exit $plant_code); last lines of $out/logs/plant_node.log:" >&2
-    tail -n 15 "$out/logs/plant_node.log" >&2
-    exit 1
-fi
+wait_for_plant plant_node "$out/logs/plant_node.log" bag_recorder tsmc_node slope_scheduler_node
 check_alive bag_recorder tsmc_node slope_scheduler_node
 stop_all tsmc_node slope_scheduler_node
 stop_all bag_recorder
@@ -166,6 +190,9 @@ for name in tsmc_node slope_scheduler_node bag_recorder; do
     code=0; wait "${pids[$name]}" || code=$?; unset "pids[$name]"
     [[ $code == 0 ]] || { echo "run_scenario: node '$name' exited $code at shutdown (see $out/logs/$name.log)" >&2; exit 1; }
 done
+}
+
+if [[ $composed == 1 ]]; then run_composed; else run_separate; fi
 echo "[run] bag closed: $out/bag"
 
 pdsr_plot "$out/bag" --labels "$name" --out "$out/plots" --metrics "$out/metrics.json"

@@ -1,8 +1,9 @@
 """The paper's scenario through the real node graph equals the in-process computation.
 
 scripts/run_scenario.sh starts plant_node, slope_scheduler_node, tsmc_node and bag_recorder as
-separate processes over DDS; pdsr_offline runs the same core objects in one process. In
-lockstep the two must give the same numbers, and two graph runs the same traces.
+separate processes over DDS (or, with --composed, as nodes of one pdsr_bringup container);
+pdsr_offline runs the same core objects in one process. In lockstep all must give the same
+numbers, and two graph runs the same traces.
 """
 
 from __future__ import annotations
@@ -25,6 +26,11 @@ RUN_TIMEOUT_S = 240.0
 # Domains 211-219 belong to this module.
 LOCKSTEP_DOMAINS = (211, 212)
 REALTIME_DOMAIN = 213
+COMPOSED_LOCKSTEP_DOMAIN = 214
+COMPOSED_REALTIME_DOMAIN = 215
+STREAMS = ("/plant_state", "/torque_command")
+EVERY_STEP_TOPICS = ("/plant_state", "/torque_command", "/controller_state", "/clock")
+POSE_RATE_HZ = 50.0  # config/plant.yaml default: every 20th state has a pose
 # A realtime run must hold its rate: the achieved rate within this share of the configured one.
 REALTIME_RATE_TOLERANCE = 0.1
 
@@ -188,3 +194,87 @@ def test_realtime_run_holds_its_rate_and_reports_late_commands(tmp_path) -> None
     assert 0 <= late <= steps
     print(f"realtime: {rate:.1f} Hz achieved, late commands {late}/{steps} "
           f"({100 * late / steps:.2f} %)\n{result.stdout[-400:]}")
+
+
+def stream(bag, topic: str) -> list[tuple]:
+    """Every message of ``topic`` as (type, field values), in the order of the bag."""
+    return [(msgtype, astuple(msg)) for _t, msgtype, _time, msg in read_messages(bag, [topic])]
+
+
+def bag_metadata(bag) -> dict:
+    from ruamel.yaml import YAML
+
+    return YAML(typ="safe").load((bag / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]
+
+
+@pytest.fixture(scope="module")
+def composed_lockstep_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("composed_lockstep")
+    run_scenario(out, COMPOSED_LOCKSTEP_DOMAIN, "--mode", "lockstep", "--composed")
+    return out
+
+
+def test_composed_run_gives_the_streams_of_separate_processes_and_offline(
+        composed_lockstep_run, lockstep_runs, tmp_path) -> None:
+    """One container process, four processes and pdsr_offline: the same messages, bit for bit
+    (field values compared with ==, in the order each bag holds them)."""
+    offline = subprocess.run(
+        ["pdsr_offline", "--scenario", SCENARIO, "--duration", str(DURATION_S), "--bag",
+         "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
+    )
+    assert offline.returncode == 0, offline.stderr
+    samples = round(DURATION_S * CONTROL_RATE_HZ) + 1
+    for topic in STREAMS:
+        composed = stream(composed_lockstep_run / "bag", topic)
+        separate = stream(lockstep_runs[0] / "bag", topic)
+        written = stream(tmp_path / "bag", topic)
+        # The plant's last state (at the horizon) is answered or not depending on when the
+        # recorder stops; every other state is answered once.
+        assert len(composed) >= samples - 1, topic
+        common = min(len(composed), len(separate), len(written))
+        assert common >= samples - 1, topic
+        assert composed[:common] == separate[:common], topic
+        assert composed[:common] == written[:common], topic
+    assert len(stream(composed_lockstep_run / "bag", "/plant_state")) == samples
+
+
+def test_composed_bag_holds_every_topic_with_none_lost(composed_lockstep_run) -> None:
+    bag = composed_lockstep_run / "bag"
+    samples = round(DURATION_S * CONTROL_RATE_HZ) + 1
+    meta = bag_metadata(bag)
+    assert meta["custom_data"]["pdsr_bag.complete"] == "true"
+    assert meta["custom_data"]["pdsr_bag.lost_messages"] == "0"
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in meta["topics_with_message_count"]}
+    seqs = sorted(msg.seq for _t, _ty, _time, msg in read_messages(bag, ["/plant_state"]))
+    assert seqs == list(range(samples))
+    answered = sorted(msg.state_seq for _t, _ty, _time, msg in
+                      read_messages(bag, ["/torque_command", "/controller_state"]))
+    # Each of the first samples - 1 states answered once on both topics (the last maybe).
+    assert answered[: 2 * (samples - 1)] == sorted(2 * list(range(samples - 1)))
+    for topic in EVERY_STEP_TOPICS:
+        assert samples - 1 <= counts[topic] <= samples, (topic, counts[topic])
+    # The scheduler sends t_0 and then one step ahead: one sample more than the steps taken.
+    slope_stamps = {fields[0][0] for _type, fields in stream(bag, "/slope_state")}
+    assert len(slope_stamps) >= samples
+    stride = round(CONTROL_RATE_HZ / POSE_RATE_HZ)
+    assert counts["/pose"] == (samples - 1) // stride + 1
+    for topic in ("/diagnostics", "/rosout"):
+        assert counts[topic] > 0, topic
+
+
+def test_composed_realtime_run_records_every_state(tmp_path) -> None:
+    """Realtime in one process: every state of the run is in the bag, none lost (no timing
+    figure is asserted: benchmarks/ measure those)."""
+    run_scenario(tmp_path, COMPOSED_REALTIME_DOMAIN, "--mode", "realtime", "--composed")
+    log = (tmp_path / "logs" / "container.log").read_text()
+    match = FINAL_LOG.search(log)
+    assert match, f"no final timing line in the container log:\n{log}"
+    steps = int(match["steps"])
+    assert steps == round(DURATION_S * CONTROL_RATE_HZ)
+    seqs = sorted(msg.seq for _t, _ty, _time, msg in
+                  read_messages(tmp_path / "bag", ["/plant_state"]))
+    assert seqs == list(range(steps + 1))
+    assert bag_metadata(tmp_path / "bag")["custom_data"]["pdsr_bag.lost_messages"] == "0"

@@ -8,10 +8,10 @@
   (:func:`pdsr_common.spinning.spin_nodes_until_shutdown`: ready subscriptions of every node
   before any timer). Topics stay DDS topics: outside processes see and may join the graph.
 - Arguments: the global ``--ros-args`` (parameter files, ``-p``, remappings, ``__ns``) apply to
-  every node, exactly as when each runs alone; ``/NODE_NAME:`` keys of a parameter file and
-  node-prefixed rules (``-r NODE:__node:=NEW``, ``-r NODE:FROM:=TO``, ``-p NODE:NAME:=VALUE``)
-  to one node. A global ``__node:=`` is refused when more than one node is named (they would
-  all get that name).
+  every node, exactly as when each runs alone. To one node apply the ``/NODE_NAME:`` keys of a
+  parameter file (``-p`` takes no node prefix) and node-prefixed remappings
+  (``-r NODE:__node:=NEW``, ``-r NODE:FROM:=TO``). A global ``__node:=`` is refused when more
+  than one node is named (they would all get that name).
 - The run-ending node is the one with an ``exit_code`` attribute (plant_node, or a driver):
   when it sets it, the container waits until that node's samples are acknowledged, takes what
   is still queued (the answer to the last state, the recorder's copies), stops every node
