@@ -31,6 +31,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from pdsr_bag.bag_io import BagError, BagWriter, qos_from_profile
 
 NODE_NAME = "bag_recorder"
+GUID_PREFIX_BYTES = 12
+"""DDS GUID prefix length: the endpoints of one participant (process context) share it."""
 DRAIN_LIMIT = 200
 """Most queued messages of one topic written per callback (the others and the timers get a turn
 after that)."""
@@ -111,7 +113,8 @@ class BagRecorder(Node):
 
     def __init__(self, standalone: bool = True) -> None:
         """``standalone=False``: the recorder shares its process (the container), so it leaves
-        the nice value alone (it would slow the plant too)."""
+        the nice value alone (it would slow the plant too), and it subscribes best-effort to
+        topics whose publishers are all in this process (see :meth:`_subscribe`)."""
         super().__init__(NODE_NAME)
         params = declare_parameters(self, RECORDER_PARAMETER_SPECS)
         self._path = Path(str(params["bag.path"])) if params["bag.path"] else default_bag_path()
@@ -122,6 +125,8 @@ class BagRecorder(Node):
         self._flush_period = float(params["bag.flush_period"])
         realtime = params["mode"] == "realtime"
         self.batch_period = float(params["bag.batch_period"]) if realtime else 0.0
+        self._standalone = standalone
+        self._gid_prefix: bytes | None = None  # this participant's GUID prefix, once known
         if realtime and standalone and int(params["bag.niceness"]) > 0:
             try:
                 os.nice(int(params["bag.niceness"]))
@@ -200,12 +205,18 @@ class BagRecorder(Node):
             return
         offered = [info.qos_profile for info in publishers]
         all_reliable = all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+        # In a container, a topic published only by nodes of this process is delivered inside
+        # the process, synchronously into the recorder's queue (bag.queue_depth): nothing on a
+        # wire to repeat, so a best-effort subscription loses nothing and costs each publish
+        # about half of what a reliable one does. A drop would still show in the lost count.
+        in_process = not self._standalone and all(map(self._in_this_process, publishers))
         all_transient = all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
             depth=self._queue_depth,
             reliability=(
-                ReliabilityPolicy.RELIABLE if all_reliable else ReliabilityPolicy.BEST_EFFORT
+                ReliabilityPolicy.RELIABLE if all_reliable and not in_process
+                else ReliabilityPolicy.BEST_EFFORT
             ),
             durability=(
                 DurabilityPolicy.TRANSIENT_LOCAL if all_transient else DurabilityPolicy.VOLATILE
@@ -256,7 +267,24 @@ class BagRecorder(Node):
             subscription = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self._subscriptions_by_topic[topic] = subscription
         taken["take"] = subscription.handle.take_message
-        self.get_logger().info(f"recording {topic} [{msgtype}]")
+        self.get_logger().info(f"recording {topic} [{msgtype}]"
+                               + (" (in-process publishers only: best effort)"
+                                  if in_process and all_reliable else ""))
+
+    def _in_this_process(self, info) -> bool:
+        """Whether a publisher (TopicEndpointInfo) belongs to this process's participant: its
+        GID starts with the participant's GUID prefix, the first 12 bytes of every endpoint
+        GID of this node (taken from its own /rosout publisher; unknown: False)."""
+        prefix = self._gid_prefix
+        if prefix is None:
+            for own in self.get_publishers_info_by_topic("/rosout"):
+                if (own.node_name, own.node_namespace) == (self.get_name(),
+                                                           self.get_namespace()):
+                    prefix = self._gid_prefix = bytes(own.endpoint_gid)[:GUID_PREFIX_BYTES]
+                    break
+            else:
+                return False
+        return bytes(info.endpoint_gid)[:GUID_PREFIX_BYTES] == prefix
 
     def close_bag(self) -> dict[str, object]:
         """Close the bag with complete metadata; returns the summary (also logged)."""
