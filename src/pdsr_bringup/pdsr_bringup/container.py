@@ -6,7 +6,8 @@
 - Constructs the named nodes (:data:`pdsr_bringup.registry.NODES`, or ``module:Class``) in one
   context, in the order given, and serves all of them from one thread
   (:func:`pdsr_common.spinning.spin_nodes_until_shutdown`: ready subscriptions of every node
-  before any timer). Topics stay DDS topics: outside processes see and may join the graph.
+  before any timer; the recorder's after the others', in batches). Topics stay DDS topics:
+  outside processes see and may join the graph.
 - Arguments: the global ``--ros-args`` (parameter files, ``-p``, remappings, ``__ns``) apply to
   every node, exactly as when each runs alone. To one node apply the ``/NODE_NAME:`` keys of a
   parameter file (``-p`` takes no node prefix) and node-prefixed remappings
@@ -116,7 +117,8 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
 
         logger.info(f"serving {', '.join(n.get_fully_qualified_name() for n in nodes)}"
                     f" on one thread{'' if enders else ' until SIGINT/SIGTERM'}")
-        spin_nodes_until_shutdown(nodes, done=ended)
+        background = [node for entry, node in constructed if entry.background]
+        spin_nodes_until_shutdown(nodes, done=ended, background=background)
         ender = next((node for node in enders if node.exit_code is not None), None)
         if ender is not None:
             code = ender.exit_code

@@ -20,7 +20,8 @@ class NodeEntry:
     ``kwargs`` are passed to the constructor in a container (e.g. ``standalone=False``: the node
     does not own the process, so it must not change process-wide settings such as the nice
     value). ``stop_method`` names a method called once after the loop ended, before the node is
-    destroyed (the recorder closes its bag there).
+    destroyed (the recorder closes its bag there). ``background``: its subscriptions are served
+    after the other nodes' (pdsr_common.spinning), in batches, off the state-command path.
     """
 
     name: str
@@ -28,6 +29,7 @@ class NodeEntry:
     class_name: str
     kwargs: Mapping[str, object] = field(default_factory=dict)
     stop_method: str | None = None
+    background: bool = False
 
     def load(self) -> type:
         """The node class (imports its module); ImportError/AttributeError if it is missing."""
@@ -39,7 +41,7 @@ NODES: dict[str, NodeEntry] = {entry.name: entry for entry in (
     NodeEntry("slope_scheduler_node", "pdsr_sim.slope_scheduler_node", "SlopeSchedulerNode"),
     NodeEntry("tsmc_node", "pdsr_control.tsmc_node", "TsmcNode"),
     NodeEntry("bag_recorder", "pdsr_bag.bag_recorder", "BagRecorder",
-              kwargs={"standalone": False}, stop_method="close_bag"),
+              kwargs={"standalone": False}, stop_method="close_bag", background=True),
 )}
 """The graph's nodes under their executable names (= their default node names)."""
 

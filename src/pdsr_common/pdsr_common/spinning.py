@@ -39,6 +39,10 @@ DRAIN_LIMIT = 1000
 """Most messages taken from one subscription per wake (the others and the timers get a turn)."""
 ENTITY_REFRESH_PERIOD_S = 0.1
 """Longest time before entities created outside a timer or service callback are waited on [s]."""
+ENTITY_REFRESH_AFTER_CALLBACK_S = 0.01
+"""Longest time before entities created in a timer or service callback are waited on [s] (a
+realtime plant's timer runs every period: collecting the entities after each would cost more
+than the period's other work)."""
 SWEEP_BUDGET_S = 0.005
 """Longest time one round keeps sweeping the subscriptions before the timers get a turn [s]."""
 EVENT_PERIOD_S = 0.05
@@ -64,12 +68,15 @@ def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False,
 
 
 def spin_nodes_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False,
-                              min_round_period_s: float = 0.0) -> None:
+                              min_round_period_s: float = 0.0,
+                              background: Sequence[Node] = ()) -> None:
     """Spin every node of ``nodes`` (one context) on this thread until ``done()`` or shutdown.
 
     One wait set holds the entities of all nodes; per wake the ready subscriptions of all nodes
-    are drained (in the order of ``nodes``) before any ready timer runs. Otherwise as
-    :func:`spin_until_shutdown`.
+    are drained (in the order of ``nodes``) before any ready timer runs. The subscriptions of
+    ``background`` nodes (of ``nodes``; e.g. a recorder) are served after the others took
+    nothing more or had their sweep budget: they take in batches and do not stand between a
+    state and its command. Otherwise as :func:`spin_until_shutdown`.
     """
     nodes = list(nodes)
     if not nodes:
@@ -82,7 +89,7 @@ def spin_nodes_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = 
         if use_executor or any(list(node.clients) or list(node.guards) for node in nodes):
             _spin_executor(nodes, done)
         else:
-            _WaitSetLoop(nodes).run(done, min_round_period_s)
+            _WaitSetLoop(nodes, background).run(done, min_round_period_s)
     except ExternalShutdownException:
         pass
     except (RCLError, InvalidHandle, RuntimeError):
@@ -128,20 +135,25 @@ class _WaitSetLoop:
     module docstring).
 
     Per round the loop only refills the wait set from cached entity lists; the lists are
-    collected again after a round that ran a timer or a waitable (where nodes create entities,
-    e.g. the recorder's discovery), at least every ``ENTITY_REFRESH_PERIOD_S`` and after an
-    entity was destroyed. The QoS event handlers (waitables: message-lost and
-    incompatible-QoS events, two or three per publisher and subscription) are waited on at most
-    every ``EVENT_PERIOD_S``; their counts accumulate meanwhile, so nothing is lost.
+    collected again within ``ENTITY_REFRESH_AFTER_CALLBACK_S`` after a round that ran a timer,
+    service or waitable (where nodes create entities, e.g. the recorder's discovery), at least
+    every ``ENTITY_REFRESH_PERIOD_S`` and after an entity was destroyed. The QoS event handlers
+    (waitables: message-lost and incompatible-QoS events, two or three per publisher and
+    subscription) are waited on at most every ``EVENT_PERIOD_S``; their counts accumulate
+    meanwhile, so nothing is lost.
     """
 
-    def __init__(self, nodes: Sequence[Node]) -> None:
+    def __init__(self, nodes: Sequence[Node], background: Sequence[Node] = ()) -> None:
         self._nodes = list(nodes)
+        self._background = [node for node in self._nodes if node in background]
+        self._foreground_subs: list[tuple] = []
+        self._background_subs: list[tuple] = []
         self._context = self._nodes[0].context
         self._sigint = SignalHandlerGuardCondition(self._context)
         self._wait_set = None
         self._counts: tuple[int, ...] | None = None
         self._refresh_due = -math.inf
+        self._refreshed_at = -math.inf
         self._events_due = -math.inf
         self._subscriptions: list[tuple] = []
         self._timers: list = []
@@ -194,11 +206,38 @@ class _WaitSetLoop:
             (sub.handle, sub.handle.pointer, sub.handle.take_message, sub.msg_type, sub.raw,
              sub.callback, sub._callback_type is not Subscription.CallbackType.MessageOnly)
             for sub in subscriptions]
+        background = {id(sub) for node in self._background for sub in node.subscriptions}
+        self._foreground_subs = [entry for entry, sub in zip(self._subscriptions, subscriptions,
+                                                               strict=True)
+                                 if id(sub) not in background]
+        self._background_subs = [entry for entry, sub in zip(self._subscriptions, subscriptions,
+                                                               strict=True)
+                                 if id(sub) in background]
         self._timers = [(timer.handle, timer.handle.pointer, timer) for timer in timers]
         self._services = [(service.handle, service.handle.pointer, service)
                           for service in services]
         self._waitables = waitables
+        self._refreshed_at = now
         self._refresh_due = now + ENTITY_REFRESH_PERIOD_S
+
+    def _sweep(self, deadline: float) -> None:
+        """Take what callbacks sent to subscriptions of this process (other nodes of a
+        container: queued already at the publish) without another wait, which costs ~0.1 ms
+        here even when something is ready: sweep every subscription until one sweep takes
+        nothing, or until ``deadline`` (monotonic [s]) so that timers still run."""
+        foreground, background = self._foreground_subs, self._background_subs
+        monotonic = time.monotonic
+        while True:
+            taken = 0
+            for _handle, _pointer, take, msg_type, raw, callback, with_info in foreground:
+                taken += _drain_take(take, msg_type, raw, callback, with_info)
+            if taken and monotonic() < deadline:
+                continue
+            # The others are quiet (or out of budget): the background nodes catch up.
+            for _handle, _pointer, take, msg_type, raw, callback, with_info in background:
+                taken += _drain_take(take, msg_type, raw, callback, with_info)
+            if not taken or monotonic() >= deadline:
+                return
 
     def round(self, timeout_ns: int) -> bool:
         """Wait up to ``timeout_ns`` and handle what is ready; True if a subscription was."""
@@ -232,22 +271,11 @@ class _WaitSetLoop:
 
         ready_subs = wait_set.get_ready_entities("subscription")
         if ready_subs:
-            subscriptions = self._subscriptions
-            for _handle, pointer, take, msg_type, raw, callback, with_info in subscriptions:
+            foreground = self._foreground_subs
+            for _handle, pointer, take, msg_type, raw, callback, with_info in foreground:
                 if pointer in ready_subs:
                     _drain_take(take, msg_type, raw, callback, with_info)
-            # The callbacks published: what they sent to subscriptions of this process (other
-            # nodes of a container) is queued already. Take it without another wait (a wait
-            # costs ~0.1 ms here even when something is ready): sweep every subscription until
-            # one sweep takes nothing, within SWEEP_BUDGET_S so that timers still run.
-            deadline = now + SWEEP_BUDGET_S
-            monotonic = time.monotonic
-            while True:
-                taken = 0
-                for _handle, _pointer, take, msg_type, raw, callback, with_info in subscriptions:
-                    taken += _drain_take(take, msg_type, raw, callback, with_info)
-                if not taken or monotonic() >= deadline:
-                    break
+            self._sweep(now + SWEEP_BUDGET_S)  # then the background subscriptions
         ran_other = False
         if with_events:
             self._events_due = time.monotonic() + EVENT_PERIOD_S
@@ -262,6 +290,8 @@ class _WaitSetLoop:
                         handle.call_timer()
                         timer.callback()
                         ran_other = True
+                if ran_other:  # what a timer published in this process (a realtime state)
+                    self._sweep(time.monotonic() + SWEEP_BUDGET_S)
         if self._services:
             ready_services = wait_set.get_ready_entities("service")
             if ready_services:
@@ -273,7 +303,8 @@ class _WaitSetLoop:
                                 service.callback(request, service.srv_type.Response()), header)
                         ran_other = True
         if ran_other:  # timers and services are where nodes create entities
-            self._refresh_due = -math.inf
+            self._refresh_due = min(self._refresh_due,
+                                    self._refreshed_at + ENTITY_REFRESH_AFTER_CALLBACK_S)
         return bool(ready_subs)
 
 
