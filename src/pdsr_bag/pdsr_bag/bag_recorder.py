@@ -7,6 +7,9 @@ Topics are discovered every ``bag.discovery_period``; the pending chunk is flush
 bag with complete metadata. Receive times (MCAP log_time): the middleware's receive time (system
 clock) or, with ``use_sim_time``, the simulation time when the message is taken. In realtime mode
 the recorder runs at ``bag.niceness`` and takes messages at most every ``bag.batch_period``.
+In a pdsr_bringup container (``BagRecorder(standalone=False)``) neither applies; there it
+subscribes best-effort to topics published only inside its own process (docs/architecture.md,
+"Composition").
 """
 
 from __future__ import annotations
