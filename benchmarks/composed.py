@@ -111,11 +111,11 @@ def container(horizon: float, mode: str, record: bool, domain: int,
     return result
 
 
-def demo_wall(tmp: Path) -> dict[str, float]:
+def demo_wall(tmp: Path, domain: int) -> dict[str, float]:
     """Wall time of scripts/demo.sh (both scenarios, 80 s each) and of the offline floor."""
     started = time.monotonic()
     subprocess.run(["bash", str(ROOT / "scripts" / "demo.sh"), str(tmp / "demo")], check=True,
-                   capture_output=True, env=ros_env(44), timeout=1800)
+                   capture_output=True, env=ros_env(domain), timeout=1800)
     demo = time.monotonic() - started
     started = time.monotonic()
     for scenario in ("variable_slope", "variable_slope_smc"):
@@ -132,7 +132,7 @@ def main() -> None:
     parser.add_argument("--realtime-seconds", type=float, default=60.0,
                         help="wall s of the realtime run (0: skip it)")
     parser.add_argument("--demo", action="store_true", help="also time scripts/demo.sh")
-    parser.add_argument("--domain", type=int, default=40, help="uses this and the next four")
+    parser.add_argument("--domain", type=int, default=40, help="uses this and the next three")
     args = parser.parse_args()
     runs = []
     for i in range(args.repeats):
@@ -169,9 +169,9 @@ def main() -> None:
     summary["composed_messages_lost"] = lost
     realtime = None
     if args.realtime_seconds > 0:
-        floor = ping_pong(4.0, args.domain + 3)
+        floor = ping_pong(4.0, args.domain + 3)  # then the container in the same domain
         with tempfile.TemporaryDirectory(prefix="pdsr-composed-rt-") as tmp:
-            realtime = container(args.realtime_seconds, "realtime", True, args.domain + 4,
+            realtime = container(args.realtime_seconds, "realtime", True, args.domain + 3,
                                  Path(tmp))
         realtime["ping_pong"] = floor
         rows += [
@@ -186,7 +186,7 @@ def main() -> None:
     demo = None
     if args.demo:
         with tempfile.TemporaryDirectory(prefix="pdsr-demo-") as tmp:
-            demo = demo_wall(Path(tmp))
+            demo = demo_wall(Path(tmp), args.domain + 3)
         rows.append(("scripts/demo.sh wall time", f"{demo['demo_wall_s']:.0f} s (offline floor "
                      f"{demo['offline_floor_s']:.1f} s, ratio {demo['ratio_to_offline']:.1f})",
                      "<= 90 s"))

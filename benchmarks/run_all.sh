@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Run every benchmark (each against a floor measured in the same run); JSON under results/.
 #   bash benchmarks/run_all.sh [--quick]      (--quick: realtime 20 s, 1 lockstep repeat)
-# About 5 minutes on 2 cores. DDS processes use domains 30-59, LOCALHOST discovery, and are
+# About 8 minutes on 2 cores. DDS processes use domains 30-59, LOCALHOST discovery, and are
 # stopped by PID.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -19,4 +19,5 @@ python benchmarks/recorder_rate.py --domain 38
 python benchmarks/lockstep_throughput.py --repeats "$repeats" --domain 30
 python benchmarks/realtime_1khz.py --seconds "$realtime_s" --domain 34
 python benchmarks/sensor_cost.py --repeats "$repeats" --domain 44
+python benchmarks/composed.py --repeats "$repeats" --realtime-seconds "$realtime_s" --domain 40
 echo "[bench] all done in $(( SECONDS - started )) s; JSON in results/"
