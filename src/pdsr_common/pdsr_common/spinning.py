@@ -166,7 +166,7 @@ class _WaitSetLoop:
         try:
             while context.ok() and not done():
                 started = time.monotonic()
-                self.round(timeout_ns)
+                self.round(timeout_ns, done)
                 if min_round_period_s > 0.0:
                     rest = started + min_round_period_s - time.monotonic()
                     if rest > 0.0:
@@ -220,17 +220,22 @@ class _WaitSetLoop:
         self._refreshed_at = now
         self._refresh_due = now + ENTITY_REFRESH_PERIOD_S
 
-    def _sweep(self, deadline: float) -> None:
+    def _sweep(self, deadline: float, done: Callable[[], bool]) -> None:
         """Take what callbacks sent to subscriptions of this process (other nodes of a
         container: queued already at the publish) without another wait, which costs ~0.1 ms
         here even when something is ready: sweep every subscription until one sweep takes
-        nothing, or until ``deadline`` (monotonic [s]) so that timers still run."""
+        nothing, or until ``deadline`` (monotonic [s]) so that timers still run, or until
+        ``done()``: checked after every subscription that took something, so that a node that
+        ended the run (a plant at its horizon) gets no further message."""
         foreground, background = self._foreground_subs, self._background_subs
         monotonic = time.monotonic
         while True:
             taken = 0
             for _handle, _pointer, take, msg_type, raw, callback, with_info in foreground:
-                taken += _drain_take(take, msg_type, raw, callback, with_info)
+                if _drain_take(take, msg_type, raw, callback, with_info):
+                    if done():
+                        return
+                    taken += 1
             if taken and monotonic() < deadline:
                 continue
             # The others are quiet (or out of budget): the background nodes catch up.
@@ -239,8 +244,10 @@ class _WaitSetLoop:
             if not taken or monotonic() >= deadline:
                 return
 
-    def round(self, timeout_ns: int) -> bool:
-        """Wait up to ``timeout_ns`` and handle what is ready; True if a subscription was."""
+    def round(self, timeout_ns: int, done: Callable[[], bool] = lambda: False) -> bool:
+        """Wait up to ``timeout_ns`` and handle what is ready; True if a subscription was.
+
+        Stops handling subscriptions as soon as ``done()`` (see :meth:`_sweep`)."""
         now = time.monotonic()
         if now >= self._refresh_due:
             self._refresh(now)
@@ -273,9 +280,10 @@ class _WaitSetLoop:
         if ready_subs:
             foreground = self._foreground_subs
             for _handle, pointer, take, msg_type, raw, callback, with_info in foreground:
-                if pointer in ready_subs:
-                    _drain_take(take, msg_type, raw, callback, with_info)
-            self._sweep(now + SWEEP_BUDGET_S)  # then the background subscriptions
+                if pointer in ready_subs and _drain_take(take, msg_type, raw, callback,
+                                                         with_info) and done():
+                    return True
+            self._sweep(now + SWEEP_BUDGET_S, done)  # then the background subscriptions
         ran_other = False
         if with_events:
             self._events_due = time.monotonic() + EVENT_PERIOD_S
@@ -291,7 +299,7 @@ class _WaitSetLoop:
                         timer.callback()
                         ran_other = True
                 if ran_other:  # what a timer published in this process (a realtime state)
-                    self._sweep(time.monotonic() + SWEEP_BUDGET_S)
+                    self._sweep(time.monotonic() + SWEEP_BUDGET_S, done)
         if self._services:
             ready_services = wait_set.get_ready_entities("service")
             if ready_services:
