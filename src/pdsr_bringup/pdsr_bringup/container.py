@@ -112,8 +112,11 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
         nodes = [node for _entry, node in constructed]
         enders = [node for node in nodes if hasattr(node, "exit_code")]
 
-        def ended() -> bool:
-            return any(node.exit_code is not None for node in enders)
+        def ended() -> bool:  # called after every message taken: kept cheap
+            for node in enders:
+                if node.exit_code is not None:
+                    return True
+            return False
 
         logger.info(f"serving {', '.join(n.get_fully_qualified_name() for n in nodes)}"
                     f" on one thread{'' if enders else ' until SIGINT/SIGTERM'}")
