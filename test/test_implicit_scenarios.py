@@ -18,12 +18,14 @@ from ros_processes import REPO_ROOT
 DURATION_S = 1.0
 METRICS_TOLERANCE = 1e-9
 RUN_TIMEOUT_S = 240.0
-# Domains 230-239 belong to this module (one per scenario).
+# Domains 228-232 belong to this module (one per scenario; run_scenario.sh takes 0..232).
 SCENARIOS = {
     # name: (domain, control rate [Hz], controller, disturbance prediction reported)
     "variable_slope_implicit": (230, 1000.0, "tsmc", True),
     "variable_slope_implicit_250hz": (231, 250.0, "tsmc", True),
     "variable_slope_smc_implicit": (232, 1000.0, "smc", False),
+    "variable_slope_noisy": (228, 1000.0, "tsmc", False),
+    "variable_slope_implicit_noisy": (229, 1000.0, "tsmc", True),
 }
 
 
