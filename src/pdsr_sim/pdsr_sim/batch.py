@@ -84,8 +84,8 @@ MIN_CHUNK_RUNS = 64
 """Default chunks hold at least this many runs (fewer, and the per-call cost dominates)."""
 CHUNKS_PER_WORKER = 4
 """Default chunks per worker: finished chunks report progress and survive a Ctrl-C."""
-METRICS_BLOCK = 256
-"""Samples buffered per run before the metrics accumulator's numpy pass (32 B each)."""
+METRICS_BLOCK = 64
+"""Samples buffered per run before the metrics accumulator's numpy pass (32 B each: 2 kB a run)."""
 SERIES_KEYS = ("error", "torque", "torque_unsaturated", "x")
 """The per-sample series a kept run stores (and ``t``)."""
 VECTOR_PREFIXES = ("robot.", "sensor.")
@@ -393,15 +393,15 @@ def series_metrics(series: Mapping[str, np.ndarray], torque_min: float, torque_m
 
 
 def _study_chunk(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
-                 backend: str | None, threads: int | None, keep: Sequence[int] = ()
-                 ) -> BatchResult:
+                 backend: str | None, threads: int | None, keep: Sequence[int] = (),
+                 law: str | None = None) -> BatchResult:
     """:func:`run_batch` of one chunk; ``threads``: numba's thread count in this process
     (``None``: numba's default)."""
     if threads is not None and kernels.numba_available():
         import numba
 
         numba.set_num_threads(threads)
-    return run_batch(parameters, variants, backend, keep)
+    return run_batch(parameters, variants, backend, keep, law=law)
 
 
 def default_workers() -> int:
@@ -499,14 +499,14 @@ def _ignore_sigint() -> None:
 
 
 def _chunk_task(task: tuple) -> tuple[int, BatchResult]:
-    index, parameters, variants, backend, keep = task
-    return index, _study_chunk(parameters, variants, backend, 1, keep)
+    index, parameters, variants, backend, keep, law = task
+    return index, _study_chunk(parameters, variants, backend, 1, keep, law)
 
 
 def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
               backend: str | None = None, workers: int = 1, chunk_runs: int | None = None,
               scheduler: str | None = None, keep_series: Sequence[int] = (),
-              progress: ProgressCallback | None = None) -> Study:
+              progress: ProgressCallback | None = None, law: str | None = None) -> Study:
     """Metrics of every variant, in order (see :class:`Study`).
 
     The variants run in chunks of :func:`plan_chunks` (``chunk_runs`` default
@@ -514,7 +514,8 @@ def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     (one numba thread each; in this process when 1); ``"local"``: a Dask ``LocalCluster`` of
     ``workers`` single-threaded worker processes; ``"tcp://HOST:PORT"`` (any Dask address):
     that cluster's workers. Every engine computes the same chunks, so the same numbers.
-    ``keep_series``: variant indices whose series are kept. A ``KeyboardInterrupt`` stops
+    ``keep_series``: variant indices whose series are kept; ``law``: that of
+    :func:`run_batch`. A ``KeyboardInterrupt`` stops
     the study and returns what finished (``interrupted``).
     """
     if workers < 1:
@@ -533,7 +534,7 @@ def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     try:
         chunks = plan_chunks(variants, chunk_runs or default_chunk_runs(runs, workers))
         tasks = [(c, dict(parameters), [dict(variants[i]) for i in chunk], backend,
-                  [j for j, i in enumerate(chunk) if i in keep])
+                  [j for j, i in enumerate(chunk) if i in keep], law)
                  for c, chunk in enumerate(chunks)]
         study = Study([None] * runs)
         done = 0
@@ -553,9 +554,9 @@ def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
                 study.engine = "dask"
                 _run_dask(client, tasks, collect)
             elif workers == 1 or len(chunks) == 1:
-                for c, chunk_parameters, chunk_variants, chunk_backend, chunk_keep in tasks:
+                for c, chunk_parameters, chunk_variants, chunk_backend, chunk_keep, _ in tasks:
                     collect(c, _study_chunk(chunk_parameters, chunk_variants, chunk_backend,
-                                            None, chunk_keep))
+                                            1, chunk_keep, law))
             else:
                 study.engine = "pool"
                 _run_pool(min(workers, len(chunks)), tasks, collect)
