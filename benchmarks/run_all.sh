@@ -18,6 +18,7 @@ python benchmarks/offline_speed.py --repeats "$repeats"
 python benchmarks/recorder_rate.py --domain 38
 python benchmarks/lockstep_throughput.py --repeats "$repeats" --domain 30
 python benchmarks/realtime_1khz.py --seconds "$realtime_s" --domain 34
+python benchmarks/realtime_implicit_250hz.py --seconds "$realtime_s" --domain 36
 python benchmarks/sensor_cost.py --repeats "$repeats" --domain 44
 python benchmarks/composed.py --repeats "$repeats" --realtime-seconds "$realtime_s" --domain 40
 echo "[bench] all done in $(( SECONDS - started )) s; JSON in results/"

@@ -1,0 +1,100 @@
+"""The implicit TSMC at 250 Hz through the realtime graph: late commands, tracking, watchdog.
+
+Runs the full graph (scenario ``variable_slope_implicit_250hz``, ``mode: realtime``) for
+``--seconds`` of wall time, as benchmarks/realtime_1khz.py does, then reads the bag: the
+tracking error ``theta - equilibrium`` (PlantState and ControllerState matched by seq) gives
+``rms_error_after_1s`` (pdsr_control.metrics), and the plant log gives the watchdog trips
+after the first command. Targets (issue 11): late commands < 1 %, rms <= 1e-4 rad, no
+watchdog trip after the first command. Round trips are reported with the ping-pong floor of
+the same run.
+
+    python benchmarks/realtime_implicit_250hz.py [--seconds 60] [--domain 36] [--keep DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import print_table, write_result
+from lockstep_throughput import ping_pong
+from realtime_1khz import run_graph
+
+SCENARIO = "variable_slope_implicit_250hz"
+TRIP_LINE = "no valid torque command"
+RELEASE_LINE = "torque commands are back"
+
+
+def tracking(bag: Path) -> dict[str, object]:
+    """Metrics of the recorded run (error on the plant's published state)."""
+    import numpy as np
+    from pdsr_bag.bag_io import read_messages
+    from pdsr_control.metrics import compute_metrics
+
+    states = {msg.seq: msg for _t, _ty, _ns, msg in read_messages(bag, ["/plant_state"])}
+    internals = {msg.state_seq: msg for _t, _ty, _ns, msg in
+                 read_messages(bag, ["/controller_state"])}
+    seqs = sorted(set(states) & set(internals))
+    t = np.array([states[n].header.stamp.sec + 1e-9 * states[n].header.stamp.nanosec
+                  for n in seqs])
+    error = np.array([states[n].theta - internals[n].equilibrium for n in seqs])
+    torque = np.array([states[n].applied_torque for n in seqs])
+    metrics = compute_metrics(t, error, torque, torque, None, None, -1.0, 1.5)
+    periods = sorted({internals[n].sample_period for n in seqs})
+    return {"samples": len(seqs), "metrics": metrics,
+            "sample_periods": periods[:3] + (["..."] if len(periods) > 3 else []),
+            "prediction_dropped": sum(not internals[n].disturbance_prediction_valid
+                                      for n in seqs)}
+
+
+def trips_after_first_command(log: str) -> int:
+    """Watchdog trips after the plant first held a valid command (the start-up one excluded)."""
+    first_release = log.find(RELEASE_LINE)
+    if first_release < 0:
+        return log.count(TRIP_LINE)
+    return log[first_release:].count(TRIP_LINE)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--domain", type=int, default=36)
+    parser.add_argument("--keep", type=Path, default=None,
+                        help="keep the run's bag and logs in this directory (default: removed)")
+    args = parser.parse_args()
+    floor = ping_pong(4.0, args.domain)
+    with tempfile.TemporaryDirectory(prefix="pdsr-implicit-rt-") as scratch:
+        tmp = args.keep or scratch
+        Path(tmp).mkdir(parents=True, exist_ok=True)
+        result = run_graph(args.seconds, args.domain + 1, Path(tmp), scenario=SCENARIO)
+        log = (Path(tmp) / "plant_node.log").read_text()
+        result["watchdog_trips_after_first_command"] = trips_after_first_command(log)
+        result["tracking"] = tracking(Path(tmp) / "bag")
+    metrics = result["tracking"]["metrics"]
+    rms = metrics["rms_error_after_1s"]
+    rows = [
+        ("achieved rate", f"{result['achieved_rate_hz']:.1f} Hz", "250 Hz"),
+        ("late commands", f"{100 * result['late_share']:.2f} % ({result['late_commands']} of "
+         f"{result['steps']})", "< 1 %"),
+        ("rms error after 1 s", f"{rms:.3g} rad", "<= 1e-4 rad"),
+        ("max abs error after 2 s", f"{metrics['max_abs_error_after_2s']:.3g} rad", "-"),
+        ("watchdog trips after the first command",
+         str(result["watchdog_trips_after_first_command"]), "0"),
+        ("samples without d_hat", str(result["tracking"]["prediction_dropped"]), "-"),
+        ("round trip p99", f"{result['rtt_p99_ms']:.3f} ms "
+         f"(ping-pong {floor['rtt_p99_ms']:.3f}, ratio "
+         f"{result['rtt_p99_ms'] / floor['rtt_p99_ms']:.1f})", "-"),
+        ("CPU whole graph", f"{result['cpu_cores_total']:.2f} cores", "-"),
+    ]
+    print_table(f"Realtime implicit TSMC at 250 Hz for {args.seconds:g} s", rows)
+    met = (result["late_share"] < 0.01 and rms is not None and rms <= 1e-4
+           and result["watchdog_trips_after_first_command"] == 0)
+    write_result("realtime_implicit_250hz", {"seconds": args.seconds, "ping_pong": floor,
+                                             "graph": result, "met": met})
+
+
+if __name__ == "__main__":
+    main()
