@@ -8,6 +8,7 @@
       path: ""                 # output directory; "" -> rosbag2_YYYY_MM_DD-HH_MM_SS in the cwd
                                # (an existing path is refused)
       topics: ""               # comma/space separated; "" -> every topic (like ros2 bag record -a)
+      compression: none        # MCAP chunk compression: none | zstd
       discovery_period: 0.2    # [s] search for new topics
       flush_period: 0.5        # [s] chunk flush to disk, <= 1 s: a SIGKILL loses at most this
       queue_depth: 10000       # history depth of the recorder's (reliable) subscriptions

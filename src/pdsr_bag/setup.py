@@ -23,6 +23,8 @@ setup(
             "bag_recorder = pdsr_bag.bag_recorder:main",
             "bag_player = pdsr_bag.bag_player:main",
             "pdsr_plot = pdsr_bag.plot:main",
+            "bag_info = pdsr_bag.bag_info:main",
+            "bag_reindex = pdsr_bag.bag_reindex:main",
         ],
     },
 )

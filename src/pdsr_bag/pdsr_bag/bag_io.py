@@ -37,7 +37,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from ruamel.yaml import YAML
@@ -45,6 +45,12 @@ from ruamel.yaml import YAML
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 PROJECT_MSG_PACKAGES = ("pdsr_msgs",)
 DEFAULT_FLUSH_PERIOD_S = 0.5
+ROS_DISTRO = "jazzy"
+"""The ``ros_distro`` written into metadata.yaml: the distribution whose messages and type hashes
+the bags carry (rosbags itself writes "rosbags" there)."""
+CHUNK_COMPRESSIONS = ("none", "zstd")
+"""``bag.compression`` choices: MCAP chunk compression (rosbag2's storage-level compression, read
+by rosbags, mcap and Foxglove); zstd comes with rosbags and mcap, no extra dependency."""
 
 
 INFINITE_DURATION = QosTime(9223372036, 854775807)
@@ -214,8 +220,13 @@ class BagWriter:
     ``close()`` writes the MCAP summary, the footer and the final ``metadata.yaml``.
     """
 
-    def __init__(self, path: str | os.PathLike[str], typestore: Any | None = None) -> None:
+    def __init__(self, path: str | os.PathLike[str], typestore: Any | None = None,
+                 compression: str = "none") -> None:
+        if compression not in CHUNK_COMPRESSIONS:
+            raise BagError(f"compression must be one of {', '.join(CHUNK_COMPRESSIONS)}, "
+                           f"got {compression!r}")
         self.path = Path(path)
+        self.compression = compression
         self.typestore = typestore if typestore is not None else make_typestore()
         self._writer: Writer | None = None
         self._connections: dict[str, Any] = {}
@@ -241,6 +252,8 @@ class BagWriter:
         if not self.path.parent.is_dir():
             raise BagError(f"cannot create {self.path}: {self.path.parent} is not a directory")
         writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if self.compression == "zstd":  # chunk compression ("storage" mode for MCAP)
+            writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         try:
             writer.open()
         except (WriterError, OSError) as error:
@@ -333,6 +346,7 @@ class BagWriter:
         for key, value in self.custom_data.items():
             writer.set_custom_data(key, value)
         writer.close()
+        set_ros_distro(self.path / "metadata.yaml")
 
     def _write_provisional_metadata(self) -> None:
         """A ``metadata.yaml`` while recording (message counts 0, ``custom_data.complete``
@@ -364,15 +378,28 @@ class BagWriter:
             "compression_mode": "",
             "files": [],
             "custom_data": {"pdsr_bag.complete": "false"},
-            "ros_distro": "rosbags",
+            "ros_distro": ROS_DISTRO,
         }
-        yaml = YAML(typ="safe")
-        yaml.default_flow_style = False
-        stream = io.StringIO()
-        yaml.dump({"rosbag2_bagfile_information": info}, stream)
-        tmp = self.path / "metadata.yaml.tmp"
-        tmp.write_text(stream.getvalue())
-        tmp.replace(self.path / "metadata.yaml")
+        write_metadata(self.path / "metadata.yaml", info)
+
+
+def write_metadata(path: Path, info: Mapping[str, Any]) -> None:
+    """Write ``{"rosbag2_bagfile_information": info}`` to ``path`` atomically (tmp + rename)."""
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    stream = io.StringIO()
+    yaml.dump({"rosbag2_bagfile_information": dict(info)}, stream)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(stream.getvalue())
+    tmp.replace(path)
+
+
+def set_ros_distro(path: Path, distro: str = ROS_DISTRO) -> None:
+    """Rewrite the ``ros_distro`` of the metadata.yaml at ``path`` (rosbags writes "rosbags")."""
+    info = _load_metadata(path)
+    if info.get("ros_distro") != distro:
+        info["ros_distro"] = distro
+        write_metadata(path, info)
 
 
 # --------------------------------------------------------------------------- reading

@@ -31,7 +31,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from pdsr_bag.bag_io import BagError, BagWriter, qos_from_profile
+from pdsr_bag.bag_io import CHUNK_COMPRESSIONS, BagError, BagWriter, qos_from_profile
 
 NODE_NAME = "bag_recorder"
 GUID_PREFIX_BYTES = 12
@@ -50,6 +50,11 @@ RECORDER_PARAMETER_SPECS = [
         "bag.topics", "",
         "topics to record, separated by commas or spaces; empty: every topic (like -a)",
         read_only=True,
+    ),
+    ParameterSpec(
+        "bag.compression", "none",
+        "MCAP chunk compression: none, or zstd (smaller bags, more CPU at each flush); read by "
+        "rosbags, mcap and Foxglove alike", choices=CHUNK_COMPRESSIONS, read_only=True,
     ),
     ParameterSpec(
         "bag.discovery_period", 0.2, "period of the search for new topics", unit="s",
@@ -135,7 +140,7 @@ class BagRecorder(Node):
                 os.nice(int(params["bag.niceness"]))
             except OSError as error:  # not allowed here: record at the normal priority
                 self.get_logger().warn(f"bag.niceness not applied: {error}")
-        self._writer = BagWriter(self._path)
+        self._writer = BagWriter(self._path, compression=str(params["bag.compression"]))
         self._writer.open()  # BagError if the path exists
         self._writer.set_custom_data("pdsr_bag.recorder_parameters", json.dumps(params))
         self._writer.set_custom_data("pdsr_bag.parameters", json.dumps(self._override_values()))
