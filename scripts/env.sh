@@ -26,13 +26,20 @@ _pdsr_prefix_paths
 source "$_pdsr_root/ros2_ws/install/setup.bash"
 _pdsr_prefix_paths
 unset -f _pdsr_prefix_paths
-# The command-line tools (pdsr_offline, pdsr_plot, bag_player) on PATH; nodes are started through
-# scripts/ros2_run.sh, as `ros2 run` would.
-for _pdsr_pkg in pdsr_sim pdsr_bag; do
+# The nodes and command-line tools (plant_node, tsmc_node, pdsr_offline, pdsr_plot, bag_player,
+# bag_info, bag_reindex, ...) on PATH.
+for _pdsr_pkg in pdsr_sim pdsr_control pdsr_bag; do
     case ":$PATH:" in *":$_pdsr_root/ros2_ws/install/$_pdsr_pkg/lib/$_pdsr_pkg:"*) ;;
         *) PATH="$_pdsr_root/ros2_ws/install/$_pdsr_pkg/lib/$_pdsr_pkg:$PATH" ;; esac
 done
-unset _pdsr_pkg
+# pdsr_cli's `ros2` (run, topic, node, param, bag) only where no real ros2cli is installed: with
+# ROS 2 sourced, its own `ros2` stays the one on PATH.
+_pdsr_cli_dir="$_pdsr_root/ros2_ws/install/pdsr_cli/lib/pdsr_cli"
+_pdsr_ros2="$(command -v ros2 2>/dev/null || true)"
+if [[ -x "$_pdsr_cli_dir/ros2" && ( -z "$_pdsr_ros2" || "$_pdsr_ros2" == "$_pdsr_cli_dir/ros2" ) ]]; then
+    case ":$PATH:" in *":$_pdsr_cli_dir:"*) ;; *) PATH="$_pdsr_cli_dir:$PATH" ;; esac
+fi
+unset _pdsr_pkg _pdsr_cli_dir _pdsr_ros2
 export PATH
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"

@@ -1,0 +1,211 @@
+"""``ros2 topic list | echo | hz | info``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from pdsr_cli.graph import (
+    CliError,
+    cli_node,
+    is_hidden,
+    message_class,
+    wait_for_discovery,
+)
+from pdsr_cli.message_yaml import format_echo, get_field
+from pdsr_cli.rate import DEFAULT_WINDOW, RateWindow
+
+SUBSCRIBE_DEPTH = 100
+"""History depth of the echo/hz subscriptions."""
+HZ_PRINT_PERIOD_S = 1.0
+"""ros2 topic hz prints its statistics once a second."""
+
+
+def add_verbs(subparsers, add_common) -> None:
+    parser = subparsers.add_parser("list", help="Output a list of available topics")
+    add_common(parser)
+    parser.add_argument("-t", "--show-types", action="store_true",
+                        help="Additionally show the topic type")
+    parser.add_argument("-c", "--count-topics", action="store_true",
+                        help="Only display the number of topics discovered")
+    parser.add_argument("--include-hidden-topics", action="store_true",
+                        help="Consider hidden topics as well")
+    parser.set_defaults(func=list_topics)
+
+    parser = subparsers.add_parser("echo", help="Output messages from a topic")
+    add_common(parser)
+    parser.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
+    parser.add_argument("message_type", nargs="?",
+                        help="Type of the ROS message (e.g. 'std_msgs/msg/String')")
+    parser.add_argument("--once", action="store_true",
+                        help="Print the first message received and then exit")
+    parser.add_argument("--field", default=None,
+                        help="Echo a selected field of a message, e.g. 'header.stamp'")
+    parser.add_argument("--timeout", type=_positive, default=None, metavar="N",
+                        help="Give up after N seconds without a message (exit 1)")
+    parser.set_defaults(func=echo)
+
+    parser = subparsers.add_parser("hz", help="Print the average publishing rate to screen")
+    add_common(parser)
+    parser.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
+    parser.add_argument("-w", "--window", type=int, default=DEFAULT_WINDOW,
+                        help=f"window size, in # of messages (default: {DEFAULT_WINDOW})")
+    parser.set_defaults(func=hz)
+
+    parser = subparsers.add_parser("info", help="Print information about a topic")
+    add_common(parser)
+    parser.add_argument("topic_name", help="Name of the ROS topic to get info (e.g. '/chatter')")
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="Prints detailed information like the node name, node namespace, "
+                        "topic type, GUID and QoS Profile of the publishers and subscribers")
+    parser.set_defaults(func=info)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return value
+
+
+def _topics(node, include_hidden: bool) -> list[tuple[str, list[str]]]:
+    return sorted((name, types) for name, types in node.get_topic_names_and_types()
+                  if include_hidden or not is_hidden(name))
+
+
+def list_topics(args: argparse.Namespace) -> int:
+    with cli_node() as (node, executor):
+        wait_for_discovery(node, executor, args.spin_time)
+        topics = _topics(node, args.include_hidden_topics)
+    if args.count_topics:
+        print(len(topics))
+        return 0
+    for name, types in topics:
+        print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+    return 0
+
+
+def _subscription_qos(node, topic: str) -> QoSProfile:
+    """Reliable/transient-local only when every publisher offers it (as ros2 topic echo)."""
+    offered = [info.qos_profile for info in node.get_publishers_info_by_topic(topic)]
+    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    transient = bool(offered) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIBE_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+
+
+def _topic_type(node, executor, topic: str, given: str | None, spin_time: float) -> str:
+    if given:
+        return given
+
+    def known() -> list[str]:
+        return dict(node.get_topic_names_and_types()).get(topic, [])
+
+    wait_for_discovery(node, executor, spin_time, until=lambda: bool(known()))
+    types = known()
+    if not types:
+        raise CliError(f"Could not determine the type for the passed topic {topic} (it does not "
+                       "appear to be published yet; pass the type as the second argument)")
+    if len(types) > 1:
+        raise CliError(f"Cannot echo topic '{topic}', as it contains more than one type: "
+                       f"[{', '.join(types)}]")
+    return types[0]
+
+
+def echo(args: argparse.Namespace) -> int:
+    field = [part for part in args.field.split(".") if part] if args.field else None
+    with cli_node() as (node, executor):
+        topic = node.resolve_topic_name(args.topic_name)
+        msgtype = _topic_type(node, executor, topic, args.message_type, args.spin_time)
+        cls = message_class(msgtype)
+        if field:
+            _check_field(cls, field)
+        state = {"done": False, "error": None}
+
+        def on_message(message) -> None:
+            try:
+                text = format_echo(message, field)
+            except ValueError as error:
+                state["error"], state["done"] = str(error), True
+                return
+            sys.stdout.write(text)
+            sys.stdout.flush()
+            if args.once:
+                state["done"] = True
+
+        node.create_subscription(cls, topic, on_message, _subscription_qos(node, topic))
+        deadline = None if args.timeout is None else time.monotonic() + args.timeout
+        try:
+            while not state["done"]:
+                executor.spin_once(timeout_sec=0.1)
+                if deadline is not None and time.monotonic() > deadline:
+                    raise CliError(f"no message on {topic} within {args.timeout:g} s")
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0
+    if state["error"]:
+        raise CliError(state["error"])
+    return 0
+
+
+def _check_field(cls, field: list[str]) -> None:
+    """Check a --field path against a default-constructed message before subscribing."""
+    try:
+        get_field(cls(), field)
+    except ValueError as error:
+        raise CliError(str(error)) from None
+
+
+def hz(args: argparse.Namespace) -> int:
+    if args.window < 1:
+        raise CliError(f"window must be >= 1, got {args.window}")
+    with cli_node() as (node, executor):
+        topic = node.resolve_topic_name(args.topic_name)
+        msgtype = _topic_type(node, executor, topic, None, args.spin_time)
+        cls = message_class(msgtype)
+        window = RateWindow(args.window)
+        node.create_subscription(cls, topic, lambda _data: window.add(time.monotonic()),
+                                 _subscription_qos(node, topic), raw=True)
+        next_print = time.monotonic() + HZ_PRINT_PERIOD_S
+        try:
+            while True:
+                executor.spin_once(timeout_sec=0.05)
+                now = time.monotonic()
+                if now >= next_print:
+                    next_print = now + HZ_PRINT_PERIOD_S
+                    stats = window.stats()
+                    if stats is not None:
+                        print(stats.format(), flush=True)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 0
+
+
+def info(args: argparse.Namespace) -> int:
+    with cli_node() as (node, executor):
+        topic = node.resolve_topic_name(args.topic_name)
+        wait_for_discovery(node, executor, args.spin_time)
+        types = dict(node.get_topic_names_and_types()).get(topic)
+        if not types:
+            raise CliError(f"Unknown topic '{topic}'")
+        line_end = "\n\n" if args.verbose else "\n"
+        print(f"Type: {'; '.join(types)}", end=line_end)
+        print(f"Publisher count: {node.count_publishers(topic)}", end=line_end)
+        if args.verbose:
+            for endpoint in node.get_publishers_info_by_topic(topic):
+                print(endpoint, end=line_end)
+        subscriptions = [e for e in node.get_subscriptions_info_by_topic(topic)
+                         if e.node_name != node.get_name()]
+        print(f"Subscription count: {len(subscriptions)}", end=line_end)
+        if args.verbose:
+            for endpoint in subscriptions:
+                print(endpoint, end=line_end)
+    return 0

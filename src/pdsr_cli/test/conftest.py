@@ -1,0 +1,8 @@
+"""pdsr_cli tests: make this folder importable (cli_testing helpers)."""
+
+import sys
+from pathlib import Path
+
+TEST_DIR = Path(__file__).resolve().parent
+if str(TEST_DIR) not in sys.path:
+    sys.path.insert(0, str(TEST_DIR))

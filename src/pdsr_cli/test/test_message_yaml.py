@@ -1,0 +1,83 @@
+"""ros2 topic echo's text and ros2 topic hz's numbers, without processes."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from pdsr_cli.message_yaml import format_echo, get_field, message_to_yaml
+from pdsr_cli.rate import RateWindow
+
+from pdsr_msgs.msg import PlantState
+
+
+def test_flat_message_is_yaml_in_declaration_order():
+    # builtin_interfaces/Time declares sec, then nanosec.
+    assert message_to_yaml(Time(sec=3, nanosec=7)) == "sec: 3\nnanosec: 7\n"
+
+
+def test_nested_message_round_trips_through_yaml():
+    state = PlantState(seq=12, theta=0.25, x=-1.5)
+    state.header.stamp = Time(sec=1, nanosec=500)
+    state.header.frame_id = "plane"
+    text = message_to_yaml(state)
+    loaded = yaml.safe_load(text)
+    assert loaded["header"] == {"stamp": {"sec": 1, "nanosec": 500}, "frame_id": "plane"}
+    assert loaded["seq"] == 12 and loaded["theta"] == 0.25 and loaded["x"] == -1.5
+    # The first keys appear in the .msg's order: header before seq before theta.
+    assert text.index("header:") < text.index("seq:") < text.index("theta:")
+
+
+def test_sequences_of_messages_become_block_lists():
+    array = DiagnosticArray(status=[DiagnosticStatus(name="a", values=[KeyValue(key="k",
+                                                                              value="v")])])
+    loaded = yaml.safe_load(message_to_yaml(array))
+    assert loaded["status"][0]["name"] == "a"
+    assert loaded["status"][0]["values"] == [{"key": "k", "value": "v"}]
+
+
+def test_echo_record_ends_in_separator_and_field_is_raw():
+    state = PlantState(seq=51)
+    assert format_echo(state, ["seq"]) == "51\n---\n"
+    assert format_echo(state, ["header", "stamp"]) == "sec: 0\nnanosec: 0\n---\n"
+    assert format_echo(Time(sec=2)).endswith("\n---\n")
+
+
+def test_unknown_field_names_the_fields_that_exist():
+    with pytest.raises(ValueError, match=r"has no field 'nope'.*seq"):
+        get_field(PlantState(), ["nope"])
+    with pytest.raises(ValueError, match="not a message"):
+        get_field(PlantState(), ["seq", "deeper"])
+
+
+def test_rate_window_statistics_by_hand():
+    window = RateWindow()
+    for t in (10.0, 10.1, 10.3):  # intervals 0.1 and 0.2 s
+        window.add(t)
+    stats = window.stats()
+    # mean 0.15 s -> 6.667 Hz; population std of (0.1, 0.2) about 0.15 is 0.05 s
+    assert stats.rate_hz == pytest.approx(1 / 0.15)
+    assert stats.min_s == pytest.approx(0.1) and stats.max_s == pytest.approx(0.2)
+    assert stats.std_dev_s == pytest.approx(0.05)
+    assert stats.window == 2
+    assert stats.format() == ("average rate: 6.667\n\tmin: 0.100s max: 0.200s std dev: "
+                              "0.05000s window: 2")
+    assert window.stats() is None  # nothing new since
+
+
+def test_rate_window_keeps_only_the_last_intervals():
+    window = RateWindow(window=2)
+    for t in (0.0, 1.0, 1.5, 2.0):  # intervals 1.0, 0.5, 0.5: the window keeps 0.5, 0.5
+        window.add(t)
+    assert window.stats().rate_hz == pytest.approx(2.0)
+    with pytest.raises(ValueError):
+        RateWindow(window=0)
+
+
+def test_rate_window_restarts_when_time_goes_back():
+    window = RateWindow()
+    for t in (5.0, 6.0, 1.0, 1.25):  # back to 1.0: only the 0.25 s interval counts
+        window.add(t)
+    assert window.stats().rate_hz == pytest.approx(4.0)
+    assert window.stats() is None
