@@ -71,11 +71,11 @@ def test_echo_field(graph):
 
 
 def test_topic_info_counts_endpoints(graph):
-    out = ros2_until(DOMAIN_ID, lambda out: "Subscription count: 0" not in out,
-                     "topic", "info", "/plant_state").splitlines()
     # state_publisher publishes; tsmc_node subscribes (the CLI's own node is not counted).
-    assert out == ["Type: pdsr_msgs/msg/PlantState", "Publisher count: 1",
-                   "Subscription count: 1"]
+    expected = ["Type: pdsr_msgs/msg/PlantState", "Publisher count: 1", "Subscription count: 1"]
+    out = ros2_until(DOMAIN_ID, lambda out: out.splitlines() == expected,
+                     "topic", "info", "/plant_state")
+    assert out.splitlines() == expected
     verbose = ros2_until(DOMAIN_ID, lambda out: "Node name: tsmc_node" in out,
                          "topic", "info", "/torque_command", "-v")
     assert "Node name: tsmc_node" in verbose and "Endpoint type: PUBLISHER" in verbose
