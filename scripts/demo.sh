@@ -5,32 +5,46 @@
 # separate ROS 2 processes, the same bags but slower), recorded to MCAP bags and plotted,
 # then both side by side.
 #
-#   scripts/demo.sh [OUT_DIR] [--duration S] [--separate]   (default: runs/demo, the paper's 80 s)
+#   scripts/demo.sh [OUT_DIR | --out DIR] [--duration S] [--domain ID] [--separate] [-h|--help]
+#
+# Default: runs/demo, the paper's 80 s. Options in any order (`--opt VALUE` or `--opt=VALUE`).
+# The ROS domain is --domain, else an exported ROS_DOMAIN_ID, else one of each run's own.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-out="$ROOT/runs/demo"
-duration=()
-layout=(--composed)
+usage() { sed -n '8,11p' "$0" | sed 's/^# \{0,1\}//'; }
+die() { echo "demo: $*" >&2; exit 2; }
+exported_domain="${ROS_DOMAIN_ID:-}"   # before env.sh, which sets a default
+out="" duration=() domain=() layout=(--composed)
 while [[ $# -gt 0 ]]; do
-    case "$1" in
-        --duration) duration=(--duration "${2:?--duration needs a value}"); shift 2 ;;
-        --separate) layout=(); shift ;;
-        -h|--help) sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
-        -*) echo "demo: unknown option '$1'" >&2; exit 2 ;;
-        *) out="$1"; shift ;;
+    arg="$1"; shift
+    if [[ "$arg" == --*=* ]]; then set -- "${arg#*=}" "$@"; arg="${arg%%=*}"; fi
+    case "$arg" in
+        -h|--help) usage; exit 0 ;;
+        --separate) layout=() ;;
+        --duration|--out|--domain)
+            [[ $# -ge 1 && "$1" != --* ]] || die "$arg needs a value"
+            case "$arg" in
+                --duration) duration=(--duration "$1") ;;
+                --domain) domain=(--domain "$1") ;;
+                --out) [[ -z "$out" ]] || die "one output folder only"; out="$1" ;;
+            esac
+            shift ;;
+        -*) die "unknown option '$arg' (see --help)" ;;
+        *) [[ -z "$out" ]] || die "one output folder only, got '$out' and '$arg'"; out="$arg" ;;
     esac
 done
+out="${out:-$ROOT/runs/demo}"
+[[ ${#domain[@]} -gt 0 || -z "$exported_domain" ]] || domain=(--domain "$exported_domain")
 if [[ -e "$out" ]]; then
-    echo "demo: $out exists already; remove it or give another OUT_DIR" >&2
-    exit 2
+    die "$out exists already; remove it or give another OUT_DIR"
 fi
 
 bash "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
 
-bash "$ROOT/scripts/run_scenario.sh" variable_slope "${duration[@]}" "${layout[@]}" --out "$out/tsmc"
-bash "$ROOT/scripts/run_scenario.sh" variable_slope_smc "${duration[@]}" "${layout[@]}" --out "$out/smc"
+bash "$ROOT/scripts/run_scenario.sh" variable_slope "${duration[@]}" "${domain[@]}" "${layout[@]}" --out "$out/tsmc"
+bash "$ROOT/scripts/run_scenario.sh" variable_slope_smc "${duration[@]}" "${domain[@]}" "${layout[@]}" --out "$out/smc"
 pdsr_plot "$out/tsmc/bag" "$out/smc/bag" --labels TSMC SMC --out "$out/comparison" >/dev/null
 
 echo
@@ -39,4 +53,4 @@ echo "  TSMC (paper Figs 6-8):        $out/tsmc/plots/"
 echo "  SMC (paper Figs 11-13):       $out/smc/plots/"
 echo "  side by side:                 $out/comparison/"
 echo "  metrics: $out/tsmc/metrics.json $out/smc/metrics.json $out/comparison/metrics.json"
-echo "  bags (replay with bag_player): $out/tsmc/bag $out/smc/bag"
+echo "  bags (replay with ros2 bag play): $out/tsmc/bag $out/smc/bag"

@@ -2,22 +2,39 @@
 # Every scenario of config/scenarios/ through the real node graph (scripts/run_scenario.sh),
 # then one markdown table of their metrics: the material of docs/paper-reproduction.md.
 #
-#   scripts/reproduce_paper.sh [--duration S] [--out DIR]     (default: 80 s, runs/paper)
+#   scripts/reproduce_paper.sh [--duration S] [--out DIR] [--domain ID] [-h|--help]
+#
+# Default: the paper's 80 s per scenario, runs/paper (roughly 10-15 minutes of lockstep graph runs on
+# 2 cores). Options in any order (`--opt VALUE` or `--opt=VALUE`). The ROS domain is --domain,
+# else an exported ROS_DOMAIN_ID, else one of each run's own.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+usage() { sed -n '5,9p' "$0" | sed 's/^# \{0,1\}//'; }
+die() { echo "reproduce_paper: $*" >&2; exit 2; }
+exported_domain="${ROS_DOMAIN_ID:-}"   # before env.sh, which sets a default
 out="$ROOT/runs/paper"
-duration=()
+duration=() domain=()
 while [[ $# -gt 0 ]]; do
-    case "$1" in
-        --duration) duration=(--duration "${2:?--duration needs a value}"); shift 2 ;;
-        --out) out="${2:?--out needs a value}"; shift 2 ;;
-        *) echo "reproduce_paper: unknown argument '$1'" >&2; exit 2 ;;
+    arg="$1"; shift
+    if [[ "$arg" == --*=* ]]; then set -- "${arg#*=}" "$@"; arg="${arg%%=*}"; fi
+    case "$arg" in
+        -h|--help) usage; exit 0 ;;
+        --duration|--out|--domain)
+            [[ $# -ge 1 && "$1" != --* ]] || die "$arg needs a value"
+            case "$arg" in
+                --duration) duration=(--duration "$1") ;;
+                --domain) domain=(--domain "$1") ;;
+                --out) out="$1" ;;
+            esac
+            shift ;;
+        *) die "unknown argument '$arg' (see --help)" ;;
     esac
 done
+[[ ${#domain[@]} -gt 0 || -z "$exported_domain" ]] || domain=(--domain "$exported_domain")
 scenarios=(constant_slope variable_slope variable_slope_no_saturation variable_slope_smc
            variable_slope_position_hold variable_slope_model_mismatch)
 for name in "${scenarios[@]}"; do
-    bash "$ROOT/scripts/run_scenario.sh" "$name" "${duration[@]}" --out "$out/$name"
+    bash "$ROOT/scripts/run_scenario.sh" "$name" "${duration[@]}" "${domain[@]}" --out "$out/$name"
 done
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"

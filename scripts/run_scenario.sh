@@ -6,32 +6,47 @@
 #
 #   scripts/run_scenario.sh NAME|PATH [--duration S] [--mode lockstep|realtime]
 #                           [--controller tsmc|smc] [--out DIR] [--domain ID] [--composed]
+#                           [-h|--help]
 #
-# NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file.
+# NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file; options go
+# before or after it, as `--opt VALUE` or `--opt=VALUE`. The ROS domain is --domain, else an
+# exported ROS_DOMAIN_ID, else one of the run's own (10 + PID % 90); the script prints how to
+# listen to the run from another terminal.
 # Output: DIR/bag/, DIR/plots/*.png, DIR/metrics.json, DIR/logs/*.log, DIR/parameters.yaml.
 # Each node is resolved through the ament index as `ros2 run` does (scripts/ros2_run.sh) and
-# gets the same --params-file layering as pdsr_offline (docs/architecture.md).
+# gets the same --params-file layering as pdsr_offline (docs/architecture.md). After the plant's
+# horizon every node gets SIGINT; one that has not stopped 2 s later (the recorder: 10 s, it
+# closes the bag) gets SIGTERM, then SIGKILL. A node killed after a finished run is reported and
+# the run still closes (a killed recorder's bag is reindexed), plots and measures its bag.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '6,8p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '7,9p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run_scenario: $*" >&2; exit 2; }
+exported_domain="${ROS_DOMAIN_ID:-}"   # before env.sh, which sets a default
 
-[[ $# -ge 1 ]] || usage
-scenario="$1"; shift
-duration="" mode="" controller="" out="" domain="" composed=0
+scenario="" duration="" mode="" controller="" out="" domain="" composed=0
 while [[ $# -gt 0 ]]; do
-    case "$1" in
-        --duration) duration="${2:?--duration needs a value}"; shift 2 ;;
-        --mode) mode="${2:?--mode needs a value}"; shift 2 ;;
-        --controller) controller="${2:?--controller needs a value}"; shift 2 ;;
-        --out) out="${2:?--out needs a value}"; shift 2 ;;
-        --domain) domain="${2:?--domain needs a value}"; shift 2 ;;
-        --composed) composed=1; shift ;;
-        -h|--help) usage ;;
-        *) die "unknown argument '$1'" ;;
+    arg="$1"; shift
+    value=""
+    if [[ "$arg" == --*=* ]]; then value="${arg#*=}"; arg="${arg%%=*}"; set -- "$value" "$@"; fi
+    case "$arg" in
+        -h|--help) usage; exit 0 ;;
+        --composed) composed=1 ;;
+        --duration|--mode|--controller|--out|--domain)
+            [[ $# -ge 1 && ( -n "$value" || "$1" != --* ) ]] || die "$arg needs a value"
+            value="$1"; shift
+            case "$arg" in
+                --duration) duration="$value" ;; --mode) mode="$value" ;;
+                --controller) controller="$value" ;; --out) out="$value" ;;
+                --domain) domain="$value" ;;
+            esac ;;
+        -*) die "unknown argument '$arg' (see --help)" ;;
+        *) [[ -z "$scenario" ]] || die "one scenario only, got '$scenario' and '$arg'"
+           scenario="$arg" ;;
     esac
 done
+[[ -n "$scenario" ]] || { usage >&2; exit 2; }
 
 if [[ -f "$scenario" ]]; then
     scenario_file="$(cd "$(dirname "$scenario")" && pwd)/$(basename "$scenario")"
@@ -46,13 +61,19 @@ fi
 [[ -z "$mode" || "$mode" == lockstep || "$mode" == realtime ]] || die "--mode must be lockstep or realtime, got '$mode'"
 [[ -z "$controller" || "$controller" == tsmc || "$controller" == smc ]] || die "--controller must be tsmc or smc, got '$controller'"
 [[ -z "$domain" || ( "$domain" =~ ^[0-9]+$ && "$domain" -le 232 ) ]] || die "--domain must be 0..232, got '$domain'"
+if [[ -z "$domain" && -n "$exported_domain" ]]; then
+    [[ "$exported_domain" =~ ^[0-9]+$ && "$exported_domain" -le 232 ]] \
+        || die "exported ROS_DOMAIN_ID must be 0..232, got '$exported_domain'"
+    domain="$exported_domain"
+fi
 out="${out:-$ROOT/runs/$name${controller:+-$controller}}"
 [[ ! -e "$out/bag" ]] || die "$out/bag exists already; choose another --out or remove it"
 
 bash "$ROOT/scripts/setup.sh" >/dev/null
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
-# A domain of the run's own, so that parallel runs don't hear each other.
+# The exported or given domain, else one of the run's own so that parallel runs don't hear each
+# other.
 export ROS_DOMAIN_ID="${domain:-$(( 10 + $$ % 90 ))}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
@@ -75,15 +96,22 @@ for file in "${param_files[@]}"; do ros_params+=(--params-file "$file"); done
 printf '%s\n' "${param_files[@]}" > "$out/parameter_files.txt"
 
 declare -A pids=()
+STOP_GRACE_S=2          # a node has this long after SIGINT (then SIGTERM), then SIGKILL
+RECORDER_GRACE_S=10     # the recorder closes the bag (summary, metadata) after SIGINT
+declare -A stop_signal=()   # the last signal stop_all had to send to each node
 stop_all() {
-    # Stop every process this script started, by PID: SIGINT, then SIGTERM, then SIGKILL.
+    # Stop the named processes this script started, by PID: SIGINT, then SIGTERM, then SIGKILL,
+    # each after GRACE seconds (first argument) without exit.
+    local grace="$1"; shift
     local name pid sig tries
     for sig in INT TERM KILL; do
         for name in "$@"; do
             pid="${pids[$name]:-}"
-            [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null && kill -"$sig" "$pid" 2>/dev/null || true
+            if [[ -n "$pid" ]] && kill -0 "$pid" 2>/dev/null; then
+                kill -"$sig" "$pid" 2>/dev/null && stop_signal[$name]=$sig || true
+            fi
         done
-        for tries in $(seq 50); do
+        for (( tries = 0; tries < grace * 10; tries++ )); do
             local alive=0
             for name in "$@"; do
                 pid="${pids[$name]:-}"
@@ -95,7 +123,7 @@ stop_all() {
     done
 }
 cleanup() {
-    if [[ ${#pids[@]} -gt 0 ]]; then stop_all "${!pids[@]}"; fi
+    if [[ ${#pids[@]} -gt 0 ]]; then stop_all "$STOP_GRACE_S" "${!pids[@]}"; fi
 }
 trap cleanup EXIT
 trap 'echo "run_scenario: interrupted" >&2; exit 130' INT TERM
@@ -120,6 +148,9 @@ check_alive() {
     done
 }
 
+listen_hint() {
+    echo "[run] listen from another terminal: source scripts/env.sh; export ROS_DOMAIN_ID=$ROS_DOMAIN_ID; ros2 topic echo /plant_state"
+}
 wait_for_plant() {
     # Show the plant's progress lines (from LOG) while process NAME runs; then its exit code.
     local name="$1" log="$2" progress started=$SECONDS
@@ -149,6 +180,7 @@ run_composed() {
         "/plant_node:" "  ros__parameters:" "    min_subscribers: 2" \
         "/bag_recorder:" "  ros__parameters:" "    use_sim_time: true" > "$composed_params"
     echo "[run] scenario $name (composed, domain $ROS_DOMAIN_ID) -> $out"
+    listen_hint
     "$ROOT/scripts/ros2_run.sh" pdsr_bringup container tsmc_node slope_scheduler_node plant_node \
         bag_recorder --ros-args "${ros_params[@]}" --params-file "$composed_params" \
         > "$out/logs/container.log" 2>&1 &
@@ -158,6 +190,7 @@ run_composed() {
 
 run_separate() {
 echo "[run] scenario $name (domain $ROS_DOMAIN_ID) -> $out"
+listen_hint
 start bag_recorder pdsr_bag bag_recorder -p use_sim_time:=true
 start tsmc_node pdsr_control tsmc_node
 start slope_scheduler_node pdsr_sim slope_scheduler_node
@@ -184,15 +217,28 @@ start plant_node pdsr_sim plant_node -p min_subscribers:=2
 
 wait_for_plant plant_node "$out/logs/plant_node.log" bag_recorder tsmc_node slope_scheduler_node
 check_alive bag_recorder tsmc_node slope_scheduler_node
-stop_all tsmc_node slope_scheduler_node
-stop_all bag_recorder
-for name in tsmc_node slope_scheduler_node bag_recorder; do
-    code=0; wait "${pids[$name]}" || code=$?; unset "pids[$name]"
-    [[ $code == 0 ]] || { echo "run_scenario: node '$name' exited $code at shutdown (see $out/logs/$name.log)" >&2; exit 1; }
+# The run is complete: from here on a node that will not stop is reported, not fatal.
+stop_all "$STOP_GRACE_S" tsmc_node slope_scheduler_node
+stop_all "$RECORDER_GRACE_S" bag_recorder
+for node in tsmc_node slope_scheduler_node bag_recorder; do
+    code=0; wait "${pids[$node]}" || code=$?; unset "pids[$node]"
+    sig="${stop_signal[$node]:-INT}"
+    if [[ $sig != INT ]]; then
+        warnings+=("node '$node' did not stop on SIGINT and was stopped with SIG$sig (exit $code) after the plant had finished; see $out/logs/$node.log")
+    elif [[ $code != 0 ]]; then
+        warnings+=("node '$node' exited $code at shutdown after the plant had finished; see $out/logs/$node.log")
+    fi
 done
 }
 
+warnings=()
 if [[ $composed == 1 ]]; then run_composed; else run_separate; fi
+for warning in "${warnings[@]}"; do echo "run_scenario: warning: $warning" >&2; done
+if [[ "${stop_signal[bag_recorder]:-INT}" == KILL ]]; then
+    # The recorder never wrote the summary: rebuild it from what it flushed.
+    echo "[run] the recorder was killed: reindexing its bag" >&2
+    bag_reindex "$out/bag"
+fi
 echo "[run] bag closed: $out/bag"
 
 pdsr_plot "$out/bag" --labels "$name" --out "$out/plots" --metrics "$out/metrics.json"
@@ -204,3 +250,6 @@ for key, value in metrics.items():
     print(f"  {key:<{width}}  {value if not isinstance(value, float) else f'{value:.6g}'}")
 PYEOF
 echo "[run] figures: $out/plots"
+if [[ ${#warnings[@]} -gt 0 ]]; then
+    echo "[run] done, with ${#warnings[@]} warning(s) above: the bag, figures and metrics are complete"
+fi

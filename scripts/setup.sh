@@ -5,6 +5,7 @@
 #
 #   scripts/setup.sh            set up (or bring up to date)
 #   scripts/setup.sh --freeze   rewrite constraints.txt from the current venv
+#   scripts/setup.sh --help     this text
 #
 # Environment: PDSR_VENV (default <repo>/.venv), PDSR_PYTHON (default python3.11).
 # With a ROS 2 Jazzy installation already sourced (ROS_DISTRO=jazzy) it builds against that and
@@ -19,6 +20,12 @@ step() { printf '[setup] %s\n' "$*"; }
 fail() { printf '[setup] FAILED at step "%s": %s\n' "$1" "$2" >&2; exit 1; }
 
 hash_of() { cat "$@" | sha256sum | cut -d' ' -f1; }
+
+case "${1:-}" in
+    -h|--help) sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    ""|--freeze) [[ $# -le 1 ]] || { echo "setup: one argument at most (see --help)" >&2; exit 2; } ;;
+    *) echo "setup: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+esac
 
 if [[ "${1:-}" == "--freeze" ]]; then
     [[ -x "$VENV/bin/python" ]] || fail "freeze" "no venv at $VENV; run scripts/setup.sh first"
