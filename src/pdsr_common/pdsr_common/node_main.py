@@ -8,12 +8,21 @@ destroy, ``rclpy.try_shutdown``. Exit codes (the same for every node):
 - :data:`EXIT_FAILURE` (1): the node stopped on an error of the run (``spin`` returned it, or one
   of ``failures`` was raised: logged as one FATAL line);
 - :data:`EXIT_BAD_PARAMETER` (2): a parameter was refused at start
-  (:class:`pdsr_common.ros_parameters.ParameterError`: one FATAL line "refusing to start: ...").
+  (:class:`pdsr_common.ros_parameters.ParameterError`: one FATAL line "refusing to start: ..."),
+  or a ``--params-file`` names no file (one line naming it and the current folder, before rcl
+  would fail with a traceback).
+
+After the spin (and ``cleanup``) the middleware teardown gets ``TEARDOWN_DEADLINE_S``; a
+teardown that hangs no longer keeps a stopped node alive until SIGKILL.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TypeVar
 
 import rclpy
@@ -29,6 +38,30 @@ EXIT_FAILURE = 1
 EXIT_BAD_PARAMETER = 2
 
 NodeT = TypeVar("NodeT", bound=Node)
+
+TEARDOWN_DEADLINE_S = 1.5
+"""Longest ``destroy_node`` + ``rclpy.try_shutdown`` after the node's work has ended [s]: a
+process that stopped spinning exits within it even if DDS teardown hangs (run_scenario.sh
+gives a node 2 s after SIGINT)."""
+
+
+def missing_params_files(argv: Sequence[str], cwd: str | os.PathLike[str] = ".") -> list[str]:
+    """The ``--params-file`` arguments (after ``--ros-args``) that name no file.
+
+    A relative path is taken from ``cwd`` (the current folder), as rcl does."""
+    missing = []
+    in_ros_args = False
+    items = list(argv)
+    for index, item in enumerate(items):
+        if item == "--ros-args":
+            in_ros_args = True
+        elif item == "--":
+            in_ros_args = False
+        elif in_ros_args and item == "--params-file" and index + 1 < len(items):
+            path = Path(items[index + 1])
+            if not (path if path.is_absolute() else Path(cwd) / path).is_file():
+                missing.append(items[index + 1])
+    return missing
 
 
 def run_node(
@@ -49,6 +82,12 @@ def run_node(
     one FATAL line and :data:`EXIT_FAILURE` instead of a traceback. ``cleanup(node)`` runs
     before ``destroy_node`` whenever the node was constructed, also after an error.
     """
+    missing = missing_params_files(sys.argv if args is None else args)
+    if missing:
+        # rcl would fail inside rclpy.init with a traceback; say it in one line instead.
+        print(f"{name}: --params-file {missing[0]}: no such file (a relative path is taken from "
+              f"the current folder, {os.getcwd()})", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
     rclpy.init(args=args)
     node: NodeT | None = None
     code = EXIT_OK
@@ -69,11 +108,29 @@ def run_node(
         get_logger(name).fatal(f"error: {error}")
         code = EXIT_FAILURE
     finally:
-        if node is not None:
-            try:
-                if cleanup is not None:
-                    cleanup(node)
-            finally:
+        try:
+            if node is not None and cleanup is not None:
+                cleanup(node)
+        finally:
+            # The node's own work is done (the recorder's bag is closed): what is left is the
+            # middleware's teardown, which must not keep a stopped process alive.
+            watchdog = _exit_after(TEARDOWN_DEADLINE_S, name, code)
+            if node is not None:
                 node.destroy_node()
-        rclpy.try_shutdown()
+            rclpy.try_shutdown()
+            watchdog.cancel()
     return code
+
+
+def _exit_after(seconds: float, name: str, code: int) -> threading.Timer:
+    """A started daemon timer that ends the process with ``code`` after ``seconds``."""
+
+    def give_up() -> None:
+        print(f"[{name}] middleware teardown did not finish within {seconds:g} s; exiting",
+              file=sys.stderr, flush=True)
+        os._exit(code)
+
+    timer = threading.Timer(seconds, give_up)
+    timer.daemon = True
+    timer.start()
+    return timer

@@ -88,3 +88,35 @@ def test_rclpy_is_shut_down_after_every_run():
 
     run_node(refuse, "some_node", [])
     assert not rclpy.ok()
+
+
+def test_missing_params_files_are_named(tmp_path):
+    from pdsr_common.node_main import missing_params_files
+
+    (tmp_path / "config").mkdir()
+    (tmp_path / "config" / "a.yaml").write_text("{}")
+    argv = ["node", "--ros-args", "--params-file", "config/a.yaml",
+            "--params-file", "config/b.yaml", "--params-file", str(tmp_path / "config/a.yaml")]
+    # a.yaml exists relative to tmp_path and absolutely; b.yaml does not.
+    assert missing_params_files(argv, cwd=tmp_path) == ["config/b.yaml"]
+    # From another folder the relative one is missing too.
+    assert missing_params_files(argv, cwd=tmp_path / "config") == ["config/a.yaml",
+                                                                  "config/b.yaml"]
+    # Outside --ros-args the words are the program's own arguments.
+    assert missing_params_files(["node", "--params-file", "nothing.yaml"], cwd=tmp_path) == []
+
+
+def test_relative_params_file_from_another_folder_is_one_line(tmp_path):
+    import subprocess
+
+    from ament_index_python.packages import get_package_prefix
+
+    exe = f"{get_package_prefix('pdsr_control')}/lib/pdsr_control/tsmc_node"
+    result = subprocess.run([exe, "--ros-args", "--params-file", "config/tsmc.yaml"],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=60,
+                            stdin=subprocess.DEVNULL)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr
+    assert lines[0] == (f"tsmc_node: --params-file config/tsmc.yaml: no such file (a relative "
+                        f"path is taken from the current folder, {tmp_path})")

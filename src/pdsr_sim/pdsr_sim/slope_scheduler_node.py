@@ -9,10 +9,15 @@ config/slope.yaml``
   ``k * Ts`` and stamped with it. A repeated ``/clock`` for the same ``k`` (the plant asking
   again) re-sends both.
 - ``mode: realtime``: a wall-clock timer at ``slope.realtime_rate_hz`` (default
-  ``DEFAULT_REALTIME_RATE_HZ``, at most ``control_rate_hz``); each tick publishes the profile at
-  the elapsed wall time since start, rounded to the step grid. The plant extrapolates the latest
-  sample to each of its steps with the sample's derivatives (plant_node), so the slope need not
-  come at the control rate.
+  ``DEFAULT_REALTIME_RATE_HZ``, at most ``control_rate_hz``) on the plant's time base, ``/clock``:
+  each tick publishes the profile at the plant's current time, estimated as the latest
+  ``/clock`` plus the wall time since it arrived, rounded to the step grid (stamp = that time).
+  Before the first ``/clock`` (plant not started) it offers the ``t = 0`` sample every
+  ``STARTUP_REPUBLISH_PERIOD_S``, which the plant needs to start; when ``/clock`` stops (the plant
+  has finished) it publishes nothing more. So stamps and a bag's log times share the plant's
+  clock (formerly the scheduler's own start, seconds before the plant's, ran ahead of it and
+  kept publishing after the run). The plant extrapolates the latest sample to each of its steps
+  with the sample's derivatives (plant_node), so the slope need not come at the control rate.
 - At start the profile is checked over ``[0, horizon]`` against the robot's climb limit
   (``robot.*``): an impossible profile is refused (error naming the slope and the limit, exit
   code 2); a holding torque outside ``actuator.*`` is warned about.
@@ -20,6 +25,7 @@ config/slope.yaml``
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -42,6 +48,8 @@ NANOSECONDS = 1_000_000_000
 
 DEFAULT_REALTIME_RATE_HZ = 100.0
 """Default realtime publishing rate of the slope [Hz] (a tenth of the usual control rate)."""
+STARTUP_REPUBLISH_PERIOD_S = 0.1
+"""Realtime, before the plant's first /clock: period of the t = 0 sample's re-publication [s]."""
 
 PARAMETER_SPECS = (slope_profiles.PARAMETER_SPECS + ROBOT_AND_ACTUATOR_SPECS
                    + tuple(plant_spec(name) for name in ("control_rate_hz", "mode",
@@ -83,7 +91,11 @@ class SlopeSchedulerNode(Node):
         if self._mode == "lockstep":
             self.create_subscription(Clock, "/clock", self._on_clock, STREAM_QOS)
         else:
-            self._start = time.monotonic()
+            self._clock_ns: int | None = None  # latest /clock [ns]
+            self._clock_wall = 0.0  # monotonic time when it arrived [s]
+            self._published_clock_ns: int | None = None
+            self._startup_published = -math.inf
+            self.create_subscription(Clock, "/clock", self._on_realtime_clock, STREAM_QOS)
             publish_rate = min(values["slope.realtime_rate_hz"], self._rate)
             self.create_timer(1.0 / publish_rate, self._on_timer)
         low, high = self._profile.alpha_range(horizon)
@@ -114,8 +126,22 @@ class SlopeSchedulerNode(Node):
             self._publish_step(step)
         self._last_sent = max(self._last_sent, k + 1)
 
+    def _on_realtime_clock(self, msg: Clock) -> None:
+        self._clock_ns = msg.clock.sec * NANOSECONDS + msg.clock.nanosec
+        self._clock_wall = time.monotonic()
+
     def _on_timer(self) -> None:
-        self._publish_step(round((time.monotonic() - self._start) * self._rate))
+        now = time.monotonic()
+        if self._clock_ns is None:  # the plant has not started: offer the t = 0 sample
+            if now - self._startup_published >= STARTUP_REPUBLISH_PERIOD_S:
+                self._startup_published = now
+                self._publish_step(0)
+            return
+        if self._clock_ns == self._published_clock_ns:
+            return  # /clock stands still: the plant has finished (or stalls)
+        self._published_clock_ns = self._clock_ns
+        plant_time_s = self._clock_ns / NANOSECONDS + (now - self._clock_wall)
+        self._publish_step(round(plant_time_s * self._rate))
 
 
 def main(args: list[str] | None = None) -> int:
