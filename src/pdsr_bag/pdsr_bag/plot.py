@@ -43,6 +43,15 @@ LIMIT_KEYS = (("actuator.torque_min", "actuator.torque_max"),
               ("output.torque_min", "output.torque_max"))
 FIGURES = ("output", "tracking_error", "control_input", "disturbance", "position",
            "control_zoom")
+ENVELOPE_BINS = 600
+"""Time bins of the full-horizon control figure's min/max band (one per ~1.5 px column)."""
+LIMIT_MARGIN = 0.15
+"""Space around the torque limits (or the data) in the control figures, as a share of the span."""
+NEAR_DATA_SPANS = 2.0
+"""A torque limit is drawn inside the axis only within this many data spans of the command
+(the no-saturation scenario's 1e6 N m limits would flatten a 13.5 N m command)."""
+OBSERVERLESS_CONTROLLERS = ("smc",)
+"""Controllers without a disturbance observer: no D_hat curves for them."""
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -206,6 +215,57 @@ def run_metrics(run: Run) -> dict:
     )
 
 
+def run_title(label: str, controller: str) -> str:
+    """A column's title: the run's label (scenario) and its controller, unless the label names it
+    already (``variable_slope``, ``tsmc`` -> ``variable_slope: TSMC``; ``TSMC`` stays ``TSMC``)."""
+    if not controller or controller.lower() in label.lower():
+        return label
+    return f"{label}: {controller.upper()}"
+
+
+def default_label(bag: str) -> str:
+    """A bag's label without --labels: its folder name, or its parent's for run_scenario.sh's
+    ``DIR/bag`` layout (every such bag is called ``bag``)."""
+    path = Path(bag.rstrip("/"))
+    if path.name == "bag" and path.parent.name:
+        return path.parent.name
+    return path.stem if path.suffix == ".mcap" else path.name
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int) -> tuple[np.ndarray, ...]:
+    """``(t_mid, y_min, y_max, y_mean)`` of ``y`` over ``bins`` equal time bins (empty bins left
+    out): a chattering signal drawn as a band instead of a solid block of lines."""
+    if t.size == 0:
+        return (np.empty(0),) * 4
+    edges = np.linspace(float(t[0]), float(t[-1]), bins + 1)
+    index = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, bins - 1)
+    counts = np.bincount(index, minlength=bins)
+    lows = np.full(bins, np.inf)
+    highs = np.full(bins, -np.inf)
+    np.minimum.at(lows, index, y)
+    np.maximum.at(highs, index, y)
+    means = np.bincount(index, weights=y, minlength=bins) / np.maximum(counts, 1)
+    filled = counts > 0
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    return mids[filled], lows[filled], highs[filled], means[filled]
+
+
+def control_range(runs: list[Run], pin_to_limits: bool) -> tuple[float, float]:
+    """Shared y range of the control figures [N m]: the torque limits with a margin (when
+    ``pin_to_limits`` and the limits are near the command), else the command's own range."""
+    low = min(float(np.min(run.torque)) for run in runs)
+    high = max(float(np.max(run.torque)) for run in runs)
+    span = max(high - low, 1e-6)
+    if pin_to_limits:
+        limits_low = min(run.limits[0] for run in runs)
+        limits_high = max(run.limits[1] for run in runs)
+        if (limits_low >= low - NEAR_DATA_SPANS * span
+                and limits_high <= high + NEAR_DATA_SPANS * span):
+            low, high = min(low, limits_low), max(high, limits_high)
+            span = high - low
+    return low - LIMIT_MARGIN * span, high + LIMIT_MARGIN * span
+
+
 def _columns(runs: list[Run], title: str, ylabel: str, height: float = 3.2):
     import matplotlib.pyplot as plt
 
@@ -213,7 +273,8 @@ def _columns(runs: list[Run], title: str, ylabel: str, height: float = 3.2):
                              squeeze=False, layout="constrained")
     fig.suptitle(title, fontsize=10 if "\n" in title else 12)
     for ax, run in zip(axes[0], runs, strict=True):
-        ax.set_title(f"{run.label}" + (" (truncated bag)" if run.truncated else ""))
+        ax.set_title(run_title(run.label, run.controller)
+                     + (" (truncated bag)" if run.truncated else ""))
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
     axes[0][0].set_ylabel(ylabel)
@@ -256,21 +317,27 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
         inset.tick_params(labelsize=6)
     save(fig, "tracking_error")
 
-    fig, axes = _columns(runs, "Control input u with the torque limits", "torque [N m]")
+    fig, axes = _columns(runs, "Control input u with the torque limits (min/max band and mean "
+                         f"over {ENVELOPE_BINS} time bins; the zoom figure shows the samples)",
+                         "torque [N m]")
+    y_low, y_high = control_range(runs, pin_to_limits=True)
     for ax, run in zip(axes, runs, strict=True):
-        ax.plot(run.t, run.torque_unsaturated, lw=0.6, color="tab:gray", alpha=0.7,
-                label="law output (unsaturated)")
-        ax.plot(run.t, run.torque, lw=0.9, label="u (command)")
+        t_mid, law_low, law_high, _ = envelope(run.t, run.torque_unsaturated, ENVELOPE_BINS)
+        ax.fill_between(t_mid, np.maximum(law_low, y_low), np.minimum(law_high, y_high),
+                        color="tab:gray", alpha=0.25, lw=0, label="law output (unsaturated)")
+        t_mid, u_low, u_high, u_mean = envelope(run.t, run.torque, ENVELOPE_BINS)
+        ax.fill_between(t_mid, u_low, u_high, color="tab:blue", alpha=0.35, lw=0,
+                        label="u (command), min-max")
+        ax.plot(t_mid, u_mean, lw=1.0, color="tab:blue", label="u, bin mean")
         low, high = run.limits
-        for value in (low, high):
+        shown = [value for value in (low, high) if y_low <= value <= y_high]
+        for value in shown:
             ax.axhline(value, color="k", ls="--", lw=0.9)
-        ax.text(0.01, 0.02, f"limits [{low:g}, {high:g}] N m ({run.limits_source})",
+        where = "" if len(shown) == 2 else ", outside the axis"
+        ax.text(0.01, 0.02, f"limits [{low:g}, {high:g}] N m ({run.limits_source}{where})",
                 transform=ax.transAxes, fontsize=7)
         ax.legend(loc="upper right", fontsize=7)
-    low = min(min(run.limits[0], float(np.min(run.torque))) for run in runs)
-    high = max(max(run.limits[1], float(np.max(run.torque))) for run in runs)
-    span = max(high - low, 1e-6)
-    axes[0].set_ylim(low - 0.4 * span, high + 0.4 * span)  # shared y; the law may go far out
+    axes[0].set_ylim(y_low, y_high)  # shared y; the law output beyond it is clipped
     save(fig, "control_input")
 
     fig, axes = _columns(
@@ -283,14 +350,21 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
     shown = []
     for ax, run in zip(axes, runs, strict=True):
         t_true, d_true = run.disturbance_reconstructed()
-        ax.plot(run.t, run.disturbance_estimate, lw=0.5, alpha=0.45, label="D_hat (observer)",
-                color="tab:purple")
+        observer = run.controller.lower() not in OBSERVERLESS_CONTROLLERS
+        if observer:
+            ax.plot(run.t, run.disturbance_estimate, lw=0.5, alpha=0.45,
+                    label="D_hat (observer)", color="tab:purple")
+        else:
+            ax.text(0.01, 0.02, f"{run.controller.upper()}: no disturbance observer",
+                    transform=ax.transAxes, fontsize=7)
         ax.plot(t_true, d_true, lw=0.8, alpha=0.8, label="D reconstructed", color="tab:green")
         window = max(1, round(0.02 / max(float(np.median(np.diff(run.t))), 1e-9)))
         if window > 1 and run.disturbance_estimate.size > window:  # chattering: show the mean
             kernel = np.ones(window) / window
-            ax.plot(run.t[window - 1:], np.convolve(run.disturbance_estimate, kernel, "valid"),
-                    lw=1.2, color="k", label="D_hat, 20 ms mean")
+            if observer:
+                ax.plot(run.t[window - 1:],
+                        np.convolve(run.disturbance_estimate, kernel, "valid"),
+                        lw=1.2, color="k", label="D_hat, 20 ms mean")
             if d_true.size > window:
                 ax.plot(t_true[window - 1:], np.convolve(d_true, kernel, "valid"), lw=1.2,
                         color="tab:orange", label="D reconstructed, 20 ms mean")
@@ -300,7 +374,9 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
                         color="tab:blue", ls="--", label="external d, 20 ms mean")
         # The y range follows the steady part: the start-up transient is 100x larger.
         steady = run.t >= min(TRANSIENT_S, 0.5 * float(run.t[-1]))
-        shown += [d_true[steady[: d_true.size]], run.disturbance_estimate[steady]]
+        shown.append(d_true[steady[: d_true.size]])
+        if observer:
+            shown.append(run.disturbance_estimate[steady])
         ax.legend(loc="best", fontsize=7)
     values = np.concatenate(shown)
     values = values[np.isfinite(values)]
@@ -316,8 +392,14 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
         ax.axhline(0.0, color="k", lw=0.6)
     save(fig, "position")
 
-    fig, axes = _columns(runs, f"Control input, {zoom_width:g} s zoom", "torque [N m]")
+    fig, axes = _columns(runs, f"Control input, {zoom_width:g} s zoom (axis: the torque limits)",
+                         "torque [N m]")
+    y_low, y_high = control_range(runs, pin_to_limits=True)
+    axes[0].set_ylim(y_low, y_high)  # pinned: a smooth and a bang-bang command look different
     for ax, run in zip(axes, runs, strict=True):
+        for value in run.limits:
+            if y_low <= value <= y_high:
+                ax.axhline(value, color="k", ls="--", lw=0.8)
         start = _zoom_start(run, zoom_start, zoom_width)
         window = (run.t >= start) & (run.t <= start + zoom_width)
         ax.step(run.t[window], run.torque[window], where="post", lw=1.0, label="u (command)")
@@ -362,7 +444,7 @@ def main(args=None) -> int:
 
         return study_plot.main(args)
     options = build_parser().parse_args(args)
-    labels = options.labels or [Path(bag.rstrip("/")).name for bag in options.bags]
+    labels = options.labels or [default_label(bag) for bag in options.bags]
     if len(labels) != len(options.bags):
         print(f"pdsr_plot: error: {len(options.bags)} bags but {len(labels)} labels",
               file=sys.stderr)

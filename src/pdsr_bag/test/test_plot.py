@@ -6,6 +6,7 @@ import json
 import subprocess
 
 import numpy as np
+import pytest
 from matplotlib.image import imread
 from pdsr_bag.bag_io import BagWriter, make_qos, make_typestore
 from pdsr_bag_testing import executable, ros_env
@@ -140,3 +141,44 @@ def test_two_bags_side_by_side_with_recorded_limits(tmp_path):
     assert wide.shape[1] > 1.3 * narrow.shape[1]  # two columns (one column is at least 8 in)
     # --limits overrides; a label count mismatch is a one-line error
     assert run_plot(str(first), "--labels", "A", "B", "--out", str(out)).returncode != 0
+
+
+def test_run_title_and_default_label():
+    from pdsr_bag.plot import default_label, run_title
+
+    assert run_title("variable_slope", "tsmc") == "variable_slope: TSMC"
+    assert run_title("TSMC", "tsmc") == "TSMC"  # already named
+    assert run_title("variable_slope_smc", "smc") == "variable_slope_smc"
+    assert default_label("runs/vs10/bag") == "vs10"  # run_scenario.sh's DIR/bag
+    assert default_label("runs/vs10/bag/") == "vs10"
+    assert default_label("recordings/rosbag2_x") == "rosbag2_x"
+    assert default_label("x/run.mcap") == "run"
+
+
+def test_envelope_by_hand():
+    from pdsr_bag.plot import envelope
+
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
+    y = np.array([1.0, -1.0, 5.0, 2.0, 0.0])
+    mids, lows, highs, means = envelope(t, y, 2)
+    # Bins [0, 2) and [2, 4] (the last edge belongs to the last bin): {1, -1} and {5, 2, 0}.
+    assert mids.tolist() == [1.0, 3.0]
+    assert lows.tolist() == [-1.0, 0.0] and highs.tolist() == [1.0, 5.0]
+    assert means.tolist() == [0.0, 7.0 / 3.0]
+    mids, *_ = envelope(np.array([0.0, 0.1, 3.9, 4.0]), np.zeros(4), 4)
+    assert mids.tolist() == [0.5, 3.5]  # the two empty middle bins are left out
+
+
+def test_control_range_pins_to_near_limits_only():
+    from types import SimpleNamespace
+
+    from pdsr_bag.plot import LIMIT_MARGIN, control_range
+
+    run = SimpleNamespace(torque=np.array([-0.5, 1.0]), limits=(-1.0, 1.5))
+    low, high = control_range([run], pin_to_limits=True)
+    # limits span 2.5 N m: margins of 0.15 * 2.5 = 0.375 around [-1, 1.5]
+    assert (low, high) == pytest.approx((-1.0 - LIMIT_MARGIN * 2.5, 1.5 + LIMIT_MARGIN * 2.5))
+    far = SimpleNamespace(torque=np.array([-2.83, 13.5]), limits=(-1e6, 1e6))
+    low, high = control_range([far], pin_to_limits=True)
+    span = 13.5 + 2.83  # the data's own range: the 1e6 limits would flatten it
+    assert (low, high) == pytest.approx((-2.83 - LIMIT_MARGIN * span, 13.5 + LIMIT_MARGIN * span))
