@@ -17,6 +17,7 @@ SCRIPTS = {
     "run_all": "benchmarks/run_all.sh",
     "setup": "scripts/setup.sh",
     "test": "scripts/test.sh",
+    "soak": "benchmarks/soak_run_scenario.sh",
 }
 TIMEOUT_S = 60
 

@@ -11,7 +11,8 @@ config/slope.yaml``
 - ``mode: realtime``: a wall-clock timer at ``slope.realtime_rate_hz`` (default
   ``DEFAULT_REALTIME_RATE_HZ``, at most ``control_rate_hz``) on the plant's time base, ``/clock``:
   each tick publishes the profile at the plant's current time, estimated as the latest
-  ``/clock`` plus the wall time since it arrived, rounded to the step grid (stamp = that time).
+  ``/clock`` plus the wall time since it arrived (at most one publishing period), rounded to the
+  step grid (stamp = that time).
   Before the first ``/clock`` (plant not started) it offers the ``t = 0`` sample every
   ``STARTUP_REPUBLISH_PERIOD_S``, which the plant needs to start; when ``/clock`` stops (the plant
   has finished) it publishes nothing more. So stamps and a bag's log times share the plant's
@@ -97,6 +98,7 @@ class SlopeSchedulerNode(Node):
             self._startup_published = -math.inf
             self.create_subscription(Clock, "/clock", self._on_realtime_clock, STREAM_QOS)
             publish_rate = min(values["slope.realtime_rate_hz"], self._rate)
+            self._publish_period = 1.0 / publish_rate
             self.create_timer(1.0 / publish_rate, self._on_timer)
         low, high = self._profile.alpha_range(horizon)
         self.get_logger().info(
@@ -140,7 +142,9 @@ class SlopeSchedulerNode(Node):
         if self._clock_ns == self._published_clock_ns:
             return  # /clock stands still: the plant has finished (or stalls)
         self._published_clock_ns = self._clock_ns
-        plant_time_s = self._clock_ns / NANOSECONDS + (now - self._clock_wall)
+        # The wall time since that /clock covers the timer's wait, at most one period of it.
+        since = min(now - self._clock_wall, self._publish_period)
+        plant_time_s = self._clock_ns / NANOSECONDS + since
         self._publish_step(round(plant_time_s * self._rate))
 
 
