@@ -45,6 +45,8 @@ FIGURES = ("output", "tracking_error", "control_input", "disturbance", "position
            "control_zoom")
 ENVELOPE_BINS = 600
 """Time bins of the full-horizon control figure's min/max band (one per ~1.5 px column)."""
+MIN_SAMPLES_PER_BIN = 20
+"""Fewer bins for short runs: a band needs several samples per bin."""
 LIMIT_MARGIN = 0.15
 """Space around the torque limits (or the data) in the control figures, as a share of the span."""
 NEAR_DATA_SPANS = 2.0
@@ -317,15 +319,15 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
         inset.tick_params(labelsize=6)
     save(fig, "tracking_error")
 
-    fig, axes = _columns(runs, "Control input u with the torque limits (min/max band and mean "
-                         f"over {ENVELOPE_BINS} time bins; the zoom figure shows the samples)",
-                         "torque [N m]")
+    fig, axes = _columns(runs, "Control input u with the torque limits\nmin/max band and mean "
+                         "per time bin (the samples: control_zoom.png)", "torque [N m]")
     y_low, y_high = control_range(runs, pin_to_limits=True)
     for ax, run in zip(axes, runs, strict=True):
-        t_mid, law_low, law_high, _ = envelope(run.t, run.torque_unsaturated, ENVELOPE_BINS)
+        bins = max(1, min(ENVELOPE_BINS, run.t.size // MIN_SAMPLES_PER_BIN))
+        t_mid, law_low, law_high, _ = envelope(run.t, run.torque_unsaturated, bins)
         ax.fill_between(t_mid, np.maximum(law_low, y_low), np.minimum(law_high, y_high),
                         color="tab:gray", alpha=0.25, lw=0, label="law output (unsaturated)")
-        t_mid, u_low, u_high, u_mean = envelope(run.t, run.torque, ENVELOPE_BINS)
+        t_mid, u_low, u_high, u_mean = envelope(run.t, run.torque, bins)
         ax.fill_between(t_mid, u_low, u_high, color="tab:blue", alpha=0.35, lw=0,
                         label="u (command), min-max")
         ax.plot(t_mid, u_mean, lw=1.0, color="tab:blue", label="u, bin mean")
