@@ -21,9 +21,15 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
 CONFIG = ROOT / "config"
 CLK_TCK = os.sysconf("SC_CLK_TCK")
-BASE_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
 sys.path.insert(0, str(ROOT / "scripts"))
 from dds_profile import dds_environment  # noqa: E402  (scripts/ is not a package)
+
+
+def base_files() -> list[Path]:
+    """The base parameter files in layering order (config/layers.txt, the one list)."""
+    from pdsr_sim.config_files import base_config_files
+
+    return base_config_files(CONFIG)
 
 
 def ros_env(domain: int) -> dict[str, str]:
@@ -61,7 +67,7 @@ def cpu_seconds(pid: int) -> float:
 
 
 def param_args(scenario: str, overrides: dict[str, object], tmp: Path) -> list[str]:
-    files = [CONFIG / name for name in BASE_FILES] + [CONFIG / "scenarios" / f"{scenario}.yaml"]
+    files = [*base_files(), CONFIG / "scenarios" / f"{scenario}.yaml"]
     override = tmp / "overrides.yaml"
     lines = ["/**:", "  ros__parameters:"] + [f"    {k}: {json.dumps(v)}"
                                                for k, v in overrides.items()]

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import BASE_FILES, CONFIG, median, print_table, write_result
+from _common import CONFIG, base_files, median, print_table, write_result
 
 NUMBA_ENV = "PDSR_NUMBA"
 COARSE_SUBSTEPS = 1
@@ -37,8 +37,7 @@ COARSE_SUBSTEPS = 1
 def load(scenario: str) -> dict[str, object]:
     from pdsr_sim.config_files import load_parameter_files
 
-    files = [CONFIG / name for name in BASE_FILES] + [CONFIG / "scenarios" / f"{scenario}.yaml"]
-    return load_parameter_files([p for p in files if p.is_file()])
+    return load_parameter_files([*base_files(), CONFIG / "scenarios" / f"{scenario}.yaml"])
 
 
 def floor_loop(parameters: dict[str, object]) -> float:
@@ -47,8 +46,10 @@ def floor_loop(parameters: dict[str, object]) -> float:
     Same model, disturbance, step and trajectory as the run: the torques and slope samples of
     a prior offline run are replayed (a made-up constant torque lets theta run away, and
     ``math.sin`` of large arguments is slower, so the floor would not be comparable)."""
+    from pdsr_sim.disturbances import make_disturbance
     from pdsr_sim.integrator import rk4_period
     from pdsr_sim.offline import run
+    from pdsr_sim.plant_model import make_accelerations, make_disturbance_force
     from pdsr_sim.simulator import PlantConfig, PlantSimulator
     from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
 
@@ -58,7 +59,9 @@ def floor_loop(parameters: dict[str, object]) -> float:
     period, substeps = config.period, config.substeps
     slopes = [profile(n * period) for n in range(config.horizon_steps)]
     sim = PlantSimulator(config, backend="python")
-    acc, dist, force = sim._accelerations, sim._disturbance, sim._disturbance_force
+    acc = make_accelerations(config.robot, config.model_variant)
+    dist = make_disturbance(config.disturbance)
+    force = make_disturbance_force(config.robot, config.disturbance.injection)
     state = sim.state
     started = time.perf_counter()
     for n, (torque, slope) in enumerate(zip(torques, slopes, strict=True)):

@@ -1,11 +1,7 @@
 # Simulated plant (pdsr_sim.simulator.PlantConfig, pdsr_sim.disturbances.DisturbanceConfig).
+# The run-wide keys (control_rate_hz, horizon, mode, min_subscribers) are in run.yaml.
 /**:
   ros__parameters:
-    # Run-wide (top level; the controller, the slope scheduler and the scripts use these names).
-    control_rate_hz: 1000.0    # [Hz] one PlantState per period (tsmc.yaml sets the same key)
-    horizon: 80.0              # [s] the plant stops by itself here
-    mode: lockstep             # lockstep | realtime
-    min_subscribers: 1         # plant_state subscribers to wait for before step 0
     plant:
       model_variant: full      # full (corrected) | paper (eqs 12-13 as printed) | reduced (eqs 34-35)
       substeps: 10             # RK4 substeps per period (1e-4 s at 1 kHz)
@@ -17,6 +13,7 @@
       safe_torque: 0.0         # [N m] applied without a valid fresh command (within actuator.*)
       max_command_magnitude: 1000000.0  # [N m] plausibility bound: beyond it (or NaN/inf) a command
                                    # is rejected and counted, the safe torque applied
+      pose_rate_hz: 50.0       # [Hz] plant_node's pose topic (every round(rate / this)-th state)
     sensor:                    # what plant_state reports (pdsr_sim.sensors); all 0 = perfect (default)
       seed: 0                  # numpy default_rng seed of the noise (4 draws per sample, fixed order)
       theta_noise_std: 0.0     # [rad] Gaussian noise std on theta

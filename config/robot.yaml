@@ -1,5 +1,5 @@
 # Physical parameters of the PDSR and its actuator (pdsr_sim.robot_parameters).
-# Reference set of shared/design/model-notes.md (the paper gives none): M = 2 kg, r_G = 0.068 m,
+# Reference set of docs/model-notes.md (the paper gives none): M = 2 kg, r_G = 0.068 m,
 # climb limit asin(r_G / rho) = 42.8 deg. SI units.
 /**:
   ros__parameters:

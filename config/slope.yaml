@@ -13,3 +13,5 @@
       ramp_start: 0.0                     # [s]
       ramp_end: 20.0                      # [s]
       file: ""                            # CSV 't, alpha' rows for piecewise
+    slope:
+      realtime_rate_hz: 100.0             # [Hz] slope_scheduler_node in realtime mode

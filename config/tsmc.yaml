@@ -1,10 +1,10 @@
 # Controller parameters (tsmc_node and the offline runner). ros__parameters form under the /**
 # wildcard: one file serves any node name and namespace. Defaults = the paper's gains and the
-# model-notes reference robot; units in pdsr_control/parameters.py (PARAMETER_SPECS).
+# reference robot of docs/model-notes.md; units and ranges in docs/parameters.md. control_rate_hz
+# is run-wide (run.yaml).
 /**:
   ros__parameters:
     controller: tsmc              # tsmc (paper) | smc (baseline); fixed at start
-    control_rate_hz: 1000.0       # [Hz]; k * Ts >= 2 is unstable (model-notes item 8)
     gap_threshold: 10             # missing samples tolerated before an observer reset
     discretization: explicit      # explicit (paper) | implicit (backward Euler of the sliding
                                   # terms, docs/implicit-discretization.md); fixed at start

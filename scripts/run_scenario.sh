@@ -89,8 +89,16 @@ overrides="$out/overrides.yaml"
     [[ -n "$controller" ]] && echo "    controller: $controller"
     echo "    bag.path: $out/bag"
 } > "$overrides"
-param_files=("$ROOT/config/robot.yaml" "$ROOT/config/plant.yaml" "$ROOT/config/slope.yaml"
-             "$ROOT/config/tsmc.yaml" "$ROOT/config/recorder.yaml" "$scenario_file" "$overrides")
+# The base files in layering order: config/layers.txt (the one list), then the scenario and the
+# command-line overrides.
+param_files=()
+while read -r layer; do
+    layer="${layer%%#*}"; layer="${layer//[[:space:]]/}"
+    [[ -z "$layer" ]] && continue
+    [[ -f "$ROOT/config/$layer" ]] || die "config/layers.txt lists $layer, which does not exist"
+    param_files+=("$ROOT/config/$layer")
+done < "$ROOT/config/layers.txt"
+param_files+=("$scenario_file" "$overrides")
 ros_params=()
 for file in "${param_files[@]}"; do ros_params+=(--params-file "$file"); done
 printf '%s\n' "${param_files[@]}" > "$out/parameter_files.txt"

@@ -28,6 +28,8 @@ def _one_line_error(result: subprocess.CompletedProcess, prefix: str) -> str:
     (["--scenario", "constant_slope", "--params-file", "/nonexistent.yaml"], "not found"),
     (["--scenario", "CORRUPT"], "malformed parameter file"),
     (["--scenario", "BAD_VALUE"], "plant.max_command_magnitude"),
+    (["--scenario", "TYPO"], "unknown parameter 'tsmc.gama' (closest known: 'tsmc.gamma')"),
+    (["--scenario", "TYPO", "--batch", "2"], "unknown parameter 'tsmc.gama'"),
     (["--scenario", "constant_slope", "--duration", "0.01", "--out", "/proc/no/such/dir"],
      "cannot write"),
 ])
@@ -36,7 +38,10 @@ def test_pdsr_offline(tmp_path, args, expected):
     corrupt.write_bytes(b"\x89MCAP0\r\n- not a parameter file\n")
     bad_value = tmp_path / "bad_value.yaml"
     bad_value.write_text("/**:\n  ros__parameters:\n    plant:\n      max_command_magnitude: 1.0\n")
-    args = [{"CORRUPT": str(corrupt), "BAD_VALUE": str(bad_value)}.get(a, a) for a in args]
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("/**:\n  ros__parameters:\n    tsmc.gama: 1.0\n")
+    args = [{"CORRUPT": str(corrupt), "BAD_VALUE": str(bad_value), "TYPO": str(typo)}.get(a, a)
+            for a in args]
     if "--out" not in args:
         args += ["--out", str(tmp_path / "out")]
     result = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), *args],

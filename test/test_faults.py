@@ -25,7 +25,7 @@ from pathlib import Path
 import pytest
 from dds_profile import dds_environment
 from fault_observer import Observer
-from pdsr_sim.config_files import load_parameter_files
+from pdsr_sim.config_files import base_config_files, load_parameter_files
 from pdsr_sim.offline import parameter_files, resolve_scenario
 from pdsr_sim.offline import run as offline_run
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
@@ -43,7 +43,6 @@ START_TIMEOUT_S = 30.0
 HELD_SPAN_S = 0.4
 """Of the 0.5 s waited after the trip, the span the safe-torque states must cover (a count
 would depend on the rate the loaded VM achieves)."""
-BASE_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
 SCENARIO = "constant_slope"
 DOMAIN_CONTROLLER_KILLED = 60
 DOMAIN_PLANT_KILLED = 61
@@ -56,8 +55,8 @@ DOMAIN_NETNS = 66
 def ros_args(*overrides: str, scenario: str = SCENARIO) -> list[str]:
     """--params-file layering of run_scenario.sh plus ``-p`` overrides."""
     args: list[str] = []
-    for name in BASE_FILES:
-        args += ["--params-file", str(CONFIG_DIR / name)]
+    for path in base_config_files(CONFIG_DIR):
+        args += ["--params-file", str(path)]
     args += ["--params-file", str(CONFIG_DIR / "scenarios" / f"{scenario}.yaml")]
     for override in overrides:
         args += ["-p", override]
@@ -288,6 +287,32 @@ def test_bad_parameter_at_start_exits_2_naming_it_and_its_range(
     output = result.stdout + result.stderr
     assert result.returncode == 2, output  # one exit code for a refused parameter, every node
     assert expected in output and ("range" in output or "allowed" in output), output
+    assert "Traceback" not in output, output
+
+
+@pytest.mark.parametrize("package,executable,override,expected", [
+    ("pdsr_sim", "plant_node", "plant.substep:=4", "'plant.substep' (closest known: "
+                                                   "'plant.substeps')"),
+    ("pdsr_control", "tsmc_node", "tsmc.gama:=1.0", "'tsmc.gama' (closest known: 'tsmc.gamma')"),
+    ("pdsr_sim", "slope_scheduler_node", "profile.amplitud:=0.1",
+     "'profile.amplitud' (closest known: 'profile.amplitude')"),
+    ("pdsr_bag", "bag_recorder", "bag.flush_periods:=0.5",
+     "'bag.flush_periods' (closest known: 'bag.flush_period')"),
+])
+def test_a_key_no_component_declares_stops_every_node_naming_the_closest(
+        tmp_path, package, executable, override, expected):
+    """Config files are shared, so a key of another node is fine (the layered files hold the
+    keys of every node); a key that no component declares is a typo."""
+    command = node_command(package, executable, *ros_args(override),
+                           "-p", f"bag.path:={tmp_path / 'bag'}")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               ROS_DOMAIN_ID=str(DOMAIN_PARAMETERS))
+    result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=60,
+                            stdin=subprocess.DEVNULL)
+    output = result.stdout + result.stderr
+    assert result.returncode == 2, output
+    fatal = [line for line in output.splitlines() if "FATAL" in line]
+    assert len(fatal) == 1 and expected in fatal[0], output
     assert "Traceback" not in output, output
 
 

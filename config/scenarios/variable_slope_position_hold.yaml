@@ -1,5 +1,5 @@
 # Beyond the paper: the variable slope of Figs 6-8 with the position-hold outer loop, so the
-# robot stops on the slope instead of rolling away (model-notes item 7).
+# robot stops on the slope instead of rolling away (docs/model-notes.md#standing-still).
 /**:
   ros__parameters:
     controller: tsmc

@@ -19,6 +19,11 @@ setup(
     ),
     license="Apache-2.0",
     entry_points={
+        # What this package's nodes declare (pdsr_common.parameter_registry: the project's
+        # unknown-key check and docs/parameters.md).
+        "pdsr.parameters": [
+            "recorder = pdsr_bag.recorder_config:PARAMETER_SPECS",
+        ],
         "console_scripts": [
             "bag_recorder = pdsr_bag.bag_recorder:main",
             "bag_player = pdsr_bag.bag_player:main",

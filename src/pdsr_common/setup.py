@@ -19,4 +19,11 @@ setup(
         "ROS declaration, stream QoS, spin loop, node main() and diagnostics helpers."
     ),
     license="Apache-2.0",
+    entry_points={
+        # The run-wide parameters, for the project's unknown-key check and docs/parameters.md
+        # (pdsr_common.parameter_registry).
+        "pdsr.parameters": [
+            "run = pdsr_common.run_parameters:RUN_PARAMETER_SPECS",
+        ],
+    },
 )

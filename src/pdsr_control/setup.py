@@ -20,6 +20,11 @@ setup(
     ),
     license="Apache-2.0",
     entry_points={
+        # What this package's nodes declare (pdsr_common.parameter_registry: the project's
+        # unknown-key check and docs/parameters.md).
+        "pdsr.parameters": [
+            "controller = pdsr_control.parameters:PARAMETER_SPECS",
+        ],
         "console_scripts": [
             "tsmc_node = pdsr_control.tsmc_node:main",
         ],

@@ -20,6 +20,12 @@ setup(
     ),
     license="Apache-2.0",
     entry_points={
+        # What this package's nodes declare (pdsr_common.parameter_registry: the project's
+        # unknown-key check and docs/parameters.md).
+        "pdsr.parameters": [
+            "plant = pdsr_sim.simulator:PLANT_NODE_SPECS",
+            "slope_scheduler = pdsr_sim.slope_profiles:SLOPE_SCHEDULER_SPECS",
+        ],
         "console_scripts": [
             "plant_node = pdsr_sim.plant_node:main",
             "slope_scheduler_node = pdsr_sim.slope_scheduler_node:main",

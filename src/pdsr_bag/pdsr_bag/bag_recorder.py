@@ -23,7 +23,6 @@ from datetime import datetime
 from pathlib import Path
 
 from pdsr_common.node_main import run_node
-from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.ros_parameters import declare_parameters
 from pdsr_common.spinning import spin_until_shutdown
 from rclpy.clock import Clock, ClockType
@@ -31,7 +30,8 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from pdsr_bag.bag_io import CHUNK_COMPRESSIONS, BagError, BagWriter, qos_from_profile
+from pdsr_bag.bag_io import BagError, BagWriter, qos_from_profile
+from pdsr_bag.recorder_config import PARAMETER_SPECS
 
 NODE_NAME = "bag_recorder"
 GUID_PREFIX_BYTES = 12
@@ -39,64 +39,6 @@ GUID_PREFIX_BYTES = 12
 DRAIN_LIMIT = 200
 """Most queued messages of one topic written per callback (the others and the timers get a turn
 after that)."""
-
-RECORDER_PARAMETER_SPECS = [
-    ParameterSpec(
-        "bag.path", "",
-        "output bag directory; empty: rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory",
-        read_only=True,
-    ),
-    ParameterSpec(
-        "bag.topics", "",
-        "topics to record, separated by commas or spaces; empty: every topic (like -a)",
-        read_only=True,
-    ),
-    ParameterSpec(
-        "bag.compression", "none",
-        "MCAP chunk compression: none, or zstd (smaller bags, more CPU at each flush); read by "
-        "rosbags, mcap and Foxglove alike", choices=CHUNK_COMPRESSIONS, read_only=True,
-    ),
-    ParameterSpec(
-        "bag.discovery_period", 0.2, "period of the search for new topics", unit="s",
-        min_value=0.01, max_value=60.0, read_only=True,
-    ),
-    ParameterSpec(
-        "bag.flush_period", 0.5,
-        "period of the chunk flush to disk (a SIGKILL loses at most this much)", unit="s",
-        min_value=0.01, max_value=1.0, read_only=True,
-    ),
-    ParameterSpec(
-        "bag.queue_depth", 10000, "history depth of the recorder's subscriptions",
-        min_value=1, max_value=1000000, read_only=True,
-    ),
-    ParameterSpec(
-        "bag.include_hidden", False, "also record hidden topics (a name part starting with _)",
-        read_only=True,
-    ),
-    ParameterSpec(
-        "bag.niceness", 10,
-        "realtime mode: added to the process's nice value at start (0: unchanged), so that the "
-        "plant and the controller get the CPU first when a state goes out (the recorder only "
-        "has to keep up on average); not applied in lockstep, where nothing waits for it and a "
-        "starved recorder could fall more than a publisher history behind",
-        min_value=0, max_value=19, read_only=True,
-    ),
-    ParameterSpec(
-        "bag.batch_period", 0.005,
-        "realtime mode: shortest wall time between two rounds of taking messages (0: wake for "
-        "every message). Each wake costs the recorder a wait-set round; batching ~25 messages "
-        "per wake at 1 kHz cut it from ~0.37 to ~0.15 cores. Without use_sim_time the receive "
-        "times are the middleware's, so batching does not shift them; with use_sim_time they "
-        "are the simulation time at the take, up to this much later. 0 in lockstep",
-        unit="s", min_value=0.0, max_value=0.1, read_only=True,
-    ),
-    ParameterSpec(
-        "mode", "lockstep", "run-wide mode of the graph (lockstep or realtime); the recorder "
-        "only uses it for bag.niceness and bag.batch_period", choices=("lockstep", "realtime"),
-        read_only=True,
-    ),
-]
-
 
 def message_class(msgtype: str):
     """Python class of ``pkg/msg/Type`` (or ``pkg/Type``); ``None`` if it cannot be imported."""
@@ -124,7 +66,7 @@ class BagRecorder(Node):
         the nice value alone (it would slow the plant too), and it subscribes best-effort to
         topics whose publishers are all in this process (see :meth:`_subscribe`)."""
         super().__init__(NODE_NAME)
-        params = declare_parameters(self, RECORDER_PARAMETER_SPECS)
+        params = declare_parameters(self, PARAMETER_SPECS)
         self._path = Path(str(params["bag.path"])) if params["bag.path"] else default_bag_path()
         raw_topics = str(params["bag.topics"]).replace(",", " ").split()
         self._selected = {self.resolve_topic_name(name) for name in raw_topics} or None

@@ -10,6 +10,7 @@ the nodes declare ROS parameters from the same specs
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -39,6 +40,8 @@ class ParameterSpec:
         """Human-readable allowed range, for error messages and descriptors."""
         if self.choices:
             return "one of " + ", ".join(repr(c) for c in self.choices)
+        if isinstance(self.default, bool):
+            return "true or false"
         if self.min_value is None and self.max_value is None:
             return "any finite value" if _is_number(self.default) else "any value"
         low = "-inf" if self.min_value is None else repr(self.min_value)
@@ -60,10 +63,11 @@ class ParameterSpec:
         if isinstance(default, float) or (
             isinstance(default, int) and not isinstance(default, bool)
         ):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            # numbers.Real/Integral also admit numpy scalars (the batch studies build configs)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(f"parameter '{self.name}' must be a number, got {value!r}")
-            if isinstance(default, int) and not isinstance(value, int):
-                if not float(value).is_integer():
+            if isinstance(default, int):
+                if not isinstance(value, numbers.Integral) and not float(value).is_integer():
                     raise ValueError(f"parameter '{self.name}' must be an integer, got {value!r}")
                 value = int(value)
             number = float(value) if isinstance(default, float) else value

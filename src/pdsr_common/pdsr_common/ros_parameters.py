@@ -13,6 +13,7 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from pdsr_common.parameter_registry import check_known
 from pdsr_common.parameter_spec import ParameterSpec, ParameterValue
 
 
@@ -45,7 +46,9 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> dict[str, 
     """Declare every spec on ``node`` and return the validated values.
 
     Raises :class:`ParameterError` naming the parameter and its allowed range when a
-    value given at start (``--params-file`` or ``-p``) is refused.
+    value given at start (``--params-file`` or ``-p``) is refused, and naming the key and the
+    closest known one when a given key is declared by no component of the project
+    (:func:`pdsr_common.parameter_registry.check_known`; a key of another node is fine).
     """
     values: dict[str, ParameterValue] = {}
     for spec in specs:
@@ -60,7 +63,22 @@ def declare_parameters(node: Node, specs: Sequence[ParameterSpec]) -> dict[str, 
             values[spec.name] = spec.validate(raw)
         except ValueError as error:
             raise ParameterError(str(error)) from None
+    refuse_unknown_overrides(node)
     return values
+
+
+def refuse_unknown_overrides(node: Node) -> None:
+    """Raise :class:`ParameterError` for a parameter given to ``node`` at start that no
+    component of the project (nor ``node`` itself) declares.
+
+    rclpy keeps the ``--params-file``/``-p`` values meant for this node in
+    ``Node._parameter_overrides`` (no public accessor in Jazzy).
+    """
+    given = getattr(node, "_parameter_overrides", None) or {}
+    try:
+        check_known(given, also_known=node._parameters)
+    except ValueError as error:
+        raise ParameterError(str(error)) from None
 
 
 def on_parameter_change(

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+from pdsr_common.parameter_schema import check_fields, parameter
 
 from pdsr_control.position_hold import PositionHold, PositionHoldConfig
 from pdsr_control.sample_period import PeriodRule, SamplePeriod
@@ -114,17 +116,17 @@ class Discretization:
             drift and the one-step-delayed disturbance estimate (true), or use ``y = s_n``.
     """
 
-    method: str = "explicit"
-    disturbance_prediction: bool = True
+    PARAMETER_PREFIX: ClassVar[str] = "implicit."
+
+    method: str = parameter(
+        "explicit", "sampled law: 'explicit' (paper, explicit Euler) or 'implicit' (backward "
+        "Euler of the sliding-mode terms)", name="discretization", choices=DISCRETIZATIONS)
+    disturbance_prediction: bool = parameter(
+        True, "implicit TSMC: predict the observer variable with the drift and the "
+        "one-step-delayed disturbance estimate (false: y = s_n)")
 
     def __post_init__(self) -> None:
-        if self.method not in DISCRETIZATIONS:
-            raise ValueError(
-                f"parameter 'discretization' = {self.method!r} is not one of {DISCRETIZATIONS}"
-            )
-        if not isinstance(self.disturbance_prediction, bool):
-            raise ValueError("parameter 'implicit.disturbance_prediction' must be a bool, got "
-                             f"{self.disturbance_prediction!r}")
+        check_fields(self)
 
     @property
     def implicit(self) -> bool:
@@ -156,12 +158,15 @@ class OutputLimits:
     only clamp the command that leaves the controller.
     """
 
-    torque_min: float = -1.0
-    torque_max: float = 1.5
+    PARAMETER_PREFIX: ClassVar[str] = "output."
+
+    torque_min: float = parameter(-1.0, "controller output saturation, lower", "N m",
+                                  read_only=False)
+    torque_max: float = parameter(1.5, "controller output saturation, upper", "N m",
+                                  read_only=False)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.torque_min) and math.isfinite(self.torque_max)):
-            raise ValueError("output.torque_min and output.torque_max must be finite")
+        check_fields(self)
         if self.torque_min >= self.torque_max:
             raise ValueError(
                 f"output.torque_min ({self.torque_min} N m) must be smaller than "

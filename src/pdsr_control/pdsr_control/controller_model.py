@@ -2,12 +2,12 @@
 
 These are the controller's *beliefs* about the robot (parameters ``model.*``); they may differ
 from the plant's to study model mismatch. Conventions and corrections follow
-``shared/design/model-notes.md``:
+docs/model-notes.md:
 
 - ``M = m_s + m_p``, ``r_G = m_p r / M``, ``I_C = I_A + m_s rho^2``, ``J = I_C + m_p rho^2``,
   ``Delta(theta) = I_C m_p r^2 + (m_p rho r sin theta)^2``.
 - Reduced model (paper eq 36, plane rotation neglected), ``theta_ddot = f + g u + d`` with the
-  **corrected** sign of the gravity terms of ``f`` (model-notes item 2)::
+  **corrected** sign of the gravity terms of ``f`` (docs/model-notes.md#f-sign)::
 
       f = [-(m_p rho r)^2 sin(th) cos(th) th_dot^2 - M g r_G J sin(alpha + th)
            + M g m_p rho^2 r sin(alpha) cos(th)] / Delta
@@ -22,6 +22,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
+
+from pdsr_common.parameter_schema import POSITIVE, check_fields, parameter
 
 CLIMB_LIMIT_MARGIN = 1e-12
 """Smallest allowed ``1 - (rho/r_G sin(alpha))^2`` for the reference derivatives (they diverge
@@ -30,7 +33,8 @@ at the climb limit, where the pendulum is horizontal)."""
 
 @dataclass(frozen=True)
 class ControllerModel:
-    """Robot parameters as the controller knows them (defaults: model-notes reference set).
+    """Robot parameters as the controller knows them (defaults: docs/model-notes.md's reference
+    set).
 
     Attributes:
         shell_mass: ``m_s`` [kg], > 0.
@@ -41,18 +45,24 @@ class ControllerModel:
         gravity: ``g`` [m/s^2], > 0.
     """
 
-    shell_mass: float = 0.3
-    pendulum_mass: float = 1.7
-    shell_radius: float = 0.10
-    pendulum_length: float = 0.08
-    shell_inertia: float = 0.002
-    gravity: float = 9.81
+    PARAMETER_PREFIX: ClassVar[str] = "model."
+
+    shell_mass: float = parameter(0.3, "controller model: shell mass m_s", "kg",
+                                  read_only=False, **POSITIVE)
+    pendulum_mass: float = parameter(1.7, "controller model: pendulum mass m_p", "kg",
+                                     read_only=False, **POSITIVE)
+    shell_radius: float = parameter(0.10, "controller model: shell radius rho", "m",
+                                    read_only=False, **POSITIVE)
+    pendulum_length: float = parameter(0.08, "controller model: pendulum radius r (< rho)", "m",
+                                       read_only=False, **POSITIVE)
+    shell_inertia: float = parameter(0.002,
+                                     "controller model: shell inertia about its centre I_A",
+                                     "kg m^2", read_only=False, **POSITIVE)
+    gravity: float = parameter(9.81, "controller model: gravitational acceleration", "m/s^2",
+                               read_only=False, **POSITIVE)
 
     def __post_init__(self) -> None:
-        for name in MODEL_FIELDS:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-                raise ValueError(f"model.{name} must be a finite number > 0, got {value!r}")
+        check_fields(self)
         if self.pendulum_length >= self.shell_radius:
             raise ValueError(
                 f"model.pendulum_length ({self.pendulum_length} m) must be smaller than "
@@ -89,17 +99,6 @@ class ControllerModel:
     def holding_torque(self, alpha: float) -> float:
         """Motor torque that holds the robot at rest on slope ``alpha``: ``M g rho sin(alpha)``."""
         return self.total_mass * self.gravity * self.shell_radius * math.sin(alpha)
-
-
-MODEL_FIELDS = (
-    "shell_mass",
-    "pendulum_mass",
-    "shell_radius",
-    "pendulum_length",
-    "shell_inertia",
-    "gravity",
-)
-"""The configurable fields of :class:`ControllerModel` (parameter names ``model.<field>``)."""
 
 
 def _any_below(value: float, limit: float) -> bool:

@@ -1,7 +1,7 @@
 """Position-hold outer loop: shape the theta reference around ``theta_e`` so the robot stops.
 
-Not in the paper (model-notes item 7: with ``theta = theta_e`` the robot keeps the speed the
-transient left it and rolls away). Off by default.
+Not in the paper (docs/model-notes.md#standing-still: with ``theta = theta_e`` the robot keeps
+the speed the transient left it and rolls away). Off by default.
 
 Sign derivation
 ---------------
@@ -41,8 +41,10 @@ before the step are reported, so the three are the filter's state at the sample 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import ClassVar
+
+from pdsr_common.parameter_schema import POSITIVE, check_fields, parameter
 
 from pdsr_control.sliding import saturate
 
@@ -60,21 +62,21 @@ class PositionHoldConfig:
             below ``1 / (2 * control period)`` and well above the outer loop's bandwidth.
     """
 
-    enabled: bool = False
-    kp: float = 0.07
-    kd: float = 0.05
-    max_offset: float = 0.15
-    filter_bandwidth: float = 30.0
+    PARAMETER_PREFIX: ClassVar[str] = "position_hold."
+
+    enabled: bool = parameter(False, "shape the reference so the robot holds its position",
+                              read_only=False)
+    kp: float = parameter(0.07, "theta offset per rad of shell angle error", "rad/rad",
+                          read_only=False, min_value=0.0)
+    kd: float = parameter(0.05, "theta offset per rad/s of shell speed", "rad s/rad",
+                          read_only=False, min_value=0.0)
+    max_offset: float = parameter(0.15, "bound of the theta offset", "rad", read_only=False,
+                                  **POSITIVE)
+    filter_bandwidth: float = parameter(30.0, "natural frequency of the reference filter",
+                                        "rad/s", read_only=False, **POSITIVE)
 
     def __post_init__(self) -> None:
-        for name in ("kp", "kd"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"position_hold.{name} must be a finite number >= 0, got {value}")
-        for name in ("max_offset", "filter_bandwidth"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"position_hold.{name} must be a finite number > 0, got {value}")
+        check_fields(self)
 
 
 class PositionHold:

@@ -22,8 +22,10 @@ the position-hold outer loop.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import ClassVar
+
+from pdsr_common.parameter_schema import POSITIVE, check_fields, parameter
 
 from pdsr_control.controller_base import (
     ControlOutput,
@@ -48,21 +50,17 @@ class SmcGains:
         tau: singularity-robust inverse regularisation (as ``tsmc.tau``), > 0.
     """
 
-    lambda_: float = 10.0
-    switching_gain: float = 10.0
-    tau: float = 0.01
+    PARAMETER_PREFIX: ClassVar[str] = "smc."
+
+    lambda_: float = parameter(10.0, "SMC surface slope lambda (s = e_dot + lambda e)", "1/s",
+                               name="smc.lambda", read_only=False, **POSITIVE)
+    switching_gain: float = parameter(10.0, "SMC switching gain K", "rad/s^2", read_only=False,
+                                      **POSITIVE)
+    tau: float = parameter(0.01, "SMC singularity-robust inverse regularisation tau",
+                           "(rad/s^2/(N m))^2", read_only=False, **POSITIVE)
 
     def __post_init__(self) -> None:
-        for attribute, name in (
-            ("lambda_", "lambda"),
-            ("switching_gain", "switching_gain"),
-            ("tau", "tau"),
-        ):
-            value = getattr(self, attribute)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-                raise ValueError(
-                    f"parameter 'smc.{name}' must be a finite number > 0, got {value!r}"
-                )
+        check_fields(self)
 
 
 class SmcController(SlidingModeController):

@@ -1,7 +1,7 @@
 """Terminal sliding mode control with a terminal sliding mode disturbance observer (paper 3.2).
 
-Continuous-time law (paper section 3.2 with the model-notes corrections: ``f`` with the
-corrected sign, ``s1^(p1/q1)``, ``|f(x1, x2)|``, and the ``+ s`` in ``s2``)::
+Continuous-time law (paper section 3.2 with the corrections of docs/model-notes.md: ``f``
+with the corrected sign, ``s1^(p1/q1)``, ``|f(x1, x2)|``, and the ``+ s`` in ``s2``)::
 
     s      = z - theta_dot                                      observer sliding variable
     z_dot  = -k s - gamma sign(s) - eps sig(s, p0/q0) - |f| sign(s) + v_r
@@ -19,7 +19,8 @@ Sampled-time interpretation (what this code computes at sample ``n``, period ``T
 - ``y_d, y_d_dot, y_d_ddot``: ``theta_e`` and its analytic derivatives from the measured
   ``alpha, alpha_dot, alpha_ddot`` (or the position-hold shaped reference).
 - ``s1 = theta_n - y_d``; ``s1_dot = theta_dot_n - y_d_dot`` (measured rate, no differencing).
-- ``d/dt sig(s1, p1/q1) = (p1/q1) max(|s1|, eta)^(p1/q1 - 1) s1_dot`` (model-notes item 6).
+- ``d/dt sig(s1, p1/q1) = (p1/q1) max(|s1|, eta)^(p1/q1 - 1) s1_dot``
+  (docs/model-notes.md#fractional-powers).
 - ``s = z_n - theta_dot_n`` with the observer state ``z_n`` *before* this sample's step;
   ``z_0 = theta_dot_0`` on the first sample and after :meth:`TsmcController.reset`.
 - ``f, g`` from the controller's model at ``(theta_n, theta_dot_n, alpha_n)``.
@@ -28,9 +29,9 @@ Sampled-time interpretation (what this code computes at sample ``n``, period ``T
   in the compound disturbance). The reported ``observer_z`` is ``z_n``.
 - With ``boundary_layer.width > 0`` every ``sign(.)`` above becomes ``sat(. / width)``.
 
-Note (model-notes item 8): substituting ``v_r`` gives ``z_dot`` without the ``k s`` term, but
-``u`` contains ``+k s``; in closed loop ``s_{n+1} ~ (1 - k Ts) s_n``, so the sampled loop is
-unstable for ``k Ts >= 2`` (500 Hz and slower at ``k = 1000``).
+Note (docs/model-notes.md#sampled-loop): substituting ``v_r`` gives ``z_dot`` without the
+``k s`` term, but ``u`` contains ``+k s``; in closed loop ``s_{n+1} ~ (1 - k Ts) s_n``, so the
+sampled loop is unstable for ``k Ts >= 2`` (500 Hz and slower at ``k = 1000``).
 
 ``discretization: implicit`` (option; derivation in docs/implicit-discretization.md), at
 sample ``n`` with the period ``Ts`` of :mod:`pdsr_control.sample_period`::
@@ -52,6 +53,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
+
+from pdsr_common.parameter_schema import POSITIVE, check_fields, parameter
 
 from pdsr_control.controller_base import (
     ControlOutput,
@@ -76,8 +80,10 @@ from pdsr_control.sliding import (
     switch,
 )
 
-POSITIVE_GAINS = ("k", "gamma", "epsilon", "alpha1", "beta1", "delta", "mu", "tau", "eta")
-"""TSMC parameters that must be finite and > 0 (paper: all design gains positive)."""
+_GAIN = {"read_only": False, **POSITIVE}
+"""A design gain: > 0 (the paper's gains are all positive), may change at run time."""
+_EXPONENT = {"read_only": False, "min_value": 1}
+"""An exponent numerator or denominator: a positive odd integer (checked per pair)."""
 
 
 @dataclass(frozen=True)
@@ -99,29 +105,27 @@ class TsmcGains:
         eta: floor of ``|s1|`` in ``d/dt sig(s1)`` [rad].
     """
 
-    k: float = 1000.0
-    gamma: float = 10.0
-    epsilon: float = 0.8
-    p0: int = 7
-    q0: int = 9
-    alpha1: float = 100.0
-    beta1: float = 0.7
-    p1: int = 3
-    q1: int = 5
-    p2: int = 3
-    q2: int = 5
-    delta: float = 100.0
-    mu: float = 0.6
-    tau: float = 0.01
-    eta: float = 1e-6
+    PARAMETER_PREFIX: ClassVar[str] = "tsmc."
+
+    k: float = parameter(1000.0, "observer linear gain k", "1/s", **_GAIN)
+    gamma: float = parameter(10.0, "observer switching gain gamma (>= |D|)", "rad/s^2", **_GAIN)
+    epsilon: float = parameter(0.8, "observer fractional gain epsilon", **_GAIN)
+    p0: int = parameter(7, "observer exponent numerator p0 (odd, < q0)", **_EXPONENT)
+    q0: int = parameter(9, "observer exponent denominator q0 (odd)", **_EXPONENT)
+    alpha1: float = parameter(100.0, "s2 linear gain alpha1", "1/s", **_GAIN)
+    beta1: float = parameter(0.7, "s2 fractional gain beta1", **_GAIN)
+    p1: int = parameter(3, "s1 exponent numerator p1 (odd, < q1)", **_EXPONENT)
+    q1: int = parameter(5, "s1 exponent denominator q1 (odd)", **_EXPONENT)
+    p2: int = parameter(3, "s2 exponent numerator p2 (odd, < q2)", **_EXPONENT)
+    q2: int = parameter(5, "s2 exponent denominator q2 (odd)", **_EXPONENT)
+    delta: float = parameter(100.0, "reaching law linear gain delta", "1/s", **_GAIN)
+    mu: float = parameter(0.6, "reaching law fractional gain mu", **_GAIN)
+    tau: float = parameter(0.01, "singularity-robust inverse regularisation tau",
+                           "(rad/s^2/(N m))^2", **_GAIN)
+    eta: float = parameter(1e-6, "floor of |s1| in d/dt sig(s1)", "rad", **_GAIN)
 
     def __post_init__(self) -> None:
-        for name in POSITIVE_GAINS:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-                raise ValueError(
-                    f"parameter 'tsmc.{name}' must be a finite number > 0, got {value!r}"
-                )
+        check_fields(self)
         for p_name, q_name in (("p0", "q0"), ("p1", "q1"), ("p2", "q2")):
             check_odd_ratio(
                 f"tsmc.{p_name}", getattr(self, p_name), f"tsmc.{q_name}", getattr(self, q_name)

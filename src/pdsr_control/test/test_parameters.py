@@ -65,9 +65,16 @@ def test_bad_values_are_refused_naming_the_parameter(values, name):
         ControllerConfig.from_parameters(values)
 
 
-def test_unknown_keys_are_ignored_and_integers_accepted_for_floats():
-    config = ControllerConfig.from_parameters({"robot.mass": 3, "tsmc.k": 800})
+def test_keys_of_other_components_pass_and_integers_are_accepted_for_floats():
+    config = ControllerConfig.from_parameters({"robot.shell_mass": 3, "tsmc.k": 800})
     assert config.tsmc.k == 800.0 and isinstance(config.tsmc.k, float)
+
+
+def test_a_misspelt_gain_is_refused_naming_the_closest_known_one():
+    with pytest.raises(ValueError) as info:
+        ControllerConfig.from_parameters({"tsmc.gama": 1.0})
+    message = str(info.value)
+    assert "'tsmc.gama' (closest known: 'tsmc.gamma')" in message and "\n" not in message
 
 
 def test_round_trip_and_with_parameters():
@@ -81,5 +88,6 @@ def test_round_trip_and_with_parameters():
 
 def test_config_file_holds_every_parameter_at_its_default():
     values = yaml.safe_load(CONFIG_FILE.read_text())["/**"]["ros__parameters"]
-    assert set(values) == {spec.name for spec in PARAMETER_SPECS}
+    # control_rate_hz is run-wide: config/run.yaml holds it, for every node.
+    assert set(values) == {spec.name for spec in PARAMETER_SPECS} - {"control_rate_hz"}
     assert ControllerConfig.from_parameters(values) == ControllerConfig()

@@ -1,7 +1,8 @@
 """Read ``ros__parameters`` YAML files into one flat ``{name: value}`` mapping (ROS-free).
 
 The offline runner merges the same file list that the nodes get with ``--params-file`` (see
-docs/architecture.md, "Parameters and config files"). Every section (``/**``, a node name, a
+docs/architecture.md, "Parameters and config files"); the base files and their order are listed
+once, in ``config/layers.txt`` (:func:`base_config_files`). Every section (``/**``, a node name, a
 namespaced node) is merged; nested dictionaries are flattened with ``.``
 (``robot: {shell_mass: 0.3}`` -> ``robot.shell_mass``); later files override earlier ones.
 """
@@ -13,9 +14,10 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pdsr_common.parameter_spec import ParameterSpec
 
 PARAMETERS_KEY = "ros__parameters"
+LAYERS_FILE = "layers.txt"
+"""The file of the config directory that lists the base parameter files in layering order."""
 
 
 def flatten(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -83,13 +85,23 @@ def load_parameter_files(paths: Iterable[str | Path]) -> dict[str, Any]:
     return merged
 
 
-def check_unknown_parameters(values: Mapping[str, Any], specs: Iterable[ParameterSpec],
-                             prefixes: tuple[str, ...]) -> None:
-    """Raise ``ValueError`` for a key with one of ``prefixes`` that no spec names (a typo in a
-    config file would otherwise be silently ignored). Other keys belong to other nodes."""
-    known = {spec.name for spec in specs}
-    unknown = sorted(k for k in values if k.startswith(prefixes) and k not in known)
-    if unknown:
-        owned = sorted(k for k in known if k.startswith(prefixes))
-        raise ValueError(f"unknown parameter(s) {', '.join(repr(k) for k in unknown)} "
-                         f"(known: {', '.join(owned)})")
+def base_config_files(config_dir: str | Path) -> list[Path]:
+    """The base parameter files of a run, in layering order: the names listed in
+    ``config_dir/layers.txt`` (one per line, ``#`` comments), the one place the list is written.
+
+    Raises ``FileNotFoundError`` naming the list or a listed file that is missing.
+    """
+    config_dir = Path(config_dir)
+    listing = config_dir / LAYERS_FILE
+    if not listing.is_file():
+        raise FileNotFoundError(f"layering list '{listing}' not found")
+    files = []
+    for line in listing.read_text().splitlines():
+        name = line.split("#", 1)[0].strip()
+        if not name:
+            continue
+        path = config_dir / name
+        if not path.is_file():
+            raise FileNotFoundError(f"parameter file '{path}' (listed in {listing}) not found")
+        files.append(path)
+    return files

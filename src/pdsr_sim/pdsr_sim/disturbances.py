@@ -9,9 +9,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
-from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_schema import check_fields, from_parameters, parameter, specs_of
+from pdsr_common.parameter_spec import ParameterSpec
 
 from pdsr_sim.plant_model import DEFAULT_DISTURBANCE_INJECTION, DISTURBANCE_INJECTIONS
 
@@ -36,33 +37,26 @@ DisturbanceFunction = Callable[[float], float]
 class DisturbanceConfig:
     """Disturbance model and its injection; the sinusoid defaults are the paper's values."""
 
-    type: str = "paper"
-    injection: str = DEFAULT_DISTURBANCE_INJECTION
-    offset: float = PAPER_OFFSET
-    amplitude: float = PAPER_AMPLITUDE
-    angular_frequency: float = PAPER_ANGULAR_FREQUENCY
-    phase: float = PAPER_PHASE
+    PARAMETER_PREFIX: ClassVar[str] = "disturbance."
+
+    type: str = parameter("paper", "external disturbance model", choices=DISTURBANCE_TYPES)
+    injection: str = parameter(
+        DEFAULT_DISTURBANCE_INJECTION,
+        "matched: motor torque d/g(theta); theta: theta-only generalised force",
+        choices=DISTURBANCE_INJECTIONS)
+    offset: float = parameter(PAPER_OFFSET, "constant / sinusoid offset of d", "rad/s^2")
+    amplitude: float = parameter(PAPER_AMPLITUDE, "sinusoid amplitude of d", "rad/s^2")
+    angular_frequency: float = parameter(PAPER_ANGULAR_FREQUENCY,
+                                         "sinusoid angular frequency of d", "rad/s")
+    phase: float = parameter(PAPER_PHASE, "sinusoid phase of d", "rad")
 
     def __post_init__(self) -> None:
-        if self.type not in DISTURBANCE_TYPES:
-            raise ValueError(
-                f"parameter 'disturbance.type' = {self.type!r} is not one of "
-                f"{', '.join(DISTURBANCE_TYPES)}"
-            )
-        if self.injection not in DISTURBANCE_INJECTIONS:
-            raise ValueError(
-                f"parameter 'disturbance.injection' = {self.injection!r} is not one of "
-                f"{', '.join(DISTURBANCE_INJECTIONS)}"
-            )
+        check_fields(self)
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> DisturbanceConfig:
         """Build from a flat ``{"disturbance.type": ..., ...}`` mapping (missing -> defaults)."""
-        v = resolve_parameters(PARAMETER_SPECS, values)
-        return cls(type=v["disturbance.type"], injection=v["disturbance.injection"],
-                   offset=v["disturbance.offset"], amplitude=v["disturbance.amplitude"],
-                   angular_frequency=v["disturbance.angular_frequency"],
-                   phase=v["disturbance.phase"])
+        return from_parameters(cls, values)
 
 
 def sinusoid(offset: float, amplitude: float, angular_frequency: float,
@@ -107,19 +101,5 @@ def make_disturbance(config: DisturbanceConfig) -> DisturbanceFunction | None:
     return sinusoid(config.offset, config.amplitude, config.angular_frequency, config.phase)
 
 
-PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("disturbance.type", "paper", "external disturbance model", "",
-                  choices=DISTURBANCE_TYPES, read_only=True),
-    ParameterSpec("disturbance.injection", DEFAULT_DISTURBANCE_INJECTION,
-                  "matched: motor torque d/g(theta); theta: theta-only generalised force", "",
-                  choices=DISTURBANCE_INJECTIONS, read_only=True),
-    ParameterSpec("disturbance.offset", PAPER_OFFSET,
-                  "constant / sinusoid offset of d", "rad/s^2", read_only=True),
-    ParameterSpec("disturbance.amplitude", PAPER_AMPLITUDE, "sinusoid amplitude of d",
-                  "rad/s^2", read_only=True),
-    ParameterSpec("disturbance.angular_frequency", PAPER_ANGULAR_FREQUENCY,
-                  "sinusoid angular frequency of d", "rad/s", read_only=True),
-    ParameterSpec("disturbance.phase", PAPER_PHASE, "sinusoid phase of d", "rad",
-                  read_only=True),
-)
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = specs_of(DisturbanceConfig)
 """Specs of the ``disturbance.*`` parameters (config/plant.yaml)."""

@@ -11,10 +11,11 @@ offline run give the same numbers. With the sensor model on (``sensor.*``) the c
 the sensor reading (``plant_state``) and the metrics are taken on the true state
 (``plant_truth``), as ``pdsr_plot`` does with a bag.
 
-Parameter layering (later overrides earlier): ``config/robot.yaml``, ``plant.yaml``,
-``slope.yaml``, ``tsmc.yaml``, ``recorder.yaml`` (those present), the scenario
-(``config/scenarios/NAME.yaml`` or a path), each ``--params-file``, then ``--duration``
-(-> ``horizon``) and ``--controller`` (-> ``controller``). Writes ``DIR/metrics.json``
+Parameter layering (later overrides earlier): the base files listed in ``config/layers.txt``
+(``run.yaml``, ``robot.yaml``, ...), the scenario (``config/scenarios/NAME.yaml`` or a path),
+each ``--params-file``, then ``--duration`` (-> ``horizon``) and ``--controller``
+(-> ``controller``). A key that no component of the project declares is refused (one line
+naming it and the closest known key). Writes ``DIR/metrics.json``
 (:mod:`pdsr_control.metrics`, error = theta - controller equilibrium, limits = actuator) and
 ``DIR/parameters.yaml`` (the merged parameters), and with ``--bag`` ``DIR/bag``: a rosbag2
 MCAP bag of the same topics, stamps and seqs as a recorded lockstep run. Exit codes: 0 ok,
@@ -41,13 +42,12 @@ from typing import Any
 
 import yaml
 from pdsr_bag.bag_io import BagError
+from pdsr_common.parameter_registry import check_known
 
-from pdsr_sim.config_files import load_parameter_files
+from pdsr_sim.config_files import base_config_files, load_parameter_files
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile, validate_profile
 
-BASE_CONFIG_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
-"""Layered in this order from the config directory (missing ones are skipped)."""
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
@@ -75,7 +75,7 @@ def resolve_scenario(scenario: str, config_dir: Path) -> Path:
 def parameter_files(config_dir: Path, scenario: Path | None,
                     extra: Sequence[str]) -> list[Path]:
     """The layered list of parameter files of a run."""
-    files = [config_dir / name for name in BASE_CONFIG_FILES if (config_dir / name).is_file()]
+    files = base_config_files(config_dir)
     if scenario is not None:
         files.append(scenario)
     return files + [Path(p) for p in extra]
@@ -88,13 +88,15 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
     ``*_measured`` what the sensors reported to the controller (the same without a sensor model).
 
     With ``bag_path``, every step also goes into a bag in the layout of a recorded lockstep
-    run (:mod:`pdsr_sim.offline_bag`). Raises ``ValueError`` for a bad parameter or an
-    impossible slope profile, ``BagError`` when the bag cannot be written (e.g. it exists).
+    run (:mod:`pdsr_sim.offline_bag`). Raises ``ValueError`` for a bad parameter, a key that no
+    component declares or an impossible slope profile, ``BagError`` when the bag cannot be
+    written (e.g. it exists).
     """
     from pdsr_control.controller_base import Measurement
     from pdsr_control.controllers import make_controller
     from pdsr_control.parameters import ControllerConfig
 
+    check_known(parameters)
     plant_config = PlantConfig.from_parameters(parameters)
     profile = make_slope_profile(SlopeProfileConfig.from_parameters(parameters))
     for warning in validate_profile(profile, plant_config.robot, plant_config.actuator,
@@ -333,6 +335,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         scenario = resolve_scenario(args.scenario, config_dir) if args.scenario else None
         files = parameter_files(config_dir, scenario, args.params_file)
         parameters = load_parameter_files(files)
+        check_known(parameters)
         if args.duration is not None:
             parameters["horizon"] = args.duration
         if args.controller is not None:

@@ -50,7 +50,6 @@ import time
 from geometry_msgs.msg import PoseStamped
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
-from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
 from pdsr_common.spinning import spin_until_shutdown
@@ -62,8 +61,9 @@ from pdsr_msgs.msg import PlantState, SlopeState, TorqueCommand
 from pdsr_sim.pose import shell_orientation, shell_position
 from pdsr_sim.simulator import (
     NANOSECONDS,
-    PARAMETER_SPECS,
+    PLANT_NODE_SPECS,
     PlantConfig,
+    PlantNodeOptions,
     PlantSample,
     PlantSimulator,
     step_stamp_ns,
@@ -91,19 +91,6 @@ MAX_CATCH_UP_STEPS = 50
 (rcl drops timer periods that were missed); a longer stall moves the schedule on instead."""
 SENT_RING = 256
 """Realtime: how many recent states keep their publish time for the round-trip measurement."""
-DEFAULT_POSE_RATE_HZ = 50.0
-"""Default rate of ``pose`` [Hz]: enough for a viewer; every published pose costs a publish in
-the plant and a take in the recorder, on the critical path of each step."""
-
-NODE_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("plant.pose_rate_hz", DEFAULT_POSE_RATE_HZ,
-                  "rate of the pose topic: the pose of every round(control_rate_hz / "
-                  "pose_rate_hz)-th state (capped at control_rate_hz)", "Hz", min_value=0.0,
-                  min_exclusive=True, read_only=True),
-)
-"""Parameters of the node alone (the ROS-free PlantConfig does not know them)."""
-
-
 def stamp_step(sec: int, nanosec: int, control_rate_hz: float) -> int:
     """The step index k = round(t / Ts) of a stamp."""
     return round((sec * NANOSECONDS + nanosec) * control_rate_hz / NANOSECONDS)
@@ -114,10 +101,10 @@ class PlantNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        values = declare_parameters(self, PARAMETER_SPECS + NODE_PARAMETER_SPECS)
-        node_values = {spec.name: values.pop(spec.name) for spec in NODE_PARAMETER_SPECS}
+        values = declare_parameters(self, PLANT_NODE_SPECS)
         try:
             self.config = PlantConfig.from_parameters(values)
+            options = PlantNodeOptions.from_parameters(values)
         except ValueError as error:
             raise ParameterError(str(error)) from None
         config = self.config
@@ -126,7 +113,7 @@ class PlantNode(Node):
         self._rate = config.control_rate_hz
         self._rho = config.robot.shell_radius
         self._robot = config.robot
-        self._pose_stride = max(1, round(self._rate / node_values["plant.pose_rate_hz"]))
+        self._pose_stride = max(1, round(self._rate / options.pose_rate_hz))
         self._progress_stride = max(1, round(config.horizon * self._rate / PROGRESS_REPORTS))
         self._period = config.period
         self._realtime = config.mode == "realtime"

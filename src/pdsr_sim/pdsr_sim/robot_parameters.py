@@ -1,12 +1,13 @@
 """Physical parameters of the pendulum-driven spherical robot (PDSR) and its actuator.
 
-Conventions (docs/driver-contract.md, shared/design/model-notes.md): SI units, angles in
+Conventions (docs/driver-contract.md, docs/model-notes.md#conventions): SI units, angles in
 radians. The plane axis ``i`` points uphill, ``j`` is the plane normal; ``x = x0 + rho*phi``
 is the position along the plane; ``theta`` is the pendulum angle from the plane normal, so the
 pendulum's angle from the vertical is ``alpha + theta``.
 
-The defaults are the reference set of the model notes (the paper gives none): a small robot with
-most of its mass in the pendulum, ``M = 2 kg``, ``r_G = 0.068 m``, climb limit 42.8 deg.
+The defaults are the reference set of docs/model-notes.md#reference-parameters (the paper gives
+none): a small robot with most of its mass in the pendulum, ``M = 2 kg``, ``r_G = 0.068 m``,
+climb limit 42.8 deg.
 """
 
 from __future__ import annotations
@@ -14,9 +15,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
-from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_schema import (
+    POSITIVE,
+    check_fields,
+    from_parameters,
+    parameter,
+    specs_of,
+)
+from pdsr_common.parameter_spec import ParameterSpec
 
 DEFAULT_SHELL_MASS = 0.3
 """m_s [kg]."""
@@ -40,37 +48,34 @@ DEFAULT_TORQUE_MAX = 1.5
 """Upper actuator limit of the paper [N m]."""
 
 
-def _positive(name: str, symbol: str, value: float) -> None:
-    if not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"parameter '{name}' ({symbol}) must be finite and > 0, got {value!r}")
-
-
 @dataclass(frozen=True)
 class RobotParameters:
-    """Mechanical parameters of the PDSR; validated once on construction.
+    """Mechanical parameters of the PDSR (``robot.*``); validated once on construction.
 
     Raises ``ValueError`` naming the parameter (its ROS name, e.g. ``robot.shell_mass``) for
     nonpositive masses, radius, length, inertia or gravity, ``r >= rho``, or a non-finite value.
     """
 
-    shell_mass: float = DEFAULT_SHELL_MASS
-    pendulum_mass: float = DEFAULT_PENDULUM_MASS
-    shell_radius: float = DEFAULT_SHELL_RADIUS
-    pendulum_length: float = DEFAULT_PENDULUM_LENGTH
-    shell_inertia: float = DEFAULT_SHELL_INERTIA
-    initial_position: float = DEFAULT_INITIAL_POSITION
-    gravity: float = STANDARD_GRAVITY
+    PARAMETER_PREFIX: ClassVar[str] = "robot."
+
+    shell_mass: float = parameter(DEFAULT_SHELL_MASS, "shell mass m_s", "kg", **POSITIVE)
+    pendulum_mass: float = parameter(DEFAULT_PENDULUM_MASS, "pendulum mass m_p", "kg",
+                                     **POSITIVE)
+    shell_radius: float = parameter(DEFAULT_SHELL_RADIUS, "shell radius rho", "m", **POSITIVE)
+    pendulum_length: float = parameter(
+        DEFAULT_PENDULUM_LENGTH, "pendulum length r (shell centre to pendulum mass), must be "
+        "< rho", "m", **POSITIVE)
+    shell_inertia: float = parameter(DEFAULT_SHELL_INERTIA,
+                                     "shell moment of inertia I_A about its centre", "kg m^2",
+                                     **POSITIVE)
+    initial_position: float = parameter(DEFAULT_INITIAL_POSITION,
+                                        "initial position x0 along the plane (x = x0 + rho phi)",
+                                        "m")
+    gravity: float = parameter(STANDARD_GRAVITY, "gravitational acceleration g", "m/s^2",
+                               **POSITIVE)
 
     def __post_init__(self) -> None:
-        _positive("robot.shell_mass", "m_s", self.shell_mass)
-        _positive("robot.pendulum_mass", "m_p", self.pendulum_mass)
-        _positive("robot.shell_radius", "rho", self.shell_radius)
-        _positive("robot.pendulum_length", "r", self.pendulum_length)
-        _positive("robot.shell_inertia", "I_A", self.shell_inertia)
-        _positive("robot.gravity", "g", self.gravity)
-        if not math.isfinite(self.initial_position):
-            raise ValueError("parameter 'robot.initial_position' (x0) must be finite, got "
-                             f"{self.initial_position!r}")
+        check_fields(self)
         if self.pendulum_length >= self.shell_radius:
             raise ValueError(
                 f"parameter 'robot.pendulum_length' (r = {self.pendulum_length!r} m) must be "
@@ -129,16 +134,7 @@ class RobotParameters:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> RobotParameters:
         """Build from a flat ``{"robot.shell_mass": ..., ...}`` mapping (missing -> defaults)."""
-        v = resolve_parameters(ROBOT_PARAMETER_SPECS, values)
-        return cls(
-            shell_mass=v["robot.shell_mass"],
-            pendulum_mass=v["robot.pendulum_mass"],
-            shell_radius=v["robot.shell_radius"],
-            pendulum_length=v["robot.pendulum_length"],
-            shell_inertia=v["robot.shell_inertia"],
-            initial_position=v["robot.initial_position"],
-            gravity=v["robot.gravity"],
-        )
+        return from_parameters(cls, values)
 
 
 @dataclass(frozen=True)
@@ -148,14 +144,15 @@ class ActuatorLimits:
     Raises ``ValueError`` naming ``actuator.torque_min`` if ``torque_min >= torque_max``.
     """
 
-    torque_min: float = DEFAULT_TORQUE_MIN
-    torque_max: float = DEFAULT_TORQUE_MAX
+    PARAMETER_PREFIX: ClassVar[str] = "actuator."
+
+    torque_min: float = parameter(DEFAULT_TORQUE_MIN,
+                                  "lower motor torque limit applied by the actuator", "N m")
+    torque_max: float = parameter(DEFAULT_TORQUE_MAX,
+                                  "upper motor torque limit applied by the actuator", "N m")
 
     def __post_init__(self) -> None:
-        for name, value in (("actuator.torque_min", self.torque_min),
-                            ("actuator.torque_max", self.torque_max)):
-            if not math.isfinite(value):
-                raise ValueError(f"parameter '{name}' must be finite, got {value!r}")
+        check_fields(self)
         if self.torque_min >= self.torque_max:
             raise ValueError(
                 f"parameter 'actuator.torque_min' ({self.torque_min!r} N m) must be smaller than "
@@ -173,36 +170,13 @@ class ActuatorLimits:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> ActuatorLimits:
         """Build from a flat ``{"actuator.torque_min": ...}`` mapping (missing -> defaults)."""
-        v = resolve_parameters(ACTUATOR_PARAMETER_SPECS, values)
-        return cls(torque_min=v["actuator.torque_min"], torque_max=v["actuator.torque_max"])
+        return from_parameters(cls, values)
 
 
-ROBOT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("robot.shell_mass", DEFAULT_SHELL_MASS, "shell mass m_s", "kg",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("robot.pendulum_mass", DEFAULT_PENDULUM_MASS, "pendulum mass m_p", "kg",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("robot.shell_radius", DEFAULT_SHELL_RADIUS, "shell radius rho", "m",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("robot.pendulum_length", DEFAULT_PENDULUM_LENGTH,
-                  "pendulum length r (shell centre to pendulum mass), must be < rho", "m",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("robot.shell_inertia", DEFAULT_SHELL_INERTIA,
-                  "shell moment of inertia I_A about its centre", "kg m^2",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("robot.initial_position", DEFAULT_INITIAL_POSITION,
-                  "initial position x0 along the plane (x = x0 + rho phi)", "m", read_only=True),
-    ParameterSpec("robot.gravity", STANDARD_GRAVITY, "gravitational acceleration g", "m/s^2",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-)
+ROBOT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = specs_of(RobotParameters)
 """Specs of the ``robot.*`` parameters (config/robot.yaml)."""
 
-ACTUATOR_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("actuator.torque_min", DEFAULT_TORQUE_MIN,
-                  "lower motor torque limit applied by the actuator", "N m", read_only=True),
-    ParameterSpec("actuator.torque_max", DEFAULT_TORQUE_MAX,
-                  "upper motor torque limit applied by the actuator", "N m", read_only=True),
-)
+ACTUATOR_PARAMETER_SPECS: tuple[ParameterSpec, ...] = specs_of(ActuatorLimits)
 """Specs of the ``actuator.*`` parameters (config/robot.yaml)."""
 
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = ROBOT_PARAMETER_SPECS + ACTUATOR_PARAMETER_SPECS

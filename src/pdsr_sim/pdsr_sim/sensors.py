@@ -31,10 +31,11 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
-from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_schema import check_fields, from_parameters, parameter, specs_of
+from pdsr_common.parameter_spec import ParameterSpec
 
 CHANNELS: tuple[str, ...] = ("theta", "theta_dot", "phi", "phi_dot")
 """Order of the four channels in a reading and of the four normal draws per reading."""
@@ -42,56 +43,32 @@ NOISE_BLOCK = 256
 """Readings' worth of normal draws taken from the generator at once (the stream does not
 depend on it: a block of ``B x 4`` draws equals ``B`` draws of 4)."""
 
-PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("sensor.seed", 0, "seed of the measurement noise (numpy default_rng)", "",
-                  min_value=0, read_only=True),
-    ParameterSpec("sensor.theta_noise_std", 0.0,
-                  "std of the Gaussian noise on the reported theta (0: none)", "rad",
-                  min_value=0.0, read_only=True),
-    ParameterSpec("sensor.theta_dot_noise_std", 0.0,
-                  "std of the Gaussian noise on the reported theta_dot (0: none)", "rad/s",
-                  min_value=0.0, read_only=True),
-    ParameterSpec("sensor.phi_noise_std", 0.0,
-                  "std of the Gaussian noise on the reported phi (0: none)", "rad",
-                  min_value=0.0, read_only=True),
-    ParameterSpec("sensor.phi_dot_noise_std", 0.0,
-                  "std of the Gaussian noise on the reported phi_dot (0: none)", "rad/s",
-                  min_value=0.0, read_only=True),
-    ParameterSpec("sensor.quantization_step", 0.0,
-                  "encoder resolution: reported theta and phi are the nearest multiple "
-                  "(0: none)", "rad", min_value=0.0, read_only=True),
-    ParameterSpec("sensor.delay_periods", 0,
-                  "the state published at step n is the reading of step n - k (the first "
-                  "reading before that; 0: none)", "periods", min_value=0, read_only=True),
-)
-"""The sensor model's parameters (config/plant.yaml, ``sensor.*``; plant_node declares them)."""
-
-
 @dataclass(frozen=True)
 class SensorConfig:
     """Parameters of the sensor model (module docstring); all 0 = a perfect sensor."""
 
-    seed: int = 0
-    theta_noise_std: float = 0.0
-    theta_dot_noise_std: float = 0.0
-    phi_noise_std: float = 0.0
-    phi_dot_noise_std: float = 0.0
-    quantization_step: float = 0.0
-    delay_periods: int = 0
+    PARAMETER_PREFIX: ClassVar[str] = "sensor."
+
+    seed: int = parameter(0, "seed of the measurement noise (numpy default_rng)", min_value=0)
+    theta_noise_std: float = parameter(
+        0.0, "std of the Gaussian noise on the reported theta (0: none)", "rad", min_value=0.0)
+    theta_dot_noise_std: float = parameter(
+        0.0, "std of the Gaussian noise on the reported theta_dot (0: none)", "rad/s",
+        min_value=0.0)
+    phi_noise_std: float = parameter(
+        0.0, "std of the Gaussian noise on the reported phi (0: none)", "rad", min_value=0.0)
+    phi_dot_noise_std: float = parameter(
+        0.0, "std of the Gaussian noise on the reported phi_dot (0: none)", "rad/s",
+        min_value=0.0)
+    quantization_step: float = parameter(
+        0.0, "encoder resolution: reported theta and phi are the nearest multiple (0: none)",
+        "rad", min_value=0.0)
+    delay_periods: int = parameter(
+        0, "the state published at step n is the reading of step n - k (the first reading "
+        "before that; 0: none)", "periods", min_value=0)
 
     def __post_init__(self) -> None:
-        for name in ("seed", "delay_periods"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-                raise ValueError(f"parameter 'sensor.{name}' must be an integer >= 0, "
-                                 f"got {value!r}")
-        for name in ("theta_noise_std", "theta_dot_noise_std", "phi_noise_std",
-                     "phi_dot_noise_std", "quantization_step"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-                    math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"parameter 'sensor.{name}' must be finite and >= 0, "
-                                 f"got {value!r}")
+        check_fields(self)
 
     @property
     def noise_std(self) -> tuple[float, float, float, float]:
@@ -113,9 +90,11 @@ class SensorConfig:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> SensorConfig:
         """From a flat mapping (``sensor.*``); missing keys take the defaults."""
-        v = resolve_parameters(PARAMETER_SPECS, values)
-        return cls(**{spec.name.removeprefix("sensor."): v[spec.name]
-                      for spec in PARAMETER_SPECS})
+        return from_parameters(cls, values)
+
+
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = specs_of(SensorConfig)
+"""The sensor model's parameters (config/plant.yaml, ``sensor.*``; plant_node declares them)."""
 
 
 def quantize(value: float, step: float) -> float:

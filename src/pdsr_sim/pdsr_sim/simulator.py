@@ -7,43 +7,41 @@ One source of truth for the physics: ``plant_node`` and the offline runner both 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
-from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_schema import (
+    POSITIVE,
+    check_fields,
+    from_parameters,
+    group,
+    parameter,
+    shared,
+    specs_of,
+)
+from pdsr_common.parameter_spec import ParameterSpec
+from pdsr_common.run_parameters import CONTROL_RATE_HZ, HORIZON, MIN_SUBSCRIBERS, MODE
 
-from pdsr_sim import disturbances, kernels, sensors
-from pdsr_sim.config_files import check_unknown_parameters
-from pdsr_sim.disturbances import DisturbanceConfig, make_disturbance, sinusoid_parameters
+from pdsr_sim import kernels
+from pdsr_sim.disturbances import DisturbanceConfig, sinusoid_parameters
 from pdsr_sim.plant_model import (
     DEFAULT_MODEL_VARIANT,
     MODEL_VARIANTS,
     injection_code,
-    make_accelerations,
-    make_disturbance_force,
     robot_constants,
     variant_code,
 )
-from pdsr_sim.robot_parameters import PARAMETER_SPECS as ROBOT_AND_ACTUATOR_SPECS
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
 from pdsr_sim.sensors import Sensor, SensorConfig
 from pdsr_sim.slope_profiles import SlopeSample
 
-MODES: tuple[str, ...] = ("lockstep", "realtime")
-DEFAULT_CONTROL_RATE_HZ = 1000.0
-"""Control rate [Hz]; the paper's TSMC needs >= ~1 kHz (model-notes item 8)."""
 DEFAULT_SUBSTEPS = 10
 """RK4 substeps per control period (1e-4 s at 1 kHz)."""
-DEFAULT_HORIZON = 80.0
-"""Simulated duration [s] (the paper's figures)."""
 DEFAULT_COMMAND_TIMEOUT = 0.1
 """Realtime watchdog: a command older than this [s] is replaced by the safe torque."""
 DEFAULT_SAFE_TORQUE = 0.0
 """Torque applied when no valid, fresh command is available [N m]."""
-DEFAULT_MIN_SUBSCRIBERS = 1
-"""plant_state subscribers to wait for before step 0."""
 DEFAULT_MAX_COMMAND_MAGNITUDE = 1.0e6
 """Plausibility bound [N m]: a command with a larger magnitude (or a non-finite one) is not a
 torque request but a fault (a rogue publisher, a broken controller). It is rejected and counted,
@@ -51,6 +49,10 @@ the safe torque is applied. Commands between the actuator limits and this bound 
 actuator saturates them (counted as saturated). 1e6 keeps the "no saturation" scenario's 1e6 N m
 limits valid; docs/reliability.md."""
 
+
+DEFAULT_POSE_RATE_HZ = 50.0
+"""Default rate of plant_node's ``pose`` [Hz]: enough for a viewer; every published pose costs a
+publish in the plant and a take in the recorder, on the critical path of each step."""
 
 NANOSECONDS = 1_000_000_000
 
@@ -63,57 +65,47 @@ def step_stamp_ns(n: int, control_rate_hz: float) -> int:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Everything the plant needs; defaults are the model-notes reference set."""
+    """Everything the plant needs (``plant.*``, the robot, actuator and disturbance, and the
+    run-wide keys); defaults are the reference set of docs/model-notes.md."""
 
-    robot: RobotParameters = field(default_factory=RobotParameters)
-    actuator: ActuatorLimits = field(default_factory=ActuatorLimits)
-    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
-    sensor: SensorConfig = field(default_factory=SensorConfig)
-    model_variant: str = DEFAULT_MODEL_VARIANT
-    control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
-    substeps: int = DEFAULT_SUBSTEPS
-    initial_theta: float = 0.0
-    initial_theta_dot: float = 0.0
-    initial_phi: float = 0.0
-    initial_phi_dot: float = 0.0
-    horizon: float = DEFAULT_HORIZON
-    command_timeout: float = DEFAULT_COMMAND_TIMEOUT
-    safe_torque: float = DEFAULT_SAFE_TORQUE
-    mode: str = "lockstep"
-    min_subscribers: int = DEFAULT_MIN_SUBSCRIBERS
-    max_command_magnitude: float = DEFAULT_MAX_COMMAND_MAGNITUDE
+    PARAMETER_PREFIX: ClassVar[str] = "plant."
+
+    robot: RobotParameters = group(RobotParameters)
+    actuator: ActuatorLimits = group(ActuatorLimits)
+    disturbance: DisturbanceConfig = group(DisturbanceConfig)
+    sensor: SensorConfig = group(SensorConfig)
+    model_variant: str = parameter(
+        DEFAULT_MODEL_VARIANT,
+        "full: corrected model; paper: eqs 12-13 as printed; reduced: eqs 34-35",
+        choices=MODEL_VARIANTS)
+    control_rate_hz: float = shared(CONTROL_RATE_HZ)
+    substeps: int = parameter(DEFAULT_SUBSTEPS, "RK4 substeps per control period", min_value=1)
+    initial_theta: float = parameter(0.0, "initial pendulum angle", "rad")
+    initial_theta_dot: float = parameter(0.0, "initial pendulum rate", "rad/s")
+    initial_phi: float = parameter(0.0, "initial shell rotation", "rad")
+    initial_phi_dot: float = parameter(0.0, "initial shell rate", "rad/s")
+    horizon: float = shared(HORIZON)
+    command_timeout: float = parameter(
+        DEFAULT_COMMAND_TIMEOUT,
+        "realtime watchdog: older commands are replaced by the safe torque", "s", **POSITIVE)
+    safe_torque: float = parameter(DEFAULT_SAFE_TORQUE,
+                                   "torque applied without a valid fresh command (within the "
+                                   "actuator limits)", "N m")
+    mode: str = shared(MODE)
+    min_subscribers: int = shared(MIN_SUBSCRIBERS)
+    max_command_magnitude: float = parameter(
+        DEFAULT_MAX_COMMAND_MAGNITUDE,
+        "plausibility bound: a command beyond it (or non-finite) is rejected and counted, the "
+        "safe torque applied (>= the actuator limits' magnitudes)", "N m", **POSITIVE)
 
     def __post_init__(self) -> None:
-        if self.model_variant not in MODEL_VARIANTS:
-            raise ValueError(f"parameter 'plant.model_variant' = {self.model_variant!r} is not one "
-                             f"of {', '.join(MODEL_VARIANTS)}")
-        if self.mode not in MODES:
-            raise ValueError(f"parameter 'mode' = {self.mode!r} is not one of "
-                             f"{', '.join(MODES)}")
-        for name, value in (("control_rate_hz", self.control_rate_hz),
-                            ("horizon", self.horizon),
-                            ("plant.command_timeout", self.command_timeout)):
-            if not math.isfinite(value) or value <= 0.0:
-                raise ValueError(f"parameter '{name}' must be finite and > 0, got {value!r}")
-        if self.substeps < 1:
-            raise ValueError(f"parameter 'plant.substeps' must be >= 1, got {self.substeps!r}")
-        if self.min_subscribers < 0:
-            raise ValueError(
-                f"parameter 'min_subscribers' must be >= 0, got {self.min_subscribers!r}")
-        for name, value in (("plant.initial_theta", self.initial_theta),
-                            ("plant.initial_theta_dot", self.initial_theta_dot),
-                            ("plant.initial_phi", self.initial_phi),
-                            ("plant.initial_phi_dot", self.initial_phi_dot),
-                            ("plant.safe_torque", self.safe_torque)):
-            if not math.isfinite(value):
-                raise ValueError(f"parameter '{name}' must be finite, got {value!r}")
+        check_fields(self)
         limits = self.actuator
         if not limits.torque_min <= self.safe_torque <= limits.torque_max:
             raise ValueError(f"parameter 'plant.safe_torque' = {self.safe_torque!r} N m is outside "
                              f"the actuator range [{limits.torque_min!r}, {limits.torque_max!r}]")
         largest = max(abs(limits.torque_min), abs(limits.torque_max))
-        if not (math.isfinite(self.max_command_magnitude)
-                and self.max_command_magnitude >= largest):
+        if self.max_command_magnitude < largest:
             raise ValueError(f"parameter 'plant.max_command_magnitude' = "
                              f"{self.max_command_magnitude!r} N m is outside the allowed range "
                              f"[{largest!r}, inf) (at least the largest actuator limit)")
@@ -131,76 +123,37 @@ class PlantConfig:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> PlantConfig:
         """Build from a flat parameter mapping (``robot.*``, ``actuator.*``, ``disturbance.*``,
-        ``sensor.*``, ``plant.*``); missing keys take the defaults; raises ``ValueError``
-        naming a bad one."""
-        check_unknown_parameters(values, PARAMETER_SPECS, OWNED_PREFIXES)
-        v = resolve_parameters(PLANT_PARAMETER_SPECS, values)
-        return cls(
-            robot=RobotParameters.from_parameters(values),
-            actuator=ActuatorLimits.from_parameters(values),
-            disturbance=DisturbanceConfig.from_parameters(values),
-            sensor=SensorConfig.from_parameters(values),
-            **{_field_name(spec.name): v[spec.name] for spec in PLANT_PARAMETER_SPECS},
-        )
+        ``sensor.*``, ``plant.*``, run-wide keys); missing keys take the defaults; raises
+        ``ValueError`` naming a bad one. Keys of other components are ignored here."""
+        return from_parameters(cls, values)
 
 
-def _field_name(parameter: str) -> str:
-    return parameter.removeprefix("plant.")
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = specs_of(PlantConfig)
+"""Every parameter of the plant simulator (plant_node adds :data:`PLANT_NODE_SPECS`)."""
 
 
-PLANT_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("plant.model_variant", DEFAULT_MODEL_VARIANT,
-                  "full: corrected model; paper: eqs 12-13 as printed; reduced: eqs 34-35", "",
-                  choices=MODEL_VARIANTS, read_only=True),
-    ParameterSpec("control_rate_hz", DEFAULT_CONTROL_RATE_HZ,
-                  "control rate (one PlantState per period; shared with the controller)", "Hz",
-                  min_value=0.0,
-                  min_exclusive=True, read_only=True),
-    ParameterSpec("plant.substeps", DEFAULT_SUBSTEPS, "RK4 substeps per control period", "",
-                  min_value=1, read_only=True),
-    ParameterSpec("plant.initial_theta", 0.0, "initial pendulum angle", "rad", read_only=True),
-    ParameterSpec("plant.initial_theta_dot", 0.0, "initial pendulum rate", "rad/s",
-                  read_only=True),
-    ParameterSpec("plant.initial_phi", 0.0, "initial shell rotation", "rad", read_only=True),
-    ParameterSpec("plant.initial_phi_dot", 0.0, "initial shell rate", "rad/s", read_only=True),
-    ParameterSpec("horizon", DEFAULT_HORIZON, "simulated duration; the plant stops there",
-                  "s", min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("plant.command_timeout", DEFAULT_COMMAND_TIMEOUT,
-                  "realtime watchdog: older commands are replaced by the safe torque", "s",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("plant.safe_torque", DEFAULT_SAFE_TORQUE,
-                  "torque applied without a valid fresh command", "N m", read_only=True),
-    ParameterSpec("plant.max_command_magnitude", DEFAULT_MAX_COMMAND_MAGNITUDE,
-                  "plausibility bound: a command beyond it (or non-finite) is rejected and "
-                  "counted, the safe torque applied (>= the actuator limits' magnitudes)", "N m",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("mode", "lockstep",
-                  "lockstep: advance on each answered state; realtime: wall-clock timer", "",
-                  choices=MODES, read_only=True),
-    ParameterSpec("min_subscribers", DEFAULT_MIN_SUBSCRIBERS,
-                  "plant_state subscribers to wait for before step 0", "", min_value=0,
-                  read_only=True),
-)
-"""Specs of the plant's own parameters (config/plant.yaml). ``control_rate_hz``, ``mode``,
-``horizon`` and ``min_subscribers`` are run-wide (top level: the controller, the slope scheduler
-and scripts/run_scenario.sh use the same names); the rest is under ``plant.*``."""
+@dataclass(frozen=True)
+class PlantNodeOptions:
+    """Parameters of plant_node alone (the simulator core does not use them)."""
 
-OWNED_PREFIXES: tuple[str, ...] = ("robot.", "actuator.", "disturbance.", "sensor.", "plant.")
-"""Parameter namespaces that belong to the plant alone (unknown keys there are refused)."""
+    PARAMETER_PREFIX: ClassVar[str] = "plant."
 
-PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ROBOT_AND_ACTUATOR_SPECS + disturbances.PARAMETER_SPECS + sensors.PARAMETER_SPECS
-    + PLANT_PARAMETER_SPECS
-)
-"""Every parameter of the plant (what plant_node declares)."""
+    pose_rate_hz: float = parameter(
+        DEFAULT_POSE_RATE_HZ,
+        "rate of the pose topic: the pose of every round(control_rate_hz / pose_rate_hz)-th "
+        "state (capped at control_rate_hz)", "Hz", **POSITIVE)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> PlantNodeOptions:
+        """Build from a flat parameter mapping (missing keys take the defaults)."""
+        return from_parameters(cls, values)
 
 
-def plant_spec(name: str) -> ParameterSpec:
-    """The plant spec called ``name`` (other nodes declare e.g. ``mode`` from it)."""
-    for spec in PLANT_PARAMETER_SPECS:
-        if spec.name == name:
-            return spec
-    raise KeyError(name)
+PLANT_NODE_SPECS: tuple[ParameterSpec, ...] = PARAMETER_SPECS + specs_of(PlantNodeOptions)
+"""What plant_node declares (registered as the component ``plant``)."""
 
 
 @dataclass(frozen=True)
@@ -262,11 +215,6 @@ class PlantSimulator:
         if self.backend == "numba":  # compile / load numba's cache now, not in the first step
             self._rk4((self._variant, self._injection, self._constants, 0.0, 0.0, 0.0, 0.0, 0.0,
                        *self._disturbance_parameters), 0.0, 0.0, 0.0, 0.0, self.period, 1)
-        # Python-callable views of the same equations (scripts, tests, what-if studies).
-        self._accelerations = make_accelerations(config.robot, config.model_variant)
-        self._disturbance = make_disturbance(config.disturbance)
-        self._disturbance_force = make_disturbance_force(config.robot,
-                                                         config.disturbance.injection)
         self._rho = config.robot.shell_radius
         self._x0 = config.robot.initial_position
         self._max_command = config.max_command_magnitude

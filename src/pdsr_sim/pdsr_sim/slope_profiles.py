@@ -22,11 +22,19 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.parameter_schema import (
+    POSITIVE,
+    check_fields,
+    from_parameters,
+    parameter,
+    specs_of,
+)
+from pdsr_common.parameter_spec import ParameterSpec
+from pdsr_common.run_parameters import CONTROL_RATE_HZ, HORIZON, MODE
 
-from pdsr_sim.config_files import check_unknown_parameters
+from pdsr_sim.robot_parameters import PARAMETER_SPECS as ROBOT_AND_ACTUATOR_SPECS
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
 
 PROFILE_TYPES: tuple[str, ...] = ("constant", "sine", "step", "ramp", "piecewise")
@@ -61,22 +69,23 @@ class SlopeSample:
 class SlopeProfileConfig:
     """Selection and parameters of a slope profile (``profile.*`` parameters)."""
 
-    type: str = "sine"
-    offset: float = PAPER_SLOPE_OFFSET
-    amplitude: float = PAPER_SLOPE_AMPLITUDE
-    angular_frequency: float = PAPER_SLOPE_ANGULAR_FREQUENCY
-    phase: float = 0.0
-    step_time: float = DEFAULT_STEP_TIME
-    ramp_rate: float = DEFAULT_RAMP_RATE
-    ramp_start: float = DEFAULT_RAMP_START
-    ramp_end: float = DEFAULT_RAMP_END
-    file: str = ""
+    PARAMETER_PREFIX: ClassVar[str] = "profile."
+
+    type: str = parameter("sine", "slope profile", choices=PROFILE_TYPES)
+    offset: float = parameter(PAPER_SLOPE_OFFSET,
+                              "constant slope / sine offset / step and ramp initial slope", "rad")
+    amplitude: float = parameter(PAPER_SLOPE_AMPLITUDE, "sine amplitude / step height", "rad")
+    angular_frequency: float = parameter(PAPER_SLOPE_ANGULAR_FREQUENCY, "sine angular frequency",
+                                         "rad/s")
+    phase: float = parameter(0.0, "sine phase", "rad")
+    step_time: float = parameter(DEFAULT_STEP_TIME, "time of the step", "s")
+    ramp_rate: float = parameter(DEFAULT_RAMP_RATE, "ramp slope rate", "rad/s")
+    ramp_start: float = parameter(DEFAULT_RAMP_START, "ramp start time", "s")
+    ramp_end: float = parameter(DEFAULT_RAMP_END, "ramp end time", "s")
+    file: str = parameter("", "CSV file of 't, alpha' rows for 'piecewise'")
 
     def __post_init__(self) -> None:
-        if self.type not in PROFILE_TYPES:
-            raise ValueError(
-                f"parameter 'profile.type' = {self.type!r} is not one of {', '.join(PROFILE_TYPES)}"
-            )
+        check_fields(self)
         if self.type == "ramp" and self.ramp_end < self.ramp_start:
             raise ValueError(
                 f"parameter 'profile.ramp_end' ({self.ramp_end!r} s) must not be before "
@@ -89,9 +98,7 @@ class SlopeProfileConfig:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> SlopeProfileConfig:
         """Build from a flat ``{"profile.type": ..., ...}`` mapping (missing -> defaults)."""
-        check_unknown_parameters(values, PARAMETER_SPECS, ("profile.",))
-        v = resolve_parameters(PARAMETER_SPECS, values)
-        return cls(**{spec.name.removeprefix("profile."): v[spec.name] for spec in PARAMETER_SPECS})
+        return from_parameters(cls, values)
 
 
 class SlopeProfile:
@@ -292,27 +299,38 @@ def validate_profile(profile: SlopeProfile, robot: RobotParameters, actuator: Ac
     return warnings
 
 
-PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("profile.type", "sine", "slope profile", "", choices=PROFILE_TYPES,
-                  read_only=True),
-    ParameterSpec("profile.offset", PAPER_SLOPE_OFFSET,
-                  "constant slope / sine offset / step and ramp initial slope", "rad",
-                  read_only=True),
-    ParameterSpec("profile.amplitude", PAPER_SLOPE_AMPLITUDE,
-                  "sine amplitude / step height", "rad", read_only=True),
-    ParameterSpec("profile.angular_frequency", PAPER_SLOPE_ANGULAR_FREQUENCY,
-                  "sine angular frequency", "rad/s", read_only=True),
-    ParameterSpec("profile.phase", 0.0, "sine phase", "rad", read_only=True),
-    ParameterSpec("profile.step_time", DEFAULT_STEP_TIME, "time of the step", "s",
-                  read_only=True),
-    ParameterSpec("profile.ramp_rate", DEFAULT_RAMP_RATE, "ramp slope rate", "rad/s",
-                  read_only=True),
-    ParameterSpec("profile.ramp_start", DEFAULT_RAMP_START, "ramp start time", "s",
-                  read_only=True),
-    ParameterSpec("profile.ramp_end", DEFAULT_RAMP_END, "ramp end time", "s", read_only=True),
-    ParameterSpec("profile.file", "", "CSV file of 't, alpha' rows for 'piecewise'", "",
-                  read_only=True),
-)
+PARAMETER_SPECS: tuple[ParameterSpec, ...] = specs_of(SlopeProfileConfig)
 """Specs of the ``profile.*`` parameters (config/slope.yaml)."""
 
 ProfileFunction = Callable[[float], SlopeSample]
+
+
+DEFAULT_REALTIME_RATE_HZ = 100.0
+"""Default realtime publishing rate of the slope [Hz] (a tenth of the usual control rate)."""
+
+
+@dataclass(frozen=True)
+class SlopeSchedulerOptions:
+    """Parameters of slope_scheduler_node alone (``slope.*``)."""
+
+    PARAMETER_PREFIX: ClassVar[str] = "slope."
+
+    realtime_rate_hz: float = parameter(
+        DEFAULT_REALTIME_RATE_HZ,
+        "realtime mode: publishing rate of slope_state (capped at control_rate_hz; lockstep "
+        "sends one sample per step)", "Hz", **POSITIVE)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> SlopeSchedulerOptions:
+        """Build from a flat parameter mapping (missing keys take the defaults)."""
+        return from_parameters(cls, values)
+
+
+SLOPE_SCHEDULER_SPECS: tuple[ParameterSpec, ...] = (
+    PARAMETER_SPECS + ROBOT_AND_ACTUATOR_SPECS + (CONTROL_RATE_HZ, MODE, HORIZON)
+    + specs_of(SlopeSchedulerOptions))
+"""What slope_scheduler_node declares: the profile, the robot (for the checks), the time base
+and its own options (registered as the component ``slope_scheduler``)."""

@@ -31,35 +31,26 @@ import sys
 import time
 
 from pdsr_common.node_main import run_node
-from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from pdsr_msgs.msg import SlopeState
-from pdsr_sim import slope_profiles
-from pdsr_sim.robot_parameters import PARAMETER_SPECS as ROBOT_AND_ACTUATOR_SPECS
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
-from pdsr_sim.simulator import plant_spec
-from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile, validate_profile
+from pdsr_sim.slope_profiles import (
+    SLOPE_SCHEDULER_SPECS,
+    SlopeProfileConfig,
+    SlopeSchedulerOptions,
+    make_slope_profile,
+    validate_profile,
+)
 
 NODE_NAME = "slope_scheduler_node"
 NANOSECONDS = 1_000_000_000
 
-DEFAULT_REALTIME_RATE_HZ = 100.0
-"""Default realtime publishing rate of the slope [Hz] (a tenth of the usual control rate)."""
 STARTUP_REPUBLISH_PERIOD_S = 0.1
 """Realtime, before the plant's first /clock: period of the t = 0 sample's re-publication [s]."""
-
-PARAMETER_SPECS = (slope_profiles.PARAMETER_SPECS + ROBOT_AND_ACTUATOR_SPECS
-                   + tuple(plant_spec(name) for name in ("control_rate_hz", "mode",
-                                                         "horizon"))
-                   + (ParameterSpec("slope.realtime_rate_hz", DEFAULT_REALTIME_RATE_HZ,
-                                    "realtime mode: publishing rate of slope_state (capped at "
-                                    "control_rate_hz; lockstep sends one sample per step)", "Hz",
-                                    min_value=0.0, min_exclusive=True, read_only=True),))
-"""What this node declares: the profile, the robot (for the checks) and the time base."""
 
 
 class SlopeSchedulerNode(Node):
@@ -67,12 +58,12 @@ class SlopeSchedulerNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        values = declare_parameters(self, PARAMETER_SPECS)
+        values = declare_parameters(self, SLOPE_SCHEDULER_SPECS)
         try:
             robot = RobotParameters.from_parameters(values)
             actuator = ActuatorLimits.from_parameters(values)
-            config = SlopeProfileConfig.from_parameters(
-                {k: v for k, v in values.items() if k != "slope.realtime_rate_hz"})
+            config = SlopeProfileConfig.from_parameters(values)
+            options = SlopeSchedulerOptions.from_parameters(values)
             self._profile = make_slope_profile(config)
             horizon = values["horizon"]
             warnings = validate_profile(self._profile, robot, actuator, horizon)
@@ -97,7 +88,7 @@ class SlopeSchedulerNode(Node):
             self._published_clock_ns: int | None = None
             self._startup_published = -math.inf
             self.create_subscription(Clock, "/clock", self._on_realtime_clock, STREAM_QOS)
-            publish_rate = min(values["slope.realtime_rate_hz"], self._rate)
+            publish_rate = min(options.realtime_rate_hz, self._rate)
             self._publish_period = 1.0 / publish_rate
             self.create_timer(1.0 / publish_rate, self._on_timer)
         low, high = self._profile.alpha_range(horizon)

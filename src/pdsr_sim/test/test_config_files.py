@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from pdsr_sim.config_files import load_parameter_files
+from pdsr_common.parameter_registry import check_known
+from pdsr_sim.config_files import base_config_files, load_parameter_file, load_parameter_files
 from pdsr_sim.simulator import PlantConfig
 from pdsr_sim.slope_profiles import SlopeProfileConfig
 
@@ -44,7 +45,35 @@ def test_missing_and_malformed_files(tmp_path):
 
 def test_repository_config_files_equal_the_core_defaults():
     """config/*.yaml and the dataclass defaults must not drift apart."""
-    flat = load_parameter_files([CONFIG_DIR / n for n in ("robot.yaml", "plant.yaml",
-                                                          "slope.yaml")])
+    flat = load_parameter_files(base_config_files(CONFIG_DIR))
     assert PlantConfig.from_parameters(flat) == PlantConfig()
     assert SlopeProfileConfig.from_parameters(flat) == SlopeProfileConfig()
+
+
+def test_the_layering_list_names_every_base_file_once_in_order():
+    files = base_config_files(CONFIG_DIR)
+    names = [path.name for path in files]
+    assert names[0] == "run.yaml"  # the run-wide keys first: the others never set them
+    assert sorted(names) == sorted(p.name for p in CONFIG_DIR.glob("*.yaml"))
+    assert len(set(names)) == len(names)
+
+
+def test_a_listed_file_that_is_missing_is_named(tmp_path):
+    (tmp_path / "layers.txt").write_text("# base files\nrun.yaml  # run-wide\n\nnope.yaml\n")
+    (tmp_path / "run.yaml").write_text("/**:\n  ros__parameters:\n    horizon: 1.0\n")
+    with pytest.raises(FileNotFoundError, match=r"nope\.yaml"):
+        base_config_files(tmp_path)
+    (tmp_path / "layers.txt").write_text("run.yaml  # run-wide\n")
+    assert base_config_files(tmp_path) == [tmp_path / "run.yaml"]
+
+
+def test_run_wide_keys_are_set_in_one_file_only():
+    for path in base_config_files(CONFIG_DIR):
+        keys = set(load_parameter_file(path))
+        if path.name != "run.yaml":
+            assert not keys & {"control_rate_hz", "mode", "horizon", "min_subscribers"}, path
+
+
+def test_every_key_of_every_config_and_scenario_file_is_known():
+    for path in [*base_config_files(CONFIG_DIR), *sorted((CONFIG_DIR / "scenarios").glob("*"))]:
+        check_known(load_parameter_file(path))  # raises naming the key

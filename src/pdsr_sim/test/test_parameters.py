@@ -80,13 +80,15 @@ def test_plant_config_from_parameters_names_bad_parameter(values, name):
         PlantConfig.from_parameters(values)
 
 
-def test_unknown_keys_in_owned_namespaces_are_refused():
-    with pytest.raises(ValueError, match=r"unknown parameter\(s\) 'plant\.horizon'"):
+def test_keys_no_component_declares_are_refused_naming_the_closest_known():
+    with pytest.raises(ValueError, match=r"unknown parameter 'plant\.horizon' \(closest known: "
+                                         r"'horizon'\)"):
         PlantConfig.from_parameters({"plant.horizon": 3.0})  # it is the run-wide 'horizon'
-    with pytest.raises(ValueError, match=r"'robot\.mass'"):
+    with pytest.raises(ValueError, match=r"'robot\.mass' \(closest known: 'robot\.\w+'\)"):
         PlantConfig.from_parameters({"robot.mass": 3.0})
-    # Keys of other nodes pass.
-    assert PlantConfig.from_parameters({"tsmc.k": 1.0, "horizon": 2}).horizon == 2.0
+    # Keys of other nodes pass, among them plant_node's own plant.pose_rate_hz.
+    config = PlantConfig.from_parameters({"tsmc.k": 1.0, "horizon": 2, "plant.pose_rate_hz": 10})
+    assert config.horizon == 2.0
 
 
 def test_plant_config_defaults_and_overrides():

@@ -186,7 +186,7 @@ def test_bad_parameters_are_refused_naming_them(values, name):
 
 def test_from_parameters():
     config = SensorConfig.from_parameters({"sensor.seed": 4, "sensor.theta_noise_std": 2e-4,
-                                           "sensor.delay_periods": 2.0, "other.key": 1})
+                                           "sensor.delay_periods": 2.0, "tsmc.k": 1})
     assert config == SensorConfig(seed=4, theta_noise_std=2e-4, delay_periods=2)
     assert SensorConfig.from_parameters({}) == SensorConfig()
 

@@ -129,5 +129,6 @@ def test_profile_config_validation():
     with pytest.raises(ValueError, match=r"profile\.offset"):
         SlopeProfileConfig.from_parameters({"profile.offset": "steep"})
     assert SlopeProfileConfig.from_parameters({"profile.type": "constant"}).type == "constant"
-    with pytest.raises(ValueError, match=r"'profile\.amplitud'"):
+    with pytest.raises(ValueError, match=r"'profile\.amplitud' \(closest known: "
+                                         r"'profile\.amplitude'\)"):
         SlopeProfileConfig.from_parameters({"profile.amplitud": 0.1})

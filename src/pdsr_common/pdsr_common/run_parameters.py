@@ -1,0 +1,36 @@
+"""The run-wide parameters: one name, one default and one range for every node of a run.
+
+They sit at the top level of the config files (config/run.yaml) so that every node of the graph
+reads the same value: the plant and the controller step at ``control_rate_hz``, the slope
+scheduler and the recorder follow ``mode``, the plant stops at ``horizon`` and waits for
+``min_subscribers``. Config dataclasses bind them with
+:func:`pdsr_common.parameter_schema.shared`.
+"""
+
+from __future__ import annotations
+
+from pdsr_common.parameter_spec import ParameterSpec
+
+MODES: tuple[str, ...] = ("lockstep", "realtime")
+"""``lockstep``: the plant advances on each answered state (deterministic); ``realtime``: on a
+wall-clock timer."""
+
+CONTROL_RATE_HZ = ParameterSpec(
+    "control_rate_hz", 1000.0,
+    "control rate: one PlantState per period; the controller's observer integrates with "
+    "1/control_rate_hz (the paper's TSMC needs about 1 kHz: docs/model-notes.md#sampled-loop)",
+    "Hz", min_value=0.0, min_exclusive=True, read_only=True)
+MODE = ParameterSpec(
+    "mode", "lockstep",
+    "lockstep: the plant advances on each answered state; realtime: wall-clock timer",
+    choices=MODES, read_only=True)
+HORIZON = ParameterSpec(
+    "horizon", 80.0, "simulated duration; the plant stops there (80 s: the paper's figures)",
+    "s", min_value=0.0, min_exclusive=True, read_only=True)
+MIN_SUBSCRIBERS = ParameterSpec(
+    "min_subscribers", 1, "plant_state subscribers the plant waits for before step 0",
+    min_value=0, read_only=True)
+
+RUN_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (CONTROL_RATE_HZ, MODE, HORIZON,
+                                                  MIN_SUBSCRIBERS)
+"""Every run-wide parameter."""
