@@ -38,7 +38,8 @@ COMMAND_TIMEOUT_S = 0.1  # config/plant.yaml
 SAFE_TORQUE = 0.0  # config/plant.yaml
 MARGIN_S = 0.15
 """Slack on top of command_timeout + one period for DDS delivery and the VM's own stalls:
-ros2-from-pypi.md measured a few 60-150 ms stalls per 10 s on these 2-core machines."""
+a few 60-150 ms stalls per 10 s were measured on the 2-core development VMs
+(docs/performance.md)."""
 START_TIMEOUT_S = 30.0
 HELD_SPAN_S = 0.4
 """Of the 0.5 s waited after the trip, the span the safe-torque states must cover (a count

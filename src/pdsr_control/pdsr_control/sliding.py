@@ -1,7 +1,7 @@
 """Scalar building blocks of the sliding mode laws (pure functions, ``math`` only).
 
 - :func:`sig`: the paper's fractional power ``x^(p/q)`` with odd ``p, q``, read as the real
-  odd root ``sign(x) |x|^(p/q)`` (model-notes item 6).
+  odd root ``sign(x) |x|^(p/q)`` (docs/model-notes.md#fractional-powers).
 - :func:`sig_rate`: ``d/dt sig(x, p/q) = (p/q) |x|^(p/q - 1) x_dot``, singular at ``x = 0`` for
   ``p < q``; regularised with ``max(|x|, eta)``.
 - :func:`switch`: ``sign(x)`` or, with a boundary layer, ``sat(x / width)``.

@@ -1,10 +1,10 @@
-"""Test-only plant: the corrected full variable-slope model of shared/design/model-notes.md.
+"""Test-only plant: the corrected full variable-slope model of docs/model-notes.md.
 
 Written independently of pdsr_control (which must never import pdsr_sim) so the controller
 tests have a two-degree-of-freedom robot to act on. Fixed-step RK4, torque held over a
 control period (zero-order hold), the paper's matched disturbance ``w = d / g(theta)``.
 
-Equations (model-notes item 3), with ``J = I_C + m_p rho^2``, ``b = m_p r^2``,
+Equations (docs/model-notes.md#rotating-plane), with ``J = I_C + m_p rho^2``, ``b = m_p r^2``,
 ``a = m_p rho r cos(theta)``::
 
     J phi_dd + a th_dd = tau + (J - a) al_dd + m_p rho r sin(th) (th_d + al_d)^2

@@ -29,7 +29,7 @@ def printed_drift(model: ControllerModel, theta: float, theta_dot: float, alpha:
 
 
 def test_derived_constants_of_the_reference_robot():
-    # model-notes: M = 2 kg, r_G = 0.068 m, I_C = 0.002 + 0.3*0.01, J = I_C + 1.7*0.01
+    # docs/model-notes.md: M = 2 kg, r_G = 0.068 m, I_C = 0.002 + 0.3*0.01, J = I_C + 1.7*0.01
     assert MODEL.total_mass == pytest.approx(2.0)
     assert MODEL.mass_centre_radius == pytest.approx(0.068)
     assert MODEL.inertia_contact == pytest.approx(0.005)
@@ -53,7 +53,7 @@ def test_equilibrium_angle_hand_value():
 @pytest.mark.parametrize("alpha", [0.05, math.pi / 8, 0.6])
 def test_corrected_sign_makes_theta_e_an_equilibrium(alpha):
     theta_e = equilibrium_angle(MODEL, alpha)
-    tau_eq = 2.0 * 9.81 * 0.1 * math.sin(alpha)  # M g rho sin(alpha), model-notes
+    tau_eq = 2.0 * 9.81 * 0.1 * math.sin(alpha)  # M g rho sin(alpha), docs/model-notes.md#limits
     g = input_gain(MODEL, theta_e)
     assert drift(MODEL, theta_e, 0.0, alpha) + g * tau_eq == pytest.approx(0.0, abs=1e-9)
     # with the printed sign the same point is far from an equilibrium (tens of rad/s^2)

@@ -44,7 +44,7 @@ def test_position_hold_keeps_the_robot_within_5_cm_over_80_s(controller):
 
 def test_without_position_hold_the_robot_rolls_away():
     positions, _ = run({"controller": "tsmc"}, 10.0)
-    assert abs(positions[-1]) > 1.0  # model-notes item 7
+    assert abs(positions[-1]) > 1.0  # docs/model-notes.md#standing-still
 
 
 def test_offset_sign_brakes_a_robot_that_rolls_uphill():

@@ -109,14 +109,14 @@ def test_tsmc_tracks_theta_e_on_the_full_plant_with_paper_disturbance_and_limits
         errors.append(out.error)
         plant.step(out.torque)
     assert abs(errors[0]) == pytest.approx(0.2050, abs=1e-3)  # starts at theta = 0
-    assert max(abs(e) for e in errors[2000:]) < 2e-3  # model-notes: about 1e-3 rad at 1 kHz
+    assert max(abs(e) for e in errors[2000:]) < 2e-3  # model-notes.md#sampled-loop: 1e-3 rad
 
 
 WIDE_PARAMETERS = {"output.torque_min": -1e6, "output.torque_max": 1e6}
 
 
 def test_sampled_loop_is_unstable_when_k_times_period_reaches_two():
-    # model-notes item 8: k = 1000 at 500 Hz (k Ts = 2) diverges without saturation
+    # docs/model-notes.md#sampled-loop: k = 1000 at 500 Hz (k Ts = 2) diverges without saturation
     config = ControllerConfig.from_parameters({"control_rate_hz": 500.0, **WIDE_PARAMETERS})
     outputs = exact_plant_run(make_controller(config), 0.0, duration=2.0, period=1 / 500)
     assert len(outputs) < 1000 or max(abs(o.error) for o in outputs[-100:]) > 1.0

@@ -70,7 +70,7 @@ def _solve(variant, c, s, co, phi, theta, phi_dot, theta_dot, alpha, alpha_dot, 
     (rho, r, x0, i_a, j_phi, b_theta, m_p_rho_r, m_p_r, m_rho, m_g_rho, m_g_rg, i_c_m_p_r2,
      _i_c_b) = c
     a = m_p_rho_r * co
-    if variant == 0:  # full (model-notes item 3)
+    if variant == 0:  # full (docs/model-notes.md#rotating-plane)
         x = x0 + rho * phi
         w = theta_dot + alpha_dot
         h_phi = (-(j_phi - a) * alpha_ddot - m_p_rho_r * s * w * w

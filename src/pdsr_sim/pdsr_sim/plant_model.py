@@ -11,7 +11,7 @@ in the velocity/slope terms ``h = (h_phi, h_theta)``: ``M(q) q_dd + h = Q``.
 Variants (``MODEL_VARIANTS``):
 
 ``full`` (default)
-    The corrected model of shared/design/model-notes.md item 3 (the shell centre sits at height
+    The corrected model of docs/model-notes.md#rotating-plane (the shell centre sits at height
     rho in the rotating plane frame; the pendulum's relative velocity uses theta_dot + alpha_dot).
 ``paper``
     Eqs 12-13 of the paper exactly as printed (Lagrange equations of the paper's kinematics).
@@ -124,14 +124,15 @@ def mass_matrix_determinant(params: RobotParameters, theta: float) -> float:
 def input_gain(params: RobotParameters, theta: float) -> float:
     """Reduced-model input gain g(theta) = (J - m_p rho r cos(theta)) / Delta [rad/s^2 per N m].
 
-    Always > 0 because ``r < rho`` (model-notes item 2: no real control singularity).
+    Always > 0 because ``r < rho`` (docs/model-notes.md#f-sign: no real control singularity).
     """
     a = params.pendulum_mass * params.shell_radius * params.pendulum_length * math.cos(theta)
     return (params.phi_inertia - a) / mass_matrix_determinant(params, theta)
 
 
 def drift(params: RobotParameters, theta: float, theta_dot: float, alpha: float) -> float:
-    """Corrected reduced-model drift f(theta, theta_dot, alpha) [rad/s^2] (model-notes item 2).
+    """Corrected reduced-model drift f(theta, theta_dot, alpha) [rad/s^2]
+    (docs/model-notes.md#f-sign).
 
     ``theta_ddot = f + g tau`` for eqs 34-35; the paper prints both gravity terms with the
     wrong sign.

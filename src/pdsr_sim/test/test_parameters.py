@@ -1,4 +1,4 @@
-"""Parameter validation names the parameter; derived quantities match the model notes."""
+"""Parameter validation names the parameter; derived quantities match docs/model-notes.md."""
 
 from __future__ import annotations
 

@@ -33,7 +33,7 @@ def test_paper_sine_is_the_default_and_derivatives_match():
     assert math.isclose(profile(20.0).alpha, math.pi / 8 + math.pi / 12)
     assert math.isclose(profile(60.0).alpha, math.pi / 8 - math.pi / 12)
     _check_derivatives(profile, [0.0, 3.3, 19.0, 41.7, 77.0])
-    assert max(abs(profile(k * 0.1).alpha_dot) for k in range(800)) <= 0.021  # model notes
+    assert max(abs(profile(k * 0.1).alpha_dot) for k in range(800)) <= 0.021  # pi^2/480
 
 
 @pytest.mark.parametrize("config,times", [

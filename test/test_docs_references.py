@@ -1,0 +1,53 @@
+"""The repository documents itself: references to docs/model-notes.md point at existing
+anchors, and no document names a path of a development machine."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+from ros_processes import REPO_ROOT
+
+NOTES = REPO_ROOT / "docs" / "model-notes.md"
+REFERENCE = re.compile(r"model-notes\.md#([a-z0-9-]+)")
+MACHINE_PATH = re.compile(r"/work/|/home/\w+|/root/|shared/design")
+
+
+def tracked_text_files() -> list:
+    names = subprocess.run(["git", "ls-files"], cwd=REPO_ROOT, capture_output=True, text=True,
+                           check=True).stdout.split()
+    suffixes = (".py", ".md", ".yaml", ".sh", ".txt", ".toml", ".cfg", ".xml")
+    return [REPO_ROOT / name for name in names if name.endswith(suffixes)]
+
+
+def test_every_model_notes_reference_names_an_anchor_of_the_notes():
+    anchors = set(re.findall(r'<a id="([a-z0-9-]+)"></a>', NOTES.read_text()))
+    assert {"conventions", "f-sign", "rotating-plane", "sampled-loop"} <= anchors
+    missing = []
+    for path in tracked_text_files():
+        for anchor in REFERENCE.findall(path.read_text(errors="replace")):
+            if anchor not in anchors:
+                missing.append((path.relative_to(REPO_ROOT), anchor))
+    assert not missing, missing
+
+
+def test_no_numbered_model_notes_items_and_no_machine_paths():
+    offenders = []
+    for path in tracked_text_files():
+        if path.name == "test_docs_references.py":
+            continue
+        text = path.read_text(errors="replace")
+        if "model-notes item" in text or MACHINE_PATH.search(text):
+            offenders.append(path.relative_to(REPO_ROOT))
+    assert not offenders, offenders
+
+
+def test_the_readme_departures_are_the_errata_of_the_notes_in_order():
+    readme = (REPO_ROOT / "README.md").read_text()
+    section = readme.split("## Where this project departs from the paper", 1)[1].split("\n## ")[0]
+    readme_anchors = re.findall(r"^\d\. \*\*.*?\]\(docs/model-notes\.md#([a-z0-9-]+)\)", section,
+                                flags=re.MULTILINE)
+    notes = NOTES.read_text()
+    errata = notes.split('<a id="errata"></a>', 1)[1].split('<a id="limits"></a>')[0]
+    notes_anchors = re.findall(r'<a id="([a-z0-9-]+)"></a>\n### \d\.', errata)
+    assert readme_anchors == notes_anchors and len(notes_anchors) == 7
