@@ -1,18 +1,29 @@
 #!/usr/bin/env bash
 # The project's test command: set-up if needed, then ruff and pytest over src/*/test and test/.
-#   scripts/test.sh [PYTEST ARGS...]      e.g. scripts/test.sh -k bag -x
-#   scripts/test.sh -h|--help             this text
-# The tests ignore an exported ROS_DOMAIN_ID: every test module that starts ROS processes uses
-# fixed domains of its own (so two modules never hear each other); run one suite at a time per
-# machine (`flock /tmp/pdsr-ros-tests.lock scripts/test.sh`).
+#   scripts/test.sh [--fast] [PYTEST ARGS...]   e.g. scripts/test.sh -k bag -x
+#   scripts/test.sh -h|--help                   this text
+#   --fast   unit tests only (-m "not ros": no DDS process or context)
+# Each test claims a ROS domain of its own (pdsr_common.testing: an flock per domain), so an
+# exported ROS_DOMAIN_ID is ignored and concurrent runs never hear each other; on a shared
+# machine still run one suite at a time for the CPU: flock /tmp/pdsr-ros-tests.lock scripts/test.sh
+# The full run also repeats the node tests with rclpy's executor (PDSR_SPIN=executor).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-case "${1:-}" in -h|--help) sed -n '2,7p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
+case "${1:-}" in -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$ROOT"
+fast=0
+if [[ "${1:-}" == "--fast" ]]; then fast=1; shift; fi
 bash scripts/setup.sh
 # shellcheck disable=SC1091
 source scripts/env.sh
 echo "[test] ruff check"
 ruff check src test scripts benchmarks
+if [[ $fast == 1 ]]; then
+    echo "[test] pytest (unit tests: -m 'not ros')"
+    exec python -m pytest src test -m "not ros" "$@"
+fi
 echo "[test] pytest"
-exec python -m pytest src test "$@"
+python -m pytest src test "$@"
+echo "[test] node tests again with PDSR_SPIN=executor"
+PDSR_SPIN=executor python -m pytest src/pdsr_sim/test/test_nodes.py \
+    src/pdsr_control/test/test_tsmc_node.py test/test_executables.py "$@"

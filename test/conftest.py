@@ -1,4 +1,4 @@
-"""Top-level integration tests: make test/ importable (ros_processes helpers)."""
+"""Top-level integration tests: make test/ importable (repo_paths, fault_observer)."""
 
 import sys
 from pathlib import Path

@@ -9,7 +9,8 @@ from __future__ import annotations
 import subprocess
 
 import pytest
-from ros_processes import REPO_ROOT, node_command
+from pdsr_common.testing import node_command
+from repo_paths import REPO_ROOT
 
 
 def _one_line_error(result: subprocess.CompletedProcess, prefix: str) -> str:

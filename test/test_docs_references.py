@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 import subprocess
 
-from ros_processes import REPO_ROOT
+from repo_paths import REPO_ROOT
 
 NOTES = REPO_ROOT / "docs" / "model-notes.md"
 REFERENCE = re.compile(r"model-notes\.md#([a-z0-9-]+)")

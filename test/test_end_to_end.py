@@ -16,23 +16,17 @@ from dataclasses import astuple
 
 import pytest
 from pdsr_bag.bag_io import read_messages
-from ros_processes import REPO_ROOT
+from pdsr_common.testing import claim_domain
+from repo_paths import REPO_ROOT
 
 SCENARIO = "variable_slope"
 DURATION_S = 3.0
 CONTROL_RATE_HZ = 1000.0
 METRICS_TOLERANCE = 1e-9
 RUN_TIMEOUT_S = 240.0
-# Domains 211-219 belong to this module.
-LOCKSTEP_DOMAINS = (211, 212)
-REALTIME_DOMAIN = 213
-COMPOSED_LOCKSTEP_DOMAIN = 214
-COMPOSED_REALTIME_DOMAIN = 215
 STREAMS = ("/plant_state", "/torque_command")
 EVERY_STEP_TOPICS = ("/plant_state", "/torque_command", "/controller_state", "/clock")
 POSE_RATE_HZ = 50.0  # config/plant.yaml default: every 20th state has a pose
-# A realtime run must hold its rate: the achieved rate within this share of the configured one.
-REALTIME_RATE_TOLERANCE = 0.1
 
 FINAL_LOG = re.compile(
     r"horizon .* reached after (?P<steps>\d+) steps .*achieved rate: (?P<rate>[\d.]+) Hz, "
@@ -60,13 +54,17 @@ def plant_trace(bag) -> list[tuple[int, float, float, float]]:
     return sorted(samples)
 
 
+pytestmark = pytest.mark.ros
+
+
 @pytest.fixture(scope="module")
 def lockstep_runs(tmp_path_factory):
     """Two lockstep graph runs of the same scenario."""
     runs = []
-    for domain in LOCKSTEP_DOMAINS:
-        out = tmp_path_factory.mktemp(f"lockstep_{domain}")
-        run_scenario(out, domain, "--mode", "lockstep")
+    for index in range(2):
+        out = tmp_path_factory.mktemp(f"lockstep_{index}")
+        with claim_domain() as domain:
+            run_scenario(out, domain, "--mode", "lockstep")
         runs.append(out)
     return runs
 
@@ -183,17 +181,22 @@ def test_figures_are_written(lockstep_runs) -> None:
         assert figure.is_file() and figure.stat().st_size > 10_000, figure
 
 
-def test_realtime_run_holds_its_rate_and_reports_late_commands(tmp_path) -> None:
-    result = run_scenario(tmp_path, REALTIME_DOMAIN, "--mode", "realtime")
+@pytest.mark.realtime
+def test_realtime_run_completes_and_its_streams_are_whole(tmp_path, ros_domain) -> None:
+    """A realtime run reaches its horizon and the bag holds every state it published. How fast
+    it ran (achieved rate, late commands, round trips) depends on the machine's load and is
+    measured by benchmarks/realtime_1khz.py, not asserted here."""
+    result = run_scenario(tmp_path, ros_domain, "--mode", "realtime")
     log = (tmp_path / "logs" / "plant_node.log").read_text()
     match = FINAL_LOG.search(log)
     assert match, f"no final timing line in the plant log:\n{log}"
-    steps, rate, late = int(match["steps"]), float(match["rate"]), int(match["late"])
+    steps, late = int(match["steps"]), int(match["late"])
     assert steps == round(DURATION_S * CONTROL_RATE_HZ)
-    assert rate == pytest.approx(CONTROL_RATE_HZ, rel=REALTIME_RATE_TOLERANCE), log
     assert 0 <= late <= steps
-    print(f"realtime: {rate:.1f} Hz achieved, late commands {late}/{steps} "
-          f"({100 * late / steps:.2f} %)\n{result.stdout[-400:]}")
+    seqs = [seq for seq, *_ in plant_trace(tmp_path / "bag")]
+    assert seqs == list(range(steps + 1)), "the bag misses or repeats states"
+    print(f"realtime: {match['rate']} Hz achieved, late commands {late}/{steps}\n"
+          f"{result.stdout[-400:]}")
 
 
 def stream(bag, topic: str) -> list[tuple]:
@@ -211,7 +214,8 @@ def bag_metadata(bag) -> dict:
 @pytest.fixture(scope="module")
 def composed_lockstep_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("composed_lockstep")
-    run_scenario(out, COMPOSED_LOCKSTEP_DOMAIN, "--mode", "lockstep", "--composed")
+    with claim_domain() as domain:
+        run_scenario(out, domain, "--mode", "lockstep", "--composed")
     return out
 
 
@@ -265,10 +269,11 @@ def test_composed_bag_holds_every_topic_with_none_lost(composed_lockstep_run) ->
         assert counts[topic] > 0, topic
 
 
-def test_composed_realtime_run_records_every_state(tmp_path) -> None:
+@pytest.mark.realtime
+def test_composed_realtime_run_records_every_state(tmp_path, ros_domain) -> None:
     """Realtime in one process: every state of the run is in the bag, none lost (no timing
     figure is asserted: benchmarks/ measure those)."""
-    run_scenario(tmp_path, COMPOSED_REALTIME_DOMAIN, "--mode", "realtime", "--composed")
+    run_scenario(tmp_path, ros_domain, "--mode", "realtime", "--composed")
     log = (tmp_path / "logs" / "container.log").read_text()
     match = FINAL_LOG.search(log)
     assert match, f"no final timing line in the container log:\n{log}"

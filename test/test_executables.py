@@ -6,11 +6,10 @@ import time
 
 import pytest
 import rclpy
+from pdsr_common.testing import RosProcess, executable_path, node_command
 from rclpy.context import Context
 from rclpy.node import Node
-from ros_processes import RosProcess, executable_path, node_command
 
-DOMAIN_BASE = 200  # domains 200-209 belong to this module
 DISCOVERY_TIMEOUT_S = 20.0
 
 # executable -> (package, {topic: type} it must publish or subscribe)
@@ -49,12 +48,12 @@ def test_ament_index_resolves_executable(executable: str) -> None:
     assert path.parent.name == package and path.parent.parent.name == "lib"
 
 
-@pytest.mark.parametrize("index, executable", list(enumerate(sorted(EXECUTABLES))))
+@pytest.mark.parametrize("executable", sorted(EXECUTABLES))
 def test_executable_starts_creates_topics_and_stops_on_sigint(
-    index: int, executable: str, tmp_path
+    executable: str, tmp_path, ros_domain: int
 ) -> None:
     package, expected_topics = EXECUTABLES[executable]
-    domain_id = DOMAIN_BASE + index
+    domain_id = ros_domain
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     observer = Node("topic_observer", context=context)

@@ -9,14 +9,13 @@ import pytest
 import rclpy
 from builtin_interfaces.msg import Time
 from pdsr_common.qos import STREAM_QOS
+from pdsr_common.testing import RosProcess
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from ros_processes import RosProcess
 
 from pdsr_msgs.msg import ControllerState, PlantState, SlopeState, TorqueCommand
 
-DOMAIN_ID = 210
 ROUND_TRIP_TIMEOUT_S = 20.0
 
 # A second process that subscribes to echo_in/<Type> and republishes each message unchanged on
@@ -95,11 +94,11 @@ def _sample_messages() -> list:
     return [plant, slope, command, controller]
 
 
-def test_every_message_round_trips_between_processes(tmp_path) -> None:
+def test_every_message_round_trips_between_processes(tmp_path, ros_domain) -> None:
     messages = _sample_messages()
     received: dict[str, object] = {}
     context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    rclpy.init(context=context, domain_id=ros_domain)
     node = Node("echo_client", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -115,7 +114,7 @@ def test_every_message_round_trips_between_processes(tmp_path) -> None:
         )
     try:
         with RosProcess(
-            [sys.executable, "-c", ECHO_NODE], DOMAIN_ID, tmp_path / "echo.log"
+            [sys.executable, "-c", ECHO_NODE], ros_domain, tmp_path / "echo.log"
         ) as echo:
             deadline = time.monotonic() + ROUND_TRIP_TIMEOUT_S
             while len(received) < len(messages) and time.monotonic() < deadline:

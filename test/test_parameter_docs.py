@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pdsr_common.parameter_docs import main, render
 from pdsr_common.parameter_registry import registered_schemas
-from ros_processes import REPO_ROOT
+from repo_paths import REPO_ROOT
 
 DOCS = REPO_ROOT / "docs" / "parameters.md"
 

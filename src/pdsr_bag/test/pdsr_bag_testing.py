@@ -1,81 +1,26 @@
-"""Helpers of the pdsr_bag tests: executables, environments, processes stopped by PID."""
+"""Helpers of the pdsr_bag tests: executables and the test-side scripts (processes and
+domains come from the project's harness, pdsr_common.testing)."""
 
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
+
+from pdsr_common.testing import executable_path
 
 TEST_DIR = Path(__file__).resolve().parent
 
 
 def executable(name: str) -> str:
     """``ros2 run pdsr_bag NAME`` resolution: package prefix + lib/pdsr_bag/NAME."""
-    from ament_index_python.packages import get_package_prefix
-
-    return str(Path(get_package_prefix("pdsr_bag")) / "lib" / "pdsr_bag" / name)
+    return str(executable_path("pdsr_bag", name))
 
 
-def ros_env(domain_id: int) -> dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-class Proc:
-    """A child process with its output in a log file; stopped by PID."""
-
-    def __init__(self, command: list[str], domain_id: int, log_path: Path) -> None:
-        self.command = [str(c) for c in command]
-        self.log_path = log_path
-        self._log = open(log_path, "w")
-        self.process = subprocess.Popen(
-            self.command, env=ros_env(domain_id), stdout=self._log, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-        )
-
-    @property
-    def pid(self) -> int:
-        return self.process.pid
-
-    def output(self) -> str:
-        self._log.flush()
-        return self.log_path.read_text(errors="replace")
-
-    def wait_for_output(self, text: str, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if text in self.output():
-                return True
-            if self.process.poll() is not None:
-                return text in self.output()
-            time.sleep(0.02)
-        return False
-
-    def send(self, sig: int) -> None:
-        if self.process.poll() is None:
-            os.kill(self.pid, sig)
-
-    def wait(self, timeout: float) -> int:
-        return self.process.wait(timeout=timeout)
-
-    def stop(self) -> None:
-        try:
-            for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-                if self.process.poll() is not None:
-                    break
-                self.send(sig)
-                try:
-                    self.process.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    continue
-        finally:
-            self._log.close()
+def tool_env() -> dict[str, str]:
+    """The environment of a command-line tool that joins no DDS graph (pdsr_plot, the
+    player's argument errors)."""
+    return dict(os.environ, PYTHONUNBUFFERED="1")
 
 
 def publisher_command(*args: str) -> list[str]:

@@ -13,7 +13,7 @@ from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 from pdsr_bag.bag_io import BagError, BagReader, BagWriter, make_qos, make_typestore
-from pdsr_bag_testing import executable, ros_env
+from pdsr_bag_testing import executable, tool_env
 from rosbags.rosbag2 import Reader
 from ruamel.yaml import YAML
 
@@ -230,7 +230,7 @@ def test_cli_one_line_errors(tmp_path, tool):
         args = [executable(tool), str(path)]
         if tool == "pdsr_plot":
             args += ["--out", str(tmp_path / f"plots_{name}")]
-        result = subprocess.run(args, env=ros_env(100), capture_output=True, text=True, timeout=60)
+        result = subprocess.run(args, env=tool_env(), capture_output=True, text=True, timeout=60)
         assert result.returncode != 0, (name, result.stdout)
         lines = result.stderr.strip().splitlines()
         assert len(lines) == 1 and "Traceback" not in result.stderr, (name, result.stderr)
@@ -244,7 +244,7 @@ def test_player_argument_errors_are_one_line(tmp_path, args):
     bag = tmp_path / "bag"
     write_bag(bag, count=5)
     command = [executable("bag_player")] + ([str(bag)] if args else []) + args
-    result = subprocess.run(command, env=ros_env(101), capture_output=True, text=True, timeout=60)
+    result = subprocess.run(command, env=tool_env(), capture_output=True, text=True, timeout=60)
     assert result.returncode != 0
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr

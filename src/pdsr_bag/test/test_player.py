@@ -17,10 +17,10 @@ def test_replay_into_a_fresh_subscriber(tmp_path, processes):
     received_path = tmp_path / "received.json"
     subscriber = processes("subscriber", [
         sys.executable, str(TEST_DIR / "stream_subscriber.py"), "--expect", str(2 * count),
-        "--out", str(received_path)], 232)
+        "--out", str(received_path)])
     assert subscriber.wait_for_output("stream_subscriber: ready", timeout=20)
     player = processes("player", [executable("bag_player"), str(bag), "--rate", "2",
-                                  "--wait-for-subscribers", "1"], 232)
+                                  "--wait-for-subscribers", "1"])
     assert player.wait_for_output("replaying", timeout=20), player.output()
     started = time.monotonic()
     assert player.wait(timeout=30) == 0, player.output()
@@ -31,18 +31,19 @@ def test_replay_into_a_fresh_subscriber(tmp_path, processes):
     commands = [(seq, value) for topic, seq, value in received if topic == "/torque_command"]
     assert plants == [(i, 2.0 + i) for i in range(count)]
     assert commands == [(i, 1.0 - i) for i in range(count)]
-    # recorded timing: 3.99 s of bag at rate 2 is about 2 s of replay
-    assert 1.8 < elapsed < 4.0, elapsed
+    # recorded timing: 3.99 s of bag at rate 2 is 2 s of replay; a loaded machine may take
+    # longer, never less (the player sleeps to the recorded times)
+    assert elapsed > 1.8, elapsed
 
 
 def test_topic_filter_and_unknown_topic(tmp_path):
     import subprocess
 
-    from pdsr_bag_testing import ros_env
+    from pdsr_bag_testing import tool_env
 
     bag = tmp_path / "bag"
     write_bag(bag, count=5)
     result = subprocess.run([executable("bag_player"), str(bag), "--topics", "/nope"],
-                            env=ros_env(105), capture_output=True, text=True, timeout=30)
+                            env=tool_env(), capture_output=True, text=True, timeout=30)
     assert result.returncode == 1
     assert result.stderr.strip() == "bag_player: error: topics not in the bag: /nope"

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 from pdsr_bag.bag_io import BagWriter, make_qos, make_typestore
-from pdsr_bag_testing import executable, ros_env
+from pdsr_bag_testing import executable, tool_env
 
 TS = 0.001
 N = 3000
@@ -73,7 +73,7 @@ def write_run(path, parameters: dict | None = None, skip_command_of: int = -1) -
 
 
 def run_plot(*args: str):
-    return subprocess.run([executable("pdsr_plot"), *args], env=ros_env(104),
+    return subprocess.run([executable("pdsr_plot"), *args], env=tool_env(),
                           capture_output=True, text=True, timeout=90)
 
 

@@ -10,7 +10,8 @@ from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 from pdsr_bag.bag_io import BagReader, make_typestore
-from pdsr_bag_testing import executable, publisher_command, ros_env
+from pdsr_bag_testing import executable, publisher_command
+from pdsr_common.testing import ros_environment
 from rosbags.rosbag2 import Reader
 from ruamel.yaml import YAML
 from stream_publisher import expected_values
@@ -46,9 +47,8 @@ def check_values(topic: str, i: int, msg) -> None:
 def test_records_every_message_of_a_500_hz_stream(tmp_path, processes):
     count = 1500
     bag = tmp_path / "run"
-    recorder = processes("recorder", recorder_command(bag, "bag.flush_period:=0.2"), 230)
-    publisher = processes("publisher", publisher_command("--count", str(count), "--rate", "500"),
-                          230)
+    recorder = processes("recorder", recorder_command(bag, "bag.flush_period:=0.2"))
+    publisher = processes("publisher", publisher_command("--count", str(count), "--rate", "500"))
     assert publisher.wait(timeout=40) == 0, publisher.output()
     time.sleep(0.3)
     recorder.send(signal.SIGINT)
@@ -96,8 +96,8 @@ def test_records_every_message_of_a_500_hz_stream(tmp_path, processes):
 def test_sigkill_loses_at_most_the_last_second(tmp_path, processes):
     rate = 500
     bag = tmp_path / "killed"
-    recorder = processes("recorder", recorder_command(bag, "bag.flush_period:=0.5"), 231)
-    publisher = processes("publisher", publisher_command("--forever", "--rate", str(rate)), 231)
+    recorder = processes("recorder", recorder_command(bag, "bag.flush_period:=0.5"))
+    publisher = processes("publisher", publisher_command("--forever", "--rate", str(rate)))
     assert publisher.wait_for_output("stream_publisher: publishing", timeout=30), publisher.output()
     started = time.monotonic()
     time.sleep(3.0)
@@ -128,9 +128,9 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, processes):
 
 def test_sigterm_closes_the_bag(tmp_path, processes):
     bag = tmp_path / "term"
-    recorder = processes("recorder", recorder_command(bag, "bag.topics:=plant_state,/clock"), 102)
+    recorder = processes("recorder", recorder_command(bag, "bag.topics:=plant_state,/clock"))
     publisher = processes("publisher", publisher_command(
-        "--count", "300", "--rate", "500", "--wait-topics", "plant_state,/clock"), 102)
+        "--count", "300", "--rate", "500", "--wait-topics", "plant_state,/clock"))
     assert publisher.wait(timeout=30) == 0
     time.sleep(0.3)
     recorder.send(signal.SIGTERM)
@@ -140,12 +140,12 @@ def test_sigterm_closes_the_bag(tmp_path, processes):
     assert counts == {"/plant_state": 300, "/clock": 300}
 
 
-def test_refuses_to_overwrite_an_existing_bag(tmp_path):
+def test_refuses_to_overwrite_an_existing_bag(tmp_path, ros_domain):
     bag = tmp_path / "exists"
     bag.mkdir()
     (bag / "keep.txt").write_text("precious")
-    result = subprocess.run(recorder_command(bag), env=ros_env(103), capture_output=True,
-                            text=True, timeout=30)
+    result = subprocess.run(recorder_command(bag), env=ros_environment(ros_domain),
+                            capture_output=True, text=True, timeout=30)
     assert result.returncode == 1
     errors = [line for line in result.stderr.splitlines() if "error" in line]
     assert len(errors) == 1 and "exists already" in errors[0], result.stderr

@@ -7,7 +7,6 @@ The node runs in a ROS domain of its own, host-local, and is stopped by its PID.
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import time
 from pathlib import Path
@@ -16,87 +15,46 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 pdsr_msgs_msg = pytest.importorskip("pdsr_msgs.msg")
-from ament_index_python.packages import (  # noqa: E402
-    PackageNotFoundError,
-    get_package_prefix,
-)
 from pdsr_common.qos import STREAM_QOS  # noqa: E402
+from pdsr_common.testing import (  # noqa: E402
+    RosProcess,
+    claim_domain,
+    node_command,
+    ros_environment,
+)
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 CONFIG_FILE = REPO_ROOT / "config" / "tsmc.yaml"
-DOMAIN_ID = 173
-BAD_START_DOMAIN_ID = 174
 TIMEOUT_S = 15.0
 
-
-def executable() -> Path:
-    try:
-        prefix = get_package_prefix("pdsr_control")
-    except PackageNotFoundError:
-        pytest.skip("pdsr_control is not built (run scripts/setup.sh, source scripts/env.sh)")
-    path = Path(prefix) / "lib" / "pdsr_control" / "tsmc_node"
-    if not path.exists():
-        pytest.skip(f"{path} missing")
-    return path
-
-
-def environment(domain_id: int) -> dict[str, str]:
-    env = dict(os.environ)
-    env.update(
-        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        ROS_DOMAIN_ID=str(domain_id),
-        PYTHONUNBUFFERED="1",
-    )
-    return env
-
-
-def stop(process: subprocess.Popen) -> int:
-    """SIGINT, then SIGTERM, then SIGKILL, by PID."""
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-        if process.poll() is not None:
-            break
-        process.send_signal(sig)
-        try:
-            process.wait(timeout=5.0)
-        except subprocess.TimeoutExpired:
-            continue
-    return process.wait()
+pytestmark = pytest.mark.ros
 
 
 @pytest.fixture(scope="module")
-def node_process(tmp_path_factory):
+def module_domain():
+    """One claimed DDS domain for the node and the tester of this module."""
+    with claim_domain() as domain:
+        yield domain
+
+
+@pytest.fixture(scope="module")
+def node_process(tmp_path_factory, module_domain):
     log_path = tmp_path_factory.mktemp("tsmc_node") / "tsmc_node.log"
-    with open(log_path, "w") as log:
-        process = subprocess.Popen(
-            [
-                str(executable()),
-                "--ros-args",
-                "--params-file",
-                str(CONFIG_FILE),
-                "-p",
-                "gap_threshold:=5",
-            ],
-            env=environment(DOMAIN_ID),
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-        )
-        try:
-            yield process, log_path
-        finally:
-            stop(process)
+    command = node_command("pdsr_control", "tsmc_node", "--params-file", str(CONFIG_FILE),
+                           "-p", "gap_threshold:=5")
+    with RosProcess(command, module_domain, log_path) as process:
+        yield process.process, log_path
 
 
 class NodeHarness:
     """Test-process side: publishes PlantState, collects the node's answers."""
 
-    def __init__(self) -> None:
-        os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
+    def __init__(self, domain_id: int) -> None:
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         self.context = rclpy.context.Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("tsmc_node_tester", context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -145,9 +103,9 @@ class NodeHarness:
 
 
 @pytest.fixture(scope="module")
-def tester(node_process):
+def tester(node_process, module_domain):
     process, log_path = node_process
-    tester = NodeHarness()
+    tester = NodeHarness(module_domain)
     try:
         connected = tester.spin_until(
             lambda: (
@@ -236,10 +194,10 @@ def test_negative_gain_at_run_time_is_refused_and_valid_one_applied(tester):
     assert tester.spin_until(lambda: answered(tester, 1))
 
 
-def test_bad_parameter_at_start_exits_2_naming_it():
+def test_bad_parameter_at_start_exits_2_naming_it(ros_domain):
     result = subprocess.run(
-        [str(executable()), "--ros-args", "-p", "smc.lambda:=-10.0"],
-        env=environment(BAD_START_DOMAIN_ID),
+        node_command("pdsr_control", "tsmc_node", "-p", "smc.lambda:=-10.0"),
+        env=ros_environment(ros_domain),
         capture_output=True,
         text=True,
         timeout=TIMEOUT_S,

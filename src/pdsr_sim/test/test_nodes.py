@@ -127,6 +127,7 @@ def test_lockstep_one_step_per_answer_nan_never_applied(ros_context, domain_id, 
     assert all(math.isfinite(v) for v in applied.values())
 
 
+@pytest.mark.realtime
 def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_id, start_node):
     rate = 200.0
     period = 1.0 / rate
