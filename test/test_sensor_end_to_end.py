@@ -15,18 +15,20 @@ from dataclasses import astuple
 
 import pytest
 from pdsr_bag.bag_io import read_messages
-from ros_processes import REPO_ROOT
+from pdsr_common.testing import claim_domain
+from repo_paths import REPO_ROOT
 
 DURATION_S = 0.5
 CONTROL_RATE_HZ = 1000.0
 RUN_TIMEOUT_S = 240.0
 METRICS_TOLERANCE = 1e-9
-# Domains 220-224 belong to this module.
-DOMAIN = 220
 SENSOR = {"seed": 3, "theta_noise_std": 2e-4, "theta_dot_noise_std": 5e-3,
           "phi_noise_std": 1e-3, "phi_dot_noise_std": 1e-2,
           "quantization_step": 2.0 ** -12, "delay_periods": 1}
 TOPICS = ("/plant_state", "/plant_truth", "/torque_command", "/controller_state")
+
+
+pytestmark = pytest.mark.ros
 
 
 @pytest.fixture(scope="module")
@@ -38,10 +40,11 @@ def runs(tmp_path_factory):
         (REPO_ROOT / "config" / "scenarios" / "variable_slope.yaml").read_text()
         + "    sensor:\n" + "".join(f"      {k}: {v!r}\n" for k, v in SENSOR.items()))
     graph = tmp / "graph"
-    result = subprocess.run(
-        ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), str(scenario), "--duration",
-         str(DURATION_S), "--mode", "lockstep", "--domain", str(DOMAIN), "--out", str(graph)],
-        capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    with claim_domain() as domain:
+        result = subprocess.run(
+            ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), str(scenario), "--duration",
+             str(DURATION_S), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph)],
+            capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
     offline = tmp / "offline"
     result = subprocess.run(
