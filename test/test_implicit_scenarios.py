@@ -13,25 +13,25 @@ import subprocess
 
 import pytest
 from pdsr_bag.bag_io import read_messages
-from ros_processes import REPO_ROOT
+from repo_paths import REPO_ROOT
 
 DURATION_S = 1.0
 METRICS_TOLERANCE = 1e-9
 RUN_TIMEOUT_S = 240.0
-# Domains 228-232 belong to this module (one per scenario; run_scenario.sh takes 0..232).
 SCENARIOS = {
-    # name: (domain, control rate [Hz], controller, disturbance prediction reported)
-    "variable_slope_implicit": (230, 1000.0, "tsmc", True),
-    "variable_slope_implicit_250hz": (231, 250.0, "tsmc", True),
-    "variable_slope_smc_implicit": (232, 1000.0, "smc", False),
-    "variable_slope_noisy": (228, 1000.0, "tsmc", False),
-    "variable_slope_implicit_noisy": (229, 1000.0, "tsmc", True),
+    # name: (control rate [Hz], controller, disturbance prediction reported)
+    "variable_slope_implicit": (1000.0, "tsmc", True),
+    "variable_slope_implicit_250hz": (250.0, "tsmc", True),
+    "variable_slope_smc_implicit": (1000.0, "smc", False),
+    "variable_slope_noisy": (1000.0, "tsmc", False),
+    "variable_slope_implicit_noisy": (1000.0, "tsmc", True),
 }
 
 
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
-def test_scenario_through_the_graph_equals_offline(scenario, tmp_path) -> None:
-    domain, rate_hz, controller, predicts = SCENARIOS[scenario]
+def test_scenario_through_the_graph_equals_offline(scenario, tmp_path, ros_domain) -> None:
+    rate_hz, controller, predicts = SCENARIOS[scenario]
+    domain = ros_domain
     graph, offline = tmp_path / "graph", tmp_path / "offline"
     result = subprocess.run(
         ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), scenario, "--duration",
