@@ -25,10 +25,10 @@ from pathlib import Path
 import pytest
 from dds_profile import dds_environment
 from fault_observer import Observer
-from ros_processes import CONFIG_DIR, RosProcess, node_command, wait_until
+from pdsr_common.testing import RosProcess, node_command, wait_until
+from pdsr_sim.config_files import base_config_files
+from repo_paths import CONFIG_DIR
 
-DOMAIN_LOCAL = 90
-DOMAIN_SWITCH = 91
 HERE_ADDRESS = "10.201.0.1"
 INTRUDER_ADDRESS = "10.201.0.2"
 PREFIX = "/30"
@@ -44,7 +44,6 @@ EXPOSURE_S = 10.0
 second, so ten seconds of nothing is not a slow link."""
 PARTICIPANTS = 32
 """maxInitialPeersRange of config/fastdds_local.xml: participant ids whose ports are checked."""
-BASE_FILES = ("robot.yaml", "plant.yaml", "slope.yaml", "tsmc.yaml", "recorder.yaml")
 SCENARIO = "constant_slope"
 REALTIME = ("mode:=realtime", "horizon:=600.0")
 SLOW_SLOPE = "control_rate_hz:=50.0"  # the constant slope needs no 1 kHz stream (test_faults)
@@ -55,8 +54,8 @@ INTRUDER_NODE = Path(__file__).resolve().parent / "intruder_node.py"
 def ros_args(*overrides: str) -> list[str]:
     """--params-file layering of run_scenario.sh plus ``-p`` overrides."""
     args: list[str] = []
-    for name in (*BASE_FILES, f"scenarios/{SCENARIO}.yaml"):
-        args += ["--params-file", str(CONFIG_DIR / name)]
+    for path in (*base_config_files(CONFIG_DIR), CONFIG_DIR / "scenarios" / f"{SCENARIO}.yaml"):
+        args += ["--params-file", str(path)]
     for override in overrides:
         args += ["-p", override]
     return args
@@ -197,15 +196,16 @@ def udp_sockets(pid: int) -> list[tuple[str, int]]:
     return sockets
 
 
-def test_intruder_on_another_host_receives_nothing_and_commands_nothing(other_host, groups):
-    group = groups(DOMAIN_LOCAL)
-    with Observer(DOMAIN_LOCAL, commands=False) as observer:
+def test_intruder_on_another_host_receives_nothing_and_commands_nothing(other_host, groups,
+                                                                        ros_domain):
+    group = groups(ros_domain)
+    with Observer(ros_domain, commands=False) as observer:
         plant = start_plant(group)
         assert wait_until(lambda: len(observer.states) > 100, START_TIMEOUT_S), plant.output()
         # Every RTPS port of the domain the plant listens on is bound to the loopback address.
         sockets = udp_sockets(plant.pid)
         listening = [(address, port) for address, port in sockets
-                     if port in rtps_ports(DOMAIN_LOCAL)]
+                     if port in rtps_ports(ros_domain)]
         print(f"\nplant's UDP sockets (ss): {sorted(sockets)}")
         assert listening, sockets
         assert all(address == "127.0.0.1" for address, _ in listening), listening
@@ -227,15 +227,16 @@ def test_intruder_on_another_host_receives_nothing_and_commands_nothing(other_ho
     assert watched > 0 and applied == 0
 
 
-def test_network_switch_opens_the_named_interface_to_the_other_host(other_host, groups):
-    group = groups(DOMAIN_SWITCH)
+def test_network_switch_opens_the_named_interface_to_the_other_host(other_host, groups,
+                                                                    ros_domain):
+    group = groups(ros_domain)
     switch = dds_environment(f"{other_host['here']},{INTRUDER_ADDRESS}", group.directory / "dds")
-    with Observer(DOMAIN_SWITCH, commands=False) as observer:
+    with Observer(ros_domain, commands=False) as observer:
         plant = start_plant(group, ("env", *(f"{name}={value}" for name, value in
                                              switch.items())))
         assert wait_until(lambda: len(observer.states) > 100, START_TIMEOUT_S), plant.output()
         sockets = udp_sockets(plant.pid)
-        listening = {address for address, port in sockets if port in rtps_ports(DOMAIN_SWITCH)}
+        listening = {address for address, port in sockets if port in rtps_ports(ros_domain)}
         assert listening == {"127.0.0.1", HERE_ADDRESS}, sockets
 
         intruder = start_intruder(group, other_host["ns"])

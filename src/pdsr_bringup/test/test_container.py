@@ -28,10 +28,6 @@ TEST_DIR = Path(__file__).resolve().parent
 REPO_ROOT = TEST_DIR.parents[2]
 CONFIG = REPO_ROOT / "config"
 TIMEOUT_S = 30.0
-DOMAIN_FAILURE = 220
-DOMAIN_ENDER = 221
-DOMAIN_SIGNALS = 222
-DOMAIN_NAMES = 223
 
 
 # -- command line (no processes) -------------------------------------------------------------
@@ -134,18 +130,19 @@ def error_lines(output: str) -> list[str]:
             if "[ERROR]" in line or "[FATAL]" in line or "Traceback" in line]
 
 
-def test_a_node_that_fails_to_construct_stops_the_container_with_one_line(tmp_path) -> None:
+def test_a_node_that_fails_to_construct_stops_the_container_with_one_line(
+        tmp_path, ros_domain) -> None:
     # control_rate_hz below zero: every graph node refuses it; the first one constructed names
     # itself and nothing else starts.
     with Container(["tsmc_node", "plant_node", "--ros-args", "--params-file",
-                    str(CONFIG / "tsmc.yaml"), "-p", "control_rate_hz:=-5.0"], DOMAIN_FAILURE,
+                    str(CONFIG / "tsmc.yaml"), "-p", "control_rate_hz:=-5.0"], ros_domain,
                    tmp_path / "bad_parameter.log") as container:
         assert container.process.wait(timeout=TIMEOUT_S) == 2, container.output()
         lines = error_lines(container.output())
         assert len(lines) == 1, container.output()
         assert "node 'tsmc_node' failed to start" in lines[0] and "control_rate_hz" in lines[0]
         assert "plant_node" not in container.output()
-    with Container(["tsmc_node", "container_test_nodes:FailsToStart"], DOMAIN_FAILURE,
+    with Container(["tsmc_node", "container_test_nodes:FailsToStart"], ros_domain,
                    tmp_path / "raises.log") as container:
         assert container.process.wait(timeout=TIMEOUT_S) == 1, container.output()
         lines = error_lines(container.output())
@@ -155,17 +152,18 @@ def test_a_node_that_fails_to_construct_stops_the_container_with_one_line(tmp_pa
         assert "second line" not in container.output()
 
 
-def test_unknown_node_exits_2_with_usage(tmp_path) -> None:
-    with Container(["tsmc_node", "no_such_node"], DOMAIN_FAILURE,
+def test_unknown_node_exits_2_with_usage(tmp_path, ros_domain) -> None:
+    with Container(["tsmc_node", "no_such_node"], ros_domain,
                    tmp_path / "unknown.log") as container:
         assert container.process.wait(timeout=TIMEOUT_S) == 2
         assert "unknown node 'no_such_node'" in container.output()
         assert "usage: container NODE" in container.output()
 
 
-def test_the_container_exits_with_the_code_of_the_node_that_ends_the_run(tmp_path) -> None:
+def test_the_container_exits_with_the_code_of_the_node_that_ends_the_run(
+        tmp_path, ros_domain) -> None:
     with Container(["tsmc_node", "container_test_nodes:EndsAfterTicks", "--ros-args",
-                    "--params-file", str(CONFIG / "tsmc.yaml")], DOMAIN_ENDER,
+                    "--params-file", str(CONFIG / "tsmc.yaml")], ros_domain,
                    tmp_path / "ender.log") as container:
         assert container.process.wait(timeout=TIMEOUT_S) == ENDING_CODE, container.output()
         assert "ending the run" in container.output()
@@ -173,11 +171,11 @@ def test_the_container_exits_with_the_code_of_the_node_that_ends_the_run(tmp_pat
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_stops_every_node_and_closes_the_bag(tmp_path, sig) -> None:
+def test_a_signal_stops_every_node_and_closes_the_bag(tmp_path, sig, ros_domain) -> None:
     bag = tmp_path / "bag"
     with Container(["tsmc_node", "slope_scheduler_node", "bag_recorder", "--ros-args",
                     "--params-file", str(CONFIG / "tsmc.yaml"), "--params-file",
-                    str(CONFIG / "slope.yaml"), "-p", f"bag.path:={bag}"], DOMAIN_SIGNALS,
+                    str(CONFIG / "slope.yaml"), "-p", f"bag.path:={bag}"], ros_domain,
                    tmp_path / "signal.log") as container:
         assert container.wait_for("until SIGINT/SIGTERM"), container.output()
         assert container.wait_for("recording /slope_state"), container.output()
@@ -189,7 +187,8 @@ def test_a_signal_stops_every_node_and_closes_the_bag(tmp_path, sig) -> None:
     assert meta["custom_data"]["pdsr_bag.lost_messages"] == "0"
 
 
-def test_namespace_node_remaps_and_node_parameters_apply_as_alone(tmp_path, monkeypatch) -> None:
+def test_namespace_node_remaps_and_node_parameters_apply_as_alone(
+        tmp_path, monkeypatch, ros_domain) -> None:
     """-r __ns moves every node; NODE:__node and NODE:topic remaps and /NODE: parameter keys
     apply to one node; the names are checked from outside, in the ROS graph."""
     node_params = tmp_path / "node_params.yaml"
@@ -198,10 +197,10 @@ def test_namespace_node_remaps_and_node_parameters_apply_as_alone(tmp_path, monk
                     str(CONFIG / "tsmc.yaml"), "--params-file", str(CONFIG / "slope.yaml"),
                     "--params-file", str(node_params), "-r", "__ns:=/robot1",
                     "-r", "tsmc_node:__node:=ctl", "-r", "ctl:torque_command:=command"],
-                   DOMAIN_NAMES, tmp_path / "names.log") as container:
+                   ros_domain, tmp_path / "names.log") as container:
         assert container.wait_for("until SIGINT/SIGTERM"), container.output()
         assert "[robot1.ctl]: smc controller" in container.output()
-        monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_NAMES))
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(ros_domain))
         monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         context = rclpy.context.Context()
         rclpy.init(context=context)

@@ -20,14 +20,13 @@ from pdsr_common.spinning import (  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Int64  # noqa: E402
 
-DOMAIN_ID = 224
 STEPS = 300
 MATCH_TIMEOUT_S = 20.0
 
 
 @pytest.fixture
-def context(monkeypatch):
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))
+def context(monkeypatch, ros_domain):
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(ros_domain))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     context = rclpy.context.Context()
     rclpy.init(context=context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
