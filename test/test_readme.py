@@ -15,11 +15,13 @@ import subprocess
 import time
 
 import pytest
-from ros_processes import REPO_ROOT
+from repo_paths import REPO_ROOT
 
 MARKER = "<!-- runnable -->"
 BLOCK = re.compile(re.escape(MARKER) + r"\s*\n```bash\n(.*?)\n```", re.S)
 DOMAIN_ID = 184
+
+pytestmark = pytest.mark.ros  # runs the node graph (own fixed domain, outside the harness's pool)
 BLOCK_TIMEOUT_S = 600.0
 
 

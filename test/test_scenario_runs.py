@@ -10,10 +10,13 @@ from __future__ import annotations
 import os
 import subprocess
 
+import pytest
 from pdsr_bag.bag_io import BagReader
-from ros_processes import REPO_ROOT
+from repo_paths import REPO_ROOT
 
 DOMAIN_ID = 185
+
+pytestmark = [pytest.mark.ros, pytest.mark.realtime]  # the node graph, own fixed domain
 RUNS = 2
 DURATION_S = 2.0
 SLOPE_RATE_HZ = 100.0

@@ -8,7 +8,7 @@ import os
 import subprocess
 
 import pytest
-from ros_processes import REPO_ROOT
+from repo_paths import REPO_ROOT
 
 SCRIPTS = {
     "run_scenario": "scripts/run_scenario.sh",
