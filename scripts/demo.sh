@@ -45,7 +45,7 @@ source "$ROOT/scripts/env.sh"
 
 bash "$ROOT/scripts/run_scenario.sh" variable_slope "${duration[@]}" "${domain[@]}" "${layout[@]}" --out "$out/tsmc"
 bash "$ROOT/scripts/run_scenario.sh" variable_slope_smc "${duration[@]}" "${domain[@]}" "${layout[@]}" --out "$out/smc"
-pdsr_plot "$out/tsmc/bag" "$out/smc/bag" --labels TSMC SMC --out "$out/comparison" >/dev/null
+pdsr_plot "$out/tsmc/bag" "$out/smc/bag" --labels "variable_slope TSMC" "variable_slope SMC" --out "$out/comparison" >/dev/null
 
 echo
 echo "[demo] figures:"
