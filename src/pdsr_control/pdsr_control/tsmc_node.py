@@ -8,12 +8,10 @@
 - Parameters: :data:`pdsr_control.parameters.PARAMETER_SPECS` (``controller``,
   ``control_rate_hz`` fixed at start; the rest may change at run time, validated: a refused
   change keeps the old value). A bad value at start: error naming it, exit code 2.
-- Stale data: the node only acts on arriving states. When the stream resumes after a gap (seq
-  advanced by more than ``gap_threshold + 1``, seq or stamp stepped back or stood still, or the
-  stamp advanced by more than ``(gap_threshold + 1.5)`` periods), the controller is reset
-  (observer re-initialised from the new state, position hold re-latched) and this is logged.
-  Only seq and the message stamps are used, never the wall clock, so lockstep runs stay
-  deterministic.
+- Stale data: the node only acts on arriving states. When the stream resumes after a gap (the
+  complete rule: :mod:`pdsr_control.stream_monitor`), the controller is reset (observer
+  re-initialised from the new state, position hold re-latched) and this is logged. Only seq and
+  the message stamps are used, never the wall clock, so lockstep runs stay deterministic.
 - States with non-finite values, or a slope the controller's model cannot hold, get no command
   (counted, logged at most once a second).
 - A state received again (same ``seq`` and stamp: a lockstep plant re-sends after a stall) is
@@ -41,6 +39,7 @@ from rclpy.node import Node
 from pdsr_control.controller_base import Measurement
 from pdsr_control.controllers import make_controller, update_parameters
 from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig
+from pdsr_control.stream_monitor import StreamEvent, StreamMonitor
 from pdsr_msgs.msg import ControllerState, PlantState, TorqueCommand
 
 NODE_NAME = "tsmc_node"
@@ -48,8 +47,6 @@ DIAGNOSTICS_PERIOD_S = 1.0
 """Wall-clock period of the /diagnostics report [s]."""
 LOG_THROTTLE_S = 1.0
 """At most one warning per this many seconds for repeated problems [s]."""
-STAMP_GAP_SLACK = 0.5
-"""Extra periods allowed on top of ``gap_threshold + 1`` before a stamp jump counts as a gap."""
 SATURATION_WARN_SHARE = 0.5
 """Share of saturated commands in a report period above which the status is WARN."""
 STATE_SILENCE_WARN_S = 0.5
@@ -79,8 +76,7 @@ class TsmcNode(Node):
         self.create_subscription(PlantState, "plant_state", self._on_plant_state, STREAM_QOS)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
-        self._last_seq: int | None = None
-        self._last_stamp_ns = 0
+        self._monitor = StreamMonitor(self._config.gap_threshold, self._config.control_rate_hz)
         self._states = 0
         self._commands = 0
         self._resets = 0
@@ -119,37 +115,20 @@ class TsmcNode(Node):
     def _apply_parameters(self, changed: dict) -> None:
         """Validate and apply run-time changes (ValueError refuses the whole change)."""
         self._config = update_parameters(self._controller, self._config, changed)
+        self._monitor.gap_threshold = self._config.gap_threshold
         self.get_logger().info(
             "parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in sorted(changed.items()))
         )
 
     # -- the control loop ----------------------------------------------------------------------
-    def _is_gap(self, seq: int, stamp_ns: int) -> str | None:
-        """Why the stream was interrupted before this state, or None if it is continuous."""
-        last_seq = self._last_seq
-        if last_seq is None:
-            return None
-        seq_step = seq - last_seq
-        stamp_step = stamp_ns - self._last_stamp_ns
-        allowed = self._config.gap_threshold + 1
-        if seq_step <= 0:
-            return f"seq went from {last_seq} to {seq}"
-        if seq_step > allowed:
-            return f"{seq_step - 1} samples missing (seq {last_seq} -> {seq})"
-        if stamp_step <= 0:
-            return f"stamp stepped back or stood still ({stamp_step} ns)"
-        period_ns = NANOSECONDS / self._config.control_rate_hz
-        if stamp_step > (allowed + STAMP_GAP_SLACK) * period_ns:
-            return f"stamp jumped by {stamp_step / NANOSECONDS:.6f} s"
-        return None
-
     def _on_plant_state(self, state: PlantState) -> None:
         self._states += 1
         self._last_state_wall = time.monotonic()
         stamp = state.header.stamp
         stamp_ns = stamp.sec * NANOSECONDS + stamp.nanosec
         seq = state.seq
-        if seq == self._last_seq and stamp_ns == self._last_stamp_ns and self._last_answer:
+        verdict = self._monitor.observe(seq, stamp_ns)
+        if verdict.event is StreamEvent.RESEND and self._last_answer:
             # The same state again (a lockstep plant re-sends after a stall): answer it again
             # without stepping the observer, so a re-send cannot change the run.
             command, internals = self._last_answer
@@ -158,13 +137,11 @@ class TsmcNode(Node):
             self._duplicates += 1
             return
         self._last_answer = None
-        reason = self._is_gap(seq, stamp_ns)
-        self._last_seq = seq
-        self._last_stamp_ns = stamp_ns
-        if reason is not None:
+        if verdict.event is StreamEvent.GAP:
             self._controller.reset()
             self._resets += 1
-            self.get_logger().warn(f"state stream interrupted ({reason}): controller reset")
+            self.get_logger().warn(f"state stream interrupted ({verdict.reason}): "
+                                   "controller reset")
 
         theta, theta_dot = state.theta, state.theta_dot
         alpha, alpha_dot, alpha_ddot = state.alpha, state.alpha_dot, state.alpha_ddot
@@ -231,6 +208,7 @@ class TsmcNode(Node):
         internals.disturbance_prediction_valid = out.disturbance_prediction_valid
         self._publish_internals(internals)
         self._last_answer = (command, internals)
+        self._monitor.answered()
 
     def _reject(self, seq: int, why: str) -> None:
         self._rejected += 1
@@ -289,7 +267,7 @@ class TsmcNode(Node):
             ("non_finite_outputs", self._non_finite_outputs),
             ("observer_max_abs_s_last_period", f"{observer_error:.6g}"),
             ("saturated_share_last_period", f"{share:.3f}"),
-            ("last_seq", self._last_seq),
+            ("last_seq", self._monitor.last_seq),
         ))
 
 

@@ -1,0 +1,27 @@
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = "pdsr_driver"
+
+setup(
+    name=PACKAGE_NAME,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE_NAME]),
+        ("share/" + PACKAGE_NAME, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="pdsr developers",
+    maintainer_email="pdsr@example.org",
+    description=(
+        "The PDSR driver contract as code: ROS-free driver core and a thin rclpy node base "
+        "for robot drivers and the simulator."
+    ),
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "example_driver = pdsr_driver.example_driver:main",
+        ],
+    },
+)

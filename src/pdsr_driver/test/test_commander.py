@@ -1,0 +1,92 @@
+"""The one-commander lock, alone and inside the driver core, with a fake clock (no ROS)."""
+
+from __future__ import annotations
+
+import math
+
+from pdsr_driver.commander import CommanderLock, node_matches
+from pdsr_driver.config import DriverConfig
+from pdsr_driver.core import DriverCore, Reception
+
+A, B, C = b"A" * 16, b"B" * 16, b"C" * 16
+
+
+def test_first_valid_commander_locks_and_others_are_foreign():
+    core = DriverCore(DriverConfig(mode="realtime"))
+    # An implausible command of B does not lock (the lock goes to the first *valid* command).
+    assert core.receive(math.nan, 0, B, "/rogue", 0.0, 0) is Reception.REJECTED
+    assert core.lock.commander is None
+    assert core.receive(0.5, 0, A, "/tsmc_node", 0.001, 0) is Reception.ACCEPTED
+    assert core.lock.commander.gid == A
+    # B's plausible command now changes nothing: not held, not counted as rejected.
+    assert core.receive(1.0, 1, B, "/second", 0.0015, 1) is Reception.FOREIGN
+    assert core.held.torque == 0.5 and core.rejected_commands == 1
+    assert core.lock.foreign_commands == 1 and core.lock.foreign_nodes == {"/second": 1}
+    assert core.lock.last_foreign == 0.0015
+    # A foreign NaN does not clear the commander's held command either.
+    assert core.receive(math.nan, 1, B, "/second", 0.0016, 1) is Reception.FOREIGN
+    assert core.held.torque == 0.5 and core.rejected_commands == 1
+    assert core.step_torque(1, 0.002) == (0.5, None)
+
+
+def test_foreign_commands_in_lockstep_do_not_step():
+    core = DriverCore(DriverConfig())
+    core.lockstep.start(0.0)
+    core.lockstep.published(0.0)
+    assert core.receive(0.5, 0, A, "/tsmc_node", 0.0, 0) is Reception.ACCEPTED
+    core.lockstep.stepped(0.0)
+    core.lockstep.published(0.0)
+    assert core.receive(0.7, 1, B, "/second", 0.0, 1) is Reception.FOREIGN
+    assert core.lockstep.stale_commands == 0  # foreign is not stale: it never got that far
+    assert core.receive(0.5, 1, A, "/tsmc_node", 0.0, 1) is Reception.ACCEPTED
+
+
+def test_lock_released_when_the_commander_leaves_the_graph():
+    lock = CommanderLock()
+    assert lock.accepts(A, "/tsmc_node", 0.0) and lock.claim(A, "/tsmc_node", 0.0)
+    assert not lock.graph([A, B])  # still there
+    assert not lock.accepts(B, "/other", 50.0)  # silent for long, but another node name
+    assert lock.graph([B])  # A is gone: released
+    assert lock.commander is None and lock.releases == 1
+    assert lock.accepts(B, "/other", 50.1) and lock.claim(B, "/other", 50.1)
+    assert not lock.accepts(A, "/tsmc_node", 50.2)
+
+
+def test_same_node_name_takes_over_only_after_the_commander_fell_silent():
+    lock = CommanderLock(handover_silence_s=0.1)
+    lock.claim(A, "/tsmc_node", 0.0)
+    # A second tsmc_node (same name, new GID) while A still commands: foreign.
+    assert not lock.accepts(C, "/tsmc_node", 0.05)
+    assert not lock.accepts(C, "/tsmc_node", 0.1)  # silent exactly 0.1 s: not yet
+    # A silent for more than the command timeout (killed): the restarted node takes over.
+    assert lock.accepts(C, "/tsmc_node", 0.1 + 1e-9)
+    assert lock.claim(C, "/tsmc_node", 0.2) and lock.commander.gid == C
+    assert not lock.accepts(A, "/tsmc_node", 0.25)  # the old one, if it was only stalled
+    assert lock.foreign_commands == 3
+
+
+def test_pinned_commander():
+    lock = CommanderLock(pinned="tsmc_node")
+    assert not lock.accepts(B, "/rogue", 0.0)  # first, valid, but not the pinned node
+    assert not lock.accepts(B, "", 0.0)  # name not known yet: not accepted
+    assert lock.foreign_nodes == {"/rogue": 1, "(unknown node)": 1}
+    assert lock.accepts(A, "/robot1/tsmc_node", 0.1)
+    pinned_ns = CommanderLock(pinned="/robot1/tsmc_node")
+    assert not pinned_ns.accepts(A, "/robot2/tsmc_node", 0.0)
+    assert pinned_ns.accepts(A, "/robot1/tsmc_node", 0.0)
+
+
+def test_node_matches():
+    assert node_matches("tsmc_node", "/tsmc_node")
+    assert node_matches("tsmc_node", "/a/b/tsmc_node")
+    assert not node_matches("tsmc_node", "/tsmc_node_2")
+    assert not node_matches("/a/tsmc_node", "/b/tsmc_node")
+    assert not node_matches("tsmc_node", "")
+
+
+def test_unknown_identity_is_one_commander():
+    # A transport that gives no GID: every command has gid None and counts as the commander.
+    lock = CommanderLock()
+    lock.claim(None, "", 0.0)
+    assert lock.accepts(None, "", 0.01)
+    assert not lock.graph([A])  # nothing to compare: never released
