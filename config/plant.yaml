@@ -9,7 +9,11 @@
       initial_theta_dot: 0.0   # [rad/s]
       initial_phi: 0.0         # [rad]
       initial_phi_dot: 0.0     # [rad/s]
-      command_timeout: 0.1     # [s] realtime watchdog
+      command_timeout: 0.1     # [s] realtime watchdog: a command received longer ago is stale
+      max_command_age: 125     # [periods] realtime watchdog: a command answering a state more
+                               # than this many periods old is stale
+      commander: ""            # node name whose commands alone are accepted; "" = the first
+                               # publisher of a valid command
       safe_torque: 0.0         # [N m] applied without a valid fresh command (within actuator.*)
       max_command_magnitude: 1000000.0  # [N m] plausibility bound: beyond it (or NaN/inf) a command
                                    # is rejected and counted, the safe torque applied

@@ -15,6 +15,7 @@
   <exec_depend>pdsr_common</exec_depend>
   <!-- pdsr_control: only the offline runner (pdsr_offline drives the controller core) -->
   <exec_depend>pdsr_control</exec_depend>
+  <exec_depend>pdsr_driver</exec_depend>
   <exec_depend>pdsr_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

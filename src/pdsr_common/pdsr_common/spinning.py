@@ -49,6 +49,10 @@ EVENT_PERIOD_S = 0.05
 """Shortest time between two rounds that wait on the QoS event handlers [s]."""
 SPIN_ENV = "PDSR_SPIN"
 """Environment variable choosing the loop: ``waitset`` (default) or ``executor``."""
+TAKE_ATTRIBUTE = "take_with_info"
+"""A subscription with this attribute (a ``take_message(msg_type, raw)`` replacement returning
+``(msg, info)`` or None) is taken through it by both loops: the driver base uses it to read the
+publisher GID that rclpy's own take drops (pdsr_driver.publisher_gid)."""
 
 
 def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False,
@@ -118,9 +122,29 @@ def drain_nodes(nodes: Sequence[Node], max_rounds: int = 1000) -> int:
         loop.close()
 
 
+class _Executor(SingleThreadedExecutor):
+    """rclpy's executor, taking a subscription through its ``TAKE_ATTRIBUTE`` if it has one."""
+
+    def _take_subscription(self, sub):
+        take = getattr(sub, TAKE_ATTRIBUTE, None)
+        if take is None:
+            return super()._take_subscription(sub)
+        try:
+            taken = take(sub.msg_type, sub.raw)
+        except InvalidHandle:
+            return None
+        if taken is None:
+            return None
+
+        async def _execute():
+            sub.callback(*taken)
+
+        return _execute
+
+
 def _spin_executor(nodes: Sequence[Node], done: Callable[[], bool]) -> None:
     context = nodes[0].context
-    executor = SingleThreadedExecutor(context=context)
+    executor = _Executor(context=context)
     for node in nodes:
         executor.add_node(node)
     try:
@@ -203,7 +227,8 @@ class _WaitSetLoop:
                                             self._context.handle)
             self._counts = counts
         self._subscriptions = [
-            (sub.handle, sub.handle.pointer, sub.handle.take_message, sub.msg_type, sub.raw,
+            (sub.handle, sub.handle.pointer,
+             getattr(sub, TAKE_ATTRIBUTE, None) or sub.handle.take_message, sub.msg_type, sub.raw,
              sub.callback, sub._callback_type is not Subscription.CallbackType.MessageOnly)
             for sub in subscriptions]
         background = {id(sub) for node in self._background for sub in node.subscriptions}

@@ -282,3 +282,14 @@ def test_driver_config_from_parameters_defaults():
     config = DriverConfig.from_parameters({"plant.max_command_age": 3, "mode": "realtime"})
     assert config.max_command_age == 3 and config.mode == "realtime"
     assert config.command_timeout == 0.1 and config.commander == ""
+
+
+def test_driver_contract_lists_the_example_driver_verbatim():
+    # docs/driver-contract.md shows the complete minimal driver; it must be the real file.
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[3]
+    doc = (root / "docs" / "driver-contract.md").read_text()
+    source = (root / "src" / "pdsr_driver" / "pdsr_driver" / "example_driver.py").read_text()
+    listing = doc.split("```python\n", 1)[1].split("```", 1)[0]
+    assert listing == source[source.index("from __future__ import annotations"):]

@@ -22,6 +22,7 @@ from pdsr_common.parameter_schema import (
 )
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.run_parameters import CONTROL_RATE_HZ, HORIZON, MIN_SUBSCRIBERS, MODE
+from pdsr_driver.config import COMMANDER_SPEC, MAX_COMMAND_AGE_SPEC
 
 from pdsr_sim import kernels
 from pdsr_sim.disturbances import DisturbanceConfig, sinusoid_parameters
@@ -97,6 +98,8 @@ class PlantConfig:
         DEFAULT_MAX_COMMAND_MAGNITUDE,
         "plausibility bound: a command beyond it (or non-finite) is rejected and counted, the "
         "safe torque applied (>= the actuator limits' magnitudes)", "N m", **POSITIVE)
+    max_command_age: int = shared(MAX_COMMAND_AGE_SPEC)
+    commander: str = shared(COMMANDER_SPEC)
 
     def __post_init__(self) -> None:
         check_fields(self)

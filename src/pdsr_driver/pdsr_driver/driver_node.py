@@ -1,0 +1,459 @@
+"""DriverNode: the rclpy base of a PDSR driver (real robot or simulator).
+
+A driver subclasses :class:`DriverNode` and writes two methods:
+
+- ``read_state(n)``: the sensors at sample ``n`` (an object with ``theta``, ``theta_dot``,
+  ``alpha``, ``alpha_dot``, ``alpha_ddot``, ``phi``, ``phi_dot``, ``x``), or None when the
+  sample is not ready yet (lockstep only: the state is published once it is);
+- ``apply_torque(torque, n)``: apply ``torque`` [N m] over the period that starts at sample
+  ``n`` (a motor holds it until the next call; the simulator integrates ``[t_n, t_{n+1}]``).
+
+The base does the rest, exactly as docs/driver-contract.md states: parameters
+(:data:`pdsr_driver.config.DRIVER_PARAMETER_SPECS`, plus the subclass's), ``plant_state``
+with ``seq = n``, stamp ``n Ts`` (the scheduled sample time) and ``applied_torque``;
+``torque_command`` with the publisher GID of every command (the one-commander lock), the
+rejection of bad commands, the actuator limits and, in realtime, the watchdog, late counting,
+catch-up and round trips (:class:`pdsr_driver.core.DriverCore`); the lockstep start and re-send
+rules; ``/diagnostics`` once a second. Optional hooks: :meth:`ready_to_start`,
+:meth:`request_prerequisites`, :meth:`after_state`, :meth:`finished`,
+:meth:`on_realtime_start`, :meth:`summary`. Relative topic names, ``STREAM_QOS``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
+from pdsr_common.parameter_spec import ParameterSpec
+from pdsr_common.qos import STREAM_QOS
+from pdsr_common.ros_parameters import ParameterError, declare_parameters
+from pdsr_common.spinning import TAKE_ATTRIBUTE, spin_until_shutdown
+from rclpy.duration import Duration
+from rclpy.node import Node
+
+from pdsr_driver.config import DRIVER_PARAMETER_SPECS, DriverConfig
+from pdsr_driver.core import DriverCore, Reception
+from pdsr_driver.publisher_gid import gid_taker
+from pdsr_driver.timing import NANOSECONDS, step_stamp_ns
+from pdsr_msgs.msg import PlantState, TorqueCommand
+
+STARTUP_POLL_PERIOD_S = 0.05
+"""Lockstep: wall-clock period of the start-up / re-send checks [s]."""
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Wall-clock period of the /diagnostics report (and of the graph check of the commander) [s]."""
+GRAPH_REFRESH_MIN_S = 0.1
+"""Least wall time between two graph look-ups triggered by commands of unknown publishers [s]."""
+DELIVERY_TIMEOUT_S = 5.0
+"""How long a finished driver waits for subscribers to acknowledge its last samples [s]."""
+RATE_WARN_SHARE = 0.9
+"""Realtime: a step rate below this share of control_rate_hz (last second) is a WARN."""
+LATE_WARN_SHARE = 0.1
+"""Realtime: more than this share of late steps (last second) is a WARN."""
+
+
+class Sensors(Protocol):
+    """What ``read_state`` returns (SI units, docs/driver-contract.md)."""
+
+    theta: float
+    theta_dot: float
+    alpha: float
+    alpha_dot: float
+    alpha_ddot: float
+    phi: float
+    phi_dot: float
+    x: float
+
+
+def node_fqn(namespace: str, name: str) -> str:
+    """Fully qualified node name from the graph's namespace and name."""
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+def merge_specs(*groups: Sequence[ParameterSpec]) -> tuple[ParameterSpec, ...]:
+    """The specs of all groups, each name once (the first group naming it wins)."""
+    seen: set[str] = set()
+    merged = []
+    for group in groups:
+        for spec in group:
+            if spec.name not in seen:
+                seen.add(spec.name)
+                merged.append(spec)
+    return tuple(merged)
+
+
+class DriverNode(Node):
+    """Base of a driver node (see the module docstring)."""
+
+    def __init__(self, node_name: str,
+                 parameter_specs: Sequence[ParameterSpec] = DRIVER_PARAMETER_SPECS,
+                 status_name: str = "driver", hardware_id: str = "pdsr_driver") -> None:
+        super().__init__(node_name)
+        specs = merge_specs(parameter_specs, DRIVER_PARAMETER_SPECS)
+        self.parameter_values = declare_parameters(self, specs)
+        try:
+            self.driver_config = DriverConfig.from_parameters(self.parameter_values)
+        except ValueError as error:
+            raise ParameterError(str(error)) from None
+        config = self.driver_config
+        self.core = DriverCore(config)
+        self.realtime = self.core.realtime
+        self.rate = config.control_rate_hz
+        self.period = config.period
+        self.exit_code: int | None = None
+        self.n = 0
+        self.applied_torque = 0.0
+        self.started = False
+
+        self._state_pub = self.create_publisher(PlantState, "plant_state", STREAM_QOS)
+        self._diagnostics = DiagnosticsReporter(self, status_name, hardware_id)
+        self._command_sub = self.create_subscription(TorqueCommand, "torque_command",
+                                                     self._on_command, STREAM_QOS)
+        taker = gid_taker(self._command_sub)
+        self.publisher_identity = taker is not None
+        if taker is not None:
+            setattr(self._command_sub, TAKE_ATTRIBUTE, taker)
+        else:
+            self.get_logger().warn("publisher GIDs are not available from rcl here: the "
+                                   "one-commander rule cannot tell commanders apart")
+        self._state_msg = PlantState()
+        self._names: dict[bytes, str] = {}  # publisher GID -> node name, from the graph
+        self._graph_checked = -math.inf
+        self._rejection_logged = False
+        self._foreign_logged: set[str] = set()
+        # /diagnostics: counters at the previous report
+        self._report_time = time.monotonic()
+        self._report_n = 0
+        self._report_late = 0
+        self._report_rejected = 0
+        self._report_foreign = 0
+
+        if self.realtime:
+            self.create_timer(self.period, self._realtime_tick)
+        else:
+            self.create_timer(STARTUP_POLL_PERIOD_S, self._lockstep_poll)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+
+    # -- what a driver writes ----------------------------------------------------------------
+    def read_state(self, n: int) -> Sensors | None:
+        """The sensors at sample ``n`` (None: not ready yet, lockstep)."""
+        raise NotImplementedError
+
+    def apply_torque(self, torque: float, n: int) -> None:
+        """Apply ``torque`` [N m] (plausible, limited) over the period starting at sample n."""
+        raise NotImplementedError
+
+    # -- optional hooks ----------------------------------------------------------------------
+    def ready_to_start(self) -> bool:
+        """Extra start condition of the driver (the base checks subscribers and, in lockstep,
+        a torque_command publisher)."""
+        return True
+
+    def request_prerequisites(self) -> None:
+        """Lockstep: ask again for what ``read_state(n)`` waits for (at start, after each step,
+        and on a re-send without a published state)."""
+
+    def after_state(self, n: int, sample: Sensors) -> None:
+        """Called after each published state (e.g. extra topics)."""
+
+    def on_realtime_start(self) -> None:
+        """Called once when the realtime schedule starts (before state 0 is read)."""
+
+    def finished(self, n: int) -> bool:
+        """True when the state ``n`` just published is the last one (a simulator's horizon)."""
+        return False
+
+    def summary(self) -> str:
+        """Text of the final log line (after ``... steps``)."""
+        return ""
+
+    # -- helpers -----------------------------------------------------------------------------
+    def fail(self, message: str) -> None:
+        """Log an error and stop the node with exit code 1."""
+        self.get_logger().error(message)
+        self.exit_code = EXIT_FAILURE
+
+    def wait_for_delivery(self, timeout_s: float = DELIVERY_TIMEOUT_S) -> bool:
+        """Block until every reliable subscriber acknowledged the published states."""
+        return self._state_pub.wait_for_all_acked(Duration(seconds=timeout_s))
+
+    def timing_summary(self) -> str:
+        """Realtime: achieved rate, late commands, round trips, skipped periods."""
+        core = self.core
+        late_share = core.late_commands / max(self.n, 1)
+        meter = core.round_trips
+        return (f"achieved rate: {self.achieved_rate_hz():.1f} Hz, late commands: "
+                f"{core.late_commands} ({100 * late_share:.2f} %), command round trip "
+                f"p50/p99/max: {meter.quantile_ms(0.5):.3f}/{meter.quantile_ms(0.99):.3f}/"
+                f"{meter.quantile_ms(1.0):.3f} ms ({len(meter.round_trips)} answered), "
+                f"skipped periods: {core.schedule.skipped_periods}")
+
+    def achieved_rate_hz(self) -> float:
+        """Realtime steps per wall-clock second since the start (NaN before / in lockstep)."""
+        return self.core.schedule.achieved_rate_hz(time.monotonic(), self.n)
+
+    def _finish(self) -> None:
+        core = self.core
+        timing = f", {self.timing_summary()}" if self.realtime else ""
+        self.get_logger().info(
+            f"{self.summary()}after {self.n} steps (rejected commands: "
+            f"{core.rejected_commands}, saturated: {core.saturated_commands}, foreign commands: "
+            f"{core.lock.foreign_commands}, watchdog trips: {core.watchdog_trips}{timing})")
+        self.exit_code = EXIT_OK
+
+    def _ready(self) -> bool:
+        if self._state_pub.get_subscription_count() < self.driver_config.min_subscribers:
+            return False
+        if not self.realtime and self.count_publishers(self._command_sub.topic_name) == 0:
+            return False
+        return self.ready_to_start()
+
+    def _publish_state(self, sample: Sensors) -> None:
+        msg = self._state_msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
+            step_stamp_ns(self.n, self.rate), NANOSECONDS)
+        msg.seq = self.n
+        msg.theta = sample.theta
+        msg.theta_dot = sample.theta_dot
+        msg.alpha = sample.alpha
+        msg.alpha_dot = sample.alpha_dot
+        msg.alpha_ddot = sample.alpha_ddot
+        msg.phi = sample.phi
+        msg.phi_dot = sample.phi_dot
+        msg.x = sample.x
+        msg.applied_torque = self.applied_torque
+        self._state_pub.publish(msg)
+        self.after_state(self.n, sample)
+
+    def _step(self, torque: float) -> None:
+        self.apply_torque(torque, self.n)
+        self.applied_torque = torque
+        self.n += 1
+
+    # -- commander identity --------------------------------------------------------------------
+    def _refresh_graph(self, now: float) -> list[bytes]:
+        self._graph_checked = now
+        infos = self.get_publishers_info_by_topic(self._command_sub.topic_name)
+        gids = []
+        for info in infos:
+            gid = bytes(info.endpoint_gid)
+            gids.append(gid)
+            self._names[gid] = node_fqn(info.node_namespace, info.node_name)
+        return gids
+
+    def _publisher_name(self, gid: bytes | None, now: float) -> str:
+        if gid is None:
+            return ""
+        name = self._names.get(gid)
+        if name is None and now - self._graph_checked >= GRAPH_REFRESH_MIN_S:
+            self._refresh_graph(now)
+            name = self._names.get(gid)
+        return name or ""
+
+    # -- commands ----------------------------------------------------------------------------
+    def _on_command(self, msg: TorqueCommand, info: dict[str, Any]) -> None:
+        if self.exit_code is not None:
+            return
+        now = time.monotonic()
+        gid = info.get("publisher_gid")
+        node = self._publisher_name(gid, now)
+        core = self.core
+        before = core.lock.commander
+        torque = msg.torque
+        reception = core.receive(torque, msg.state_seq, gid, node, now, self.n)
+        if reception is Reception.FOREIGN:
+            name = node or "(unknown node)"
+            if name not in self._foreign_logged:
+                self._foreign_logged.add(name)
+                locked = core.lock.commander
+                self.get_logger().error(
+                    f"torque commands of a second commander {name} rejected (commander: "
+                    f"{locked.node if locked is not None and locked.node else 'unnamed'}; "
+                    "logged once per node)")
+            return
+        if core.lock.commander is not before and core.lock.commander is not None:
+            self.get_logger().info(f"torque commands locked to {node or 'an unnamed publisher'}")
+        if reception is Reception.STALE:
+            return
+        if reception is Reception.REJECTED and not self._rejection_logged:
+            self.get_logger().warn(f"implausible torque command {torque!r} for seq "
+                                   f"{msg.state_seq} rejected (safe torque applied; logged once)")
+            self._rejection_logged = True
+        if self.realtime:
+            if reception is Reception.ACCEPTED and core.accepted_commands == 1:
+                self.get_logger().info(
+                    f"first torque command received (answers state seq {msg.state_seq})")
+            return
+        # Lockstep: the answer to state n (valid or not): step with what the actuator applies.
+        self._step(core.actuate(torque))
+        core.lockstep.stepped(time.monotonic())
+        # The state first (the controller's answer is the critical path).
+        self._try_publish_state()
+        self.request_prerequisites()
+
+    # -- lockstep ----------------------------------------------------------------------------
+    def try_publish_state(self) -> None:
+        """Lockstep: publish state n if it is not published yet and ready (call it when a
+        prerequisite of ``read_state`` arrives)."""
+        if self.started and not self.core.lockstep.state_published and self.exit_code is None:
+            self._try_publish_state()
+
+    def _try_publish_state(self) -> None:
+        sample = self.read_state(self.n)
+        if sample is None:
+            return
+        self._publish_state(sample)
+        self.core.lockstep.published(time.monotonic())
+        if self.finished(self.n):
+            self._finish()
+
+    def _lockstep_poll(self) -> None:
+        if self.exit_code is not None:
+            return
+        now = time.monotonic()
+        stepper = self.core.lockstep
+        if not self.started:
+            if not self._ready():
+                return
+            self.started = True
+            stepper.start(now)
+            self.get_logger().info("subscribers and controller present: starting at t = 0")
+            self.request_prerequisites()
+            self._try_publish_state()
+            return
+        action = stepper.poll(now)
+        if action == "state":
+            self.get_logger().warn(f"no torque_command for seq {self.n} within "
+                                   f"{stepper.resend_period_s:g} s: re-publishing the state",
+                                   throttle_duration_sec=10.0)
+            sample = self.read_state(self.n)
+            if sample is not None:
+                self._publish_state(sample)
+        elif action == "prerequisite":
+            self.get_logger().warn(f"state {self.n} not ready within "
+                                   f"{stepper.resend_period_s:g} s: asking again",
+                                   throttle_duration_sec=10.0)
+            self.request_prerequisites()
+
+    # -- realtime ----------------------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        if self.exit_code is not None:
+            return
+        now = time.monotonic()
+        core = self.core
+        if not self.started:
+            if not self._ready():
+                return
+            self.started = True
+            core.schedule.start(now)
+            self.on_realtime_start()
+            self.get_logger().info("subscribers present: starting at t = 0")
+            self._publish_realtime_state(now)
+            return
+        for _ in range(core.schedule.due(now, self.n)):
+            torque, event = core.step_torque(self.n, time.monotonic())
+            if event == "released":
+                self.get_logger().info("torque commands are back: watchdog released")
+            elif event is not None:
+                self.get_logger().warn(
+                    f"no valid torque command within {self.driver_config.command_timeout:g} s "
+                    f"(newest {core.last_trip_command_age:.3f} s old): {core.last_trip_reason}; "
+                    f"applying the safe torque {self.driver_config.safe_torque:g} N m")
+            self._step(torque)
+            self._publish_realtime_state(time.monotonic())
+            if self.exit_code is not None:
+                return
+
+    def _publish_realtime_state(self, now: float) -> None:
+        self.core.round_trips.sent(self.n, now)
+        sample = self.read_state(self.n)
+        self._publish_state(sample)
+        if self.finished(self.n):
+            self._finish()
+
+    # -- diagnostics -------------------------------------------------------------------------
+    def diagnostic_values(self) -> list[tuple[str, Any]]:
+        """Extra key/values of the driver's status (a subclass adds its own)."""
+        return []
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        core = self.core
+        config = self.driver_config
+        gids = self._refresh_graph(now)
+        if core.lock.graph(gids):
+            self.get_logger().info("the commander left the graph: the next valid commander "
+                                   "takes the lock")
+            self._foreign_logged.clear()
+        elapsed = now - self._report_time
+        steps = self.n - self._report_n
+        rate = steps / elapsed if elapsed > 0 else 0.0
+        late = core.late_commands - self._report_late
+        rejected_now = core.rejected_commands - self._report_rejected
+        foreign_now = core.lock.foreign_commands - self._report_foreign
+        self._report_time, self._report_n = now, self.n
+        self._report_late, self._report_rejected = core.late_commands, core.rejected_commands
+        self._report_foreign = core.lock.foreign_commands
+        running = self.started and self.exit_code is None
+        problems = []
+        level = OK
+        if running and core.watchdog_active:
+            level = ERROR
+            problems.append("watchdog: safe torque applied")
+        if foreign_now:
+            level = ERROR
+            names = ", ".join(sorted(core.lock.foreign_nodes))
+            problems.append(f"{foreign_now} commands of a second commander rejected ({names})")
+        if rejected_now:
+            problems.append(f"{rejected_now} implausible commands rejected")
+        if running and self.realtime and rate < RATE_WARN_SHARE * config.control_rate_hz:
+            problems.append(f"rate {rate:.0f} Hz below {config.control_rate_hz:g} Hz")
+        if running and self.realtime and steps and late > LATE_WARN_SHARE * steps:
+            problems.append(f"{late} of {steps} steps late")
+        if problems and level == OK:
+            level = WARN
+        locked = core.lock.commander
+        message = ("; ".join(problems) if problems else
+                   "running" if running else
+                   "waiting to start" if not self.started else "finished")
+        self._diagnostics.publish(level, message, (
+            ("mode", config.mode), ("seq", self.n), ("t", f"{self.n * self.period:.6f}"),
+            ("configured_rate_hz", f"{config.control_rate_hz:g}"),
+            ("achieved_rate_hz", f"{self.achieved_rate_hz():.1f}"),
+            ("rate_last_period_hz", f"{rate:.1f}"),
+            ("late_commands", core.late_commands), ("late_commands_last_period", late),
+            ("rejected_commands", core.rejected_commands),
+            ("rejected_commands_last_period", rejected_now),
+            ("saturated_commands", core.saturated_commands),
+            ("stale_commands", core.lockstep.stale_commands),
+            ("watchdog_active", core.watchdog_active), ("watchdog_trips", core.watchdog_trips),
+            ("last_trip_command_age_s", f"{core.last_trip_command_age:.4f}"),
+            ("last_trip_reason", core.last_trip_reason),
+            ("command_timeout_s", f"{config.command_timeout:g}"),
+            ("max_command_age_periods", config.max_command_age),
+            ("commander", (locked.node or "(unnamed)") if locked is not None else ""),
+            ("commander_pinned", config.commander),
+            ("publisher_identity", self.publisher_identity),
+            ("foreign_commands", core.lock.foreign_commands),
+            ("foreign_commands_last_period", foreign_now),
+            ("foreign_nodes", ", ".join(sorted(core.lock.foreign_nodes))),
+            *self.diagnostic_values(),
+        ))
+
+
+def _spin(node: DriverNode) -> int | None:
+    """Spin until the driver is done, an error or Ctrl-C; its exit code, if it finished."""
+    spin_until_shutdown(node, done=lambda: node.exit_code is not None)
+    if node.exit_code is not None and not node.wait_for_delivery():
+        node.get_logger().warn("some subscribers did not acknowledge the last samples")
+    return node.exit_code
+
+
+def run(make_node: Callable[[], DriverNode], node_name: str,
+        args: list[str] | None = None) -> int:
+    """main() of a driver (pdsr_common.node_main.run_node's exit codes: 0 done or interrupted,
+    1 failure, 2 refused parameter)."""
+    return run_node(make_node, node_name, args, spin=_spin)

@@ -1,0 +1,118 @@
+"""Take a message together with its publisher's GID (rclpy glue; Linux).
+
+rclpy (Jazzy, the PyPI wheels) hands a subscription callback a message-info dict without the
+publisher GID that ``rcl_take`` fills in. :func:`gid_taker` builds a replacement for
+``Subscription.handle.take_message`` that calls ``rcl_take`` through ctypes on the same
+subscription and converts the message with the type's own rosidl functions, so the info carries
+``publisher_gid`` (bytes, equal to ``TopicEndpointInfo.endpoint_gid`` of the graph).
+
+The spin loop (``pdsr_common.spinning``) uses a subscription's ``TAKE_ATTRIBUTE`` (set by
+the driver node base) in place of its handle's ``take_message``. If the library cannot be
+found, :func:`gid_taker` returns None and the node runs without publisher identities (the
+one-commander lock then cannot tell publishers apart; the node says so in its log and on
+/diagnostics).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+RMW_GID_STORAGE_SIZE = 16
+"""Bytes of an rmw_gid_t in Jazzy (rmw/types.h)."""
+RCL_RET_OK = 0
+RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
+
+
+class _Gid(ctypes.Structure):
+    _fields_ = [("implementation_identifier", ctypes.c_char_p),
+                ("data", ctypes.c_uint8 * RMW_GID_STORAGE_SIZE)]
+
+
+class _MessageInfo(ctypes.Structure):
+    """rmw_message_info_t (rmw/types.h, Jazzy)."""
+
+    _fields_ = [("source_timestamp", ctypes.c_int64),
+                ("received_timestamp", ctypes.c_int64),
+                ("publication_sequence_number", ctypes.c_uint64),
+                ("reception_sequence_number", ctypes.c_uint64),
+                ("publisher_gid", _Gid),
+                ("from_intra_process", ctypes.c_bool)]
+
+
+def _loaded_library(name: str) -> str | None:
+    """Path of the shared library ``name`` (e.g. 'librcl.so') already mapped by this process."""
+    try:
+        maps = Path("/proc/self/maps").read_text()
+    except OSError:
+        return None
+    for line in maps.splitlines():
+        path = line.rsplit(" ", 1)[-1]
+        if Path(path).name == name:
+            return path
+    return None
+
+
+def _capsule_function(capsule: Any, prototype: Any) -> Any:
+    api = ctypes.pythonapi
+    api.PyCapsule_GetName.restype = ctypes.c_char_p
+    api.PyCapsule_GetName.argtypes = [ctypes.py_object]
+    api.PyCapsule_GetPointer.restype = ctypes.c_void_p
+    api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
+    return prototype(api.PyCapsule_GetPointer(capsule, api.PyCapsule_GetName(capsule)))
+
+
+def gid_taker(subscription: Any) -> Callable[..., tuple[Any, dict] | None] | None:
+    """A ``take_message(msg_type, raw)`` for ``subscription`` whose info has ``publisher_gid``;
+    None where rcl cannot be reached through ctypes."""
+    import rclpy._rclpy_pybind11  # noqa: F401  (maps librcl.so into the process)
+
+    path = _loaded_library("librcl.so") or ctypes.util.find_library("rcl")
+    if path is None:
+        return None
+    try:
+        rcl = ctypes.CDLL(path)
+        rcl_take = rcl.rcl_take
+    except (OSError, AttributeError):
+        return None
+    rcl_take.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_MessageInfo),
+                         ctypes.c_void_p]
+    rcl_take.restype = ctypes.c_int
+    msg_type = subscription.msg_type
+    meta = type(msg_type)
+    if meta._CREATE_ROS_MESSAGE is None:
+        msg_type.__import_type_support__()
+    create = _capsule_function(meta._CREATE_ROS_MESSAGE, ctypes.CFUNCTYPE(ctypes.c_void_p))
+    destroy = _capsule_function(meta._DESTROY_ROS_MESSAGE,
+                                ctypes.CFUNCTYPE(None, ctypes.c_void_p))
+    # PYFUNCTYPE: the converter builds Python objects and must keep the GIL.
+    to_python = _capsule_function(meta._CONVERT_TO_PY,
+                                  ctypes.PYFUNCTYPE(ctypes.py_object, ctypes.c_void_p))
+    handle = subscription.handle
+
+    def take(_msg_type: Any = None, _raw: bool = False) -> tuple[Any, dict] | None:
+        info = _MessageInfo()
+        raw_message = create()
+        if not raw_message:
+            raise MemoryError("could not allocate a ROS message")
+        try:
+            with handle:
+                ret = rcl_take(handle.pointer, raw_message, ctypes.byref(info), None)
+            if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+                return None
+            if ret != RCL_RET_OK:
+                raise RuntimeError(f"rcl_take failed with code {ret}")
+            message = to_python(raw_message)
+        finally:
+            destroy(raw_message)
+        return message, {
+            "source_timestamp": info.source_timestamp,
+            "received_timestamp": info.received_timestamp,
+            "publication_sequence_number": info.publication_sequence_number,
+            "publisher_gid": bytes(info.publisher_gid.data),
+        }
+
+    return take

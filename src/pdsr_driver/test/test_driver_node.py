@@ -1,0 +1,103 @@
+"""The node base in one process: the example driver of docs/driver-contract.md, publisher GIDs
+taken through rcl, and the one-commander lock naming nodes from the graph.
+
+Joins DDS domain 180 (host-local): run under the ROS test lock like the other node tests. No
+timing assertion: waits are generous bounds on conditions.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from pdsr_common.qos import STREAM_QOS  # noqa: E402
+from pdsr_common.spinning import TAKE_ATTRIBUTE, _WaitSetLoop  # noqa: E402
+from pdsr_driver.example_driver import RIG_INERTIA, ExampleDriver  # noqa: E402
+from pdsr_driver.publisher_gid import gid_taker  # noqa: E402
+
+from pdsr_msgs.msg import TorqueCommand  # noqa: E402
+
+DOMAIN_ID = 180
+WAIT_S = 20.0
+
+
+@pytest.fixture
+def context():
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN_ID, args=[
+        "--ros-args", "-p", "mode:=realtime", "-p", "control_rate_hz:=50.0",
+        "-p", "min_subscribers:=0"])
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def make_driver(ctx) -> ExampleDriver:
+    # DriverNode creates its node in the default context; build it inside ``ctx`` instead.
+    original = rclpy.node.Node.__init__
+
+    def init(self, name, **kwargs):
+        original(self, name, context=ctx, **kwargs)
+
+    rclpy.node.Node.__init__ = init
+    try:
+        return ExampleDriver()
+    finally:
+        rclpy.node.Node.__init__ = original
+
+
+def test_example_driver_applies_the_commanded_torque_to_its_rig(context):
+    driver = make_driver(context)
+    try:
+        assert driver.driver_config.mode == "realtime" and driver.rate == 50.0
+        assert driver.get_parameter("plant.max_command_age").value == 125
+        assert driver.publisher_identity  # rcl_take reached through ctypes in these wheels
+        # Two periods of 0.5 N m on I = 0.01 kg m^2 at Ts = 0.02 s (explicit Euler):
+        # theta_dot = 0.5 / 0.01 * 0.02 = 1.0 rad/s after one, theta = 1.0 * 0.02 after two.
+        driver.apply_torque(0.5, 0)
+        assert driver.read_state(1).theta_dot == pytest.approx(0.5 / RIG_INERTIA * 0.02)
+        driver.apply_torque(0.5, 1)
+        sample = driver.read_state(2)
+        assert sample.theta == pytest.approx(1.0 * 0.02) and sample.theta_dot == pytest.approx(2.0)
+    finally:
+        driver.destroy_node()
+
+
+def test_gid_take_and_one_commander_lock_in_process(context):
+    driver = make_driver(context)
+    commanders = [rclpy.create_node(name, context=context) for name in ("cmd_a", "cmd_b")]
+    try:
+        sub = driver._command_sub
+        assert getattr(sub, TAKE_ATTRIBUTE) is not None and gid_taker(sub) is not None
+        pubs = [node.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
+                for node in commanders]
+        loop = _WaitSetLoop([driver])
+        deadline = time.monotonic() + WAIT_S
+        # cmd_a alone until it holds the lock, then both.
+        while driver.core.lock.commander is None and time.monotonic() < deadline:
+            pubs[0].publish(TorqueCommand(torque=0.25, state_seq=driver.n))
+            loop.round(int(0.02e9))
+        assert driver.core.lock.commander is not None
+        assert driver.core.lock.commander.node == "/cmd_a"
+        a_gid = driver.core.lock.commander.gid
+        assert a_gid in {bytes(i.endpoint_gid) for i in
+                         driver.get_publishers_info_by_topic("/torque_command")
+                         if i.node_name == "cmd_a"}
+        while driver.core.lock.foreign_commands < 5 and time.monotonic() < deadline:
+            pubs[0].publish(TorqueCommand(torque=0.25, state_seq=driver.n))
+            pubs[1].publish(TorqueCommand(torque=-0.75, state_seq=driver.n))
+            loop.round(int(0.02e9))
+        lock = driver.core.lock
+        assert lock.foreign_commands >= 5 and set(lock.foreign_nodes) == {"/cmd_b"}
+        assert lock.commander.gid == a_gid
+        assert driver.core.held is not None and driver.core.held.torque == 0.25
+        loop.close()
+    finally:
+        for node in commanders:
+            node.destroy_node()
+        driver.destroy_node()

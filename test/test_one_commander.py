@@ -1,0 +1,79 @@
+"""One commander per robot (docs/driver-contract.md): a second tsmc_node on the same machine.
+
+The realtime plant locks to the first controller; a second controller's commands are rejected
+and counted, and /diagnostics names it (ERROR). Killing the first controller and starting a new
+one (same node name) gives control back; the second stays locked out. Domain 67 (of test_faults'
+range 60-89); every process is stopped by its PID. No timing assertion: the waits are generous
+bounds on conditions.
+"""
+
+from __future__ import annotations
+
+import time
+
+from fault_observer import Observer
+from ros_processes import wait_until
+from test_faults import (  # noqa: F401  (processes: the fixture)
+    REALTIME,
+    SAFE_TORQUE,
+    SLOW_SLOPE,
+    START_TIMEOUT_S,
+    kill,
+    latest,
+    processes,
+    ros_args,
+)
+
+DOMAIN_SECOND_COMMANDER = 67
+SECOND = "tsmc_second"
+HANDOVER_BOUND_S = 30.0
+"""Generous bound for a restarted controller to hold control again (not a timing figure)."""
+
+
+def test_second_controller_is_rejected_named_and_restart_regains_control(processes):  # noqa: F811
+    group = processes(DOMAIN_SECOND_COMMANDER)
+    with Observer(DOMAIN_SECOND_COMMANDER, commands=False) as observer:
+        group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args(*REALTIME, SLOW_SLOPE))
+        first = group.start("tsmc_a", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
+        plant = group.start("plant", "pdsr_sim", "plant_node",
+                            *ros_args(*REALTIME, "min_subscribers:=2"))
+        assert wait_until(lambda: "torque commands locked to /tsmc_node" in plant.output(),
+                          START_TIMEOUT_S), plant.output()
+
+        second = group.start("tsmc_second", "pdsr_control", "tsmc_node",
+                             *ros_args(*REALTIME), "-r", f"__node:={SECOND}")
+        report = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S,
+                        lambda d: int(d.values["foreign_commands_last_period"]) > 0)
+        print(f"\nsecond commander: plant diagnostics level {report.level} "
+              f"('{report.message}'), foreign_commands {report.values['foreign_commands']}")
+        assert report.level == 2, report  # ERROR
+        assert f"/{SECOND}" in report.message and report.values["foreign_nodes"] == f"/{SECOND}"
+        assert report.values["commander"] == "/tsmc_node"
+        assert int(report.values["rejected_commands"]) == 0  # foreign is not "implausible"
+        assert f"second commander /{SECOND} rejected" in plant.output()
+        # The second controller answers states too (it is not starved), and is not obeyed: the
+        # foreign count keeps growing while the first one holds the lock.
+        later = latest(observer, "plant", report.wall + 1.5, START_TIMEOUT_S)
+        assert int(later.values["foreign_commands"]) > int(report.values["foreign_commands"])
+        assert later.values["commander"] == "/tsmc_node"
+        assert second.process.poll() is None
+
+        kill(first)
+        killed_at = time.monotonic()
+        assert wait_until(lambda: observer.states and observer.states[-1][2] == SAFE_TORQUE
+                          and observer.states[-1][0] > killed_at, START_TIMEOUT_S)
+        # The second controller (another node name) does not take over the silent lock.
+        time.sleep(1.0)
+        silent = [a for w, _, a in observer.states if w > killed_at + 0.5]
+        assert silent and all(a == SAFE_TORQUE for a in silent), sorted(set(silent))[:5]
+
+        restarted = time.monotonic()
+        group.start("tsmc_b", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
+        assert wait_until(lambda: observer.states[-1][2] != SAFE_TORQUE, HANDOVER_BOUND_S), \
+            plant.output()[-3000:]
+        back = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S)
+        print(f"restart: control back {time.monotonic() - restarted:.1f} s after the new "
+              f"controller's start; commander {back.values['commander']}, foreign "
+              f"{back.values['foreign_commands']} from {back.values['foreign_nodes']}")
+        assert back.values["commander"] == "/tsmc_node"
+        assert back.values["foreign_nodes"] == f"/{SECOND}"
