@@ -384,7 +384,10 @@ class DriverNode(Node):
         core = self.core
         config = self.driver_config
         gids = self._refresh_graph(now)
-        if core.lock.graph(gids):
+        locked = core.lock.commander
+        # Release only a commander the graph has listed before (not one whose endpoint is
+        # still being discovered when its first command arrives).
+        if locked is not None and locked.gid in self._names and core.lock.graph(gids):
             self.get_logger().info("the commander left the graph: the next valid commander "
                                    "takes the lock")
             self._foreign_logged.clear()
