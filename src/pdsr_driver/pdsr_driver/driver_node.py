@@ -45,6 +45,8 @@ STARTUP_POLL_PERIOD_S = 0.05
 """Lockstep: wall-clock period of the start-up / re-send checks [s]."""
 DIAGNOSTICS_PERIOD_S = 1.0
 """Wall-clock period of the /diagnostics report (and of the graph check of the commander) [s]."""
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
+"""What the graph reports as the node of an endpoint whose node info is not discovered yet."""
 GRAPH_REFRESH_MIN_S = 0.1
 """Least wall time between two graph look-ups triggered by commands of unknown publishers [s]."""
 DELIVERY_TIMEOUT_S = 5.0
@@ -121,6 +123,7 @@ class DriverNode(Node):
                                    "one-commander rule cannot tell commanders apart")
         self._state_msg = PlantState()
         self._names: dict[bytes, str] = {}  # publisher GID -> node name, from the graph
+        self._discovering: set[bytes] = set()  # GIDs listed in the graph without a node name
         self._graph_checked = -math.inf
         self._rejection_logged = False
         self._foreign_logged: set[str] = set()
@@ -241,7 +244,10 @@ class DriverNode(Node):
         for info in infos:
             gid = bytes(info.endpoint_gid)
             gids.append(gid)
-            self._names[gid] = node_fqn(info.node_namespace, info.node_name)
+            if info.node_name != UNKNOWN_NODE_NAME:  # node info not discovered yet
+                self._names[gid] = node_fqn(info.node_namespace, info.node_name)
+            else:
+                self._discovering.add(gid)
         return gids
 
     def _publisher_name(self, gid: bytes | None, now: float) -> str:
@@ -387,7 +393,8 @@ class DriverNode(Node):
         locked = core.lock.commander
         # Release only a commander the graph has listed before (not one whose endpoint is
         # still being discovered when its first command arrives).
-        if locked is not None and locked.gid in self._names and core.lock.graph(gids):
+        if (locked is not None and (locked.gid in self._names or locked.gid in self._discovering)
+                and core.lock.graph(gids)):
             self.get_logger().info("the commander left the graph: the next valid commander "
                                    "takes the lock")
             self._foreign_logged.clear()
