@@ -12,7 +12,8 @@ only what a simulator has beyond a robot: the slope input, ``/clock``, ``pose`` 
   the simulation-time source) and ``/diagnostics`` (once a second, wall clock); with the sensor
   model on (``sensor.*``), ``plant_state`` is what the sensors report and ``plant_truth``
   (pdsr_msgs/PlantState, same seq and stamp, published right after it) the true state, which
-  ``pose`` shows. Subscribes ``torque_command`` and ``slope_state``. QoS ``pdsr_common.qos.STREAM_QOS``; relative names.
+  ``pose`` shows. Subscribes ``torque_command`` and ``slope_state``. QoS
+  ``pdsr_common.qos.STREAM_QOS``; relative names.
 - ``mode: lockstep`` (default; docs/architecture.md): once the slope for ``t_n`` is there publish
   ``PlantState(seq=n)``, then ``/clock = t_n`` (the scheduler sends the slope one step ahead); on
   the command with ``state_seq == n`` integrate one period and go on. Before step 0 it waits for
