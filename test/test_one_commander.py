@@ -37,8 +37,9 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         first = group.start("tsmc_a", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
         plant = group.start("plant", "pdsr_sim", "plant_node",
                             *ros_args(*REALTIME, "min_subscribers:=2"))
-        assert wait_until(lambda: "torque commands locked to /tsmc_node" in plant.output(),
-                          START_TIMEOUT_S), plant.output()
+        locked = latest(observer, "plant", 0.0, START_TIMEOUT_S,
+                        lambda d: d.values["commander"] == "/tsmc_node")
+        assert int(locked.values["foreign_commands"]) == 0, plant.output()
 
         second = group.start("tsmc_second", "pdsr_control", "tsmc_node",
                              *ros_args(*REALTIME), "-r", f"__node:={SECOND}")
@@ -47,7 +48,9 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         print(f"\nsecond commander: plant diagnostics level {report.level} "
               f"('{report.message}'), foreign_commands {report.values['foreign_commands']}")
         assert report.level == 2, report  # ERROR
-        assert f"/{SECOND}" in report.message and report.values["foreign_nodes"] == f"/{SECOND}"
+        # (A command that arrives before the graph knows its node is "(unknown node)".)
+        assert f"/{SECOND}" in report.message and f"/{SECOND}" in report.values["foreign_nodes"]
+        assert "/tsmc_node" not in report.values["foreign_nodes"].split(", ")
         assert report.values["commander"] == "/tsmc_node"
         assert int(report.values["rejected_commands"]) == 0  # foreign is not "implausible"
         assert f"second commander /{SECOND} rejected" in plant.output()
@@ -76,4 +79,4 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
               f"controller's start; commander {back.values['commander']}, foreign "
               f"{back.values['foreign_commands']} from {back.values['foreign_nodes']}")
         assert back.values["commander"] == "/tsmc_node"
-        assert back.values["foreign_nodes"] == f"/{SECOND}"
+        assert f"/{SECOND}" in back.values["foreign_nodes"]
