@@ -217,7 +217,9 @@ def test_rogue_nan_inf_and_absurd_commands_are_counted_never_applied(processes):
         sequence += [PLAUSIBLE_BUT_SATURATED] * 40
         sent_bad = sum(not abs(v) <= 1e6 for v in sequence)
         for value in sequence:
-            rogue.publish_command(value)
+            # Answer the newest state seen: a command answering an older state than
+            # plant.max_command_age periods is stale (safe torque) whatever its value.
+            rogue.publish_command(value, state_seq=rogue.states[-1][1])
             time.sleep(0.005)
         time.sleep(0.05)
         report = latest(rogue, "plant", time.monotonic() + 0.01, 5.0)
