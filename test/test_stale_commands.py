@@ -51,10 +51,10 @@ def test_commands_answering_old_states_are_stale_and_fresh_ones_applied(processe
         lagging = [a for w, _, a in controller.states if lagging_from + 0.5 < w < time.monotonic()]
         print(f"\nlagging by {LAG} periods (max_command_age {MAX_AGE}): {len(lagging)} states, "
               f"applied {sorted(set(lagging))}; plant: level {report.level} "
-              f"'{report.message}', reason '{report.values['last_trip_reason']}'")
+              f"'{report.message}', now stale because '{report.values['stale_reason']}'")
         assert lagging and set(lagging) == {SAFE_TORQUE}
         assert report.values["watchdog_active"] == "True" and report.level == 2
-        assert "periods old" in report.values["last_trip_reason"]
+        assert "periods old" in report.values["stale_reason"]
 
         fresh_from = time.monotonic()
         send_for(1.5, 0)

@@ -93,6 +93,7 @@ class DriverCore:
         self.watchdog_trips = 0
         self.last_trip_command_age = math.nan
         self.last_trip_reason = ""
+        self.stale_reason = ""  # why the held command is stale now ("" while fresh)
 
     # -- commands ----------------------------------------------------------------------------
     def plausible(self, torque: float) -> bool:
@@ -147,6 +148,7 @@ class DriverCore:
         if held is None or held.state_seq != n:
             self.late_commands += 1
         reason = self.watchdog.stale_reason(held, n, now)
+        self.stale_reason = reason or ""
         if reason is not None:
             event = None
             if not self.watchdog_active:

@@ -442,6 +442,7 @@ class DriverNode(Node):
             ("watchdog_active", core.watchdog_active), ("watchdog_trips", core.watchdog_trips),
             ("last_trip_command_age_s", f"{core.last_trip_command_age:.4f}"),
             ("last_trip_reason", core.last_trip_reason),
+            ("stale_reason", core.stale_reason),
             ("command_timeout_s", f"{config.command_timeout:g}"),
             ("max_command_age_periods", config.max_command_age),
             ("commander", (locked.node or "(unnamed)") if locked is not None else ""),

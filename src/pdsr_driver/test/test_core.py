@@ -293,3 +293,14 @@ def test_driver_contract_lists_the_example_driver_verbatim():
     source = (root / "src" / "pdsr_driver" / "pdsr_driver" / "example_driver.py").read_text()
     listing = doc.split("```python\n", 1)[1].split("```", 1)[0]
     assert listing == source[source.index("from __future__ import annotations"):]
+
+
+def test_stale_reason_follows_the_held_command_while_tripped():
+    core = realtime_core(max_command_age=5)
+    core.step_torque(0, 0.0)  # nothing held: tripped for that reason
+    assert core.last_trip_reason == core.stale_reason == "no valid command held"
+    send(core, 0.5, 0, now=0.0095, n=10)  # arrives fresh, answers a state 10 periods old
+    assert core.step_torque(10, 0.010) == (0.0, None)  # still tripped, no new event
+    assert "10 periods" in core.stale_reason and core.last_trip_reason == "no valid command held"
+    send(core, 0.5, 11, now=0.0105, n=11)
+    assert core.step_torque(11, 0.011) == (0.5, "released") and core.stale_reason == ""
