@@ -39,16 +39,19 @@ def test_commands_answering_old_states_are_stale_and_fresh_ones_applied(processe
         assert wait_until(lambda: controller.rogue.get_subscription_count() > 0
                           and len(controller.states) > LAG + 5, START_TIMEOUT_S), plant.output()
 
-        def send_for(seconds: float, lag: int) -> None:
+        def send_for(seconds: float, lag: int) -> float:
             end = time.monotonic() + seconds
             while time.monotonic() < end:
                 controller.publish_command(VALID, state_seq=max(0, controller.states[-1][1] - lag))
                 time.sleep(0.005)
+            return end
 
         lagging_from = time.monotonic()
-        send_for(1.5, LAG)
-        report = latest(controller, "plant", lagging_from + 1.0, START_TIMEOUT_S)
-        lagging = [a for w, _, a in controller.states if lagging_from + 0.5 < w < time.monotonic()]
+        sent_until = send_for(3.0, LAG)
+        # A report made while the commands were still coming (/diagnostics is once a second).
+        report = latest(controller, "plant", lagging_from + 1.0, START_TIMEOUT_S,
+                        lambda d: d.wall < sent_until - 0.1)
+        lagging = [a for w, _, a in controller.states if lagging_from + 0.5 < w < sent_until]
         print(f"\nlagging by {LAG} periods (max_command_age {MAX_AGE}): {len(lagging)} states, "
               f"applied {sorted(set(lagging))}; plant: level {report.level} "
               f"'{report.message}', now stale because '{report.values['stale_reason']}'")
