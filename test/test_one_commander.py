@@ -2,8 +2,8 @@
 
 The realtime plant locks to the first controller; a second controller's commands are rejected
 and counted, and /diagnostics names it (ERROR). Killing the first controller and starting a new
-one (same node name) gives control back; the second stays locked out. Domain 67 (of test_faults'
-range 60-89); every process is stopped by its PID. No timing assertion: the waits are generous
+one (same node name) gives control back; the second stays locked out. The domain comes from the test
+harness; every process is stopped by its PID. No timing assertion: the waits are generous
 bounds on conditions.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 
 from fault_observer import Observer
-from ros_processes import wait_until
+from pdsr_common.testing import wait_until
 from test_faults import (  # noqa: F401  (processes: the fixture)
     REALTIME,
     SAFE_TORQUE,
@@ -24,15 +24,14 @@ from test_faults import (  # noqa: F401  (processes: the fixture)
     ros_args,
 )
 
-DOMAIN_SECOND_COMMANDER = 67
 SECOND = "tsmc_second"
 HANDOVER_BOUND_S = 30.0
 """Generous bound for a restarted controller to hold control again (not a timing figure)."""
 
 
 def test_second_controller_is_rejected_named_and_restart_regains_control(processes):  # noqa: F811
-    group = processes(DOMAIN_SECOND_COMMANDER)
-    with Observer(DOMAIN_SECOND_COMMANDER, commands=False) as observer:
+    group = processes
+    with Observer(group.domain_id, commands=False) as observer:
         group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args(*REALTIME, SLOW_SLOPE))
         first = group.start("tsmc_a", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
         plant = group.start("plant", "pdsr_sim", "plant_node",

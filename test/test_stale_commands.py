@@ -3,7 +3,7 @@ answers, not only by when it arrived (docs/driver-contract.md).
 
 A publisher sends plausible commands every ~5 ms (so the arrival rule, 0.1 s, never trips),
 first answering states 40 periods old (plant.max_command_age 20: stale, the safe torque is
-applied), then answering the newest state (applied). Domain 68 (of test_faults' 60-89); every
+applied), then answering the newest state (applied). The domain comes from the test harness; every
 process is stopped by its PID. No timing assertion: the waits are generous bounds.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 
 from fault_observer import Observer
-from ros_processes import wait_until
+from pdsr_common.testing import wait_until
 from test_faults import (  # noqa: F401  (processes: the fixture)
     START_TIMEOUT_S,
     latest,
@@ -20,7 +20,6 @@ from test_faults import (  # noqa: F401  (processes: the fixture)
     ros_args,
 )
 
-DOMAIN_STALE = 68
 RATE = "control_rate_hz:=200.0"
 MAX_AGE = 20
 LAG = 40
@@ -29,8 +28,8 @@ SAFE_TORQUE = 0.0
 
 
 def test_commands_answering_old_states_are_stale_and_fresh_ones_applied(processes):  # noqa: F811
-    group = processes(DOMAIN_STALE)
-    with Observer(DOMAIN_STALE, name="lagging_controller", commands=False) as controller:
+    group = processes
+    with Observer(group.domain_id, name="lagging_controller", commands=False) as controller:
         group.start("slope", "pdsr_sim", "slope_scheduler_node",
                     *ros_args("mode:=realtime", "horizon:=600.0", RATE))
         plant = group.start("plant", "pdsr_sim", "plant_node",

@@ -1,8 +1,8 @@
 """The node base in one process: the example driver of docs/driver-contract.md, publisher GIDs
 taken through rcl, and the one-commander lock naming nodes from the graph.
 
-Joins DDS domain 180 (host-local): run under the ROS test lock like the other node tests. No
-timing assertion: waits are generous bounds on conditions.
+Joins a DDS domain claimed from the test harness (host-local; marked ``ros``). No timing
+assertion: waits are generous bounds on conditions.
 """
 
 from __future__ import annotations
@@ -20,15 +20,14 @@ from pdsr_driver.publisher_gid import gid_taker  # noqa: E402
 
 from pdsr_msgs.msg import TorqueCommand  # noqa: E402
 
-DOMAIN_ID = 180
 WAIT_S = 20.0
 
 
 @pytest.fixture
-def context():
+def context(ros_domain):
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID, args=[
+    rclpy.init(context=ctx, domain_id=ros_domain, args=[
         "--ros-args", "-p", "mode:=realtime", "-p", "control_rate_hz:=50.0",
         "-p", "min_subscribers:=0"])
     try:
