@@ -8,7 +8,7 @@ it knows our address and our domain. The plant runs here in realtime with the en
 pdsr process gets (config/fastdds_local.xml), then with the cross-host switch
 ``PDSR_NETWORK=<our veth end>,10.201.0.2``.
 
-Domains 90-99 belong to this module. Every process is stopped by its PID and the namespace and
+The domains come from the test harness. Every process is stopped by its PID and the namespace and
 the link are deleted in ``finally``, also when a test fails. Needs root (``ip netns add``);
 skipped with the reason otherwise.
 """
@@ -28,6 +28,7 @@ from fault_observer import Observer
 from pdsr_common.testing import RosProcess, node_command, wait_until
 from pdsr_sim.config_files import base_config_files
 from repo_paths import CONFIG_DIR
+from test_faults import latest
 
 HERE_ADDRESS = "10.201.0.1"
 INTRUDER_ADDRESS = "10.201.0.2"
@@ -48,6 +49,8 @@ SCENARIO = "constant_slope"
 REALTIME = ("mode:=realtime", "horizon:=600.0")
 SLOW_SLOPE = "control_rate_hz:=50.0"  # the constant slope needs no 1 kHz stream (test_faults)
 FIRST_COMMAND = "first torque command received"
+CONTROLLER = "/tsmc_node"
+INTRUDER = "/intruder"
 INTRUDER_NODE = Path(__file__).resolve().parent / "intruder_node.py"
 
 
@@ -255,3 +258,40 @@ def test_network_switch_opens_the_named_interface_to_the_other_host(other_host, 
               f"plant_state {connected:.1f} s after its start; {states} states, {commands} "
               f"commands sent, {intruder_torques(observer, started)} plant states with its torque")
     assert states > 0
+
+
+def test_with_the_switch_the_intruder_is_rejected_while_the_controller_holds_control(
+        other_host, groups, ros_domain):
+    group = groups(ros_domain)
+    switch = dds_environment(f"{other_host['here']},{INTRUDER_ADDRESS}", group.directory / "dds")
+    prefix = ("env", *(f"{name}={value}" for name, value in switch.items()))
+    with Observer(ros_domain, commands=False) as observer:
+        group.start("tsmc", [*prefix, *node_command("pdsr_control", "tsmc_node",
+                                                    *ros_args(*REALTIME))])
+        group.start("slope", [*prefix, *node_command("pdsr_sim", "slope_scheduler_node",
+                                                     *ros_args(*REALTIME, SLOW_SLOPE))])
+        plant = group.start("plant", [*prefix, *node_command(
+            "pdsr_sim", "plant_node", *ros_args(*REALTIME, "min_subscribers:=2"))])
+        latest(observer, "plant", 0.0, START_TIMEOUT_S,
+               lambda d: d.values.get("commander") == CONTROLLER)
+
+        intruder = start_intruder(group, other_host["ns"])
+        started = time.monotonic()
+        # Connected (it hears the plant across the link) and commanding ...
+        assert wait_until(lambda: "first plant_state received" in intruder.output(),
+                          CONNECT_TIMEOUT_S), intruder.output()
+        # ... rejected, counted and named, while the controller keeps the lock.
+        report = latest(observer, "plant", started, CONNECT_TIMEOUT_S,
+                        lambda d: INTRUDER in d.values.get("foreign_nodes", ""))
+        assert report.level == 2 and INTRUDER in report.message, report  # ERROR
+        assert report.values["commander"] == CONTROLLER
+        later = latest(observer, "plant", report.wall + 1.5, START_TIMEOUT_S)
+        states, commands = intruder_summary(intruder)
+        applied = intruder_torques(observer, started)
+        print(f"\nwith PDSR_NETWORK and a controller holding control: the intruder received "
+              f"{states} states, sent {commands} commands; {later.values['foreign_commands']} "
+              f"foreign commands counted, {applied} plant states with its torque")
+    assert int(later.values["foreign_commands"]) > int(report.values["foreign_commands"]) > 0
+    assert later.values["commander"] == CONTROLLER
+    assert f"second commander {INTRUDER} rejected" in plant.output(), plant.output()
+    assert states > 0 and applied == 0
