@@ -15,13 +15,15 @@ import subprocess
 import time
 
 import pytest
+from pdsr_common.testing import claim_domain
 from repo_paths import REPO_ROOT
 
 MARKER = "<!-- runnable -->"
 BLOCK = re.compile(re.escape(MARKER) + r"\s*\n```bash\n(.*?)\n```", re.S)
-DOMAIN_ID = 184
+_DOMAIN_LEASE = claim_domain()  # held (flock) for the life of the test process
+DOMAIN_ID = _DOMAIN_LEASE.domain_id
 
-pytestmark = pytest.mark.ros  # runs the node graph (own fixed domain, outside the harness's pool)
+pytestmark = pytest.mark.ros  # runs the node graph (its domain claimed from the harness)
 BLOCK_TIMEOUT_S = 600.0
 
 

@@ -12,11 +12,13 @@ import subprocess
 
 import pytest
 from pdsr_bag.bag_io import BagReader
+from pdsr_common.testing import claim_domain
 from repo_paths import REPO_ROOT
 
-DOMAIN_ID = 185
+_DOMAIN_LEASE = claim_domain()  # held (flock) for the life of the test process
+DOMAIN_ID = _DOMAIN_LEASE.domain_id
 
-pytestmark = [pytest.mark.ros, pytest.mark.realtime]  # the node graph, own fixed domain
+pytestmark = [pytest.mark.ros, pytest.mark.realtime]  # the node graph
 RUNS = 2
 DURATION_S = 2.0
 SLOPE_RATE_HZ = 100.0

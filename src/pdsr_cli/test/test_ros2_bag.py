@@ -7,14 +7,19 @@ from __future__ import annotations
 import signal
 import time
 
+import pytest
 import yaml
 from cli_testing import Proc, python_script, ros2, ros2_executable
 from mcap.reader import make_reader
 from pdsr_bag.bag_io import BagReader
+from pdsr_common.testing import claim_domain
 from rosbags.rosbag2 import Reader
 from state_publisher import THETA_STEP
 
-DOMAIN_ID = 183
+_DOMAIN_LEASE = claim_domain()  # held (flock) for the life of the test process
+DOMAIN_ID = _DOMAIN_LEASE.domain_id
+
+pytestmark = pytest.mark.ros  # starts nodes and ros2 commands
 STARTUP_TIMEOUT_S = 60.0
 MESSAGES_BEFORE_KILL = 60
 """The recorder is killed once the bag on disk holds at least this many plant states."""

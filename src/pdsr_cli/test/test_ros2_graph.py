@@ -9,9 +9,13 @@ import signal
 import pytest
 import yaml
 from cli_testing import CONFIG_DIR, Proc, python_script, ros2, ros2_executable, ros2_until
+from pdsr_common.testing import claim_domain
 from state_publisher import THETA_STEP
 
-DOMAIN_ID = 182
+_DOMAIN_LEASE = claim_domain()  # held (flock) for the life of the test process
+DOMAIN_ID = _DOMAIN_LEASE.domain_id
+
+pytestmark = pytest.mark.ros  # starts nodes and ros2 commands
 STARTUP_TIMEOUT_S = 60.0
 
 
