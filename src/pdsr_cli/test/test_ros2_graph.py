@@ -40,8 +40,9 @@ def graph(tmp_path_factory):
 
 
 def test_node_list_names_the_running_nodes(graph):
-    names = ros2_until(DOMAIN_ID, lambda out: "/tsmc_node" in out.split(),
-                       "node", "list").split()
+    # Discovery is gradual: wait until both nodes are known, then check the output's shape.
+    both = {"/tsmc_node", "/state_publisher"}
+    names = ros2_until(DOMAIN_ID, lambda out: both <= set(out.split()), "node", "list").split()
     assert "/tsmc_node" in names and "/state_publisher" in names
     assert not [n for n in names if "/_" in n]  # the CLI's own hidden node is not listed
 
