@@ -9,10 +9,10 @@ import time
 
 import pytest
 import yaml
-from cli_testing import Proc, python_script, ros2, ros2_executable
+from cli_testing import python_script, ros2, ros2_executable
 from mcap.reader import make_reader
 from pdsr_bag.bag_io import BagReader
-from pdsr_common.testing import claim_domain
+from pdsr_common.testing import RosProcess, claim_domain
 from rosbags.rosbag2 import Reader
 from state_publisher import THETA_STEP
 
@@ -32,9 +32,9 @@ def flushed_seqs(bag) -> list[int]:
 
 def test_record_kill_reindex_info_play(tmp_path):
     bag = tmp_path / "bag"
-    publisher = Proc([*python_script("state_publisher.py"), "--rate", "50"], DOMAIN_ID,
+    publisher = RosProcess([*python_script("state_publisher.py"), "--rate", "50"], DOMAIN_ID,
                      tmp_path / "publisher.log")
-    recorder = Proc([ros2_executable(), "bag", "record", "/plant_state", "-o", bag,
+    recorder = RosProcess([ros2_executable(), "bag", "record", "/plant_state", "-o", bag,
                      "--storage-preset-profile", "zstd_fast"], DOMAIN_ID,
                     tmp_path / "recorder.log")
     try:
@@ -79,7 +79,7 @@ def test_record_kill_reindex_info_play(tmp_path):
     assert f"Topic: /plant_state | Type: pdsr_msgs/msg/PlantState | Count: {len(before)} |" in info
 
     # Replay the repaired bag and hear one of its messages.
-    player = Proc([ros2_executable(), "bag", "play", bag, "--loop"], DOMAIN_ID,
+    player = RosProcess([ros2_executable(), "bag", "play", bag, "--loop"], DOMAIN_ID,
                   tmp_path / "player.log")
     try:
         echo = ros2(DOMAIN_ID, "topic", "echo", "/plant_state", "--once", "--timeout",

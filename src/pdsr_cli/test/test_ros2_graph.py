@@ -8,8 +8,8 @@ import signal
 
 import pytest
 import yaml
-from cli_testing import CONFIG_DIR, Proc, python_script, ros2, ros2_executable, ros2_until
-from pdsr_common.testing import claim_domain
+from cli_testing import CONFIG_DIR, python_script, ros2, ros2_executable, ros2_until
+from pdsr_common.testing import RosProcess, claim_domain
 from state_publisher import THETA_STEP
 
 _DOMAIN_LEASE = claim_domain()  # held (flock) for the life of the test process
@@ -22,11 +22,11 @@ STARTUP_TIMEOUT_S = 60.0
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
     logs = tmp_path_factory.mktemp("graph")
-    controller = Proc([ros2_executable(), "run", "pdsr_control", "tsmc_node", "--ros-args",
+    controller = RosProcess([ros2_executable(), "run", "pdsr_control", "tsmc_node", "--ros-args",
                        "--params-file", CONFIG_DIR / "robot.yaml",
                        "--params-file", CONFIG_DIR / "tsmc.yaml"],
                       DOMAIN_ID, logs / "tsmc_node.log")
-    publisher = Proc(python_script("state_publisher.py"), DOMAIN_ID, logs / "publisher.log")
+    publisher = RosProcess(python_script("state_publisher.py"), DOMAIN_ID, logs / "publisher.log")
     try:
         assert publisher.wait_for_output("publishing", STARTUP_TIMEOUT_S), publisher.output()
         # Wait until the controller answers (ros2 topic echo --once on its output).
@@ -90,7 +90,7 @@ def test_topic_info_counts_endpoints(graph):
 
 
 def test_topic_hz_prints_rate_until_interrupted(graph, tmp_path):
-    hz = Proc([ros2_executable(), "topic", "hz", "/plant_state"], DOMAIN_ID,
+    hz = RosProcess([ros2_executable(), "topic", "hz", "/plant_state"], DOMAIN_ID,
               tmp_path / "hz.log")
     try:
         assert hz.wait_for_output("window:", STARTUP_TIMEOUT_S), hz.output()
