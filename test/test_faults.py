@@ -318,14 +318,25 @@ def test_run_time_changes_of_read_only_parameters_are_refused(tmp_path, processe
             request = SetParameters.Request(parameters=[Parameter(
                 name=parameter, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
                                                      double_value=0.25))])
-            future = setter.call_async(request)
-            assert wait_until(future.done, 10.0), name
-            result = future.result().results[0]
+            result = call_service(setter, request, name).results[0]
             assert not result.successful, (name, result)
-            future = getter.call_async(GetParameters.Request(names=[parameter]))
-            assert wait_until(future.done, 10.0), name
-            assert future.result().values[0].double_value == old, name
+            values = call_service(getter, GetParameters.Request(names=[parameter]), name).values
+            assert values[0].double_value == old, name
             print(f"\n{name}: {parameter} := 0.25 refused ('{result.reason}'), {old} kept")
+
+
+def call_service(client, request, name: str, attempts: int = 3, wait_s: float = 10.0):
+    """The response to ``request``, sending it again if none came within ``wait_s``.
+
+    ``wait_for_service`` can return before the server has matched the client's response
+    reader; a request answered then is lost (seen on a loaded machine). Both requests here are
+    idempotent (a refused set, a get), so sending again is safe.
+    """
+    for _ in range(attempts):
+        future = client.call_async(request)
+        if wait_until(future.done, wait_s):
+            return future.result()
+    raise AssertionError(f"{name}: no response to {type(request).__name__} in {attempts} tries")
 
 
 # -- two runs at once ------------------------------------------------------------------------------
