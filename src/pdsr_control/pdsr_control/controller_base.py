@@ -13,6 +13,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 from pdsr_common.parameter_schema import check_fields, parameter
 
+from pdsr_control.controller_model import equilibrium_reference
 from pdsr_control.position_hold import PositionHold, PositionHoldConfig
 from pdsr_control.sample_period import PeriodRule, SamplePeriod
 
@@ -227,3 +228,14 @@ class SlidingModeController:
         """Forget the position-hold state and the stamps of the period estimate."""
         self._hold.reset()
         self._sample_period.reset()
+
+    def _reference(self, measurement: Measurement) -> tuple[float, float, float, float]:
+        """``(theta_e, reference, reference_dot, reference_ddot)`` for ``measurement``: the
+        model's equilibrium [rad] and the reference the law tracks, shaped by the position-hold
+        outer loop when it is on [rad, rad/s, rad/s^2]."""
+        theta_e, theta_e_dot, theta_e_ddot = equilibrium_reference(
+            self.model, measurement.alpha, measurement.alpha_dot, measurement.alpha_ddot
+        )
+        return (theta_e, *self._hold.shape(
+            measurement.phi, measurement.phi_dot, theta_e, theta_e_dot, theta_e_ddot
+        ))

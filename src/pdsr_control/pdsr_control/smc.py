@@ -34,7 +34,6 @@ from pdsr_control.controller_base import (
 )
 from pdsr_control.controller_model import (
     drift,
-    equilibrium_reference,
     input_gain,
 )
 from pdsr_control.sliding import implicit_step, robust_inverse, saturate, switch
@@ -82,12 +81,7 @@ class SmcController(SlidingModeController):
         model = self.model
         theta = measurement.theta
         theta_dot = measurement.theta_dot
-        theta_e, theta_e_dot, theta_e_ddot = equilibrium_reference(
-            model, measurement.alpha, measurement.alpha_dot, measurement.alpha_ddot
-        )
-        reference, reference_dot, reference_ddot = self._hold.shape(
-            measurement.phi, measurement.phi_dot, theta_e, theta_e_dot, theta_e_ddot
-        )
+        theta_e, reference, reference_dot, reference_ddot = self._reference(measurement)
         fresh = self._fresh
         self._fresh = False
 

@@ -66,7 +66,6 @@ from pdsr_control.controller_base import (
 from pdsr_control.controller_model import (
     ControllerModel,
     drift,
-    equilibrium_reference,
     input_gain,
 )
 from pdsr_control.position_hold import PositionHoldConfig
@@ -173,12 +172,7 @@ class TsmcController(SlidingModeController):
         model = self.model
         theta = measurement.theta
         theta_dot = measurement.theta_dot
-        theta_e, theta_e_dot, theta_e_ddot = equilibrium_reference(
-            model, measurement.alpha, measurement.alpha_dot, measurement.alpha_ddot
-        )
-        reference, reference_dot, reference_ddot = self._hold.shape(
-            measurement.phi, measurement.phi_dot, theta_e, theta_e_dot, theta_e_ddot
-        )
+        theta_e, reference, reference_dot, reference_ddot = self._reference(measurement)
         observer_reset = self._z is None
         z = theta_dot if observer_reset else self._z
 
@@ -218,12 +212,7 @@ class TsmcController(SlidingModeController):
         model = self.model
         theta = measurement.theta
         theta_dot = measurement.theta_dot
-        theta_e, theta_e_dot, theta_e_ddot = equilibrium_reference(
-            model, measurement.alpha, measurement.alpha_dot, measurement.alpha_ddot
-        )
-        reference, reference_dot, reference_ddot = self._hold.shape(
-            measurement.phi, measurement.phi_dot, theta_e, theta_e_dot, theta_e_ddot
-        )
+        theta_e, reference, reference_dot, reference_ddot = self._reference(measurement)
         period = self._sample_period.update(measurement.t)
         observer_reset = self._z is None
         z = theta_dot if observer_reset else self._z

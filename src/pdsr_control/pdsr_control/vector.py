@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from pdsr_control import controller_model, position_hold, sliding, smc, tsmc
+from pdsr_control import controller_base, controller_model, position_hold, sliding, smc, tsmc
 
 _NP_MATH = types.SimpleNamespace(sin=np.sin, cos=np.cos, asin=np.arcsin, sqrt=np.sqrt,
                                  degrees=np.degrees, isfinite=np.isfinite)
@@ -141,6 +141,7 @@ class VectorTsmcController(tsmc.TsmcController):
     """:class:`pdsr_control.tsmc.TsmcController` over arrays of runs (same update source)."""
 
     update = _rebind(tsmc.TsmcController.update, **_LAW)
+    _reference = _rebind(controller_base.SlidingModeController._reference, **_LAW)
     _update_implicit = _rebind(tsmc.TsmcController._update_implicit, **_LAW)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -152,6 +153,7 @@ class VectorSmcController(smc.SmcController):
     """:class:`pdsr_control.smc.SmcController` over arrays of runs (same update source)."""
 
     update = _rebind(smc.SmcController.update, **_LAW)
+    _reference = _rebind(controller_base.SlidingModeController._reference, **_LAW)
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
