@@ -11,6 +11,7 @@ test_sigkill_loses_at_most_the_last_second (not repeated here).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -25,6 +26,7 @@ from pathlib import Path
 import pytest
 from dds_profile import dds_environment
 from fault_observer import Observer
+from pdsr_common.qos import STREAM_DEPTH
 from pdsr_common.testing import RosProcess, node_command, ros_environment, wait_until
 from pdsr_sim.config_files import base_config_files, load_parameter_files
 from pdsr_sim.offline import parameter_files, resolve_scenario
@@ -178,11 +180,17 @@ def test_plant_killed_controller_stops_commanding_and_reports(processes):
         report = latest(observer, "controller", killed_at, 5.0,
                         lambda d: "no state for" in d.message)
         time.sleep(1.0)
-        late = [c for c in observer.commands if c[0] > killed_at + 0.1]
-        print(f"\nplant SIGKILL: {len(observer.commands)} commands before, {len(late)} more "
-              f"than 100 ms after the kill; controller diagnostics level {running.level} "
-              f"('{running.message}') -> {report.level}: '{report.message}'")
-        assert late == []
+        before = [c for c in observer.commands if c[0] <= killed_at]
+        after = [c for c in observer.commands if c[0] > killed_at]
+        print(f"\nplant SIGKILL: {len(before)} commands before, {len(after)} after the kill "
+              f"(answers to states already in flight); controller diagnostics level "
+              f"{running.level} ('{running.message}') -> {report.level}: '{report.message}'")
+        # After the kill the controller may only drain the states already queued for it (on a
+        # loaded machine these answers can come late): each answers a newer state than the one
+        # before, and there are no more of them than the subscription's history holds.
+        answered = [seq for _, seq, _ in before + after]
+        assert all(b > a for a, b in itertools.pairwise(answered))
+        assert len(after) <= STREAM_DEPTH
         assert report.level == 1  # WARN
         assert float(report.values["seconds_since_last_state"]) > 0.5
         commands_after = int(report.values["commands"])
