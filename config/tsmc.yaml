@@ -10,6 +10,10 @@
                                   # terms, docs/implicit-discretization.md); fixed at start
     implicit.disturbance_prediction: true  # implicit TSMC: predict s with the drift and the
                                   # one-step-delayed disturbance estimate (false: y = s_n)
+    implicit.disturbance_filter_hz: 0.0  # implicit TSMC with prediction: low-pass cutoff on
+                                  # the disturbance estimate [Hz] (0: off)
+    implicit.velocity_filter_hz: 0.0  # implicit TSMC with prediction: model-based theta_dot
+                                  # estimate, cutoff toward the measurement [Hz] (0: off)
 
     # The controller's own model of the robot (may differ from the plant's: model mismatch).
     model.shell_mass: 0.3         # m_s [kg]

@@ -1,10 +1,16 @@
 # variable_slope_implicit (TSMC, implicit, disturbance prediction, 1 kHz) with the sensor
 # noise of variable_slope_noisy: theta std 2e-4 rad, theta_dot std 5e-3 rad/s, seed 1.
+# The law uses a model-based velocity estimate (20 Hz toward the measurement) and a low-pass
+# disturbance estimate (5 Hz: f_v / 4, the critically damped pair of estimator poles); the
+# sweep behind the choice is in docs/paper-reproduction.md, the derivation in
+# docs/implicit-discretization.md ("Measurement noise").
 /**:
   ros__parameters:
     controller: tsmc
     discretization: implicit
     implicit.disturbance_prediction: true
+    implicit.velocity_filter_hz: 20.0     # [Hz]
+    implicit.disturbance_filter_hz: 5.0   # [Hz]
     horizon: 80.0
     sensor:
       seed: 1

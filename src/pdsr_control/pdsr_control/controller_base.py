@@ -115,6 +115,10 @@ class Discretization:
         method: ``"explicit"`` (default, the paper) or ``"implicit"``.
         disturbance_prediction: implicit TSMC only: predict the observer variable with the
             drift and the one-step-delayed disturbance estimate (true), or use ``y = s_n``.
+        disturbance_filter_hz: implicit TSMC with prediction only: cutoff of the first-order
+            low-pass on the delayed disturbance estimate [Hz]; 0 = off (the raw estimate).
+        velocity_filter_hz: implicit TSMC with prediction only: cutoff of the model-based
+            velocity estimate the law uses instead of the measured ``theta_dot`` [Hz]; 0 = off.
     """
 
     PARAMETER_PREFIX: ClassVar[str] = "implicit."
@@ -125,9 +129,23 @@ class Discretization:
     disturbance_prediction: bool = parameter(
         True, "implicit TSMC: predict the observer variable with the drift and the "
         "one-step-delayed disturbance estimate (false: y = s_n)")
+    disturbance_filter_hz: float = parameter(
+        0.0, "implicit TSMC with prediction: cutoff of the first-order low-pass on the "
+        "delayed disturbance estimate (0: off, the raw estimate); below control_rate_hz / 2",
+        "Hz", min_value=0.0)
+    velocity_filter_hz: float = parameter(
+        0.0, "implicit TSMC with prediction: the law uses a model-based estimate of theta_dot "
+        "(prediction with f, g, the applied torque and d_hat, low-pass toward the "
+        "measurement with this cutoff; 0: off, the measured theta_dot); below "
+        "control_rate_hz / 2", "Hz", min_value=0.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        for name in ("disturbance_filter_hz", "velocity_filter_hz"):
+            if getattr(self, name) > 0.0 and not (self.implicit and self.disturbance_prediction):
+                raise ValueError(
+                    f"parameter 'implicit.{name}' > 0 needs discretization 'implicit' with "
+                    "implicit.disturbance_prediction true (it acts on the prediction)")
 
     @property
     def implicit(self) -> bool:

@@ -49,8 +49,8 @@ def apply_config(controller: Controller, config: ControllerConfig) -> None:
             f"parameter 'controller' cannot change at run time ({controller.name!r} running)"
         )
     if config.discretization != controller.discretization:  # type: ignore[attr-defined]
-        raise ValueError("parameters 'discretization' and 'implicit.disturbance_prediction' "
-                         "cannot change at run time")
+        raise ValueError("parameters 'discretization' and 'implicit.*' cannot change at run "
+                         "time")
     gains = config.tsmc if config.controller == "tsmc" else config.smc
     controller.configure(  # type: ignore[attr-defined]
         config.model, gains, config.limits, config.boundary_width, config.position_hold

@@ -52,8 +52,9 @@ class ControllerConfig:
         position_hold: outer loop (``position_hold.*``), off by default.
         limits: output saturation (``output.torque_min/max``) [N m].
         gap_threshold: missing samples (seq) tolerated before an observer reset (node only).
-        discretization: ``discretization`` (explicit = the paper) and
-            ``implicit.disturbance_prediction``; fixed at start.
+        discretization: ``discretization`` (explicit = the paper),
+            ``implicit.disturbance_prediction``, ``implicit.disturbance_filter_hz`` and
+            ``implicit.velocity_filter_hz``; fixed at start.
     """
 
     PARAMETER_PREFIX: ClassVar[str] = ""
@@ -79,6 +80,16 @@ class ControllerConfig:
         if self.boundary_width > 0.0 and self.discretization.implicit:
             raise ValueError("parameter 'boundary_layer.width' must be 0 with discretization "
                              "'implicit' (the implicit law replaces sign() by a projection)")
+        nyquist = 0.5 * self.control_rate_hz
+        for name in ("disturbance_filter_hz", "velocity_filter_hz"):
+            cutoff = getattr(self.discretization, name)
+            if cutoff > 0.0 and self.controller != "tsmc":
+                raise ValueError(f"parameter 'implicit.{name}' > 0 applies to the TSMC only "
+                                 f"(the {self.controller} estimates no disturbance)")
+            if not cutoff < nyquist:
+                raise ValueError(
+                    f"parameter 'implicit.{name}' ({cutoff} Hz) must be below half the "
+                    f"control rate ({nyquist} Hz): a cutoff above it filters nothing")
 
     @property
     def control_period(self) -> float:

@@ -47,6 +47,14 @@ sample ``n`` with the period ``Ts`` of :mod:`pdsr_control.sample_period`::
     z_{n+1} = z_n + Ts (C + v_r)
 
 each inclusion solved by :func:`pdsr_control.sliding.implicit_step`.
+
+Options against sensor noise (both 0 = off, the law above bit for bit; docs/implicit-
+discretization.md, "Measurement noise"): ``implicit.velocity_filter_hz = f_v`` replaces the
+measured ``theta_dot_n`` everywhere above (``s``, ``s1_dot``, ``f``, ``d_hat``) by the estimate
+``v_n = theta_dot_n + a_v (v_{n-1} + Ts (f_{n-1} + g_{n-1} u_{n-1} + d_hat_{n-1}) -
+theta_dot_n)`` (:func:`estimate_velocity`); ``implicit.disturbance_filter_hz = f_d`` replaces
+``d_hat`` by ``d_f,n = d_hat_n + a_d (d_f,n-1 - d_hat_n)`` (:func:`filter_disturbance`), with
+the poles ``a = exp(-2 pi f Ts)`` (:func:`low_pass_coefficient`).
 """
 
 from __future__ import annotations
@@ -157,7 +165,8 @@ class TsmcController(SlidingModeController):
     def reset(self) -> None:
         """Forget the observer state, the previous sample and the position-hold state."""
         self._z: float | None = None
-        self._previous: tuple[float, float, float] | None = None  # theta_dot, f, g of n-1
+        self._previous: tuple | None = None  # theta_dot, f, g, d_hat, valid of sample n-1
+        self._filtered_disturbance = math.nan  # low-pass state of d_hat (NaN: none yet)
         super().reset()
 
     @property
@@ -211,9 +220,16 @@ class TsmcController(SlidingModeController):
         gains = self.gains
         model = self.model
         theta = measurement.theta
-        theta_dot = measurement.theta_dot
         theta_e, reference, reference_dot, reference_ddot = self._reference(measurement)
         period = self._sample_period.update(measurement.t)
+        previous = self._previous  # theta_dot, f, g, d_hat, d_hat valid of sample n-1
+        adjacent = previous is not None and self._sample_period.consecutive
+        theta_dot = measurement.theta_dot
+        velocity_cutoff = self.discretization.velocity_filter_hz
+        if velocity_cutoff > 0.0 and adjacent:
+            theta_dot = estimate_velocity(
+                measurement.theta_dot, *previous, measurement.applied_torque, period,
+                low_pass_coefficient(velocity_cutoff, period))
         observer_reset = self._z is None
         z = theta_dot if observer_reset else self._z
 
@@ -221,16 +237,19 @@ class TsmcController(SlidingModeController):
         g = input_gain(model, theta)
         s = z - theta_dot
 
-        previous = self._previous
-        self._previous = (theta_dot, f, g)
         predict = self.discretization.disturbance_prediction
-        if predict and previous is not None and self._sample_period.consecutive:
+        if predict and adjacent:
             d_hat, valid = delayed_disturbance(
                 theta_dot, previous[0], previous[1], previous[2], measurement.applied_torque,
                 period,
             )
         else:
             d_hat, valid = 0.0, False
+        cutoff = self.discretization.disturbance_filter_hz
+        if cutoff > 0.0:
+            self._filtered_disturbance, d_hat, valid = filter_disturbance(
+                self._filtered_disturbance, d_hat, valid, low_pass_coefficient(cutoff, period))
+        self._previous = (theta_dot, f, g, d_hat, valid)
         y = s - period * (f + d_hat) if predict else s
         _, correction = implicit_step(
             y, period, gains.k, gains.epsilon, self._e0, gains.gamma + abs(f)
@@ -329,3 +348,62 @@ def delayed_disturbance(
         return 0.0, False
     return ((theta_dot - previous_theta_dot) / period - previous_drift
             - previous_gain * applied_torque), True
+
+
+def low_pass_coefficient(cutoff_hz: float, period: float) -> float:
+    """Pole ``a = exp(-2 pi f Ts)`` of the sampled first-order lag with cutoff ``f`` [Hz] at
+    the period ``Ts`` [s]: in ``(0, 1)`` for every ``f, Ts > 0`` (stable at any rate)."""
+    return math.exp(-2.0 * math.pi * cutoff_hz * period)
+
+
+def low_pass(previous, value, coefficient):
+    """One step of the first-order low-pass ``y_n = a y_{n-1} + (1 - a) x_n``, computed as
+    ``x_n + a (y_{n-1} - x_n)`` (a constant input is kept exactly: DC gain 1).
+
+    ``previous`` is ``y_{n-1}``, ``value`` is ``x_n`` (any unit; floats or numpy arrays),
+    ``coefficient`` is the pole ``a`` (:func:`low_pass_coefficient`). From ``y_0 = 0`` with
+    ``x = 1`` the output is ``1 - a^n``.
+    """
+    return value + coefficient * (previous - value)
+
+
+def filter_disturbance(
+    state: float, raw: float, raw_valid: bool, coefficient: float,
+) -> tuple[float, float, bool]:
+    """Low-pass the delayed disturbance estimate ``d_hat`` [rad/s^2] (option
+    ``implicit.disturbance_filter_hz``; docs/implicit-discretization.md).
+
+    ``state`` is the filter's output of the previous sample, NaN when it has none (first
+    sample, after a reset). A valid ``raw`` estimate starts the filter (the first one is
+    taken as it is) or advances it by :func:`low_pass` with the pole ``coefficient``; an
+    invalid one (missed sample, torque not reported) leaves the state as it is. Returns
+    ``(state, d_hat, valid)``: the new state, the estimate to predict with (the state, or 0
+    while there is none) and whether there is one.
+    """
+    if raw_valid:
+        state = raw if math.isnan(state) else low_pass(state, raw, coefficient)
+        return state, state, True
+    if math.isnan(state):
+        return state, 0.0, False
+    return state, state, True
+
+
+def estimate_velocity(
+    theta_dot: float, previous_estimate: float, previous_drift: float, previous_gain: float,
+    previous_disturbance: float, previous_valid: bool, applied_torque: float, period: float,
+    coefficient: float,
+) -> float:
+    """Model-based estimate of ``theta_dot`` [rad/s] (option ``implicit.velocity_filter_hz``;
+    docs/implicit-discretization.md): the previous estimate [rad/s] advanced by the model's
+    ``f, g`` of sample ``n - 1``, the torque applied over the period [N m] and the disturbance
+    estimate used at ``n - 1`` [rad/s^2] (valid: ``previous_valid``),
+    ``v_pred = v_{n-1} + Ts (f_{n-1} + g_{n-1} u_{n-1} + d_hat_{n-1})``, then drawn toward the
+    measurement by :func:`low_pass` with the pole ``coefficient``. The measured ``theta_dot``
+    itself when there is nothing to predict with (``d_hat_{n-1}`` not valid, ``applied_torque``
+    not finite).
+    """
+    if not (previous_valid and math.isfinite(applied_torque)):
+        return theta_dot
+    predicted = previous_estimate + period * (previous_drift + previous_gain * applied_torque
+                                              + previous_disturbance)
+    return low_pass(predicted, theta_dot, coefficient)

@@ -107,7 +107,9 @@ class TsmcNode(Node):
             f"boundary layer {self._config.boundary_width:g}, "
             f"{self._config.discretization.method} discretization"
             + (f" (disturbance prediction "
-               f"{'on' if self._config.discretization.disturbance_prediction else 'off'})"
+               f"{'on' if self._config.discretization.disturbance_prediction else 'off'}, "
+               f"filters: disturbance {self._config.discretization.disturbance_filter_hz:g} Hz, "
+               f"velocity {self._config.discretization.velocity_filter_hz:g} Hz)"
                if self._config.discretization.implicit else "")
         )
 

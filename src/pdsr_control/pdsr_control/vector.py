@@ -5,9 +5,10 @@
 ``smc_implicit_law``, ``drift``, ``input_gain``, ``equilibrium_reference``,
 ``PositionHold.shape``) with their globals rebound to numpy equivalents of the scalar helpers:
 ``math.*`` -> numpy ufuncs, ``sig``/``sig_rate``/``switch``/``saturate``/``implicit_step``/
-``delayed_disturbance`` -> elementwise versions with the same arithmetic. Each measurement field
-may be an array over runs; the controller's model and gains are shared by all runs. The scalar
-path (the node's) is untouched and pays nothing for this.
+``delayed_disturbance``/``filter_disturbance``/``estimate_velocity`` -> elementwise versions
+with the same arithmetic. Each measurement field may be an array over runs; the controller's
+model and gains are shared by all runs. The scalar path (the node's) is untouched and pays
+nothing for this.
 
 The implicit TSMC keeps this sample's ``theta_dot`` array for the next update: a caller must
 not modify a measurement's arrays in place afterwards (pass copies).
@@ -114,12 +115,35 @@ def delayed_disturbance(theta_dot, previous_theta_dot, previous_drift, previous_
     return np.where(reported, value, 0.0), reported
 
 
+def filter_disturbance(state, raw, raw_valid, coefficient):
+    """Elementwise :func:`pdsr_control.tsmc.filter_disturbance` (per run: NaN = no state;
+    the filter step itself is :func:`pdsr_control.tsmc.low_pass`, shared)."""
+    empty = np.isnan(state)
+    stepped = np.where(empty, raw, tsmc.low_pass(np.where(empty, 0.0, state), raw, coefficient))
+    state = np.where(raw_valid, stepped, state)
+    valid = ~np.isnan(state)
+    return state, np.where(valid, state, 0.0), valid
+
+
+def estimate_velocity(theta_dot, previous_estimate, previous_drift, previous_gain,
+                      previous_disturbance, previous_valid, applied_torque, period,
+                      coefficient):
+    """Elementwise :func:`pdsr_control.tsmc.estimate_velocity` (per run: the measured rate
+    where the previous estimate is not valid or the torque is not reported)."""
+    usable = np.isfinite(applied_torque) & previous_valid
+    predicted = previous_estimate + period * (
+        previous_drift + previous_gain * np.where(usable, applied_torque, 0.0)
+        + previous_disturbance)
+    return np.where(usable, tsmc.low_pass(predicted, theta_dot, coefficient), theta_dot)
+
+
 def _any_below(value, limit) -> bool:
     return bool(np.any(value < limit))
 
 
 _HELPERS = {"sig": sig, "sig_rate": sig_rate, "switch": switch, "saturate": saturate,
-            "implicit_step": implicit_step, "delayed_disturbance": delayed_disturbance}
+            "implicit_step": implicit_step, "delayed_disturbance": delayed_disturbance,
+            "filter_disturbance": filter_disturbance, "estimate_velocity": estimate_velocity}
 _MODEL = {
     "drift": _rebind(controller_model.drift, math=_NP_MATH),
     "input_gain": _rebind(controller_model.input_gain, math=_NP_MATH),

@@ -60,3 +60,24 @@ def test_the_explicit_tsmc_misses_the_same_targets():
     assert metrics["rms_error_after_1s"] > 1e-4  # the O(Ts) bias of the observer
     assert metrics["control_variation_rate_after_2s"] > 100.0  # bang-bang
     assert saturated_after(series, TRANSIENT_S) > 0.2 * len(series["t"])
+
+
+NOISE = {"sensor.seed": 1, "sensor.theta_noise_std": 2e-4, "sensor.theta_dot_noise_std": 5e-3}
+"""The noise of variable_slope_noisy / variable_slope_implicit_noisy (seeded: deterministic)."""
+
+
+def test_noisy_implicit_tsmc_meets_the_targets_and_beats_both_baselines():
+    tsmc, _ = metrics_of("variable_slope_implicit_noisy")
+    explicit, _ = metrics_of("variable_slope_noisy")
+    smc, _ = metrics_of("variable_slope_smc_implicit", **NOISE)
+    unfiltered, _ = metrics_of("variable_slope_implicit_noisy",
+                               **{"implicit.velocity_filter_hz": 0.0,
+                                  "implicit.disturbance_filter_hz": 0.0})
+    rms, rate = "rms_error_after_1s", "control_variation_rate_after_2s"
+    assert tsmc[rms] <= 1e-4 and tsmc[rate] <= 300.0
+    for baseline in (explicit, smc):  # both metrics better than each baseline
+        assert tsmc[rms] < baseline[rms] and tsmc[rate] < baseline[rate]
+    # what the filters buy: the raw estimates differentiate the velocity noise (the command
+    # varies more than the SMC's), the filtered ones do not, at no cost in accuracy
+    assert unfiltered[rate] > smc[rate] > 2.0 * tsmc[rate]
+    assert tsmc[rms] < 2.0 * unfiltered[rms]
