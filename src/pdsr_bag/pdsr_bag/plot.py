@@ -49,9 +49,11 @@ MIN_SAMPLES_PER_BIN = 20
 """Fewer bins for short runs: a band needs several samples per bin."""
 LIMIT_MARGIN = 0.15
 """Space around the torque limits (or the data) in the control figures, as a share of the span."""
-NEAR_DATA_SPANS = 2.0
-"""A torque limit is drawn inside the axis only within this many data spans of the command
-(the no-saturation scenario's 1e6 N m limits would flatten a 13.5 N m command)."""
+FAR_LIMITS_FACTOR = 10.0
+"""Torque limits beyond this many times the command's extent are left out of the control
+axes (:func:`limits_are_far`)."""
+MIN_TORQUE_SPAN = 1e-6
+"""Smallest y span of a control axis [N m] (a constant command still gets an axis)."""
 OBSERVERLESS_CONTROLLERS = ("smc",)
 """Controllers without a disturbance observer: no D_hat curves for them."""
 
@@ -254,18 +256,28 @@ def envelope(t: np.ndarray, y: np.ndarray, bins: int) -> tuple[np.ndarray, ...]:
 
 def control_range(runs: list[Run], pin_to_limits: bool) -> tuple[float, float]:
     """Shared y range of the control figures [N m]: the torque limits with a margin (when
-    ``pin_to_limits`` and the limits are near the command), else the command's own range."""
+    ``pin_to_limits`` and the limits are not far beyond the command, see
+    :func:`limits_are_far`), else the command's own range with a margin."""
     low = min(float(np.min(run.torque)) for run in runs)
     high = max(float(np.max(run.torque)) for run in runs)
-    span = max(high - low, 1e-6)
-    if pin_to_limits:
-        limits_low = min(run.limits[0] for run in runs)
-        limits_high = max(run.limits[1] for run in runs)
-        if (limits_low >= low - NEAR_DATA_SPANS * span
-                and limits_high <= high + NEAR_DATA_SPANS * span):
-            low, high = min(low, limits_low), max(high, limits_high)
-            span = high - low
+    if pin_to_limits and not any(limits_are_far(run) for run in runs):
+        low = min([low] + [run.limits[0] for run in runs])
+        high = max([high] + [run.limits[1] for run in runs])
+    span = max(high - low, MIN_TORQUE_SPAN)
     return low - LIMIT_MARGIN * span, high + LIMIT_MARGIN * span
+
+
+def limits_are_far(run: Run) -> bool:
+    """Whether the run's torque limits lie so far beyond its command that an axis spanning them
+    would flatten it: the larger limit magnitude exceeds ``FAR_LIMITS_FACTOR`` times the
+    command's extent (its largest magnitude or its span, whichever is larger). The
+    no-saturation scenario's 1e6 N m limits around a 13.5 N m command are far; the paper's
+    [-1, 1.5] N m around a smooth SMC command of 0.2-1.3 N m (or a constant 0.7 N m) are not.
+    A command that is 0 throughout has nothing to flatten: its limits are never far."""
+    extent = max(float(np.max(np.abs(run.torque))),
+                 float(np.max(run.torque) - np.min(run.torque)))
+    reach = max(abs(run.limits[0]), abs(run.limits[1]))
+    return extent > 0.0 and reach > FAR_LIMITS_FACTOR * extent
 
 
 def _columns(runs: list[Run], title: str, ylabel: str, height: float = 3.2):
@@ -284,19 +296,33 @@ def _columns(runs: list[Run], title: str, ylabel: str, height: float = 3.2):
 
 
 def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_width: float) -> list:
+    """Draw every figure of :data:`FIGURES` for ``runs`` (one column each) into ``out``; returns
+    the paths written."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    builders = {
+        "output": output_figure,
+        "tracking_error": tracking_error_figure,
+        "control_input": control_input_figure,
+        "disturbance": disturbance_figure,
+        "position": position_figure,
+        "control_zoom": lambda r: control_zoom_figure(r, zoom_start, zoom_width),
+    }
     written = []
-
-    def save(fig, name: str) -> None:
+    for name in FIGURES:
+        fig = builders[name](runs)
         path = out / f"{name}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
+    return written
 
+
+def output_figure(runs: list[Run]):
+    """theta (and, with plant_truth, the reported theta) against the desired output."""
     fig, axes = _columns(runs, "Output theta and desired output theta_e", "angle [rad]")
     for ax, run in zip(axes, runs, strict=True):
         if run.theta_measured is not None:
@@ -307,8 +333,11 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
         if np.max(np.abs(run.equilibrium - run.reference)) > 1e-9:
             ax.plot(run.t, run.equilibrium, ":", label="theta_e(alpha)", lw=1.0)
         ax.legend(loc="best", fontsize=8)
-    save(fig, "output")
+    return fig
 
+
+def tracking_error_figure(runs: list[Run]):
+    """e = theta - desired output, with |e| on a log scale in an inset."""
     fig, axes = _columns(runs, "Tracking error e = theta - desired output", "e [rad]")
     for ax, run in zip(axes, runs, strict=True):
         ax.plot(run.t, run.error, lw=1.0, color="tab:red")
@@ -317,8 +346,12 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
         inset.semilogy(run.t, np.maximum(np.abs(run.error), 1e-12), lw=0.6, color="tab:red")
         inset.set_title("|e| (log)", fontsize=7)
         inset.tick_params(labelsize=6)
-    save(fig, "tracking_error")
+    return fig
 
+
+def control_input_figure(runs: list[Run]):
+    """The full horizon's command as a min/max band with the bin mean (a chattering command
+    drawn sample by sample is a solid block), the law output's band and the torque limits."""
     fig, axes = _columns(runs, "Control input u with the torque limits\nmin/max band and mean "
                          "per time bin (the samples: control_zoom.png)", "torque [N m]")
     y_low, y_high = control_range(runs, pin_to_limits=True)
@@ -331,17 +364,33 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
         ax.fill_between(t_mid, u_low, u_high, color="tab:blue", alpha=0.35, lw=0,
                         label="u (command), min-max")
         ax.plot(t_mid, u_mean, lw=1.0, color="tab:blue", label="u, bin mean")
-        low, high = run.limits
-        shown = [value for value in (low, high) if y_low <= value <= y_high]
-        for value in shown:
-            ax.axhline(value, color="k", ls="--", lw=0.9)
-        where = "" if len(shown) == 2 else ", outside the axis"
-        ax.text(0.01, 0.02, f"limits [{low:g}, {high:g}] N m ({run.limits_source}{where})",
-                transform=ax.transAxes, fontsize=7)
+        _limit_lines(ax, run, y_low, y_high, 0.9)
         ax.legend(loc="upper right", fontsize=7)
     axes[0].set_ylim(y_low, y_high)  # shared y; the law output beyond it is clipped
-    save(fig, "control_input")
+    return fig
 
+
+def _limit_lines(ax, run: Run, y_low: float, y_high: float, lw: float) -> None:
+    """The run's torque limits as dashed lines where they fall inside the axis, and a note."""
+    low, high = run.limits
+    shown = [value for value in (low, high) if y_low <= value <= y_high]
+    for value in shown:
+        ax.axhline(value, color="k", ls="--", lw=lw, label="_limit")
+    where = "" if len(shown) == 2 else ", outside the axis"
+    ax.text(0.01, 0.02, f"limits [{low:g}, {high:g}] N m ({run.limits_source}{where})",
+            transform=ax.transAxes, fontsize=7)
+
+
+def has_observer(run: Run) -> bool:
+    """Whether the run's controller estimates the disturbance (the SMC has no observer: its
+    D_hat field is 0 and is not drawn)."""
+    return run.controller.lower() not in OBSERVERLESS_CONTROLLERS
+
+
+def disturbance_figure(runs: list[Run]):
+    """The observer's D_hat (only for controllers that have one) against the compound
+    disturbance reconstructed from the measured acceleration, with 20 ms means; the y range
+    is the steady part's, shared."""
     fig, axes = _columns(
         runs,
         "Compound disturbance: observer D_hat vs D reconstructed from measured acceleration\n"
@@ -352,7 +401,7 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
     shown = []
     for ax, run in zip(axes, runs, strict=True):
         t_true, d_true = run.disturbance_reconstructed()
-        observer = run.controller.lower() not in OBSERVERLESS_CONTROLLERS
+        observer = has_observer(run)
         if observer:
             ax.plot(run.t, run.disturbance_estimate, lw=0.5, alpha=0.45,
                     label="D_hat (observer)", color="tab:purple")
@@ -386,31 +435,36 @@ def make_figures(runs: list[Run], out: Path, zoom_start: float | None, zoom_widt
         low, high = np.percentile(values, [0.5, 99.5])
         pad = 0.2 * max(high - low, 0.05)
         axes[0].set_ylim(low - pad, high + pad)
-    save(fig, "disturbance")
+    return fig
 
+
+def position_figure(runs: list[Run]):
+    """x - x0 along the plane."""
     fig, axes = _columns(runs, "Position along the plane x - x0", "x - x0 [m]")
     for ax, run in zip(axes, runs, strict=True):
         ax.plot(run.t, run.x - run.x[0], lw=1.2, color="tab:brown")
         ax.axhline(0.0, color="k", lw=0.6)
-    save(fig, "position")
+    return fig
 
+
+def control_zoom_figure(runs: list[Run], zoom_start: float | None, zoom_width: float):
+    """``zoom_width`` seconds of the command sample by sample (from ``zoom_start``, default the
+    middle of each run), the y axis pinned to the torque limits (shared): a smooth and a
+    bang-bang command look different."""
     fig, axes = _columns(runs, f"Control input, {zoom_width:g} s zoom (axis: the torque limits)",
                          "torque [N m]")
     y_low, y_high = control_range(runs, pin_to_limits=True)
-    axes[0].set_ylim(y_low, y_high)  # pinned: a smooth and a bang-bang command look different
+    axes[0].set_ylim(y_low, y_high)
     for ax, run in zip(axes, runs, strict=True):
-        for value in run.limits:
-            if y_low <= value <= y_high:
-                ax.axhline(value, color="k", ls="--", lw=0.8)
         start = _zoom_start(run, zoom_start, zoom_width)
         window = (run.t >= start) & (run.t <= start + zoom_width)
         ax.step(run.t[window], run.torque[window], where="post", lw=1.0, label="u (command)")
         ax.plot(run.t[window], run.torque_unsaturated[window], ".", ms=3, color="tab:gray",
                 label="law output")
+        _limit_lines(ax, run, y_low, y_high, 0.8)
         ax.set_xlim(start, start + zoom_width)
         ax.legend(loc="best", fontsize=7)
-    save(fig, "control_zoom")
-    return written
+    return fig
 
 
 def _zoom_start(run: Run, requested: float | None, width: float) -> float:

@@ -182,3 +182,126 @@ def test_control_range_pins_to_near_limits_only():
     low, high = control_range([far], pin_to_limits=True)
     span = 13.5 + 2.83  # the data's own range: the 1e6 limits would flatten it
     assert (low, high) == pytest.approx((-2.83 - LIMIT_MARGIN * span, 13.5 + LIMIT_MARGIN * span))
+
+
+# -- the figures' data choices (which curves, which axis range), not their pixels ---------------
+def synthetic_run(label: str, controller: str, torque: np.ndarray, limits=(-1.0, 1.5),
+                  ts: float = TS):
+    """A Run with ``torque`` as command and law output, the rest simple known signals."""
+    from pdsr_bag.plot import Run
+
+    n = torque.size
+    t = np.arange(n) * ts
+    zeros = np.zeros(n)
+    return Run(label=label, seq=np.arange(n), t=t, theta=0.2 + 0.01 * np.sin(t),
+               theta_dot=0.01 * np.cos(t), x=0.1 * t, applied_torque=torque.copy(),
+               reference=np.full(n, 0.2), equilibrium=np.full(n, 0.2), torque=torque.copy(),
+               torque_unsaturated=torque.copy(),
+               disturbance_estimate=zeros if controller == "smc" else np.full(n, 0.3),
+               drift=zeros, input_gain=np.ones(n), virtual_control=zeros,
+               controller=controller, limits=limits, limits_source="bag parameters",
+               truncated=False)
+
+
+def labels_of(ax) -> list[str]:
+    return [line.get_label() for line in ax.get_lines()]
+
+
+def bang_bang(n: int) -> np.ndarray:
+    return np.where(np.arange(n) % 2 == 0, -1.0, 1.5)  # the TSMC between its limits
+
+
+def test_disturbance_figure_draws_no_observer_for_the_smc():
+    import matplotlib.pyplot as plt
+    from pdsr_bag.plot import disturbance_figure
+
+    smooth = 0.7 + 0.3 * np.sin(np.arange(N) * TS)
+    tsmc = synthetic_run("variable_slope", "tsmc", bang_bang(N))
+    smc = synthetic_run("variable_slope_smc", "smc", smooth)
+    smc.disturbance_estimate = np.full(N, -5.0)  # a field without meaning for the SMC
+    fig = disturbance_figure([tsmc, smc])
+    left, right = fig.axes[0], fig.axes[1]
+    assert "D_hat (observer)" in labels_of(left) and "D_hat, 20 ms mean" in labels_of(left)
+    assert not any(label.startswith("D_hat") for label in labels_of(right))
+    assert "D reconstructed" in labels_of(right)  # the disturbance itself is still shown
+    assert any("no disturbance observer" in text.get_text() for text in right.texts)
+    # The shared y range comes from the steady (t >= 0.5 s) values drawn: the TSMC's D_hat = 0.3
+    # and the reconstructions D = d(theta_dot)/dt = -0.01 sin t (drift and v_r are 0), whose
+    # minimum is -0.01 at t = pi/2; not the SMC's -5. Range [-0.01, 0.3] (0.5 and 99.5
+    # percentiles), padded by 20 % of its span 0.31: 0.062 each side.
+    assert left.get_ylim() == pytest.approx((-0.01 - 0.062, 0.3 + 0.062), abs=1e-3)
+    plt.close(fig)
+
+
+def test_no_saturation_axis_is_clipped_to_the_data():
+    """Limits at +-1e6 N m and a command of -2.83..13.5 N m: both control figures span the
+    command (with LIMIT_MARGIN of its span each side) and draw no limit line."""
+    import matplotlib.pyplot as plt
+    from pdsr_bag.plot import LIMIT_MARGIN, control_input_figure, control_zoom_figure
+
+    torque = np.linspace(-2.83, 13.5, N)
+    run = synthetic_run("variable_slope_no_saturation", "tsmc", torque, limits=(-1e6, 1e6))
+    span = 13.5 + 2.83
+    expected = (-2.83 - LIMIT_MARGIN * span, 13.5 + LIMIT_MARGIN * span)
+    for fig in (control_input_figure([run]), control_zoom_figure([run], None, 0.2)):
+        ax = fig.axes[0]
+        assert ax.get_ylim() == pytest.approx(expected)
+        assert "_limit" not in labels_of(ax)
+        assert any("outside the axis" in text.get_text() for text in ax.texts)
+        plt.close(fig)
+
+
+@pytest.mark.parametrize("torque", [
+    0.7 + 0.01 * np.sin(np.arange(N) * TS),  # a smooth SMC command, span 0.01 N m
+    np.full(N, 0.7),  # constant
+])
+def test_zoom_of_a_smooth_run_is_pinned_to_the_limits(torque):
+    """A per-run zoom of a smooth command is drawn on the [-1, 1.5] N m limits (+ the margin:
+    0.15 * 2.5 = 0.375 N m), as the TSMC's is, so the two do not look alike."""
+    import matplotlib.pyplot as plt
+    from pdsr_bag.plot import control_zoom_figure
+
+    for run in (synthetic_run("variable_slope_smc", "smc", torque),
+                synthetic_run("variable_slope", "tsmc", bang_bang(N))):
+        fig = control_zoom_figure([run], None, 0.2)
+        ax = fig.axes[0]
+        assert ax.get_ylim() == pytest.approx((-1.375, 1.875))
+        assert labels_of(ax).count("_limit") == 2  # both limit lines inside
+        assert ax.get_xlim() == pytest.approx((1.4995, 1.6995))  # middle of 0..2.999 s, 0.2 s
+        plt.close(fig)
+
+
+def test_full_horizon_control_is_a_band_and_bin_mean():
+    """3000 bang-bang samples: no line through every sample, a min/max band per time bin
+    (3000 // MIN_SAMPLES_PER_BIN = 150 bins) whose edges are the limits, its mean 0.25 N m."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+    from pdsr_bag.plot import MIN_SAMPLES_PER_BIN, control_input_figure
+
+    run = synthetic_run("variable_slope", "tsmc", bang_bang(N))
+    fig = control_input_figure([run])
+    ax = fig.axes[0]
+    assert max(len(line.get_xdata()) for line in ax.get_lines()) <= N // MIN_SAMPLES_PER_BIN
+    mean = next(line for line in ax.get_lines() if line.get_label() == "u, bin mean")
+    np.testing.assert_allclose(mean.get_ydata(), 0.25, atol=1e-12)  # (-1 + 1.5) / 2
+    bands = [c for c in ax.collections if isinstance(c, PolyCollection)]
+    command = next(c for c in bands if c.get_label() == "u (command), min-max")
+    y = command.get_paths()[0].vertices[:, 1]
+    assert y.min() == pytest.approx(-1.0) and y.max() == pytest.approx(1.5)
+    plt.close(fig)
+
+
+def test_column_titles_name_scenario_and_controller():
+    import matplotlib.pyplot as plt
+
+    from pdsr_bag import plot
+
+    runs = [synthetic_run("variable_slope", "tsmc", bang_bang(N)),
+            synthetic_run("constant_slope", "smc", np.full(N, 0.7))]
+
+    for name, builder in (("output", plot.output_figure), ("position", plot.position_figure),
+                          ("control_input", plot.control_input_figure)):
+        fig = builder(runs)
+        titles = [ax.get_title() for ax in fig.axes[:2]]
+        assert titles == ["variable_slope: TSMC", "constant_slope: SMC"], name
+        plt.close(fig)
