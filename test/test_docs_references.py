@@ -51,3 +51,28 @@ def test_the_readme_departures_are_the_errata_of_the_notes_in_order():
     errata = notes.split('<a id="errata"></a>', 1)[1].split('<a id="limits"></a>')[0]
     notes_anchors = re.findall(r'<a id="([a-z0-9-]+)"></a>\n### \d\.', errata)
     assert readme_anchors == notes_anchors and len(notes_anchors) == 7
+
+
+def test_architecture_core_interfaces_name_what_their_modules_define():
+    """Every class or function the "Core interfaces" block of docs/architecture.md calls exists
+    in the module its ``# module`` comment names (the block once put make_controller in
+    controller_base); names assigned in the block (``sim = ...``) are variables."""
+    import importlib
+
+    text = (REPO_ROOT / "docs" / "architecture.md").read_text()
+    block = text.split("## Core interfaces", 1)[1].split("```python\n", 1)[1].split("```")[0]
+    module, checked, missing = None, 0, []
+    assigned = set(re.findall(r"^(\w+) = ", block, flags=re.MULTILINE))
+    for line in block.splitlines():
+        header = re.match(r"# (pdsr_\w+\.\w+)", line)
+        if header:
+            module = importlib.import_module(header.group(1))
+            continue
+        code = line.split("#", 1)[0]
+        for name in re.findall(r"(?<![.\w])([A-Za-z_]\w*)\(", code):
+            if name in assigned:
+                continue
+            checked += 1
+            if module is None or not hasattr(module, name):
+                missing.append((module.__name__ if module else None, name))
+    assert checked >= 6 and not missing, missing
