@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 import subprocess
+from pathlib import Path
 
 from repo_paths import REPO_ROOT
 
@@ -76,3 +77,28 @@ def test_architecture_core_interfaces_name_what_their_modules_define():
             if module is None or not hasattr(module, name):
                 missing.append((module.__name__ if module else None, name))
     assert checked >= 6 and not missing, missing
+
+
+def test_every_image_link_of_the_docs_names_a_committed_figure():
+    """README.md and docs/*.md show figures by relative links; each must be a tracked PNG, and
+    every figure set of docs/figures/<scenario>/ is shown complete in paper-reproduction.md."""
+    tracked = set(subprocess.run(["git", "ls-files", "docs/figures"], cwd=REPO_ROOT,
+                                 capture_output=True, text=True, check=True).stdout.split())
+    image = re.compile(r"!\[[^\]]*\]\(([^)\s]+)\)")
+    broken, shown = [], set()
+    for document in [REPO_ROOT / "README.md", *sorted((REPO_ROOT / "docs").glob("*.md"))]:
+        for link in image.findall(document.read_text()):
+            target = (document.parent / link).resolve().relative_to(REPO_ROOT).as_posix()
+            shown.add(target)
+            if target not in tracked:
+                broken.append((document.name, link))
+    assert not broken, broken
+    figures = ("output", "tracking_error", "control_input", "control_zoom", "disturbance",
+               "position")
+    sets = {Path(name).parent.name for name in tracked if Path(name).parent.name != "figures"}
+    sets.discard("ablation")  # scripts/ablation.py's own figures, not a scenario run
+    assert "variable_slope" in sets
+    for scenario in sorted(sets):
+        for figure in figures:
+            path = f"docs/figures/{scenario}/{figure}.png"
+            assert path in tracked and path in shown, path
