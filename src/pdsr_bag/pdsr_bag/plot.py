@@ -406,8 +406,9 @@ def disturbance_figure(runs: list[Run]):
             ax.plot(run.t, run.disturbance_estimate, lw=0.5, alpha=0.45,
                     label="D_hat (observer)", color="tab:purple")
         else:
-            ax.text(0.01, 0.02, f"{run.controller.upper()}: no disturbance observer",
-                    transform=ax.transAxes, fontsize=7)
+            ax.text(0.01, 0.97, f"{run.controller.upper()}: no disturbance observer",
+                    transform=ax.transAxes, fontsize=7, va="top",
+                    bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
         ax.plot(t_true, d_true, lw=0.8, alpha=0.8, label="D reconstructed", color="tab:green")
         window = max(1, round(0.02 / max(float(np.median(np.diff(run.t))), 1e-9)))
         if window > 1 and run.disturbance_estimate.size > window:  # chattering: show the mean
@@ -428,7 +429,7 @@ def disturbance_figure(runs: list[Run]):
         shown.append(d_true[steady[: d_true.size]])
         if observer:
             shown.append(run.disturbance_estimate[steady])
-        ax.legend(loc="best", fontsize=7)
+        ax.legend(loc="best" if observer else "lower right", fontsize=7)
     values = np.concatenate(shown)
     values = values[np.isfinite(values)]
     if values.size:  # robust shared range: spikes of the finite difference do not squash it
