@@ -3,14 +3,19 @@
 
     scripts/ablation.py [--duration S] [--rates 1000 500 250 100] [--jobs N] [--no-noise]
                         [--out DIR]                         (default: 80 s, runs/ablation)
+    scripts/ablation.py --filter-study [--duration S] [--jobs N] [--out DIR]
 
 Runs ``pdsr_offline``'s closed loop (full model, paper disturbance, saturation [-1, 1.5] N m,
 variable slope) for every combination of controller (TSMC: explicit, implicit with
-``y = s_n``, implicit with the prediction; SMC: explicit, implicit), control rate (the plant
+``y = s_n``, implicit with the prediction, the same with the measurement filters
+``implicit.velocity_filter_hz: 20``, ``implicit.disturbance_filter_hz: 5``; SMC: explicit,
+implicit, implicit with ``implicit.velocity_filter_hz: 20``), control rate (the plant
 keeps its 1e-4 s RK4 step) and sensor (perfect; theta noise 2e-4 rad and theta_dot noise
 5e-3 rad/s, seed 1). Writes ``DIR/ablation.json`` (every run's metrics), ``DIR/ablation.md``
 (the table of docs/paper-reproduction.md) and ``DIR/figures/*.png`` (error, control input,
-0.2 s zoom of the control input). Needs ``source scripts/env.sh``.
+0.2 s zoom of the control input). ``--filter-study`` runs instead the noisy 1 kHz cases of
+:data:`FILTER_STUDY` (the filters' cutoffs) -> ``DIR/filters.json``, ``DIR/filters.md``.
+Needs ``source scripts/env.sh``.
 """
 
 from __future__ import annotations
@@ -43,9 +48,24 @@ VARIANTS = {
                                                   "implicit.disturbance_prediction": False}),
     "TSMC implicit + prediction": ("variable_slope", {"discretization": "implicit",
                                                       "implicit.disturbance_prediction": True}),
+    "TSMC implicit + prediction + filters": (
+        "variable_slope", {"discretization": "implicit", "implicit.disturbance_prediction": True,
+                           "implicit.velocity_filter_hz": 20.0,
+                           "implicit.disturbance_filter_hz": 5.0}),
     "SMC explicit": ("variable_slope_smc", {"discretization": "explicit"}),
     "SMC implicit": ("variable_slope_smc", {"discretization": "implicit"}),
+    "SMC implicit + velocity filter": ("variable_slope_smc", {"discretization": "implicit",
+                                                              "implicit.velocity_filter_hz": 20.0}),
 }
+FILTER_STUDY = [
+    # (law, velocity_filter_hz, disturbance_filter_hz): the noisy 1 kHz runs of --filter-study
+    *(("TSMC", fv, fv / 4.0) for fv in (0.0, 5.0, 10.0, 20.0, 50.0, 100.0, 200.0)),
+    *(("TSMC", 20.0, fd) for fd in (0.0, 1.0, 2.0, 10.0, 20.0)),
+    *(("SMC", fv, 0.0) for fv in (5.0, 10.0, 50.0, 100.0)),
+]
+"""The velocity cutoff with the disturbance cutoff at a quarter of it (the critically damped
+estimator), then the disturbance cutoff at 20 Hz, then the SMC with the same velocity filter
+(its 0 and 20 Hz rows are the ablation's)."""
 METRICS = ("rms_error_after_1s", "max_abs_error_after_2s", "control_variation_rate_after_2s",
            "saturated_fraction", "settling_time_1e-3")
 
@@ -66,21 +86,69 @@ def case_parameters(variant: str, rate_hz: float, noisy: bool, duration: float) 
     return parameters
 
 
-def run_case(case: tuple[str, float, bool, float]) -> dict:
-    """Metrics (and a thinned trace for the figures) of one run."""
-    from pdsr_control.metrics import compute_metrics
+def filter_case_parameters(law: str, velocity_hz: float, disturbance_hz: float,
+                           duration: float) -> dict:
+    """The parameters of one --filter-study run (1 kHz, noisy)."""
+    overrides = {"implicit.velocity_filter_hz": velocity_hz}
+    if law == "TSMC":
+        overrides["implicit.disturbance_filter_hz"] = disturbance_hz
+    variant = "SMC implicit" if law == "SMC" else "TSMC implicit + prediction"
+    parameters = case_parameters(variant, 1000.0, True, duration)
+    parameters.update(overrides)
+    return parameters
+
+
+def run_filter_case(case: tuple[str, float, float, float]) -> dict:
+    """Metrics of one --filter-study run."""
+    law, velocity_hz, disturbance_hz, duration = case
+    series = _run(filter_case_parameters(law, velocity_hz, disturbance_hz, duration))
+    return {"law": law, "velocity_filter_hz": velocity_hz,
+            "disturbance_filter_hz": disturbance_hz if law == "TSMC" else None,
+            "metrics": _metrics(series)}
+
+
+def _run(parameters: dict) -> dict:
     from pdsr_sim.offline import run
 
-    variant, rate_hz, noisy, duration = case
-    series = run(case_parameters(variant, rate_hz, noisy, duration))
+    return run(parameters)
+
+
+def _metrics(series: dict) -> dict:
+    from pdsr_control.metrics import compute_metrics
+
     t = np.asarray(series["t"])
     error = np.asarray(series["error"])
-    torque = np.asarray(series["torque"])
-    metrics = compute_metrics(t, error, torque, np.asarray(series["torque_unsaturated"]),
+    metrics = compute_metrics(t, error, np.asarray(series["torque"]),
+                              np.asarray(series["torque_unsaturated"]),
                               np.asarray(series["x"]), None, -1.0, 1.5)
     late = np.abs(error[t >= 2.0])
     metrics["diverged"] = bool(late.size and (not np.all(np.isfinite(late))
                                               or late.max() > DIVERGED_RAD))
+    return metrics
+
+
+def filter_markdown(results: list[dict]) -> str:
+    lines = ["| law | velocity filter [Hz] | disturbance filter [Hz] | rms e after 1 s [rad] | "
+             "max abs e after 2 s [rad] | TV/s after 2 s [N m/s] | saturated |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in results:
+        m = r["metrics"]
+        fd = "-" if r["disturbance_filter_hz"] is None else f"{r['disturbance_filter_hz']:g}"
+        lines.append(f"| {r['law']} implicit | {r['velocity_filter_hz']:g} | {fd} | "
+                     + " | ".join(fmt(m[key], key) for key in (
+                         "rms_error_after_1s", "max_abs_error_after_2s",
+                         "control_variation_rate_after_2s", "saturated_fraction")) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def run_case(case: tuple[str, float, bool, float]) -> dict:
+    """Metrics (and a thinned trace for the figures) of one run."""
+    variant, rate_hz, noisy, duration = case
+    series = _run(case_parameters(variant, rate_hz, noisy, duration))
+    t = np.asarray(series["t"])
+    error = np.asarray(series["error"])
+    torque = np.asarray(series["torque"])
+    metrics = _metrics(series)
     stride = max(1, round(rate_hz / 100.0))  # 100 points per second for the full-run plots
     zoom_start = min(ZOOM_START_S, duration / 2)
     zoom = (t >= zoom_start) & (t <= zoom_start + ZOOM_SPAN_S)
@@ -164,6 +232,25 @@ def figures(results: list[dict], out: Path) -> list[Path]:
     return written
 
 
+def filter_study(duration: float, jobs: int, out: Path) -> int:
+    cases = [(law, fv, fd, duration) for law, fv, fd in FILTER_STUDY]
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        results = []
+        for r in pool.map(run_filter_case, cases):
+            m = r["metrics"]
+            print(f"{r['law']} velocity {r['velocity_filter_hz']:g} Hz disturbance "
+                  f"{r['disturbance_filter_hz']} Hz: rms {m['rms_error_after_1s']:.3g} "
+                  f"TV/s {m['control_variation_rate_after_2s']:.3g}", flush=True)
+            results.append(r)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "filters.json").write_text(json.dumps(
+        {"duration_s": duration, "noise": NOISE, "runs": results}, indent=2,
+        allow_nan=False) + "\n")
+    (out / "filters.md").write_text(filter_markdown(results))
+    print(f"table: {out / 'filters.md'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="ablation.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=80.0, help="horizon [s] (80)")
@@ -172,6 +259,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1, help="processes (1)")
     parser.add_argument("--no-noise", action="store_true", help="only the perfect sensor")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "ablation")
+    parser.add_argument("--filter-study", action="store_true",
+                        help="instead: the noisy 1 kHz runs of FILTER_STUDY (cutoffs of "
+                             "implicit.velocity_filter_hz / disturbance_filter_hz) -> "
+                             "DIR/filters.json, DIR/filters.md")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration > 2.0):
         parser.error("--duration must be > 2 s (the metrics start at 2 s)")
@@ -179,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
         steps = 1.0 / (rate * PLANT_STEP_S)
         if not (rate > 0 and abs(steps - round(steps)) < 1e-9):
             parser.error(f"--rates: {rate:g} Hz is not a whole number of {PLANT_STEP_S:g} s steps")
+    if args.filter_study:
+        return filter_study(args.duration, args.jobs, args.out)
     noise = [False] if args.no_noise else [False, True]
     if True in noise:
         try:

@@ -117,8 +117,9 @@ class Discretization:
             drift and the one-step-delayed disturbance estimate (true), or use ``y = s_n``.
         disturbance_filter_hz: implicit TSMC with prediction only: cutoff of the first-order
             low-pass on the delayed disturbance estimate [Hz]; 0 = off (the raw estimate).
-        velocity_filter_hz: implicit TSMC with prediction only: cutoff of the model-based
-            velocity estimate the law uses instead of the measured ``theta_dot`` [Hz]; 0 = off.
+        velocity_filter_hz: implicit laws only: cutoff of the filtered ``theta_dot`` the law
+            uses instead of the measured one [Hz] (TSMC: model-based estimate; SMC: plain
+            low-pass); 0 = off.
     """
 
     PARAMETER_PREFIX: ClassVar[str] = "implicit."
@@ -134,18 +135,22 @@ class Discretization:
         "delayed disturbance estimate (0: off, the raw estimate); below control_rate_hz / 2",
         "Hz", min_value=0.0)
     velocity_filter_hz: float = parameter(
-        0.0, "implicit TSMC with prediction: the law uses a model-based estimate of theta_dot "
-        "(prediction with f, g, the applied torque and d_hat, low-pass toward the "
-        "measurement with this cutoff; 0: off, the measured theta_dot); below "
-        "control_rate_hz / 2", "Hz", min_value=0.0)
+        0.0, "implicit laws: the law uses a filtered theta_dot, low-pass toward the "
+        "measurement with this cutoff (TSMC with prediction: a model-based estimate that "
+        "predicts with f, g, the applied torque and d_hat; SMC: a plain first-order "
+        "low-pass; 0: off, the measured theta_dot); below control_rate_hz / 2", "Hz",
+        min_value=0.0)
 
     def __post_init__(self) -> None:
         check_fields(self)
         for name in ("disturbance_filter_hz", "velocity_filter_hz"):
-            if getattr(self, name) > 0.0 and not (self.implicit and self.disturbance_prediction):
-                raise ValueError(
-                    f"parameter 'implicit.{name}' > 0 needs discretization 'implicit' with "
-                    "implicit.disturbance_prediction true (it acts on the prediction)")
+            if getattr(self, name) > 0.0 and not self.implicit:
+                raise ValueError(f"parameter 'implicit.{name}' > 0 needs discretization "
+                                 "'implicit' (the explicit law is the paper's, unfiltered)")
+        if self.disturbance_filter_hz > 0.0 and not self.disturbance_prediction:
+            raise ValueError("parameter 'implicit.disturbance_filter_hz' > 0 needs "
+                             "implicit.disturbance_prediction true (it filters the estimate "
+                             "of the prediction)")
 
     @property
     def implicit(self) -> bool:

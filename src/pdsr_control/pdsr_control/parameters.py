@@ -83,9 +83,14 @@ class ControllerConfig:
         nyquist = 0.5 * self.control_rate_hz
         for name in ("disturbance_filter_hz", "velocity_filter_hz"):
             cutoff = getattr(self.discretization, name)
-            if cutoff > 0.0 and self.controller != "tsmc":
+            if cutoff > 0.0 and self.controller != "tsmc" and name == "disturbance_filter_hz":
                 raise ValueError(f"parameter 'implicit.{name}' > 0 applies to the TSMC only "
                                  f"(the {self.controller} estimates no disturbance)")
+            if (cutoff > 0.0 and self.controller == "tsmc"
+                    and not self.discretization.disturbance_prediction):
+                raise ValueError(f"parameter 'implicit.{name}' > 0 needs "
+                                 "implicit.disturbance_prediction true for the TSMC (the "
+                                 "filters act on its prediction)")
             if not cutoff < nyquist:
                 raise ValueError(
                     f"parameter 'implicit.{name}' ({cutoff} Hz) must be below half the "

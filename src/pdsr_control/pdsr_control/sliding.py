@@ -9,9 +9,13 @@
 - :func:`saturate`: clamp to ``[low, high]``.
 - :func:`implicit_step`: one backward-Euler step of ``x_dot = -a x - b sig(x)^p - c Sgn(x)``
   (the implicit discretization of a sliding-mode term, docs/implicit-discretization.md).
+- :func:`low_pass`, :func:`low_pass_coefficient`: the first-order discrete low-pass of the
+  implicit laws' measurement filters (``implicit.*_filter_hz``).
 """
 
 from __future__ import annotations
+
+import math
 
 
 def sig(x: float, exponent: float) -> float:
@@ -181,3 +185,21 @@ def implicit_step(
     r = implicit_root(magnitude - band, 1.0 + period * linear, period * fractional, exponent)
     x = r if y > 0.0 else -r
     return x, (x - y) / period
+
+
+def low_pass_coefficient(cutoff_hz: float, period: float) -> float:
+    """Pole ``a = exp(-2 pi f Ts)`` of the sampled first-order lag with cutoff ``f`` [Hz] at
+    the period ``Ts`` [s]: in ``(0, 1)`` for every ``f, Ts > 0`` (stable at any rate)."""
+    return math.exp(-2.0 * math.pi * cutoff_hz * period)
+
+
+def low_pass(previous, value, coefficient):
+    """One step of the first-order low-pass ``y_n = a y_{n-1} + (1 - a) x_n``, computed as
+    ``x_n + a (y_{n-1} - x_n)`` (a constant input is kept exactly: DC gain 1).
+
+    ``previous`` is ``y_{n-1}``, ``value`` is ``x_n`` (any unit; floats or numpy arrays),
+    ``coefficient`` is the pole ``a`` (:func:`low_pass_coefficient`). From ``y_0 = 0`` with
+    ``x = 1`` the output is ``1 - a^n``.
+    """
+    return value + coefficient * (previous - value)
+

@@ -18,6 +18,10 @@ the position-hold outer loop.
 ``s``, ``x = s_n - Ts K Sgn(x)`` (:func:`pdsr_control.sliding.implicit_step`), i.e.
 ``-K Sgn(s)`` becomes ``-K sat(s_n / (Ts K))`` with ``Ts`` from
 :mod:`pdsr_control.sample_period`; no disturbance estimate, by design (it stays the baseline).
+With ``implicit.velocity_filter_hz = f_v > 0`` the law uses ``theta_dot`` through the
+first-order low-pass ``v_n = theta_dot_n + a (v_{n-1} - theta_dot_n)``, ``a = exp(-2 pi f_v
+Ts)`` (the measurement filtering of the TSMC's option, without its model-based prediction:
+the SMC has no disturbance estimate to predict with; restarted after a missed sample).
 """
 
 from __future__ import annotations
@@ -36,7 +40,14 @@ from pdsr_control.controller_model import (
     drift,
     input_gain,
 )
-from pdsr_control.sliding import implicit_step, robust_inverse, saturate, switch
+from pdsr_control.sliding import (
+    implicit_step,
+    low_pass,
+    low_pass_coefficient,
+    robust_inverse,
+    saturate,
+    switch,
+)
 
 
 @dataclass(frozen=True)
@@ -72,8 +83,10 @@ class SmcController(SlidingModeController):
     name = "smc"
 
     def reset(self) -> None:
-        """Forget the position-hold state; the next output reports ``observer_reset``."""
+        """Forget the position-hold state and the velocity filter; the next output reports
+        ``observer_reset``."""
         self._fresh = True
+        self._velocity = None  # implicit.velocity_filter_hz: the filtered theta_dot of n-1
         super().reset()
 
     def update(self, measurement: Measurement) -> ControlOutput:
@@ -84,11 +97,19 @@ class SmcController(SlidingModeController):
         theta_e, reference, reference_dot, reference_ddot = self._reference(measurement)
         fresh = self._fresh
         self._fresh = False
+        implicit = self.discretization.implicit
+        if implicit:
+            period = self._sample_period.update(measurement.t)
+            cutoff = self.discretization.velocity_filter_hz
+            if cutoff > 0.0:
+                if self._velocity is not None and self._sample_period.consecutive:
+                    theta_dot = low_pass(self._velocity, theta_dot,
+                                         low_pass_coefficient(cutoff, period))
+                self._velocity = theta_dot
 
         f = drift(model, theta, theta_dot, measurement.alpha)
         g = input_gain(model, theta)
-        if self.discretization.implicit:
-            period = self._sample_period.update(measurement.t)
+        if implicit:
             torque, torque_unsaturated, error, error_dot, surface, virtual_control = (
                 smc_implicit_law(theta, theta_dot, reference, reference_dot, reference_ddot, f,
                                  g, gains.lambda_, gains.switching_gain, gains.tau, period,

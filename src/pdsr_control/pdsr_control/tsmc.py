@@ -80,6 +80,8 @@ from pdsr_control.position_hold import PositionHoldConfig
 from pdsr_control.sliding import (
     check_odd_ratio,
     implicit_step,
+    low_pass,
+    low_pass_coefficient,
     robust_inverse,
     saturate,
     sig,
@@ -348,23 +350,6 @@ def delayed_disturbance(
         return 0.0, False
     return ((theta_dot - previous_theta_dot) / period - previous_drift
             - previous_gain * applied_torque), True
-
-
-def low_pass_coefficient(cutoff_hz: float, period: float) -> float:
-    """Pole ``a = exp(-2 pi f Ts)`` of the sampled first-order lag with cutoff ``f`` [Hz] at
-    the period ``Ts`` [s]: in ``(0, 1)`` for every ``f, Ts > 0`` (stable at any rate)."""
-    return math.exp(-2.0 * math.pi * cutoff_hz * period)
-
-
-def low_pass(previous, value, coefficient):
-    """One step of the first-order low-pass ``y_n = a y_{n-1} + (1 - a) x_n``, computed as
-    ``x_n + a (y_{n-1} - x_n)`` (a constant input is kept exactly: DC gain 1).
-
-    ``previous`` is ``y_{n-1}``, ``value`` is ``x_n`` (any unit; floats or numpy arrays),
-    ``coefficient`` is the pole ``a`` (:func:`low_pass_coefficient`). From ``y_0 = 0`` with
-    ``x = 1`` the output is ``1 - a^n``.
-    """
-    return value + coefficient * (previous - value)
 
 
 def filter_disturbance(

@@ -117,9 +117,9 @@ def delayed_disturbance(theta_dot, previous_theta_dot, previous_drift, previous_
 
 def filter_disturbance(state, raw, raw_valid, coefficient):
     """Elementwise :func:`pdsr_control.tsmc.filter_disturbance` (per run: NaN = no state;
-    the filter step itself is :func:`pdsr_control.tsmc.low_pass`, shared)."""
+    the filter step itself is :func:`pdsr_control.sliding.low_pass`, shared)."""
     empty = np.isnan(state)
-    stepped = np.where(empty, raw, tsmc.low_pass(np.where(empty, 0.0, state), raw, coefficient))
+    stepped = np.where(empty, raw, sliding.low_pass(np.where(empty, 0.0, state), raw, coefficient))
     state = np.where(raw_valid, stepped, state)
     valid = ~np.isnan(state)
     return state, np.where(valid, state, 0.0), valid
@@ -134,7 +134,7 @@ def estimate_velocity(theta_dot, previous_estimate, previous_drift, previous_gai
     predicted = previous_estimate + period * (
         previous_drift + previous_gain * np.where(usable, applied_torque, 0.0)
         + previous_disturbance)
-    return np.where(usable, tsmc.low_pass(predicted, theta_dot, coefficient), theta_dot)
+    return np.where(usable, sliding.low_pass(predicted, theta_dot, coefficient), theta_dot)
 
 
 def _any_below(value, limit) -> bool:

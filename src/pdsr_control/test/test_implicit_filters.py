@@ -1,5 +1,6 @@
 """implicit.disturbance_filter_hz and implicit.velocity_filter_hz: the filter against its closed
-form, hand-computed samples of the controller with both filters, validation, vector = scalar."""
+form, hand-computed samples of the TSMC with both filters and of the SMC with the velocity
+filter, validation, vector = scalar."""
 
 import math
 
@@ -8,14 +9,9 @@ from pdsr_control.controller_base import Discretization, Measurement, OutputLimi
 from pdsr_control.controller_model import ControllerModel, equilibrium_angle
 from pdsr_control.controllers import make_controller
 from pdsr_control.parameters import ControllerConfig
-from pdsr_control.tsmc import (
-    TsmcController,
-    TsmcGains,
-    estimate_velocity,
-    filter_disturbance,
-    low_pass,
-    low_pass_coefficient,
-)
+from pdsr_control.sliding import low_pass, low_pass_coefficient
+from pdsr_control.smc import SmcController, SmcGains
+from pdsr_control.tsmc import TsmcController, TsmcGains, estimate_velocity, filter_disturbance
 
 MODEL = ControllerModel()
 ALPHA = math.pi / 8
@@ -153,8 +149,16 @@ def test_bad_cutoffs_are_refused(name):
     with pytest.raises(ValueError, match="disturbance_prediction"):
         ControllerConfig.from_parameters({**implicit, "implicit.disturbance_prediction": False,
                                           name: 5.0})
-    with pytest.raises(ValueError, match="TSMC only"):
-        ControllerConfig.from_parameters({**implicit, "controller": "smc", name: 5.0})
+    # the SMC ignores implicit.disturbance_prediction, so its velocity filter does not need it
+    assert ControllerConfig.from_parameters({
+        **implicit, "controller": "smc", "implicit.disturbance_prediction": False,
+        "implicit.velocity_filter_hz": 5.0}).discretization.velocity_filter_hz == 5.0
+    smc = {**implicit, "controller": "smc", name: 5.0}
+    if name == "implicit.disturbance_filter_hz":  # the SMC has no disturbance estimate
+        with pytest.raises(ValueError, match="TSMC only"):
+            ControllerConfig.from_parameters(smc)
+    else:
+        assert ControllerConfig.from_parameters(smc).discretization.velocity_filter_hz == 5.0
     config = ControllerConfig.from_parameters({**implicit, name: 5.0})
     with pytest.raises(ValueError, match="run time"):
         from pdsr_control.controllers import update_parameters
@@ -162,14 +166,32 @@ def test_bad_cutoffs_are_refused(name):
         update_parameters(make_controller(config), config, {name: 6.0})
 
 
-@pytest.mark.parametrize(("disturbance_hz", "velocity_hz"), [(5.0, 0.0), (0.0, 20.0),
-                                                             (5.0, 20.0)])
-def test_vector_law_with_filters_equals_the_scalar_law(disturbance_hz, velocity_hz):
+def test_smc_velocity_filter_by_hand():
+    controller = SmcController(MODEL, SmcGains(), WIDE, 1e-3, discretization=Discretization(
+        "implicit", velocity_filter_hz=20.0))
+    theta = THETA_E + 1e-3
+    first = controller.update(Measurement(0.0, theta, 0.4, ALPHA))
+    assert first.error_dot == 0.4  # no previous sample: the measurement
+    # a = exp(-2 pi 20e-3) = 0.8819114 (above): 0.1 + 0.8819114 (0.4 - 0.1) = 0.3645734
+    second = controller.update(Measurement(1e-3, theta, 0.1, ALPHA))
+    assert second.error_dot == pytest.approx(0.3645734, rel=1e-6)
+    # s = e_dot + lambda e = 0.3645734 + 10 * 1e-3 = 0.3745734
+    assert second.s2 == pytest.approx(0.3745734, rel=1e-6)
+    # a missed sample (stamp 3 ms, 2 periods on) restarts the filter at the measurement
+    assert controller.update(Measurement(3e-3, theta, -0.2, ALPHA)).error_dot == -0.2
+
+
+@pytest.mark.parametrize(("controller_name", "disturbance_hz", "velocity_hz"),
+                         [("tsmc", 5.0, 0.0), ("tsmc", 0.0, 20.0), ("tsmc", 5.0, 20.0),
+                          ("smc", 0.0, 20.0)])
+def test_vector_law_with_filters_equals_the_scalar_law(controller_name, disturbance_hz,
+                                                       velocity_hz):
     np = pytest.importorskip("numpy")
     from pdsr_control.vector import make_vector_controller
 
     config = ControllerConfig.from_parameters({
-        "discretization": "implicit", "implicit.disturbance_filter_hz": disturbance_hz,
+        "controller": controller_name, "discretization": "implicit",
+        "implicit.disturbance_filter_hz": disturbance_hz,
         "implicit.velocity_filter_hz": velocity_hz, "control_rate_hz": 250.0})
     runs, samples = 4, 60
     rng = np.random.default_rng(11)
