@@ -237,7 +237,6 @@ class TsmcController(SlidingModeController):
 
         f = drift(model, theta, theta_dot, measurement.alpha)
         g = input_gain(model, theta)
-        s = z - theta_dot
 
         predict = self.discretization.disturbance_prediction
         if predict and adjacent:
@@ -252,28 +251,12 @@ class TsmcController(SlidingModeController):
             self._filtered_disturbance, d_hat, valid = filter_disturbance(
                 self._filtered_disturbance, d_hat, valid, low_pass_coefficient(cutoff, period))
         self._previous = (theta_dot, f, g, d_hat, valid)
-        y = s - period * (f + d_hat) if predict else s
-        _, correction = implicit_step(
-            y, period, gains.k, gains.epsilon, self._e0, gains.gamma + abs(f)
-        )
-        disturbance_estimate = correction - f
-
-        s1 = theta - reference
-        s1_dot = theta_dot - reference_dot
-        s2 = s1_dot + gains.alpha1 * s1 + gains.beta1 * sig(s1, self._e1) + s
-        _, reaching = implicit_step(s2, period, gains.delta, gains.mu, self._e2, 0.0)
-        virtual_control = (
-            -f
-            + reference_ddot
-            - gains.alpha1 * s1_dot
-            - gains.beta1 * sig_rate(s1, s1_dot, self._e1, gains.eta)
-            - disturbance_estimate
-            + reaching
-        )
-        torque_unsaturated = robust_inverse(g, gains.tau, virtual_control)
-        torque = saturate(torque_unsaturated, self.limits.torque_min, self.limits.torque_max)
-
-        self._z = z + period * (correction + virtual_control)
+        (torque, torque_unsaturated, self._z, s, s1, s1_dot, s2, disturbance_estimate,
+         virtual_control) = tsmc_implicit_law(
+            z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g, predict, d_hat,
+            gains.k, gains.gamma, gains.epsilon, self._e0, gains.alpha1, gains.beta1, self._e1,
+            gains.delta, gains.mu, self._e2, gains.tau, gains.eta, period,
+            self.limits.torque_min, self.limits.torque_max)
 
         return ControlOutput(
             torque=torque,
@@ -332,6 +315,41 @@ def tsmc_law(z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g
     torque_unsaturated = robust_inverse(g, tau, virtual_control)
     torque = saturate(torque_unsaturated, torque_min, torque_max)
     z_next = z + period * (observer_terms + virtual_control)
+    return (torque, torque_unsaturated, z_next, s, s1, s1_dot, s2, disturbance_estimate,
+            virtual_control)
+
+
+def tsmc_implicit_law(z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g,
+                      predict, d_hat, k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2,
+                      tau, eta, period, torque_min, torque_max):
+    """One sample of the implicit TSMC law and observer (module docstring), on plain numbers.
+
+    Inputs as :func:`tsmc_law` (no ``width``: the implicit law has no boundary layer), plus
+    ``predict`` (``implicit.disturbance_prediction``) and the delayed disturbance estimate
+    ``d_hat`` [rad/s^2] to predict with (0 where there is none); ``period`` is the sample's
+    period [s]. Returns what :func:`tsmc_law` returns. :meth:`TsmcController.update` and the
+    compiled batch law (:mod:`pdsr_control.compiled`) both run this code.
+    """
+    s = z - theta_dot
+    y = s - period * (f + d_hat) if predict else s
+    _, correction = implicit_step(y, period, k, epsilon, e0, gamma + abs(f))
+    disturbance_estimate = correction - f
+
+    s1 = theta - reference
+    s1_dot = theta_dot - reference_dot
+    s2 = s1_dot + alpha1 * s1 + beta1 * sig(s1, e1) + s
+    _, reaching = implicit_step(s2, period, delta, mu, e2, 0.0)
+    virtual_control = (
+        -f
+        + reference_ddot
+        - alpha1 * s1_dot
+        - beta1 * sig_rate(s1, s1_dot, e1, eta)
+        - disturbance_estimate
+        + reaching
+    )
+    torque_unsaturated = robust_inverse(g, tau, virtual_control)
+    torque = saturate(torque_unsaturated, torque_min, torque_max)
+    z_next = z + period * (correction + virtual_control)
     return (torque, torque_unsaturated, z_next, s, s1, s1_dot, s2, disturbance_estimate,
             virtual_control)
 

@@ -1,14 +1,14 @@
 """Array forms of the control laws: the same source as the scalar controllers, over N runs.
 
 :class:`VectorTsmcController` and :class:`VectorSmcController` run the code objects of
-``TsmcController.update`` / ``SmcController.update`` (and of ``tsmc_law``/``smc_law``/
-``smc_implicit_law``, ``drift``, ``input_gain``, ``equilibrium_reference``,
-``PositionHold.shape``) with their globals rebound to numpy equivalents of the scalar helpers:
-``math.*`` -> numpy ufuncs, ``sig``/``sig_rate``/``switch``/``saturate``/``implicit_step``/
-``delayed_disturbance``/``filter_disturbance``/``estimate_velocity`` -> elementwise versions
-with the same arithmetic. Each measurement field may be an array over runs; the controller's
-model and gains are shared by all runs. The scalar path (the node's) is untouched and pays
-nothing for this.
+``TsmcController.update`` / ``SmcController.update`` (and of ``tsmc_law``/
+``tsmc_implicit_law``/``smc_law``/``smc_implicit_law``, ``drift``, ``input_gain``,
+``equilibrium_reference``, ``PositionHold.shape``) with their globals rebound to numpy
+equivalents of the scalar helpers: ``math.*`` -> numpy ufuncs, ``sig``/``sig_rate``/
+``switch``/``saturate``/``implicit_step``/``delayed_disturbance``/``filter_disturbance``/
+``estimate_velocity`` -> elementwise versions with the same arithmetic. Each measurement field
+may be an array over runs; the controller's model and gains are shared by all runs. The scalar
+path (the node's) is untouched and pays nothing for this.
 
 The implicit TSMC keeps this sample's ``theta_dot`` array for the next update: a caller must
 not modify a measurement's arrays in place afterwards (pass copies).
@@ -153,6 +153,7 @@ _MODEL = {
 }
 _LAW = {**_HELPERS, **_MODEL,
         "tsmc_law": _rebind(tsmc.tsmc_law, **_HELPERS),
+        "tsmc_implicit_law": _rebind(tsmc.tsmc_implicit_law, **_HELPERS),
         "smc_law": _rebind(smc.smc_law, **_HELPERS),
         "smc_implicit_law": _rebind(smc.smc_implicit_law, **_HELPERS)}
 
