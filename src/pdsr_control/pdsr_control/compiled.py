@@ -1,19 +1,25 @@
 """Compiled batch law: the TSMC/SMC per run with numba, from the scalar controllers' source.
 
 ``numba.njit`` of the very functions the class-based controllers call
-(:func:`pdsr_control.sliding.sig` & co, :func:`pdsr_control.controller_model.drift`,
-``input_gain``, ``equilibrium_terms``, :func:`pdsr_control.tsmc.tsmc_law`,
-:func:`pdsr_control.smc.smc_law`), their globals rebound to the compiled helpers; a short loop
-over runs (:func:`tsmc_runs`, :func:`smc_runs`) does per run what ``update`` does between
-those calls. One step of the law over a chunk is then one call instead of ~100 numpy calls
-(:mod:`pdsr_control.vector`, the fallback without numba).
+(:func:`pdsr_control.sliding.sig`, ``implicit_step`` & co,
+:func:`pdsr_control.controller_model.drift`, ``input_gain``, ``equilibrium_terms``,
+:func:`pdsr_control.tsmc.tsmc_law`, ``tsmc_implicit_law``, ``delayed_disturbance``,
+:func:`pdsr_control.smc.smc_law`, ``smc_implicit_law``), their globals rebound to the compiled
+helpers. Per law (:func:`law_key`: explicit or implicit TSMC or SMC) a short ``*_sample``
+function does for one run what ``update`` does between those calls, and :func:`law_runs` loops
+it over runs. One step of the law over a chunk is then one call instead of ~100 numpy calls
+(:mod:`pdsr_control.vector`, the fallback without numba); a batch loop may also call the
+compiled ``*_sample`` inside its own compiled step loop (:mod:`pdsr_sim.batch_loop`).
 
-Scope: the options a batch study runs (boundary layer, output limits, any gains and model);
-not the position-hold outer loop (:func:`supports` says so; the batch then uses the numpy
-form). The model is passed as a :data:`ModelConstants` named tuple with the attribute names
-of :class:`pdsr_control.controller_model.ControllerModel` that ``drift`` and ``input_gain``
-read. numba's ``sin``, ``cos``, ``asin``, ``sqrt`` and ``**`` call the same libm as CPython,
-so a compiled run follows the scalar controller to rounding (the tests: 1e-12).
+Scope: every law, discretization and option a batch study runs (boundary layer, output limits,
+implicit disturbance prediction, any gains and model); not the position-hold outer loop
+(:func:`supports` says so; the batch then uses the numpy form). The model is passed as a
+:data:`ModelConstants` named tuple with the attribute names of
+:class:`pdsr_control.controller_model.ControllerModel` that ``drift`` and ``input_gain`` read.
+The implicit laws take the sample's period and ``consecutive`` from a
+:class:`pdsr_control.sample_period.SamplePeriod` kept by the caller (the stamps are the same
+for every run). numba's ``sin``, ``cos``, ``asin``, ``sqrt`` and ``**`` call the same libm as
+CPython, so a compiled run follows the scalar controller to rounding (the tests: 1e-12).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ import numpy as np
 
 from pdsr_control import controller_model, sliding, smc, tsmc
 from pdsr_control.controller_model import CLIMB_LIMIT_MARGIN
+from pdsr_control.sample_period import PeriodRule, SamplePeriod
 
 ModelConstants = namedtuple("ModelConstants", (
     "shell_radius", "mass_centre_radius", "coupling", "delta_base", "total_mass", "gravity",
@@ -40,55 +47,125 @@ def model_constants(model: controller_model.ControllerModel) -> ModelConstants:
     return ModelConstants(*(float(getattr(model, name)) for name in ModelConstants._fields))
 
 
-def tsmc_runs(z, fresh, theta, theta_dot, alpha, alpha_dot, alpha_ddot, model, ratio_c, margin,
-              gains, width, period, torque_min, torque_max, torque, torque_unsaturated,
-              equilibrium, valid):
-    """``TsmcController.update`` for each run ``i`` (no position hold), in place: ``z`` is the
-    observer state per run (``fresh``: first sample, ``z = theta_dot``); writes ``torque``,
-    ``torque_unsaturated``, ``equilibrium`` and ``valid`` (False: the slope of run ``i`` is at
-    the climb limit of the model, nothing else written for it). ``gains``: ``(k, gamma,
-    epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta)``."""
+LAW_STATE_ROWS = 4
+"""Rows of a compiled law's state array ``(LAW_STATE_ROWS, runs)``: the observer ``z`` and
+the previous sample's ``theta_dot``, ``f``, ``g`` (the implicit TSMC's delayed estimate)."""
+
+
+def tsmc_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha, alpha_dot,
+                alpha_ddot, applied, model, ratio_c, margin, gains, width, torque_min,
+                torque_max):
+    """``TsmcController.update`` (explicit, no position hold) for run ``i``: reads and writes
+    its observer state ``state[0, i]`` (``fresh``: first sample, ``z = theta_dot``). Returns
+    ``(valid, torque, torque_unsaturated, equilibrium)``; ``valid`` False: the slope is at the
+    climb limit of the model (nothing written). ``gains``: ``(k, gamma, epsilon, e0, alpha1,
+    beta1, e1, delta, mu, e2, tau, eta)``; ``consecutive`` and ``applied`` are not used (the
+    signature is that of every law here)."""
     k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta = gains
-    for i in range(theta.shape[0]):
-        w = ratio_c * sin(alpha[i])
-        if 1.0 - w * w < margin:
-            valid[i] = False
-            continue
-        valid[i] = True
-        theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha[i], alpha_dot[i],
-                                                               alpha_ddot[i])
-        f = drift(model, theta[i], theta_dot[i], alpha[i])
-        g = input_gain(model, theta[i])
-        zi = theta_dot[i] if fresh else z[i]
-        out = tsmc_law(zi, theta[i], theta_dot[i], theta_e, theta_e_dot, theta_e_ddot, f, g, k,
-                       gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta, width,
-                       period, torque_min, torque_max)
-        torque[i] = out[0]
-        torque_unsaturated[i] = out[1]
-        z[i] = out[2]
-        equilibrium[i] = theta_e
+    w = ratio_c * sin(alpha)
+    if 1.0 - w * w < margin:
+        return False, 0.0, 0.0, 0.0
+    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+                                                           alpha_ddot)
+    f = drift(model, theta, theta_dot, alpha)
+    g = input_gain(model, theta)
+    z = theta_dot if fresh else state[0, i]
+    out = tsmc_law(z, theta, theta_dot, theta_e, theta_e_dot, theta_e_ddot, f, g, k, gamma,
+                   epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta, width, period,
+                   torque_min, torque_max)
+    state[0, i] = out[2]
+    return True, out[0], out[1], theta_e
 
 
-def smc_runs(theta, theta_dot, alpha, alpha_dot, alpha_ddot, model, ratio_c, margin, gains,
-             width, torque_min, torque_max, torque, torque_unsaturated, equilibrium, valid):
-    """``SmcController.update`` for each run (no position hold); as :func:`tsmc_runs`.
-    ``gains``: ``(lambda, switching_gain, tau)``."""
+def tsmc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha,
+                         alpha_dot, alpha_ddot, applied, model, ratio_c, margin, gains, width,
+                         torque_min, torque_max):
+    """``TsmcController.update`` with ``discretization: implicit`` for run ``i``, as
+    :func:`tsmc_sample`: ``state[1:4, i]`` hold the previous sample's ``theta_dot``, ``f``,
+    ``g``; ``period`` and ``consecutive`` are those of the controller's
+    :class:`pdsr_control.sample_period.SamplePeriod`; ``applied``: the sample's
+    ``applied_torque`` [N m] (NaN: not reported). ``gains``: those of :func:`tsmc_sample` and
+    ``implicit.disturbance_prediction``."""
+    k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta, predict = gains
+    w = ratio_c * sin(alpha)
+    if 1.0 - w * w < margin:
+        return False, 0.0, 0.0, 0.0
+    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+                                                           alpha_ddot)
+    f = drift(model, theta, theta_dot, alpha)
+    g = input_gain(model, theta)
+    z = theta_dot if fresh else state[0, i]
+    d_hat = 0.0
+    if predict and not fresh and consecutive:
+        d_hat, _ = delayed_disturbance(theta_dot, state[1, i], state[2, i], state[3, i],
+                                       applied, period)
+    state[1, i] = theta_dot
+    state[2, i] = f
+    state[3, i] = g
+    out = tsmc_implicit_law(z, theta, theta_dot, theta_e, theta_e_dot, theta_e_ddot, f, g,
+                            predict, d_hat, k, gamma, epsilon, e0, alpha1, beta1, e1, delta,
+                            mu, e2, tau, eta, period, torque_min, torque_max)
+    state[0, i] = out[2]
+    return True, out[0], out[1], theta_e
+
+
+def smc_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha, alpha_dot,
+               alpha_ddot, applied, model, ratio_c, margin, gains, width, torque_min,
+               torque_max):
+    """``SmcController.update`` (explicit, no position hold) for run ``i``, as
+    :func:`tsmc_sample` (no state). ``gains``: ``(lambda, switching_gain, tau)``."""
     lambda_, switching_gain, tau = gains
+    w = ratio_c * sin(alpha)
+    if 1.0 - w * w < margin:
+        return False, 0.0, 0.0, 0.0
+    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+                                                           alpha_ddot)
+    f = drift(model, theta, theta_dot, alpha)
+    g = input_gain(model, theta)
+    out = smc_law(theta, theta_dot, theta_e, theta_e_dot, theta_e_ddot, f, g, lambda_,
+                  switching_gain, tau, width, torque_min, torque_max)
+    return True, out[0], out[1], theta_e
+
+
+def smc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha,
+                        alpha_dot, alpha_ddot, applied, model, ratio_c, margin, gains, width,
+                        torque_min, torque_max):
+    """``SmcController.update`` with ``discretization: implicit`` for run ``i``, as
+    :func:`smc_sample`, with the sample's ``period`` [s]."""
+    lambda_, switching_gain, tau = gains
+    w = ratio_c * sin(alpha)
+    if 1.0 - w * w < margin:
+        return False, 0.0, 0.0, 0.0
+    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+                                                           alpha_ddot)
+    f = drift(model, theta, theta_dot, alpha)
+    g = input_gain(model, theta)
+    out = smc_implicit_law(theta, theta_dot, theta_e, theta_e_dot, theta_e_ddot, f, g, lambda_,
+                           switching_gain, tau, period, torque_min, torque_max)
+    return True, out[0], out[1], theta_e
+
+
+def law_runs(state, fresh, period, consecutive, theta, theta_dot, alpha, alpha_dot, alpha_ddot,
+             applied, model, ratio_c, margin, gains, width, torque_min, torque_max, torque,
+             torque_unsaturated, equilibrium, valid):
+    """``law_sample`` (one of the ``*_sample`` functions above, bound per law) for each run
+    ``i`` of the arrays, in place: writes ``torque``, ``torque_unsaturated``, ``equilibrium``
+    and ``valid``."""
     for i in range(theta.shape[0]):
-        w = ratio_c * sin(alpha[i])
-        if 1.0 - w * w < margin:
-            valid[i] = False
-            continue
-        valid[i] = True
-        theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha[i], alpha_dot[i],
-                                                               alpha_ddot[i])
-        f = drift(model, theta[i], theta_dot[i], alpha[i])
-        g = input_gain(model, theta[i])
-        out = smc_law(theta[i], theta_dot[i], theta_e, theta_e_dot, theta_e_ddot, f, g, lambda_,
-                      switching_gain, tau, width, torque_min, torque_max)
-        torque[i] = out[0]
-        torque_unsaturated[i] = out[1]
-        equilibrium[i] = theta_e
+        ok, u, v, theta_e = law_sample(state, i, fresh, period, consecutive, theta[i],
+                                       theta_dot[i], alpha[i], alpha_dot[i], alpha_ddot[i],
+                                       applied[i], model, ratio_c, margin, gains, width,
+                                       torque_min, torque_max)
+        valid[i] = ok
+        if ok:
+            torque[i] = u
+            torque_unsaturated[i] = v
+            equilibrium[i] = theta_e
+
+
+LAW_SAMPLES = {"tsmc": tsmc_sample, "tsmc_implicit": tsmc_implicit_sample,
+               "smc": smc_sample, "smc_implicit": smc_implicit_sample}
+"""The per-run law of each :func:`law_key`."""
 
 
 sin = math.sin
@@ -96,8 +173,12 @@ equilibrium_terms = controller_model.equilibrium_terms
 drift = controller_model.drift
 input_gain = controller_model.input_gain
 tsmc_law = tsmc.tsmc_law
+tsmc_implicit_law = tsmc.tsmc_implicit_law
+delayed_disturbance = tsmc.delayed_disturbance
 smc_law = smc.smc_law
-"""The python form of the loops above calls the scalar functions themselves."""
+smc_implicit_law = smc.smc_implicit_law
+law_sample = tsmc_sample
+"""The python form of the functions above calls the scalar functions themselves."""
 
 
 def _rebind(function: Callable, name: str, **bindings: Any) -> Callable:
@@ -109,28 +190,51 @@ def _rebind(function: Callable, name: str, **bindings: Any) -> Callable:
     return copy
 
 
-_KERNELS: dict[str, Callable] | None = None
+LawForms = namedtuple("LawForms", ("sample", "runs"))
+"""The per-run function of a law (``*_sample``) and its loop over runs (:func:`law_runs`)."""
 
 
-def kernels() -> dict[str, Callable]:
-    """The compiled ``tsmc_runs`` and ``smc_runs`` (ImportError without numba)."""
+def python_forms() -> dict[str, LawForms]:
+    """The uncompiled forms by :func:`law_key` (what the compiled ones are compiled from)."""
+    return {key: LawForms(sample, _rebind(law_runs, f"{key}_runs", law_sample=sample))
+            for key, sample in LAW_SAMPLES.items()}
+
+
+_KERNELS: dict[str, LawForms] | None = None
+
+
+def kernels() -> dict[str, LawForms]:
+    """The compiled forms by :func:`law_key` (ImportError without numba)."""
     global _KERNELS  # a cache of compiled code, not state of a computation
     if _KERNELS is None:
         import numba
 
         jit = numba.njit(cache=True)
         helpers = {name: jit(_rebind(getattr(sliding, name), f"compiled_{name}"))
-                   for name in ("sig", "sig_rate", "switch", "saturate", "robust_inverse")}
-        model = {
+                   for name in ("sig", "sig_rate", "switch", "saturate", "robust_inverse",
+                                "implicit_root")}
+        helpers["implicit_step"] = jit(_rebind(sliding.implicit_step, "compiled_implicit_step",
+                                               implicit_root=helpers["implicit_root"]))
+        functions = {
             "drift": jit(_rebind(controller_model.drift, "compiled_drift")),
             "input_gain": jit(_rebind(controller_model.input_gain, "compiled_input_gain")),
             "equilibrium_terms": jit(_rebind(controller_model.equilibrium_terms,
                                              "compiled_equilibrium_terms")),
+            "delayed_disturbance": jit(_rebind(tsmc.delayed_disturbance,
+                                               "compiled_delayed_disturbance")),
+            "tsmc_law": jit(_rebind(tsmc.tsmc_law, "compiled_tsmc_law", **helpers)),
+            "tsmc_implicit_law": jit(_rebind(tsmc.tsmc_implicit_law,
+                                             "compiled_tsmc_implicit_law", **helpers)),
+            "smc_law": jit(_rebind(smc.smc_law, "compiled_smc_law", **helpers)),
+            "smc_implicit_law": jit(_rebind(smc.smc_implicit_law, "compiled_smc_implicit_law",
+                                            **helpers)),
         }
-        laws = {"tsmc_law": jit(_rebind(tsmc.tsmc_law, "compiled_tsmc_law", **helpers)),
-                "smc_law": jit(_rebind(smc.smc_law, "compiled_smc_law", **helpers))}
-        _KERNELS = {name: jit(_rebind(globals()[name], f"compiled_{name}", **model, **laws))
-                    for name in ("tsmc_runs", "smc_runs")}
+        compiled = {}
+        for key, function in LAW_SAMPLES.items():
+            sample = jit(_rebind(function, f"compiled_{key}_sample", **functions))
+            compiled[key] = LawForms(sample, jit(_rebind(law_runs, f"compiled_{key}_runs",
+                                                         law_sample=sample)))
+        _KERNELS = compiled
     return _KERNELS
 
 
@@ -145,9 +249,50 @@ def available() -> bool:
 
 def supports(config: Any) -> bool:
     """True if the compiled law runs ``config`` (a :class:`pdsr_control.parameters.
-    ControllerConfig`): no position hold, the explicit discretization (the implicit one runs
-    in the numpy vector form)."""
-    return not config.position_hold.enabled and not config.discretization.implicit
+    ControllerConfig`): every law and discretization, without position hold (that runs in
+    the numpy vector form)."""
+    return not config.position_hold.enabled
+
+
+def law_key(config: Any) -> str:
+    """``tsmc``, ``tsmc_implicit``, ``smc`` or ``smc_implicit``: the key of ``config``'s law
+    in :data:`LAW_SAMPLES`."""
+    return config.controller + ("_implicit" if config.discretization.implicit else "")
+
+
+LawArguments = namedtuple("LawArguments", (
+    "model", "ratio_c", "margin", "gains", "width", "torque_min", "torque_max"))
+"""The arguments after ``applied`` of every ``*_sample`` function (fixed for a run)."""
+
+
+def law_arguments(config: Any) -> LawArguments:
+    """:data:`LawArguments` of ``config`` (a ``ControllerConfig`` that :func:`supports`)."""
+    if not supports(config):
+        raise ValueError("the compiled batch law does not run position_hold")
+    model = config.model
+    if config.controller == "tsmc":
+        g = config.tsmc
+        gains = (float(g.k), float(g.gamma), float(g.epsilon), g.p0 / g.q0, float(g.alpha1),
+                 float(g.beta1), g.p1 / g.q1, float(g.delta), float(g.mu), g.p2 / g.q2,
+                 float(g.tau), float(g.eta))
+        if config.discretization.implicit:
+            gains = (*gains, bool(config.discretization.disturbance_prediction))
+    else:
+        g = config.smc
+        gains = (float(g.lambda_), float(g.switching_gain), float(g.tau))
+    return LawArguments(model_constants(model), model.shell_radius / model.mass_centre_radius,
+                        CLIMB_LIMIT_MARGIN, gains, float(config.boundary_width),
+                        float(config.limits.torque_min), float(config.limits.torque_max))
+
+
+def climb_limit_error(config: Any, run: int, alpha: float) -> ValueError:
+    """The error for run ``run`` whose slope ``alpha`` [rad] a law refused (``valid``
+    False): the scalar controller's message."""
+    try:
+        controller_model.equilibrium_reference(config.model, alpha, 0.0, 0.0)
+    except ValueError as error:
+        return ValueError(f"run {run}: {error}")
+    return ValueError(f"run {run}: slope at the climb limit of the controller's model")
 
 
 CompiledOutput = namedtuple("CompiledOutput", ("torque", "torque_unsaturated", "equilibrium"))
@@ -157,29 +302,23 @@ CompiledOutput = namedtuple("CompiledOutput", ("torque", "torque_unsaturated", "
 class CompiledController:
     """The compiled law over ``runs`` runs, with the ``update(measurement)`` of the vector
     controllers (fields of the measurement: arrays over runs or floats); returns
-    :data:`CompiledOutput`. ``python=True`` runs the same loops uncompiled (tests)."""
+    :data:`CompiledOutput`. ``python=True`` runs the same functions uncompiled (tests)."""
 
     def __init__(self, config: Any, runs: int, python: bool = False) -> None:
-        if not supports(config):
-            raise ValueError("the compiled batch law does not run position_hold")
+        self._arguments = law_arguments(config)
         self.name = config.controller
         self._config = config
         self._runs = runs
-        model = config.model
-        self._model = model_constants(model)
-        self._ratio_c = model.shell_radius / model.mass_centre_radius
-        functions = ({"tsmc_runs": tsmc_runs, "smc_runs": smc_runs} if python else kernels())
-        self._kernel = functions[f"{config.controller}_runs"]
-        self._z = np.zeros(runs)
+        self._implicit = config.discretization.implicit
+        self._kernel = (python_forms() if python else kernels())[law_key(config)].runs
+        self._state = np.zeros((LAW_STATE_ROWS, runs))
         self._fresh = True
-        if config.controller == "tsmc":
-            g = config.tsmc
-            self._gains = (float(g.k), float(g.gamma), float(g.epsilon), g.p0 / g.q0,
-                           float(g.alpha1), float(g.beta1), g.p1 / g.q1, float(g.delta),
-                           float(g.mu), g.p2 / g.q2, float(g.tau), float(g.eta))
-        else:
-            g = config.smc
-            self._gains = (float(g.lambda_), float(g.switching_gain), float(g.tau))
+        self._sample_period = SamplePeriod(PeriodRule(config.control_period))
+
+    @property
+    def observer_state(self) -> np.ndarray:
+        """``z`` per run for the next sample [rad/s] (TSMC; meaningless before the first)."""
+        return self._state[0]
 
     def _array(self, value: Any) -> np.ndarray:
         return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float),
@@ -187,27 +326,22 @@ class CompiledController:
 
     def update(self, measurement: Any) -> CompiledOutput:
         m = measurement
-        theta, theta_dot, alpha, alpha_dot, alpha_ddot = (self._array(v) for v in (
-            m.theta, m.theta_dot, m.alpha, m.alpha_dot, m.alpha_ddot))
+        theta, theta_dot, alpha, alpha_dot, alpha_ddot, applied = (self._array(v) for v in (
+            m.theta, m.theta_dot, m.alpha, m.alpha_dot, m.alpha_ddot, m.applied_torque))
+        if self._implicit:
+            period = self._sample_period.update(float(m.t))
+            consecutive = self._sample_period.consecutive
+        else:
+            period, consecutive = self._config.control_period, True
         torque = np.empty(self._runs)
         unsaturated = np.empty(self._runs)
         equilibrium = np.empty(self._runs)
         valid = np.empty(self._runs, dtype=np.bool_)
-        config = self._config
-        limits = config.limits
-        if self.name == "tsmc":
-            self._kernel(self._z, self._fresh, theta, theta_dot, alpha, alpha_dot, alpha_ddot,
-                         self._model, self._ratio_c, CLIMB_LIMIT_MARGIN, self._gains,
-                         config.boundary_width, config.control_period, limits.torque_min,
-                         limits.torque_max, torque, unsaturated, equilibrium, valid)
-        else:
-            self._kernel(theta, theta_dot, alpha, alpha_dot, alpha_ddot, self._model,
-                         self._ratio_c, CLIMB_LIMIT_MARGIN, self._gains, config.boundary_width,
-                         limits.torque_min, limits.torque_max, torque, unsaturated, equilibrium,
-                         valid)
-        if not valid.all():  # the scalar check raises with its message
+        self._kernel(self._state, self._fresh, period, consecutive, theta, theta_dot, alpha,
+                     alpha_dot, alpha_ddot, applied, *self._arguments, torque, unsaturated,
+                     equilibrium, valid)
+        if not valid.all():  # the scalar check's message
             i = int(np.flatnonzero(~valid)[0])
-            controller_model.equilibrium_reference(config.model, float(alpha[i]), 0.0, 0.0)
-            raise ValueError(f"run {i}: slope at the climb limit of the controller's model")
+            raise climb_limit_error(self._config, i, float(alpha[i]))
         self._fresh = False
         return CompiledOutput(torque, unsaturated, equilibrium)
