@@ -232,24 +232,30 @@ class BatchResult:
 
 
 LAWS = ("compiled", "numpy")
+LOOPS = ("fused", "steps")
+"""``fused``: the compiled step loop of :mod:`pdsr_sim.batch_loop` (one call per block of
+samples); ``steps``: one law call and one plant call per sample from Python."""
 
 
 def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
               backend: str | None = None, keep: Sequence[int] = (),
-              block: int = METRICS_BLOCK, law: str | None = None) -> BatchResult:
+              block: int = METRICS_BLOCK, law: str | None = None,
+              loop: str | None = None) -> BatchResult:
     """Run every variant (``parameters`` updated by it) over the horizon at once.
 
     ``backend``: ``numba`` (plant kernel per run, parallel) or ``numpy`` (arrays over runs);
     default numba when available (``PDSR_NUMBA=0``: numpy). ``law``: ``compiled``
     (:mod:`pdsr_control.compiled`, numba) or ``numpy`` (:mod:`pdsr_control.vector`); default
     compiled with the numba backend when the configuration allows (no position hold), else
-    numpy. The metrics are accumulated while
-    stepping; ``keep``: indices of the variants whose per-sample series are stored too.
+    numpy. ``loop``: ``fused`` (:mod:`pdsr_sim.batch_loop`: law, actuator and plant of
+    ``block`` samples in one compiled call; needs the numba backend, the compiled law and no
+    sensor model) or ``steps``; default fused where it can run. Both give the same bits. The
+    metrics are accumulated while stepping (``block`` samples per numpy pass); ``keep``:
+    indices of the variants whose per-sample series are stored too.
     Variants may differ only in ``robot.*``, ``sensor.*`` and
     ``profile.offset``/``profile.amplitude`` (:func:`run_study` groups them so); else
     ``ValueError``.
     """
-    from pdsr_control.controller_base import Measurement
     from pdsr_control.metrics import MetricsAccumulator
     from pdsr_control.parameters import ControllerConfig
     from pdsr_control.vector import make_vector_controller
@@ -320,6 +326,43 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     else:
         raise ValueError(f"unknown batch law {law!r} (one of {', '.join(LAWS)})")
     forms = kernels.forms(backend)
+    period, steps, limits = plant0.period, plant0.horizon_steps, plant0.actuator
+    accumulator = MetricsAccumulator(runs, torque_min=limits.torque_min,
+                                     torque_max=limits.torque_max, block=block)
+    kept = np.empty((len(SERIES_KEYS), steps + 1, len(keep))) if keep else None
+    sensors = (SensorBank([p.sensor for p, _ in configs], samples=steps + 1)
+               if any(p.sensor.enabled for p, _ in configs) else None)
+    can_fuse = law == "compiled" and backend == "numba" and sensors is None
+    if loop is None:
+        loop = "fused" if can_fuse else "steps"
+    if loop == "fused":
+        if not can_fuse:
+            raise ValueError("the fused batch loop needs the numba backend, the compiled law "
+                             "and no sensor model")
+        _run_fused(controller_config, runs, profile, plant0, constants_2d, disturbance,
+                   variant, injection, accumulator, kept, keep, block)
+    elif loop != "steps":
+        raise ValueError(f"unknown batch loop {loop!r} (one of {', '.join(LOOPS)})")
+    else:
+        _run_steps(controller, runs, profile, plant0, constants, constants_2d, disturbance,
+                   variant, injection, forms, backend, sensors, accumulator, kept, keep)
+    series = {}
+    if kept is not None:
+        t_all = np.arange(steps + 1) * period
+        for j, i in enumerate(keep):
+            series[i] = {"t": t_all, **{key: kept[k, :, j].copy()
+                                        for k, key in enumerate(SERIES_KEYS)}}
+    return BatchResult(accumulator.results(), series)
+
+
+def _run_steps(controller: Any, runs: int, profile: Any, plant0: PlantConfig, constants: tuple,
+               constants_2d: np.ndarray, disturbance: tuple, variant: int, injection: int,
+               forms: Mapping[str, Callable], backend: str, sensors: SensorBank | None,
+               accumulator: Any, kept: np.ndarray | None, keep: Sequence[int]) -> None:
+    """The step-by-step loop of :func:`run_batch`: one law call and one plant call per
+    sample."""
+    from pdsr_control.controller_base import Measurement
+
     period, substeps, steps = plant0.period, plant0.substeps, plant0.horizon_steps
     limits, safe, bound = plant0.actuator, plant0.safe_torque, plant0.max_command_magnitude
     rho, x0 = constants_2d[0], constants_2d[2]
@@ -328,11 +371,6 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     theta = plant0.initial_theta * ones
     phi_dot = plant0.initial_phi_dot * ones
     theta_dot = plant0.initial_theta_dot * ones
-    accumulator = MetricsAccumulator(runs, torque_min=limits.torque_min,
-                                     torque_max=limits.torque_max, block=block)
-    kept = np.empty((len(SERIES_KEYS), steps + 1, len(keep))) if keep else None
-    sensors = (SensorBank([p.sensor for p, _ in configs], samples=steps + 1)
-               if any(p.sensor.enabled for p, _ in configs) else None)
     rk4, rk4_runs = forms["rk4"], forms["rk4_runs"]
     applied = np.zeros(runs)  # the torque applied over the period that ended at sample n
     for n in range(steps + 1):
@@ -372,13 +410,58 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
         else:
             rk4_runs(variant, injection, constants_2d, t, torque, alpha, alpha_dot, alpha_ddot,
                      *disturbance, phi, theta, phi_dot, theta_dot, period, substeps)
-    series = {}
-    if kept is not None:
-        t_all = np.arange(steps + 1) * period
-        for j, i in enumerate(keep):
-            series[i] = {"t": t_all, **{key: kept[k, :, j].copy()
-                                        for k, key in enumerate(SERIES_KEYS)}}
-    return BatchResult(accumulator.results(), series)
+
+
+def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantConfig,
+               constants_2d: np.ndarray, disturbance: tuple, variant: int, injection: int,
+               accumulator: Any, kept: np.ndarray | None, keep: Sequence[int],
+               block: int) -> None:
+    """The loop of :func:`run_batch` as one compiled call per block of ``block`` samples
+    (:func:`pdsr_sim.batch_loop.run_block`); the slope, the sample periods and the metrics
+    per block in numpy."""
+    from pdsr_control.sample_period import PeriodRule, SamplePeriod
+
+    from pdsr_control import compiled
+    from pdsr_sim import batch_loop
+
+    kernel = batch_loop.compiled_block(compiled.law_key(controller_config))
+    arguments = compiled.law_arguments(controller_config)
+    implicit = controller_config.discretization.implicit
+    sample_period = SamplePeriod(PeriodRule(controller_config.control_period))
+    period, substeps, steps = plant0.period, plant0.substeps, plant0.horizon_steps
+    limits = plant0.actuator
+    plant = np.zeros((batch_loop.PLANT_STATE_ROWS, runs))
+    plant[:4] = np.array([plant0.initial_phi, plant0.initial_theta, plant0.initial_phi_dot,
+                          plant0.initial_theta_dot])[:, np.newaxis]
+    law_state = np.zeros((compiled.LAW_STATE_ROWS, runs))
+    buffer = np.empty((batch_loop.BUFFER_ROWS, block, runs))
+    law_period = np.full(block, controller_config.control_period)
+    consecutive = np.ones(block, dtype=np.bool_)
+    n0 = 0
+    while n0 <= steps:
+        n1 = min(n0 + block, steps + 1)
+        size = n1 - n0
+        t = np.arange(n0, n1) * period
+        slope = profile(t[:, np.newaxis])
+        alpha, alpha_dot, alpha_ddot = (
+            np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), (size, runs)))
+            for v in (slope.alpha, slope.alpha_dot, slope.alpha_ddot))
+        if implicit:
+            for j, t_j in enumerate(t.tolist()):
+                law_period[j] = sample_period.update(t_j)
+                consecutive[j] = sample_period.consecutive
+        refused = kernel(n0, n1, steps, period, substeps, variant, injection, constants_2d,
+                         *disturbance, alpha, alpha_dot, alpha_ddot, law_period, consecutive,
+                         plant, law_state, *arguments, plant0.max_command_magnitude,
+                         plant0.safe_torque, limits.torque_min, limits.torque_max, buffer)
+        if refused >= 0:
+            j, i = divmod(refused, runs)
+            raise compiled.climb_limit_error(controller_config, i, float(alpha[j, i]))
+        block_values = buffer[:, :size]
+        accumulator.add_block(t, *block_values)
+        if kept is not None:
+            kept[:, n0:n1] = block_values[:, :, keep]
+        n0 = n1
 
 
 def series_metrics(series: Mapping[str, np.ndarray], torque_min: float, torque_max: float

@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pdsr_sim.config_files import load_parameter_files
 from pdsr_sim.offline import main, parameter_files, resolve_scenario, run
+from pdsr_sim.simulator import PlantConfig
 
 from pdsr_sim import batch, kernels
 
@@ -28,9 +30,13 @@ def _parameters(scenario: str = "variable_slope") -> dict:
 
 
 def _scalar_metrics(parameters: dict) -> dict:
+    """pdsr_offline's metrics of one run (saturation counted against the actuator's limits,
+    as pdsr_offline and the batch do)."""
     series = run(dict(parameters))
+    limits = PlantConfig.from_parameters(parameters).actuator
     return compute_metrics(series["t"], series["error"], series["torque"],
-                           series["torque_unsaturated"], series["x"], None, -1.0, 1.5)
+                           series["torque_unsaturated"], series["x"], None, limits.torque_min,
+                           limits.torque_max)
 
 
 def _assert_metrics_equal(expected: dict, got: dict) -> None:
@@ -233,12 +239,29 @@ def test_sweep_refusals_on_the_command_line(tmp_path, capsys):
 COMPILED_RELATIVE = 1e-12
 
 
-@pytest.mark.skipif(not kernels.numba_available(), reason="numba not installed")
-@pytest.mark.parametrize("scenario", ["variable_slope", "variable_slope_smc"])
+SCENARIO_FAMILIES = ["variable_slope", "variable_slope_smc", "variable_slope_implicit",
+                     "variable_slope_smc_implicit", "variable_slope_implicit_250hz",
+                     "constant_slope", "variable_slope_no_saturation",
+                     "variable_slope_model_mismatch", "variable_slope_noisy",
+                     "variable_slope_implicit_noisy"]
+"""Every scenario the compiled law runs (all but position hold); the noisy ones run the
+step-by-step loop (the sensor model is numpy), the others the fused loop."""
+needs_numba = pytest.mark.skipif(not kernels.numba_available(), reason="numba not installed")
+
+
+def _implicit_without_prediction(scenario: str) -> dict:
+    return dict(_parameters(scenario), **{"implicit.disturbance_prediction": False})
+
+
+@needs_numba
+@pytest.mark.parametrize("scenario", [*SCENARIO_FAMILIES, "implicit_without_prediction"])
 def test_compiled_batch_law_equals_the_scalar_runs(scenario):
     """The closed loop with the compiled law (the default with numba) against pdsr_offline's
-    class-based controller, run by run (numba plant on both sides)."""
-    parameters = dict(_parameters(scenario), horizon=LONG_DURATION)
+    class-based controller, run by run (numba plant on both sides), to 1e-12 relative: the same
+    functions compiled, the same libm (test_compiled explains the bound)."""
+    base = (_implicit_without_prediction("variable_slope_implicit")
+            if scenario == "implicit_without_prediction" else _parameters(scenario))
+    parameters = dict(base, horizon=LONG_DURATION)
     variants = batch.sample_variants(parameters, 3, seed=9)
     result = batch.run_batch(parameters, variants, "numba", law="compiled")
     assert result.metrics == batch.run_batch(parameters, variants, "numba").metrics  # default
@@ -250,6 +273,88 @@ def test_compiled_batch_law_equals_the_scalar_runs(scenario):
             else:
                 assert abs(got[key] - value) <= COMPILED_RELATIVE * abs(value), (
                     key, value, got[key])
+
+
+@needs_numba
+@pytest.mark.parametrize("scenario", [s for s in SCENARIO_FAMILIES if "noisy" not in s])
+def test_fused_loop_gives_the_bits_of_the_step_loop(scenario):
+    """One compiled call per block of samples against one law call and one plant call per
+    sample from Python: the same functions on the same numbers, so the same bits (metrics and
+    kept series), also with a block that does not divide the run."""
+    parameters = dict(_parameters(scenario), horizon=LONG_DURATION)
+    variants = batch.sample_variants(parameters, 4, seed=2)
+    steps = batch.run_batch(parameters, variants, "numba", keep=[1, 3], loop="steps")
+    for block in (batch.METRICS_BLOCK, 97):
+        fused = batch.run_batch(parameters, variants, "numba", keep=[1, 3], loop="fused",
+                                block=block)
+        if block == batch.METRICS_BLOCK:
+            assert fused.metrics == steps.metrics
+        else:  # another block: the sums run in another order; still the same to rounding
+            for expected, got in zip(steps.metrics, fused.metrics, strict=True):
+                for key, value in expected.items():
+                    assert (got[key] is None) == (value is None), key
+                    if value is not None:
+                        assert abs(got[key] - value) <= STREAMING_RELATIVE * abs(value), key
+        for i in (1, 3):
+            for key in ("t", *batch.SERIES_KEYS):
+                assert np.array_equal(fused.series[i][key], steps.series[i][key]), (i, key)
+    assert len({m["final_position_offset"] for m in steps.metrics}) == 4  # the runs differ
+
+
+@needs_numba
+def test_fused_loop_refuses_a_slope_beyond_the_climb_limit():
+    """A run whose slope leaves the climb limit of the controller's model during the run
+    stops the batch with the scalar controller's message, in both loops."""
+    # controller model m_p = 1 kg: r_G = 1 * 0.08 / 1.3 = 0.061538 m, climb limit
+    # asin(r_G / rho) = asin(0.61538) = 0.66303 rad (the plant's: asin(0.68) = 0.74785 rad).
+    # alpha(t) = 0.5 + 0.2 sin(t) reaches 0.66303 at sin(t) = 0.81515, t = 0.953 s, and stays
+    # below the plant's limit (0.7); run 0, 0.3 + 0.2 sin(t) <= 0.5, never reaches it.
+    parameters = dict(_parameters(), horizon=LONG_DURATION,
+                      **{"profile.angular_frequency": 1.0, "model.pendulum_mass": 1.0})
+    variants = [{"profile.offset": 0.3, "profile.amplitude": 0.2},
+                {"profile.offset": 0.5, "profile.amplitude": 0.2}]
+    for loop in ("fused", "steps"):
+        with pytest.raises(ValueError, match=r"run 1: .*climb limit"):
+            batch.run_batch(parameters, variants, "numba", loop=loop)
+    with pytest.raises(ValueError, match="fused batch loop needs"):
+        batch.run_batch(parameters, variants[:1], "numba", law="numpy", loop="fused")
+    with pytest.raises(ValueError, match="unknown batch loop"):
+        batch.run_batch(parameters, variants[:1], "numba", loop="fast")
+
+
+def test_batch_runs_the_implicit_laws_without_numba(tmp_path):
+    """The numpy fallback: in a process where numba cannot be imported, a study of the
+    implicit TSMC runs the numpy law and plant and equals the scalar runs (pure-Python plant
+    there) to the vector forms' 1e-9."""
+    script = tmp_path / "no_numba.py"
+    script.write_text(f"""
+import json, sys
+sys.modules["numba"] = None  # import numba -> ImportError
+from pdsr_control import compiled
+from pdsr_sim import batch, kernels
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+import test_batch
+assert not kernels.numba_available() and not compiled.available()
+out = {{}}
+for scenario in ("variable_slope_implicit", "variable_slope_smc_implicit"):
+    parameters = test_batch._parameters(scenario)
+    variants = batch.sample_variants(parameters, 2, seed=4)
+    got = batch.run_study(parameters, variants).metrics
+    expected = [test_batch._scalar_metrics({{**parameters, **v}}) for v in variants]
+    out[scenario] = [got, expected]
+print(json.dumps(out))
+""")
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    results = json.loads(done.stdout.splitlines()[-1])
+    for scenario, (got, expected) in results.items():
+        assert len(got) == 2, scenario
+        for e, g in zip(expected, got, strict=True):
+            _assert_metrics_equal(e, g)
 
 
 def test_batch_law_falls_back_to_numpy_where_it_must():
