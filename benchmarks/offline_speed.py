@@ -6,8 +6,14 @@ in the same run: ``pdsr_sim.offline.run`` with the pure-Python kernels (``PDSR_N
 with numba (if installed), median of ``--repeats``; and once, the Monte Carlo study
 (``pdsr_sim.batch.run_study``, as ``pdsr_offline --batch``: ``--batch-runs`` perturbed runs of
 the full horizon, metrics included, numba or else numpy, ``--batch-workers`` processes) at the
-configured RK4 substeps and at one substep per period, with the metric deviation that costs,
-and at one substep with the numpy law (the fallback without numba) for the law's share. Memory
+configured RK4 substeps and at one substep per period, with the metric deviation that costs:
+the fused compiled loop (the default with numba), the step-by-step loop with the compiled law
+(one law call and one plant call per sample from Python) and the numpy law (the fallback
+without numba) on ``--numpy-runs`` runs, and the implicit TSMC (``--implicit-scenario``). What
+bounds the batch: the CPU time of one RK4 right-hand side of the numba plant (80 000 periods
+replayed in one process), times the right-hand sides of a run (4 x substeps x samples), over
+the processes: the plant's floor per run; and the same for one sample of the compiled law.
+``/proc/loadavg`` is recorded at the start and the end. Memory
 per run in flight: the peak of numpy's allocations (tracemalloc) of one in-process chunk at two
 chunk sizes and two horizons, per added run, against the stored-series floor (the 4 float64
 series per sample an 80 s run stored before). Engines: a ``--dask-runs`` study on a Dask
@@ -15,7 +21,8 @@ series per sample an 80 s run stored before). Engines: a ``--dask-runs`` study o
 start included) and whether the results are identical.
 
     python benchmarks/offline_speed.py [--scenario variable_slope] [--repeats 3]
-        [--batch-runs 512] [--batch-workers N] [--dask-runs 1024]
+        [--batch-runs 512] [--numpy-runs 128] [--batch-workers N] [--dask-runs 1024]
+        [--implicit-scenario variable_slope_implicit] [--batch-only]
 """
 
 from __future__ import annotations
@@ -83,17 +90,74 @@ def offline_run(parameters: dict[str, object], numba: bool) -> float:
 
 
 def batch_run(parameters: dict[str, object], backend: str, runs: int, workers: int,
-              law: str | None = None, scheduler: str | None = None) -> tuple[float, list]:
+              law: str | None = None, scheduler: str | None = None,
+              loop: str | None = None) -> tuple[float, list]:
     """Wall time per run of a Monte Carlo study over the full horizon, metrics included [s],
     and the metrics: what ``pdsr_offline --batch RUNS --workers WORKERS [--scheduler ...]``
-    spends, without writing the JSON."""
+    spends, without writing the JSON (``law``, ``loop``: those of ``run_batch``)."""
     from pdsr_sim import batch
 
     started = time.perf_counter()
     variants = batch.sample_variants(parameters, runs, seed=0)
     study = batch.run_study(parameters, variants, backend, workers, scheduler=scheduler,
-                            law=law)
+                            law=law, loop=loop)
     return (time.perf_counter() - started) / runs, study.metrics
+
+
+BOUND_PERIODS = 80_000
+"""Periods of the plant/law cost measurement (an 80 s run at 1 kHz)."""
+
+
+def plant_and_law_cost(parameters: dict[str, object]) -> dict[str, float]:
+    """CPU time [ns] of one right-hand side of the numba plant and of one compiled law
+    sample, in this process: ``BOUND_PERIODS`` periods of the scenario's RK4 at its substeps
+    (torque and slope of a prior run replayed, so the trajectory is the real one), and the
+    law on the same samples. What a batch run cannot go below: the plant's right-hand sides
+    ``4 x substeps x samples`` and one law sample per sample."""
+    import numpy as np
+    from pdsr_control.parameters import ControllerConfig
+    from pdsr_sim.disturbances import sinusoid_parameters
+    from pdsr_sim.offline import run
+    from pdsr_sim.plant_model import injection_code, robot_constants, variant_code
+    from pdsr_sim.simulator import PlantConfig
+
+    from pdsr_control import compiled
+    from pdsr_sim import kernels
+
+    config = PlantConfig.from_parameters(parameters)
+    series = run(dict(parameters))
+    n = min(BOUND_PERIODS, len(series["t"]) - 1)
+    torques = np.array(series["applied_torque"][1:n + 1])
+    alpha = np.array(series["alpha"][:n])
+    state = np.array([series[k][:n] for k in ("phi", "theta", "phi_dot", "theta_dot")])
+    rk4 = kernels.forms("numba")["rk4"]
+    c = robot_constants(config.robot)
+    head = (variant_code(config.model_variant), injection_code(config.disturbance.injection), c)
+    disturbance = sinusoid_parameters(config.disturbance)
+    period, substeps = config.period, config.substeps
+    rk4((*head, 0.0, 0.0, 0.0, 0.0, 0.0, *disturbance), 0.0, 0.0, 0.0, 0.0, period, 1)
+    started = time.process_time()
+    for i in range(n):
+        rk4((*head, i * period, torques[i], alpha[i], 0.0, 0.0, *disturbance), *state[:, i],
+            period, substeps)
+    plant_ns = (time.process_time() - started) / (n * 4 * substeps) * 1e9
+    controller = ControllerConfig.from_parameters(parameters)
+    key = compiled.law_key(controller)
+    runs = compiled.kernels()[key].runs
+    arguments = compiled.law_arguments(controller)
+    law_state = np.zeros((compiled.LAW_STATE_ROWS, n))
+    out = [np.empty(n) for _ in range(3)]
+    valid = np.empty(n, dtype=np.bool_)
+    zeros = np.zeros(n)
+    # one call over n "runs" (one sample each): the law's own cost, no per-call overhead
+    runs(law_state, True, period, True, state[1], state[3], alpha, zeros, zeros, torques,
+         *arguments, *out, valid)
+    started = time.process_time()
+    runs(law_state, False, period, True, state[1], state[3], alpha, zeros, zeros, torques,
+         *arguments, *out, valid)
+    law_ns = (time.process_time() - started) / n * 1e9
+    return {"plant_rhs_ns": plant_ns, "law_sample_ns": law_ns, "substeps": substeps,
+            "samples_per_run": len(series["t"])}
 
 
 MEMORY_RUNS = (64, 512)
@@ -147,40 +211,64 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="variable_slope")
+    parser.add_argument("--implicit-scenario", default="variable_slope_implicit")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--batch-runs", type=int, default=512)
+    parser.add_argument("--numpy-runs", type=int, default=128,
+                        help="runs of the slower batch rows (numpy law, step loop)")
+    parser.add_argument("--batch-only", action="store_true",
+                        help="skip the single-run rows and the Dask comparison (the floor "
+                             "is still measured, once per repeat)")
     parser.add_argument("--batch-workers", type=int, default=None,
                         help="processes of the batch study (default: the CPUs available)")
     parser.add_argument("--dask-runs", type=int, default=1024,
                         help="runs of the LocalCluster vs local pool comparison (0: skip)")
     args = parser.parse_args()
+    load_start = os.getloadavg()
     parameters = load(args.scenario)
     horizon = float(parameters.get("horizon", 80.0))
     has_numba = kernels.numba_available()
     backend = "numba" if has_numba else "numpy"
     workers = args.batch_workers or batch.default_workers()
+    coarse = dict(parameters, **{"plant.substeps": COARSE_SUBSTEPS})
+    implicit = load(args.implicit_scenario)
     if has_numba:  # compile (or load the cache) outside the timing
         offline_run(dict(parameters, horizon=0.01), numba=True)
-        batch_run(dict(parameters, horizon=0.01), backend, 2, 1)
+        for p, loop in ((parameters, None), (parameters, "steps"), (implicit, None)):
+            batch_run(dict(p, horizon=0.01), backend, 2, 1, loop=loop)
     samples: dict[str, list[float]] = {"floor": [], "offline_python": [], "offline_numba": []}
     for _ in range(args.repeats):
         samples["floor"].append(floor_loop(parameters))
-        samples["offline_python"].append(offline_run(parameters, numba=False))
-        if has_numba:
-            samples["offline_numba"].append(offline_run(parameters, numba=True))
+        if not args.batch_only:
+            samples["offline_python"].append(offline_run(parameters, numba=False))
+            if has_numba:
+                samples["offline_numba"].append(offline_run(parameters, numba=True))
     med = {key: median(values) for key, values in samples.items()}
     # The batch studies run once each, over the full horizon (a minute or two each).
     med["batch"], _ = batch_run(parameters, backend, args.batch_runs, workers)
-    coarse = dict(parameters, **{"plant.substeps": COARSE_SUBSTEPS})
     med["batch_coarse"], _ = batch_run(coarse, backend, args.batch_runs, workers)
-    med["batch_coarse_numpy_law"], _ = batch_run(coarse, backend, args.batch_runs, workers,
+    med["batch_implicit"], _ = batch_run(implicit, backend, args.batch_runs, workers)
+    med["batch_numpy_law"], _ = batch_run(parameters, backend, args.numpy_runs, workers,
+                                          law="numpy")
+    med["batch_coarse_numpy_law"], _ = batch_run(coarse, backend, args.numpy_runs, workers,
                                                  law="numpy")
+    if has_numba:
+        med["batch_coarse_steps_loop"], _ = batch_run(coarse, backend, args.numpy_runs,
+                                                      workers, loop="steps")
+    cost = plant_and_law_cost(parameters) if has_numba else {}
+    if cost:
+        rhs_per_run = 4 * cost["substeps"] * cost["samples_per_run"]
+        cost["plant_cpu_per_run_s"] = rhs_per_run * cost["plant_rhs_ns"] * 1e-9
+        cost["law_cpu_per_run_s"] = cost["samples_per_run"] * cost["law_sample_ns"] * 1e-9
+        cost["bound_per_run_s"] = (cost["plant_cpu_per_run_s"] + cost["law_cpu_per_run_s"]
+                                   ) / workers
+        cost["rhs_per_run"] = rhs_per_run
     deviation = coarse_step_deviation(parameters, COARSE_SUBSTEPS)
     memory = memory_per_run(parameters, backend)
     samples_80 = round(horizon * float(parameters.get("control_rate_hz", 1000.0))) + 1
     series_floor = SERIES_BYTES_PER_SAMPLE * samples_80
-    engines: dict[str, object] = {"runs": args.dask_runs}
-    if args.dask_runs:
+    engines: dict[str, object] = {"runs": 0 if args.batch_only else args.dask_runs}
+    if engines["runs"]:
         pool_wall, pool_metrics = batch_run(parameters, backend, args.dask_runs, workers)
         dask_wall, dask_metrics = batch_run(parameters, backend, args.dask_runs, workers,
                                             scheduler="local")
@@ -190,12 +278,16 @@ def main() -> None:
                        met=dask_wall / pool_wall <= 1.3 and dask_metrics == pool_metrics)
     floor = med["floor"]
     best_offline = med["offline_numba"] if has_numba else med["offline_python"]
-    result = {"scenario": args.scenario, "horizon_s": horizon, "numba": has_numba,
-              "batch_backend": backend, "batch_runs": args.batch_runs, "batch_workers": workers,
+    result = {"scenario": args.scenario, "implicit_scenario": args.implicit_scenario,
+              "horizon_s": horizon, "numba": has_numba,
+              "batch_backend": backend, "batch_runs": args.batch_runs,
+              "numpy_runs": args.numpy_runs, "batch_workers": workers,
+              "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
               "batch_coarse_substeps": COARSE_SUBSTEPS,
               "batch_coarse_max_relative_metric_deviation": deviation,
               "floor_wall_s": floor, "medians_s": med, "samples_s": samples,
               "ratios_to_floor": {k: v / floor for k, v in med.items()},
+              "bound": cost,
               "target_offline_wall_s": 2.0, "offline_met": best_offline < 2.0,
               "target_batch_per_run_s": 0.020, "batch_met": med["batch"] < 0.020,
               "batch_coarse_met": med["batch_coarse"] < 0.020,
@@ -205,32 +297,49 @@ def main() -> None:
               "engines": engines}
 
     def row(name: str, key: str, target: str) -> tuple[str, str, str]:
-        value = med[key]
+        value = med.get(key, float("nan"))
         if value != value:  # NaN: not measured
-            return (name, "not measured (numba not installed)", target)
+            return (name, "not measured", target)
+        if key.startswith("batch"):
+            return (name, f"{1e3 * value:.1f} ms ({value / floor:.5f} x floor)", target)
         return (name, f"{value:.3f} s ({value / floor:.4f} x floor)", target)
 
+    substeps = int(parameters.get("plant.substeps", 10))
     rows = [
         row("floor (pure-Python integrate only)", "floor", "-"),
         row("pdsr_offline, pure Python", "offline_python", "< 2 s"),
         row("pdsr_offline, numba kernel", "offline_numba", "< 2 s"),
-        row("batch per run, configured substeps", "batch", "< 0.020 s"),
+        row(f"batch per run, {substeps} substeps (fused compiled loop)", "batch", "< 20 ms"),
         row(f"batch per run, plant.substeps {COARSE_SUBSTEPS} (metrics within "
-            f"{deviation:.1e} relative)", "batch_coarse", "< 0.020 s"),
+            f"{deviation:.1e} relative)", "batch_coarse", "< 20 ms"),
+        row(f"batch per run, {args.implicit_scenario}", "batch_implicit", "-"),
+        row(f"batch per run, {substeps} substeps, numpy law (fallback)", "batch_numpy_law",
+            "-"),
         row(f"batch per run, plant.substeps {COARSE_SUBSTEPS}, numpy law (fallback)",
             "batch_coarse_numpy_law", "-"),
+        row(f"batch per run, plant.substeps {COARSE_SUBSTEPS}, compiled law, step loop",
+            "batch_coarse_steps_loop", "-"),
         ("batch memory per run in flight",
          f"{memory['bytes_per_run']:.0f} B ({memory['bytes_per_run'] / series_floor:.5f} x "
          f"the {series_floor / 1e6:.2f} MB stored series)", "<= 10 kB"),
     ]
-    if args.dask_runs:
+    if cost:
+        rows.append(("bound: plant RK4 right-hand side / law sample (CPU, 1 process)",
+                     f"{cost['plant_rhs_ns']:.1f} ns x {cost['rhs_per_run'] / 1e6:.2f} M = "
+                     f"{1e3 * cost['plant_cpu_per_run_s']:.0f} ms; {cost['law_sample_ns']:.0f} "
+                     f"ns x {cost['samples_per_run']} = {1e3 * cost['law_cpu_per_run_s']:.0f} "
+                     f"ms; / {workers} processes = {1e3 * cost['bound_per_run_s']:.1f} ms per "
+                     "run", "-"))
+    if engines["runs"]:
         rows.append((f"{args.dask_runs} runs: Dask LocalCluster / local pool",
                      f"{engines['dask_over_pool']:.2f} ({1e3 * engines['dask_local_per_run_s']:.1f}"
                      f" vs {1e3 * engines['pool_per_run_s']:.1f} ms per run), identical: "
                      f"{engines['identical']}", "<= 1.3, identical"))
     print_table(f"Offline runner, {args.scenario} ({horizon:g} s simulated, median of "
-                f"{args.repeats}; batch: {args.batch_runs} runs of {horizon:g} s, {backend}, "
-                f"{workers} processes, metrics included, per run)", rows)
+                f"{args.repeats}; batch: {args.batch_runs} runs of {horizon:g} s "
+                f"({args.numpy_runs} for the numpy-law and step-loop rows), {backend}, "
+                f"{workers} processes, metrics included, per run; load "
+                f"{load_start[0]:.1f} -> {result['loadavg_end'][0]:.1f})", rows)
     write_result("offline_speed", result)
 
 

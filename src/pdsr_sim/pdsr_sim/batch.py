@@ -327,14 +327,16 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
         raise ValueError(f"unknown batch law {law!r} (one of {', '.join(LAWS)})")
     forms = kernels.forms(backend)
     period, steps, limits = plant0.period, plant0.horizon_steps, plant0.actuator
-    accumulator = MetricsAccumulator(runs, torque_min=limits.torque_min,
-                                     torque_max=limits.torque_max, block=block)
     kept = np.empty((len(SERIES_KEYS), steps + 1, len(keep))) if keep else None
     sensors = (SensorBank([p.sensor for p, _ in configs], samples=steps + 1)
                if any(p.sensor.enabled for p, _ in configs) else None)
     can_fuse = law == "compiled" and backend == "numba" and sensors is None
     if loop is None:
         loop = "fused" if can_fuse else "steps"
+    # the fused loop hands over whole blocks (add_block): no sample buffer of its own needed
+    accumulator = MetricsAccumulator(runs, torque_min=limits.torque_min,
+                                     torque_max=limits.torque_max,
+                                     block=1 if loop == "fused" else block)
     if loop == "fused":
         if not can_fuse:
             raise ValueError("the fused batch loop needs the numba backend, the compiled law "
@@ -477,14 +479,14 @@ def series_metrics(series: Mapping[str, np.ndarray], torque_min: float, torque_m
 
 def _study_chunk(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
                  backend: str | None, threads: int | None, keep: Sequence[int] = (),
-                 law: str | None = None) -> BatchResult:
+                 law: str | None = None, loop: str | None = None) -> BatchResult:
     """:func:`run_batch` of one chunk; ``threads``: numba's thread count in this process
     (``None``: numba's default)."""
     if threads is not None and kernels.numba_available():
         import numba
 
         numba.set_num_threads(threads)
-    return run_batch(parameters, variants, backend, keep, law=law)
+    return run_batch(parameters, variants, backend, keep, law=law, loop=loop)
 
 
 def default_workers() -> int:
@@ -582,14 +584,15 @@ def _ignore_sigint() -> None:
 
 
 def _chunk_task(task: tuple) -> tuple[int, BatchResult]:
-    index, parameters, variants, backend, keep, law = task
-    return index, _study_chunk(parameters, variants, backend, 1, keep, law)
+    index, parameters, variants, backend, keep, law, loop = task
+    return index, _study_chunk(parameters, variants, backend, 1, keep, law, loop)
 
 
 def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, float]],
               backend: str | None = None, workers: int = 1, chunk_runs: int | None = None,
               scheduler: str | None = None, keep_series: Sequence[int] = (),
-              progress: ProgressCallback | None = None, law: str | None = None) -> Study:
+              progress: ProgressCallback | None = None, law: str | None = None,
+              loop: str | None = None) -> Study:
     """Metrics of every variant, in order (see :class:`Study`).
 
     The variants run in chunks of :func:`plan_chunks` (``chunk_runs`` default
@@ -597,7 +600,7 @@ def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     (one numba thread each; in this process when 1); ``"local"``: a Dask ``LocalCluster`` of
     ``workers`` single-threaded worker processes; ``"tcp://HOST:PORT"`` (any Dask address):
     that cluster's workers. Every engine computes the same chunks, so the same numbers.
-    ``keep_series``: variant indices whose series are kept; ``law``: that of
+    ``keep_series``: variant indices whose series are kept; ``law``, ``loop``: those of
     :func:`run_batch`. A ``KeyboardInterrupt`` stops
     the study and returns what finished (``interrupted``).
     """
@@ -617,7 +620,7 @@ def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     try:
         chunks = plan_chunks(variants, chunk_runs or default_chunk_runs(runs, workers))
         tasks = [(c, dict(parameters), [dict(variants[i]) for i in chunk], backend,
-                  [j for j, i in enumerate(chunk) if i in keep], law)
+                  [j for j, i in enumerate(chunk) if i in keep], law, loop)
                  for c, chunk in enumerate(chunks)]
         study = Study([None] * runs)
         done = 0
@@ -637,9 +640,8 @@ def run_study(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
                 study.engine = "dask"
                 _run_dask(client, tasks, collect)
             elif workers == 1 or len(chunks) == 1:
-                for c, chunk_parameters, chunk_variants, chunk_backend, chunk_keep, _ in tasks:
-                    collect(c, _study_chunk(chunk_parameters, chunk_variants, chunk_backend,
-                                            1, chunk_keep, law))
+                for task in tasks:
+                    collect(*_chunk_task(task))
             else:
                 study.engine = "pool"
                 _run_pool(min(workers, len(chunks)), tasks, collect)
