@@ -4,6 +4,7 @@
 (:func:`pdsr_control.sliding.sig`, ``implicit_step`` & co,
 :func:`pdsr_control.controller_model.drift`, ``input_gain``, ``equilibrium_terms``,
 :func:`pdsr_control.tsmc.tsmc_law`, ``tsmc_implicit_law``, ``delayed_disturbance``,
+``filter_disturbance``, ``estimate_velocity``, ``low_pass``, ``low_pass_coefficient``,
 :func:`pdsr_control.smc.smc_law`, ``smc_implicit_law``), their globals rebound to the compiled
 helpers. Per law (:func:`law_key`: explicit or implicit TSMC or SMC) a short ``*_sample``
 function does for one run what ``update`` does between those calls, and :func:`law_runs` loops
@@ -12,9 +13,9 @@ it over runs. One step of the law over a chunk is then one call instead of ~100 
 compiled ``*_sample`` inside its own compiled step loop (:mod:`pdsr_sim.batch_loop`).
 
 Scope: every law, discretization and option a batch study runs (boundary layer, output limits,
-implicit disturbance prediction, any gains and model); not the position-hold outer loop
-(:func:`supports` says so; the batch then uses the numpy form). The model is passed as a
-:data:`ModelConstants` named tuple with the attribute names of
+implicit disturbance prediction and its filters, any gains and model); not the position-hold
+outer loop (:func:`supports` says so; the batch then uses the numpy form). The model is passed
+as a :data:`ModelConstants` named tuple with the attribute names of
 :class:`pdsr_control.controller_model.ControllerModel` that ``drift`` and ``input_gain`` read.
 The implicit laws take the sample's period and ``consecutive`` from a
 :class:`pdsr_control.sample_period.SamplePeriod` kept by the caller (the stamps are the same
@@ -47,9 +48,10 @@ def model_constants(model: controller_model.ControllerModel) -> ModelConstants:
     return ModelConstants(*(float(getattr(model, name)) for name in ModelConstants._fields))
 
 
-LAW_STATE_ROWS = 4
-"""Rows of a compiled law's state array ``(LAW_STATE_ROWS, runs)``: the observer ``z`` and
-the previous sample's ``theta_dot``, ``f``, ``g`` (the implicit TSMC's delayed estimate)."""
+LAW_STATE_ROWS = 7
+"""Rows of a compiled law's state array ``(LAW_STATE_ROWS, runs)``: the observer ``z``; the
+implicit TSMC's previous sample: ``theta_dot`` (or its estimate), ``f``, ``g``, ``d_hat`` and
+whether it was valid (1.0 / 0.0); the disturbance filter's state."""
 
 
 def tsmc_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha, alpha_dot,
@@ -84,24 +86,39 @@ def tsmc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot,
     :func:`tsmc_sample`: ``state[1:4, i]`` hold the previous sample's ``theta_dot``, ``f``,
     ``g``; ``period`` and ``consecutive`` are those of the controller's
     :class:`pdsr_control.sample_period.SamplePeriod`; ``applied``: the sample's
-    ``applied_torque`` [N m] (NaN: not reported). ``gains``: those of :func:`tsmc_sample` and
-    ``implicit.disturbance_prediction``."""
-    k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta, predict = gains
+    ``applied_torque`` [N m] (NaN: not reported). ``gains``: those of :func:`tsmc_sample`,
+    ``implicit.disturbance_prediction``, ``implicit.disturbance_filter_hz`` and
+    ``implicit.velocity_filter_hz`` (the filters' state in ``state[4:7, i]``)."""
+    (k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta, predict,
+     disturbance_cutoff, velocity_cutoff) = gains
     w = ratio_c * sin(alpha)
     if 1.0 - w * w < margin:
         return False, 0.0, 0.0, 0.0
     theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
                                                            alpha_ddot)
+    adjacent = not fresh and consecutive
+    if velocity_cutoff > 0.0 and adjacent:
+        theta_dot = estimate_velocity(theta_dot, state[1, i], state[2, i], state[3, i],
+                                      state[4, i], state[5, i] != 0.0, applied, period,
+                                      low_pass_coefficient(velocity_cutoff, period))
+    z = theta_dot if fresh else state[0, i]
     f = drift(model, theta, theta_dot, alpha)
     g = input_gain(model, theta)
-    z = theta_dot if fresh else state[0, i]
     d_hat = 0.0
-    if predict and not fresh and consecutive:
-        d_hat, _ = delayed_disturbance(theta_dot, state[1, i], state[2, i], state[3, i],
-                                       applied, period)
+    valid = False
+    if predict and adjacent:
+        d_hat, valid = delayed_disturbance(theta_dot, state[1, i], state[2, i], state[3, i],
+                                           applied, period)
+    if disturbance_cutoff > 0.0:
+        filtered, d_hat, valid = filter_disturbance(
+            math.nan if fresh else state[6, i], d_hat, valid,
+            low_pass_coefficient(disturbance_cutoff, period))
+        state[6, i] = filtered
     state[1, i] = theta_dot
     state[2, i] = f
     state[3, i] = g
+    state[4, i] = d_hat
+    state[5, i] = 1.0 if valid else 0.0
     out = tsmc_implicit_law(z, theta, theta_dot, theta_e, theta_e_dot, theta_e_ddot, f, g,
                             predict, d_hat, k, gamma, epsilon, e0, alpha1, beta1, e1, delta,
                             mu, e2, tau, eta, period, torque_min, torque_max)
@@ -175,6 +192,9 @@ input_gain = controller_model.input_gain
 tsmc_law = tsmc.tsmc_law
 tsmc_implicit_law = tsmc.tsmc_implicit_law
 delayed_disturbance = tsmc.delayed_disturbance
+filter_disturbance = tsmc.filter_disturbance
+estimate_velocity = tsmc.estimate_velocity
+low_pass_coefficient = tsmc.low_pass_coefficient
 smc_law = smc.smc_law
 smc_implicit_law = smc.smc_implicit_law
 law_sample = tsmc_sample
@@ -215,13 +235,20 @@ def kernels() -> dict[str, LawForms]:
                                 "implicit_root")}
         helpers["implicit_step"] = jit(_rebind(sliding.implicit_step, "compiled_implicit_step",
                                                implicit_root=helpers["implicit_root"]))
+        low_pass = jit(_rebind(tsmc.low_pass, "compiled_low_pass"))
         functions = {
+            "filter_disturbance": jit(_rebind(tsmc.filter_disturbance,
+                                              "compiled_filter_disturbance", low_pass=low_pass)),
+            "estimate_velocity": jit(_rebind(tsmc.estimate_velocity,
+                                             "compiled_estimate_velocity", low_pass=low_pass)),
             "drift": jit(_rebind(controller_model.drift, "compiled_drift")),
             "input_gain": jit(_rebind(controller_model.input_gain, "compiled_input_gain")),
             "equilibrium_terms": jit(_rebind(controller_model.equilibrium_terms,
                                              "compiled_equilibrium_terms")),
             "delayed_disturbance": jit(_rebind(tsmc.delayed_disturbance,
                                                "compiled_delayed_disturbance")),
+            "low_pass_coefficient": jit(_rebind(tsmc.low_pass_coefficient,
+                                                "compiled_low_pass_coefficient")),
             "tsmc_law": jit(_rebind(tsmc.tsmc_law, "compiled_tsmc_law", **helpers)),
             "tsmc_implicit_law": jit(_rebind(tsmc.tsmc_implicit_law,
                                              "compiled_tsmc_implicit_law", **helpers)),
@@ -275,8 +302,11 @@ def law_arguments(config: Any) -> LawArguments:
         gains = (float(g.k), float(g.gamma), float(g.epsilon), g.p0 / g.q0, float(g.alpha1),
                  float(g.beta1), g.p1 / g.q1, float(g.delta), float(g.mu), g.p2 / g.q2,
                  float(g.tau), float(g.eta))
-        if config.discretization.implicit:
-            gains = (*gains, bool(config.discretization.disturbance_prediction))
+        discretization = config.discretization
+        if discretization.implicit:
+            gains = (*gains, bool(discretization.disturbance_prediction),
+                     float(discretization.disturbance_filter_hz),
+                     float(discretization.velocity_filter_hz))
     else:
         g = config.smc
         gains = (float(g.lambda_), float(g.switching_gain), float(g.tau))

@@ -41,6 +41,10 @@ CONFIGS = {
     "tsmc_implicit_250hz": ControllerConfig(control_rate_hz=250.0,
                                             discretization=Discretization("implicit")),
     "smc_implicit": ControllerConfig(controller="smc", discretization=Discretization("implicit")),
+    "tsmc_implicit_filters": ControllerConfig(discretization=Discretization(
+        "implicit", disturbance_filter_hz=20.0, velocity_filter_hz=5.0)),
+    "tsmc_implicit_disturbance_filter": ControllerConfig(discretization=Discretization(
+        "implicit", disturbance_filter_hz=50.0)),
 }
 APPLIED_MISSING_FROM = 0.5  # [s]: from the sample at 0.5 s on no applied torque is reported
 
@@ -106,8 +110,12 @@ def test_compiled_law_equals_the_scalar_controller_over_a_run(name, form):
     if name in ("tsmc", "tsmc_implicit"):
         assert 0 < saturated < len(outputs)
     # the delayed disturbance estimate: used while the applied torque is reported (not on
-    # the first sample), never after; never without prediction
-    if name.startswith("tsmc_implicit") and config.discretization.disturbance_prediction:
+    # the first sample), never after (with the disturbance filter: its held value after);
+    # never without prediction
+    discretization = config.discretization
+    if discretization.implicit and discretization.disturbance_filter_hz > 0.0:
+        assert predicted == len(outputs) - 1
+    elif name.startswith("tsmc_implicit") and discretization.disturbance_prediction:
         assert predicted == samples_reported(config) - 1
     else:
         assert predicted == 0

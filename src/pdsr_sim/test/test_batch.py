@@ -249,19 +249,27 @@ step-by-step loop (the sensor model is numpy), the others the fused loop."""
 needs_numba = pytest.mark.skipif(not kernels.numba_available(), reason="numba not installed")
 
 
-def _implicit_without_prediction(scenario: str) -> dict:
-    return dict(_parameters(scenario), **{"implicit.disturbance_prediction": False})
+IMPLICIT_OPTIONS = {
+    "implicit_without_prediction": {"implicit.disturbance_prediction": False},
+    "implicit_filters": {"implicit.disturbance_filter_hz": 20.0,
+                         "implicit.velocity_filter_hz": 5.0},
+}
+"""The implicit TSMC's options on variable_slope_implicit (no sensor noise: the fused loop)."""
+
+
+def _scenario_parameters(scenario: str) -> dict:
+    if scenario in IMPLICIT_OPTIONS:
+        return dict(_parameters("variable_slope_implicit"), **IMPLICIT_OPTIONS[scenario])
+    return _parameters(scenario)
 
 
 @needs_numba
-@pytest.mark.parametrize("scenario", [*SCENARIO_FAMILIES, "implicit_without_prediction"])
+@pytest.mark.parametrize("scenario", [*SCENARIO_FAMILIES, *IMPLICIT_OPTIONS])
 def test_compiled_batch_law_equals_the_scalar_runs(scenario):
     """The closed loop with the compiled law (the default with numba) against pdsr_offline's
     class-based controller, run by run (numba plant on both sides), to 1e-12 relative: the same
     functions compiled, the same libm (test_compiled explains the bound)."""
-    base = (_implicit_without_prediction("variable_slope_implicit")
-            if scenario == "implicit_without_prediction" else _parameters(scenario))
-    parameters = dict(base, horizon=LONG_DURATION)
+    parameters = dict(_scenario_parameters(scenario), horizon=LONG_DURATION)
     variants = batch.sample_variants(parameters, 3, seed=9)
     result = batch.run_batch(parameters, variants, "numba", law="compiled")
     assert result.metrics == batch.run_batch(parameters, variants, "numba").metrics  # default
@@ -276,12 +284,13 @@ def test_compiled_batch_law_equals_the_scalar_runs(scenario):
 
 
 @needs_numba
-@pytest.mark.parametrize("scenario", [s for s in SCENARIO_FAMILIES if "noisy" not in s])
+@pytest.mark.parametrize("scenario", [*(s for s in SCENARIO_FAMILIES if "noisy" not in s),
+                                      *IMPLICIT_OPTIONS])
 def test_fused_loop_gives_the_bits_of_the_step_loop(scenario):
     """One compiled call per block of samples against one law call and one plant call per
     sample from Python: the same functions on the same numbers, so the same bits (metrics and
     kept series), also with a block that does not divide the run."""
-    parameters = dict(_parameters(scenario), horizon=LONG_DURATION)
+    parameters = dict(_scenario_parameters(scenario), horizon=LONG_DURATION)
     variants = batch.sample_variants(parameters, 4, seed=2)
     steps = batch.run_batch(parameters, variants, "numba", keep=[1, 3], loop="steps")
     for block in (batch.METRICS_BLOCK, 97):
