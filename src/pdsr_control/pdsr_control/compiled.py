@@ -13,9 +13,9 @@ it over runs. One step of the law over a chunk is then one call instead of ~100 
 compiled ``*_sample`` inside its own compiled step loop (:mod:`pdsr_sim.batch_loop`).
 
 Scope: every law, discretization and option a batch study runs (boundary layer, output limits,
-implicit disturbance prediction and its filters, any gains and model); not the position-hold
-outer loop (:func:`supports` says so; the batch then uses the numpy form). The model is passed
-as a :data:`ModelConstants` named tuple with the attribute names of
+implicit disturbance prediction, the velocity and disturbance filters, any gains and model);
+not the position-hold outer loop (:func:`supports` says so; the batch then uses the numpy
+form). The model is passed as a :data:`ModelConstants` named tuple with the attribute names of
 :class:`pdsr_control.controller_model.ControllerModel` that ``drift`` and ``input_gain`` read.
 The implicit laws take the sample's period and ``consecutive`` from a
 :class:`pdsr_control.sample_period.SamplePeriod` kept by the caller (the stamps are the same
@@ -148,13 +148,20 @@ def smc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot, 
                         alpha_dot, alpha_ddot, applied, model, ratio_c, margin, gains, width,
                         torque_min, torque_max):
     """``SmcController.update`` with ``discretization: implicit`` for run ``i``, as
-    :func:`smc_sample`, with the sample's ``period`` [s]."""
-    lambda_, switching_gain, tau = gains
+    :func:`smc_sample`, with the sample's ``period`` [s] and ``consecutive``. ``gains``:
+    those of :func:`smc_sample` and ``implicit.velocity_filter_hz`` (the filtered
+    ``theta_dot`` of the previous sample in ``state[1, i]``)."""
+    lambda_, switching_gain, tau, velocity_cutoff = gains
     w = ratio_c * sin(alpha)
     if 1.0 - w * w < margin:
         return False, 0.0, 0.0, 0.0
     theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
                                                            alpha_ddot)
+    if velocity_cutoff > 0.0:
+        if not fresh and consecutive:
+            theta_dot = low_pass(state[1, i], theta_dot,
+                                 low_pass_coefficient(velocity_cutoff, period))
+        state[1, i] = theta_dot
     f = drift(model, theta, theta_dot, alpha)
     g = input_gain(model, theta)
     out = smc_implicit_law(theta, theta_dot, theta_e, theta_e_dot, theta_e_ddot, f, g, lambda_,
@@ -194,7 +201,8 @@ tsmc_implicit_law = tsmc.tsmc_implicit_law
 delayed_disturbance = tsmc.delayed_disturbance
 filter_disturbance = tsmc.filter_disturbance
 estimate_velocity = tsmc.estimate_velocity
-low_pass_coefficient = tsmc.low_pass_coefficient
+low_pass = sliding.low_pass
+low_pass_coefficient = sliding.low_pass_coefficient
 smc_law = smc.smc_law
 smc_implicit_law = smc.smc_implicit_law
 law_sample = tsmc_sample
@@ -235,7 +243,7 @@ def kernels() -> dict[str, LawForms]:
                                 "implicit_root")}
         helpers["implicit_step"] = jit(_rebind(sliding.implicit_step, "compiled_implicit_step",
                                                implicit_root=helpers["implicit_root"]))
-        low_pass = jit(_rebind(tsmc.low_pass, "compiled_low_pass"))
+        low_pass = jit(_rebind(sliding.low_pass, "compiled_low_pass"))
         functions = {
             "filter_disturbance": jit(_rebind(tsmc.filter_disturbance,
                                               "compiled_filter_disturbance", low_pass=low_pass)),
@@ -247,7 +255,8 @@ def kernels() -> dict[str, LawForms]:
                                              "compiled_equilibrium_terms")),
             "delayed_disturbance": jit(_rebind(tsmc.delayed_disturbance,
                                                "compiled_delayed_disturbance")),
-            "low_pass_coefficient": jit(_rebind(tsmc.low_pass_coefficient,
+            "low_pass": low_pass,
+            "low_pass_coefficient": jit(_rebind(sliding.low_pass_coefficient,
                                                 "compiled_low_pass_coefficient")),
             "tsmc_law": jit(_rebind(tsmc.tsmc_law, "compiled_tsmc_law", **helpers)),
             "tsmc_implicit_law": jit(_rebind(tsmc.tsmc_implicit_law,
@@ -310,6 +319,8 @@ def law_arguments(config: Any) -> LawArguments:
     else:
         g = config.smc
         gains = (float(g.lambda_), float(g.switching_gain), float(g.tau))
+        if config.discretization.implicit:
+            gains = (*gains, float(config.discretization.velocity_filter_hz))
     return LawArguments(model_constants(model), model.shell_radius / model.mass_centre_radius,
                         CLIMB_LIMIT_MARGIN, gains, float(config.boundary_width),
                         float(config.limits.torque_min), float(config.limits.torque_max))

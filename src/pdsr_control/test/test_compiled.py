@@ -45,6 +45,8 @@ CONFIGS = {
         "implicit", disturbance_filter_hz=20.0, velocity_filter_hz=5.0)),
     "tsmc_implicit_disturbance_filter": ControllerConfig(discretization=Discretization(
         "implicit", disturbance_filter_hz=50.0)),
+    "smc_implicit_velocity_filter": ControllerConfig(
+        controller="smc", discretization=Discretization("implicit", velocity_filter_hz=20.0)),
 }
 APPLIED_MISSING_FROM = 0.5  # [s]: from the sample at 0.5 s on no applied torque is reported
 

@@ -253,13 +253,17 @@ IMPLICIT_OPTIONS = {
     "implicit_without_prediction": {"implicit.disturbance_prediction": False},
     "implicit_filters": {"implicit.disturbance_filter_hz": 20.0,
                          "implicit.velocity_filter_hz": 5.0},
+    "smc_implicit_velocity_filter": {"implicit.velocity_filter_hz": 20.0},
 }
-"""The implicit TSMC's options on variable_slope_implicit (no sensor noise: the fused loop)."""
+"""The implicit laws' options on variable_slope_implicit and variable_slope_smc_implicit (no
+sensor noise: the fused loop)."""
 
 
 def _scenario_parameters(scenario: str) -> dict:
     if scenario in IMPLICIT_OPTIONS:
-        return dict(_parameters("variable_slope_implicit"), **IMPLICIT_OPTIONS[scenario])
+        base = ("variable_slope_smc_implicit" if scenario.startswith("smc")
+                else "variable_slope_implicit")
+        return dict(_parameters(base), **IMPLICIT_OPTIONS[scenario])
     return _parameters(scenario)
 
 
