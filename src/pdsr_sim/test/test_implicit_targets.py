@@ -2,7 +2,9 @@
 
 Over 4 s instead of the targets' 80 s, so the suite stays fast; the 80 s figures are in
 docs/paper-reproduction.md (scripts/ablation.py). Each target below also fails for the
-explicit (paper) discretization, which is checked too, so the tests can fail.
+explicit (paper) discretization, which is checked too, so the tests can fail. The noisy
+target runs ``pdsr_offline`` itself over the full 80 s (seeded noise: deterministic) against
+the explicit TSMC and the implicit SMC with the same noise.
 """
 
 from __future__ import annotations
@@ -62,16 +64,36 @@ def test_the_explicit_tsmc_misses_the_same_targets():
     assert saturated_after(series, TRANSIENT_S) > 0.2 * len(series["t"])
 
 
+
 NOISE = {"sensor.seed": 1, "sensor.theta_noise_std": 2e-4, "sensor.theta_dot_noise_std": 5e-3}
 """The noise of variable_slope_noisy / variable_slope_implicit_noisy (seeded: deterministic)."""
+NOISY_DURATION_S = "80"
+"""The targets' own horizon (a few seconds per run; the command variation is a statistic of the
+noise, 78000 samples)."""
 
 
-def test_noisy_implicit_tsmc_meets_the_targets_and_beats_both_baselines():
-    tsmc, _ = metrics_of("variable_slope_implicit_noisy")
-    explicit, _ = metrics_of("variable_slope_noisy")
-    smc, _ = metrics_of("variable_slope_smc_implicit", **NOISE)
-    unfiltered, _ = metrics_of("variable_slope_implicit_noisy",
-                               **{"implicit.velocity_filter_hz": 0.0,
+def offline_metrics(tmp_path: Path, name: str, scenario: str, overrides: dict) -> dict:
+    """``pdsr_offline --scenario SCENARIO --params-file (overrides) --duration 80``, end to end
+    (files, layering, sensor model, metrics on the true state), read back from metrics.json."""
+    import json
+
+    import yaml
+    from pdsr_sim.offline import main
+
+    extra = tmp_path / f"{name}.yaml"
+    extra.write_text(yaml.safe_dump({"/**": {"ros__parameters": overrides}}))
+    out = tmp_path / name
+    assert main(["--scenario", scenario, "--config-dir", str(CONFIG_DIR), "--params-file",
+                 str(extra), "--duration", NOISY_DURATION_S, "--out", str(out)]) == 0
+    return json.loads((out / "metrics.json").read_text())
+
+
+def test_noisy_implicit_tsmc_meets_the_targets_and_beats_both_baselines(tmp_path):
+    tsmc = offline_metrics(tmp_path, "tsmc", "variable_slope_implicit_noisy", {})
+    explicit = offline_metrics(tmp_path, "explicit", "variable_slope_noisy", {})
+    smc = offline_metrics(tmp_path, "smc", "variable_slope_smc_implicit", NOISE)
+    unfiltered = offline_metrics(tmp_path, "unfiltered", "variable_slope_implicit_noisy",
+                                 {"implicit.velocity_filter_hz": 0.0,
                                   "implicit.disturbance_filter_hz": 0.0})
     rms, rate = "rms_error_after_1s", "control_variation_rate_after_2s"
     assert tsmc[rms] <= 1e-4 and tsmc[rate] <= 300.0
@@ -80,4 +102,5 @@ def test_noisy_implicit_tsmc_meets_the_targets_and_beats_both_baselines():
     # what the filters buy: the raw estimates differentiate the velocity noise (the command
     # varies more than the SMC's), the filtered ones do not, at no cost in accuracy
     assert unfiltered[rate] > smc[rate] > 2.0 * tsmc[rate]
-    assert tsmc[rms] < 2.0 * unfiltered[rms]
+    assert tsmc[rms] < 1.5 * unfiltered[rms]
+    assert tsmc["saturated_fraction"] <= 0.01  # the start transient only
