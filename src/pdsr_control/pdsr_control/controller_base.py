@@ -61,7 +61,8 @@ class ControlOutput:
         reference_dot: [rad/s].
         reference_ddot: [rad/s^2].
         error: theta - reference [rad].
-        error_dot: theta_dot - reference_dot [rad/s].
+        error_dot: theta_dot - reference_dot [rad/s] (with ``implicit.velocity_filter_hz``:
+            the law's filtered rate, not the measured one).
         s1: TSMC ``s1`` (= error); SMC: error [rad].
         s2: TSMC ``s2`` (includes the observer's ``s``); SMC: ``s = error_dot + lambda error``.
         observer_z: TSMC observer state ``z`` [rad/s] (SMC: 0).
@@ -74,7 +75,8 @@ class ControlOutput:
         sample_period: the period the law integrated with on this sample [s]
             (``1 / control_rate_hz``, or from the stamps: :mod:`pdsr_control.sample_period`).
         disturbance_prediction: implicit TSMC: the one-step-delayed estimate ``d_hat`` of the
-            lumped disturbance used in the prediction [rad/s^2]; 0 otherwise.
+            lumped disturbance used in the prediction (low-passed with
+            ``implicit.disturbance_filter_hz``) [rad/s^2]; 0 otherwise.
         disturbance_prediction_valid: implicit TSMC with prediction: false on a sample where
             ``d_hat`` was set to 0 (first sample, after a reset or a missed sample, or
             ``applied_torque`` not reported); false for every other law.
