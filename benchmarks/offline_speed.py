@@ -9,7 +9,8 @@ the full horizon, metrics included, numba or else numpy, ``--batch-workers`` pro
 configured RK4 substeps and at one substep per period, with the metric deviation that costs:
 the fused compiled loop (the default with numba), the step-by-step loop with the compiled law
 (one law call and one plant call per sample from Python) and the numpy law (the fallback
-without numba) on ``--numpy-runs`` runs, and the implicit TSMC (``--implicit-scenario``). What
+without numba) on ``--numpy-runs`` runs, and the implicit TSMC (``--implicit-scenario``); and
+the CPU time per run of an in-process study (``--numpy-runs`` runs, one process). What
 bounds the batch: the CPU time of one RK4 right-hand side of the numba plant (80 000 periods
 replayed in one process), times the right-hand sides of a run (4 x substeps x samples), over
 the processes: the plant's floor per run; and the same for one sample of the compiled law.
@@ -102,6 +103,18 @@ def batch_run(parameters: dict[str, object], backend: str, runs: int, workers: i
     study = batch.run_study(parameters, variants, backend, workers, scheduler=scheduler,
                             law=law, loop=loop)
     return (time.perf_counter() - started) / runs, study.metrics
+
+
+def batch_cpu(parameters: dict[str, object], backend: str, runs: int) -> float:
+    """CPU time per run of a study in this process (one worker, ``time.process_time``) [s]:
+    what a run costs a core, less dependent on the other load of the machine than wall time
+    (a core shared with other work still runs slower: caches, hyper-threads)."""
+    from pdsr_sim import batch
+
+    variants = batch.sample_variants(parameters, runs, seed=0)
+    started = time.process_time()
+    batch.run_study(parameters, variants, backend, 1)
+    return (time.process_time() - started) / runs
 
 
 BOUND_PERIODS = 80_000
@@ -255,6 +268,8 @@ def main() -> None:
     if has_numba:
         med["batch_coarse_steps_loop"], _ = batch_run(coarse, backend, args.numpy_runs,
                                                       workers, loop="steps")
+    med["batch_cpu_1_process"] = batch_cpu(parameters, backend, args.numpy_runs)
+    med["batch_coarse_cpu_1_process"] = batch_cpu(coarse, backend, args.numpy_runs)
     cost = plant_and_law_cost(parameters) if has_numba else {}
     if cost:
         rhs_per_run = 4 * cost["substeps"] * cost["samples_per_run"]
@@ -319,6 +334,9 @@ def main() -> None:
             "batch_coarse_numpy_law", "-"),
         row(f"batch per run, plant.substeps {COARSE_SUBSTEPS}, compiled law, step loop",
             "batch_coarse_steps_loop", "-"),
+        row(f"batch CPU per run, 1 process, {substeps} substeps", "batch_cpu_1_process", "-"),
+        row(f"batch CPU per run, 1 process, plant.substeps {COARSE_SUBSTEPS}",
+            "batch_coarse_cpu_1_process", "-"),
         ("batch memory per run in flight",
          f"{memory['bytes_per_run']:.0f} B ({memory['bytes_per_run'] / series_floor:.5f} x "
          f"the {series_floor / 1e6:.2f} MB stored series)", "<= 10 kB"),

@@ -10,8 +10,7 @@ per block of ``METRICS_BLOCK`` samples) stay in numpy, once per block: the same 
 the same numbers, so a fused run gives the same bits as the step-by-step one (a test checks).
 
 :func:`compiled_block` is ``numba.njit`` of :func:`run_block` with its globals bound to the
-compiled law and plant; the python form (:func:`python_block`) runs the same code uncompiled
-(tests). Without numba the batch keeps the step-by-step numpy path.
+compiled law and plant. Without numba the batch keeps the step-by-step numpy path.
 """
 
 from __future__ import annotations
@@ -95,7 +94,7 @@ def run_block(n0, n1, last, period, substeps, variant, injection, constants, dis
 
 law_sample = compiled.tsmc_sample
 rk4 = kernels.rk4
-"""The python form's law and plant (rebound per law by :func:`python_block`)."""
+"""The law and plant of the source form (:func:`compiled_block` rebinds them per law)."""
 
 
 def _rebind(function: Callable, name: str, **bindings: Any) -> Callable:
@@ -105,13 +104,6 @@ def _rebind(function: Callable, name: str, **bindings: Any) -> Callable:
                               function.__closure__)
     copy.__qualname__ = name
     return copy
-
-
-def python_block(key: str) -> Callable:
-    """:func:`run_block` for the law ``key`` (:func:`pdsr_control.compiled.law_key`),
-    uncompiled: the scalar law and plant functions themselves."""
-    return _rebind(run_block, f"run_block_{key}", law_sample=compiled.LAW_SAMPLES[key],
-                   rk4=kernels.rk4)
 
 
 _COMPILED: dict[str, Callable] = {}
