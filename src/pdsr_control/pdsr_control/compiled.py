@@ -4,13 +4,14 @@
 (:func:`pdsr_control.sliding.sig`, ``implicit_step`` & co,
 :func:`pdsr_control.controller_model.drift`, ``input_gain``, ``equilibrium_terms``,
 :func:`pdsr_control.tsmc.tsmc_law`, ``tsmc_implicit_law``, ``delayed_disturbance``,
-``filter_disturbance``, ``estimate_velocity``, ``low_pass``, ``low_pass_coefficient``,
-:func:`pdsr_control.smc.smc_law`, ``smc_implicit_law``), their globals rebound to the compiled
-helpers. Per law (:func:`law_key`: explicit or implicit TSMC or SMC) a short ``*_sample``
-function does for one run what ``update`` does between those calls, and :func:`law_runs` loops
-it over runs. One step of the law over a chunk is then one call instead of ~100 numpy calls
-(:mod:`pdsr_control.vector`, the fallback without numba); a batch loop may also call the
-compiled ``*_sample`` inside its own compiled step loop (:mod:`pdsr_sim.batch_loop`).
+``applied_torque_offset``, ``filter_disturbance``, ``estimate_velocity``, ``low_pass``,
+``low_pass_coefficient``, :func:`pdsr_control.smc.smc_law`, ``smc_implicit_law``), their
+globals rebound to the compiled helpers. Per law (:func:`law_key`: explicit or implicit TSMC or
+SMC) a short ``*_sample`` function does for one run what ``update`` does between those calls,
+and :func:`law_runs` loops it over runs. One step of the law over a chunk is then one call
+instead of ~100 numpy calls (:mod:`pdsr_control.vector`, the fallback without numba); a batch
+loop may also call the compiled ``*_sample`` inside its own compiled step loop
+(:mod:`pdsr_sim.batch_loop`).
 
 Scope: every law, discretization and option a batch study runs (boundary layer, output limits,
 implicit disturbance prediction, the velocity and disturbance filters, any gains and model);
@@ -48,10 +49,11 @@ def model_constants(model: controller_model.ControllerModel) -> ModelConstants:
     return ModelConstants(*(float(getattr(model, name)) for name in ModelConstants._fields))
 
 
-LAW_STATE_ROWS = 7
+LAW_STATE_ROWS = 8
 """Rows of a compiled law's state array ``(LAW_STATE_ROWS, runs)``: the observer ``z``; the
 implicit TSMC's previous sample: ``theta_dot`` (or its estimate), ``f``, ``g``, ``d_hat`` and
-whether it was valid (1.0 / 0.0); the disturbance filter's state."""
+whether it was valid (1.0 / 0.0); the disturbance filter's state; the torque commanded for the
+previous sample."""
 
 
 def tsmc_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha, alpha_dot,
@@ -101,7 +103,12 @@ def tsmc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot,
         theta_dot = estimate_velocity(theta_dot, state[1, i], state[2, i], state[3, i],
                                       state[4, i], state[5, i] != 0.0, applied, period,
                                       low_pass_coefficient(velocity_cutoff, period))
-    z = theta_dot if fresh else state[0, i]
+    if fresh:
+        z = theta_dot
+    elif adjacent:  # moved to the torque really applied over [t_{n-1}, t_n]
+        z = state[0, i] + applied_torque_offset(applied, state[7, i], state[3, i], period)
+    else:
+        z = state[0, i]
     f = drift(model, theta, theta_dot, alpha)
     g = input_gain(model, theta)
     d_hat = 0.0
@@ -123,6 +130,7 @@ def tsmc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot,
                             predict, d_hat, k, gamma, epsilon, e0, alpha1, beta1, e1, delta,
                             mu, e2, tau, eta, period, torque_min, torque_max)
     state[0, i] = out[2]
+    state[7, i] = out[0]
     return True, out[0], out[1], theta_e
 
 
@@ -199,6 +207,7 @@ input_gain = controller_model.input_gain
 tsmc_law = tsmc.tsmc_law
 tsmc_implicit_law = tsmc.tsmc_implicit_law
 delayed_disturbance = tsmc.delayed_disturbance
+applied_torque_offset = tsmc.applied_torque_offset
 filter_disturbance = tsmc.filter_disturbance
 estimate_velocity = tsmc.estimate_velocity
 low_pass = sliding.low_pass
@@ -255,6 +264,8 @@ def kernels() -> dict[str, LawForms]:
                                              "compiled_equilibrium_terms")),
             "delayed_disturbance": jit(_rebind(tsmc.delayed_disturbance,
                                                "compiled_delayed_disturbance")),
+            "applied_torque_offset": jit(_rebind(tsmc.applied_torque_offset,
+                                                 "compiled_applied_torque_offset")),
             "low_pass": low_pass,
             "low_pass_coefficient": jit(_rebind(sliding.low_pass_coefficient,
                                                 "compiled_low_pass_coefficient")),

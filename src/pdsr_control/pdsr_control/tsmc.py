@@ -36,6 +36,9 @@ sampled loop is unstable for ``k Ts >= 2`` (500 Hz and slower at ``k = 1000``).
 ``discretization: implicit`` (option; derivation in docs/implicit-discretization.md), at
 sample ``n`` with the period ``Ts`` of :mod:`pdsr_control.sample_period`::
 
+    z_n   += Ts g_{n-1} (u_{n-1} - c_{n-1})   (c_{n-1}: the command of sample n-1; z_n is
+             moved to the torque really applied, 0 when it was applied as sent, when not
+             reported, on the first sample, after a reset or a missed sample)
     d_hat  = (theta_dot_n - theta_dot_{n-1}) / Ts - f_{n-1} - g_{n-1} u_{n-1}
              (u_{n-1} = Measurement.applied_torque of sample n; 0 on the first sample, after
              a reset or a missed sample, and with implicit.disturbance_prediction false)
@@ -168,6 +171,7 @@ class TsmcController(SlidingModeController):
         """Forget the observer state, the previous sample and the position-hold state."""
         self._z: float | None = None
         self._previous: tuple | None = None  # theta_dot, f, g, d_hat, valid of sample n-1
+        self._sent = math.nan  # implicit: the torque commanded for sample n-1 [N m]
         self._filtered_disturbance = math.nan  # low-pass state of d_hat (NaN: none yet)
         super().reset()
 
@@ -233,7 +237,13 @@ class TsmcController(SlidingModeController):
                 measurement.theta_dot, *previous, measurement.applied_torque, period,
                 low_pass_coefficient(velocity_cutoff, period))
         observer_reset = self._z is None
-        z = theta_dot if observer_reset else self._z
+        if observer_reset:
+            z = theta_dot
+        elif adjacent:  # moved to the torque really applied over [t_{n-1}, t_n]
+            z = self._z + applied_torque_offset(measurement.applied_torque, self._sent,
+                                                previous[2], period)
+        else:
+            z = self._z
 
         f = drift(model, theta, theta_dot, measurement.alpha)
         g = input_gain(model, theta)
@@ -257,6 +267,7 @@ class TsmcController(SlidingModeController):
             gains.k, gains.gamma, gains.epsilon, self._e0, gains.alpha1, gains.beta1, self._e1,
             gains.delta, gains.mu, self._e2, gains.tau, gains.eta, period,
             self.limits.torque_min, self.limits.torque_max)
+        self._sent = torque
 
         return ControlOutput(
             torque=torque,
@@ -368,6 +379,23 @@ def delayed_disturbance(
         return 0.0, False
     return ((theta_dot - previous_theta_dot) / period - previous_drift
             - previous_gain * applied_torque), True
+
+
+def applied_torque_offset(
+    applied_torque: float, commanded_torque: float, previous_gain: float, period: float,
+) -> float:
+    """What the observer state must add for the torque really applied [rad/s].
+
+    ``z_n`` was advanced from sample ``n-1`` as if the command ``u_{n-1}`` of that sample held
+    over ``[t_{n-1}, t_n]``; the plant reports what did (``applied_torque``: an older command
+    when the answer came late, the safe torque of a watchdog, its own narrower limits). The
+    offset ``Ts g_{n-1} (u_applied - u_{n-1})`` moves ``z_n`` to the applied torque; it is
+    exactly 0 when the command was applied as sent, and 0 when ``applied_torque`` is not
+    finite (not reported).
+    """
+    if not math.isfinite(applied_torque):
+        return 0.0
+    return period * previous_gain * (applied_torque - commanded_torque)
 
 
 def filter_disturbance(

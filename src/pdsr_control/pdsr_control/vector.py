@@ -6,9 +6,9 @@
 ``equilibrium_reference``, ``PositionHold.shape``) with their globals rebound to numpy
 equivalents of the scalar helpers: ``math.*`` -> numpy ufuncs, ``sig``/``sig_rate``/
 ``switch``/``saturate``/``implicit_step``/``delayed_disturbance``/``filter_disturbance``/
-``estimate_velocity`` -> elementwise versions with the same arithmetic. Each measurement field
-may be an array over runs; the controller's model and gains are shared by all runs. The scalar
-path (the node's) is untouched and pays nothing for this.
+``estimate_velocity``/``applied_torque_offset`` -> elementwise versions with the same
+arithmetic. Each measurement field may be an array over runs; the controller's model and gains
+are shared by all runs. The scalar path (the node's) is untouched and pays nothing for this.
 
 The implicit TSMC keeps this sample's ``theta_dot`` array for the next update: a caller must
 not modify a measurement's arrays in place afterwards (pass copies).
@@ -137,13 +137,21 @@ def estimate_velocity(theta_dot, previous_estimate, previous_drift, previous_gai
     return np.where(usable, sliding.low_pass(predicted, theta_dot, coefficient), theta_dot)
 
 
+def applied_torque_offset(applied_torque, commanded_torque, previous_gain, period):
+    """Elementwise :func:`pdsr_control.tsmc.applied_torque_offset` (0 where not reported)."""
+    reported = np.isfinite(applied_torque)
+    return np.where(reported, period * previous_gain
+                    * (np.where(reported, applied_torque, 0.0) - commanded_torque), 0.0)
+
+
 def _any_below(value, limit) -> bool:
     return bool(np.any(value < limit))
 
 
 _HELPERS = {"sig": sig, "sig_rate": sig_rate, "switch": switch, "saturate": saturate,
             "implicit_step": implicit_step, "delayed_disturbance": delayed_disturbance,
-            "filter_disturbance": filter_disturbance, "estimate_velocity": estimate_velocity}
+            "filter_disturbance": filter_disturbance, "estimate_velocity": estimate_velocity,
+            "applied_torque_offset": applied_torque_offset}
 _MODEL = {
     "drift": _rebind(controller_model.drift, math=_NP_MATH),
     "input_gain": _rebind(controller_model.input_gain, math=_NP_MATH),

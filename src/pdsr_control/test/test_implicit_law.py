@@ -8,7 +8,14 @@ from pdsr_control.controller_model import ControllerModel, drift, equilibrium_an
 from pdsr_control.controllers import make_controller, update_parameters
 from pdsr_control.parameters import ControllerConfig
 from pdsr_control.smc import SmcController, SmcGains
-from pdsr_control.tsmc import TsmcController, TsmcGains, delayed_disturbance
+from pdsr_control.tsmc import (
+    TsmcController,
+    TsmcGains,
+    applied_torque_offset,
+    delayed_disturbance,
+)
+
+from pdsr_control import tsmc
 
 MODEL = ControllerModel()
 ALPHA = math.pi / 8
@@ -44,35 +51,41 @@ def test_tsmc_first_two_samples_hand_computed():
     # z1 = z0 + Ts (C + v_r) = 1e-3 (-105.359494 + 95.122301) = -0.010237193
     assert controller.observer_state == pytest.approx(-0.010237193, rel=1e-6)
 
-    # Second sample: theta_dot = 0.2 rad/s, 0.5 N m applied over the first period.
+    # u0 = g0 v_r / (g0^2 + tau) = 139.805150 * 95.122301 / 19545.489967 = 0.68039162
+    assert first.torque == pytest.approx(0.68039162, rel=1e-7)
+
+    # Second sample: theta_dot = 0.2 rad/s, and 0.5 N m (not u0) applied over the first period.
     second = controller.update(Measurement(1e-3, theta, 0.2, ALPHA, applied_torque=0.5))
     f1 = drift(MODEL, theta, 0.2, ALPHA)
     assert f1 == pytest.approx(-105.383336, rel=1e-8)
     # d_hat = (0.2 - 0) / 1e-3 - f0 - g0 * 0.5 = 200 + 105.359494 - 69.902575 = 235.456919
     assert second.disturbance_prediction_valid is True
     assert second.disturbance_prediction == pytest.approx(235.456919, rel=1e-8)
-    # s = z1 - theta_dot = -0.010237193 - 0.2 = -0.210237193 (!= 0: the switching terms act)
-    assert second.observer_s == pytest.approx(-0.210237193, rel=1e-8)
-    # y = s - Ts (f1 + d_hat) = -0.210237193 - 1e-3 (-105.383336 + 235.456919) = -0.340310776
+    # z1 moves to the applied torque: + Ts g0 (0.5 - u0) = 1e-3 * 139.805150 * -0.18039162
+    # = -0.025219677, so z1 = -0.010237193 - 0.025219677 = -0.035456870 (reported as z)
+    assert second.observer_z == pytest.approx(-0.035456870, rel=1e-7)
+    # s = z1 - theta_dot = -0.035456870 - 0.2 = -0.235456870 (!= 0: the switching terms act)
+    assert second.observer_s == pytest.approx(-0.235456870, rel=1e-7)
+    # y = s - Ts (f1 + d_hat) = -0.235456870 - 1e-3 (-105.383336 + 235.456919) = -0.365530453
     # band = Ts (10 + 105.383336) = 0.115383336 < |y| -> x = -r,
-    # (1 + 1000 Ts) r + 0.8 Ts r^(7/9) = 0.340310776 - 0.115383336 = 0.224927441:
-    # r^(7/9)(0.11239065) = 0.18267496 -> r = (0.224927441 - 1.4613997e-4) / 2 = 0.11239065
-    # C = (x - y) / Ts = (-0.11239065 + 0.340310776) / 1e-3 = 227.920126
-    # D_hat = C - f1 = 227.920126 + 105.383336 = 333.303462
-    assert second.disturbance_estimate == pytest.approx(333.303462, rel=1e-7)
-    # s2 = 0.2 + 0.1 + 0.7 * 0.0158489 - 0.210237193 = 0.10085706
-    assert second.s2 == pytest.approx(0.10085706, rel=1e-7)
-    # reaching: 1.1 r + 6e-4 r^0.6 = 0.10085706, r^0.6(0.09155829) = 0.23824215,
-    # r = (0.10085706 - 1.4294529e-4) / 1.1 = 0.09155829 -> R = -9.298774
+    # (1 + 1000 Ts) r + 0.8 Ts r^(7/9) = 0.365530453 - 0.115383336 = 0.250147117:
+    # r^(7/9)(0.12499419) = 0.19841796 -> r = (0.250147117 - 1.5873437e-4) / 2 = 0.12499419
+    # C = (x - y) / Ts = (-0.12499419 + 0.365530453) / 1e-3 = 240.536262
+    # D_hat = C - f1 = 240.536262 + 105.383336 = 345.919598
+    assert second.disturbance_estimate == pytest.approx(345.919598, rel=1e-7)
+    # s2 = 0.2 + 0.1 + 0.7 * 0.0158489 - 0.235456870 = 0.07563738
+    assert second.s2 == pytest.approx(0.07563738, rel=1e-6)
+    # reaching: 1.1 r + 6e-4 r^0.6 = 0.07563738, r^0.6(0.06865192) = 0.20044334,
+    # r = (0.07563738 - 1.2026600e-4) / 1.1 = 0.06865192 -> R = -6.985458
     # d/dt sig(s1) = 0.6 (1e-3)^-0.4 * 0.2 = 1.9018718
     # v_r = -f1 - 100 * 0.2 - 0.7 * 1.9018718 - D_hat + R
-    #     = 105.383336 - 20 - 1.331310 - 333.303462 - 9.298774 = -258.550210
-    assert second.virtual_control == pytest.approx(-258.550210, rel=1e-7)
-    # u = g v_r / (g^2 + tau) = 139.805150 * -258.550210 / 19545.4799 = -1.849360 -> limit -1
-    assert second.torque_unsaturated == pytest.approx(-1.849360, rel=1e-6)
+    #     = 105.383336 - 20 - 1.331310 - 345.919598 - 6.985458 = -268.853030
+    assert second.virtual_control == pytest.approx(-268.853030, rel=1e-7)
+    # u = g v_r / (g^2 + tau) = 139.805150 * -268.853030 / 19545.489967 = -1.923054 -> limit -1
+    assert second.torque_unsaturated == pytest.approx(-1.923054, rel=1e-6)
     assert second.torque == -1.0
-    # z2 = z1 + Ts (C + v_r) = -0.010237193 + 1e-3 (227.920126 - 258.550210) = -0.040867277
-    assert controller.observer_state == pytest.approx(-0.040867277, rel=1e-7)
+    # z2 = z1 + Ts (C + v_r) = -0.035456870 + 1e-3 (240.536262 - 268.853030) = -0.063773639
+    assert controller.observer_state == pytest.approx(-0.063773639, rel=1e-7)
 
 
 def test_tsmc_without_prediction_uses_y_equal_s():
@@ -87,10 +100,13 @@ def test_tsmc_without_prediction_uses_y_equal_s():
     second = controller.update(Measurement(1e-3, theta, 0.2, ALPHA, applied_torque=0.5))
     assert second.disturbance_prediction == 0.0
     assert second.disturbance_prediction_valid is False
-    # z1 = Ts v_r = -0.010237193; s = z1 - 0.2 = -0.210237193 = y; band 0.115383336 ->
-    # 2 r + 8e-4 r^(7/9) = 0.094853857, r^(7/9)(0.0473896) = 0.0933202 -> r = 0.04738960
-    # C = (-0.04738960 + 0.210237193) / 1e-3 = 162.847592, D_hat = C - f1 = 268.230928
-    assert second.disturbance_estimate == pytest.approx(268.230928, rel=1e-7)
+    # z1 = Ts v_r = -0.010237193 for u0 = g0 v_r / (g0^2 + tau) = -0.073224683 N m; moved to
+    # the 0.5 N m applied: + Ts g0 (0.5 + 0.073224683) = 0.080139763 -> z1 = 0.069902570;
+    # s = z1 - 0.2 = -0.130097430 = y; band 0.115383336 ->
+    # 2 r + 8e-4 r^(7/9) = 0.014714094, r^(7/9)(0.00734829) = 0.0218961 -> r = 0.00734829
+    # C = (-0.00734829 + 0.130097430) / 1e-3 = 122.749142, D_hat = C - f1 = 228.132478
+    assert second.observer_s == pytest.approx(-0.130097430, rel=1e-7)
+    assert second.disturbance_estimate == pytest.approx(228.132478, rel=1e-7)
 
 
 def test_prediction_is_dropped_after_a_missed_sample_and_a_reset():
@@ -154,11 +170,16 @@ def test_parameters_select_and_validate_the_discretization():
         update_parameters(controller, config, {"discretization": "explicit"})
 
 
-def closed_loop(controller, period, duration, disturbance=5.0, alpha=ALPHA, theta0=0.0):
+def closed_loop(controller, period, duration, disturbance=5.0, alpha=ALPHA, theta0=0.0,
+                lag=lambda n: 0, outputs=None):
     """theta_ddot = f + g u + d with the controller's own f, g (RK4, u held per period);
-    the measurement reports the torque applied over the previous period."""
+    the measurement reports the torque applied over the previous period. Over
+    ``[t_n, t_{n+1}]`` the plant applies the command of sample ``n - lag(n)`` (a realtime
+    plant holding the newest command it has: ``lag`` 1 is a command that came one period
+    late). ``outputs``: a list that receives every ControlOutput."""
     theta, theta_dot, applied = theta0, 0.0, 0.0
     errors = []
+    commands = []
     steps = 8
     h = period / steps
     for n in range(round(duration / period)):
@@ -168,7 +189,10 @@ def closed_loop(controller, period, duration, disturbance=5.0, alpha=ALPHA, thet
         out = controller.update(Measurement(n * period, theta, theta_dot, alpha,
                                             applied_torque=applied))
         errors.append(theta - out.equilibrium)
-        u = applied = out.torque
+        if outputs is not None:
+            outputs.append(out)
+        commands.append(out.torque)
+        u = applied = commands[max(0, n - lag(n))]
 
         def acc(th, thd, u=u):
             return drift(MODEL, th, thd, alpha) + input_gain(MODEL, th) * u + disturbance
@@ -198,6 +222,61 @@ def test_implicit_tsmc_is_stable_where_the_explicit_one_is_not(rate_hz, bound):
     errors = closed_loop(explicit, period, 3.0, theta0=THETA_E + 0.05)
     # k Ts >= 2: the explicit observer is unstable; only the saturation bounds the error
     assert max(abs(e) for e in errors[round(2.0 / period):]) > 1e-3
+
+
+def test_applied_torque_offset_moves_the_observer_to_the_applied_torque():
+    # 1 ms, g = 150 rad/s^2 per N m, 0.6 N m commanded but 0.4 applied:
+    # 1e-3 * 150 * (0.4 - 0.6) = -0.03 rad/s
+    assert applied_torque_offset(0.4, 0.6, 150.0, 1e-3) == pytest.approx(-0.03, rel=1e-12)
+    assert applied_torque_offset(0.6, 0.6, 150.0, 1e-3) == 0.0  # applied as sent: exactly 0
+    assert applied_torque_offset(math.nan, 0.6, 150.0, 1e-3) == 0.0  # not reported
+
+
+def _without_offset(monkeypatch):
+    """The observer as before the offset: z advanced with the law's own command only."""
+    monkeypatch.setattr(tsmc, "applied_torque_offset", lambda *args: 0.0)
+
+
+def test_a_command_one_period_late_does_not_destabilise_the_observer(monkeypatch):
+    # The realtime failure at 250 Hz: from t = 1 s the plant applies over [t_n, t_{n+1}] the
+    # command of sample n - 1 (each answer arrives just after the next tick).
+    period = 1.0 / 250.0
+    late_from = round(1.0 / period)
+
+    def one_late(n):
+        return 1 if n >= late_from else 0
+
+    def late_errors():
+        controller = TsmcController(MODEL, TsmcGains(), OutputLimits(), period,
+                                    discretization=IMPLICIT)
+        errors = closed_loop(controller, period, 3.0, theta0=THETA_E + 0.05, lag=one_late)
+        assert len(errors) == round(3.0 / period)
+        return max(abs(e) for e in errors[late_from:])
+
+    # With z moved to the applied torque the delay costs only what one period of it costs
+    # the tracking loop.
+    assert late_errors() < 1e-4
+    # Without it the observer takes the missing torque for a disturbance, the next command
+    # adds it back a period late, and the loop oscillates between the limits (the mechanism
+    # of the excursion: docs/implicit-discretization.md, "Late commands").
+    _without_offset(monkeypatch)
+    assert late_errors() > 1e-3
+
+
+@pytest.mark.parametrize("rate_hz", [1000.0, 250.0])
+def test_the_offset_changes_nothing_when_commands_are_applied_as_sent(monkeypatch, rate_hz):
+    period = 1.0 / rate_hz
+
+    def outputs():
+        controller = TsmcController(MODEL, TsmcGains(), OutputLimits(), period,
+                                    discretization=IMPLICIT)
+        collected = []
+        closed_loop(controller, period, 0.5, theta0=THETA_E + 0.05, outputs=collected)
+        return collected
+
+    with_offset = outputs()
+    _without_offset(monkeypatch)
+    assert with_offset == outputs()  # bit for bit (the start saturates: limits included)
 
 
 def test_implicit_smc_is_stable_at_100_hz():
