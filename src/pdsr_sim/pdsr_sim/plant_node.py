@@ -25,12 +25,13 @@ only what a simulator has beyond a robot: the slope input, ``/clock``, ``pose`` 
   while discovery was still matching cannot deadlock the run.
 - ``mode: realtime``: wall-clock timer at the control rate (steps overdue by a whole period after a
   stall are taken at once, up to ``pdsr_driver.timing.DEFAULT_MAX_CATCH_UP_STEPS``); the latest
-  command is held, the latest slope sample is extrapolated to ``t_n`` with its derivatives; the
-  watchdog applies ``plant.safe_torque`` when the newest valid command is older than
-  ``plant.command_timeout`` (logged once, and once more on recovery). The step from ``t_n`` is late
-  when the newest command does not answer ``PlantState(seq=n)`` (definition: docs/architecture.md);
-  the late count, the achieved rate and the command round trips (publish of state n -> receipt of
-  its command, plant's monotonic clock) are on ``/diagnostics`` and in the final log line.
+  command is held, the latest slope sample is carried from its stamp to ``t_n`` with its
+  derivatives; the watchdog applies ``plant.safe_torque`` when the newest valid command is older
+  than ``plant.command_timeout`` (logged once, and once more on recovery). The step from ``t_n``
+  is late when the newest command does not answer ``PlantState(seq=n)`` (definition:
+  docs/architecture.md); the late count, the achieved rate and the command round trips
+  (publish of state n -> receipt of its command, plant's monotonic clock) are on
+  ``/diagnostics`` and in the final log line.
 - Non-finite commands and commands beyond ``plant.max_command_magnitude`` are never applied (the
   safe torque is, and they are counted as rejected); finite ones beyond the actuator limits are
   saturated by the actuator (counted as saturated). Realtime: the watchdog also applies the safe
@@ -74,7 +75,7 @@ from pdsr_sim.simulator import (
     PlantSimulator,
     step_stamp_ns,
 )
-from pdsr_sim.slope_profiles import SlopeSample, check_slope
+from pdsr_sim.slope_profiles import SlopeSample, carry_slope, check_slope
 
 NODE_NAME = "plant_node"
 WORLD_FRAME = "world"
@@ -119,8 +120,7 @@ class PlantNode(DriverNode):
         self._clock_msg = Clock()
 
         self._slopes: dict[int, SlopeSample] = {}  # lockstep: slope samples by step
-        self._latest_slope: SlopeSample | None = None  # realtime
-        self._latest_slope_seq = 0  # realtime: the plant's seq when the latest slope arrived
+        self._latest_slope: SlopeSample | None = None  # realtime (t: its stamp)
         self._read_slope: SlopeSample | None = None  # the slope of the last read_state
         self.get_logger().info(
             f"{config.mode} plant, model '{config.model_variant}', {self.rate:g} Hz x "
@@ -157,9 +157,6 @@ class PlantNode(DriverNode):
     def request_prerequisites(self) -> None:
         # The slope for t_n comes as the scheduler's answer to /clock = t_n (one step ahead).
         self._publish_clock()
-
-    def on_realtime_start(self) -> None:
-        self._latest_slope_seq = 0
 
     def after_state(self, n: int, sample: PlantSample) -> None:
         if self._truth_pub is not None:  # after the state: the controller's answer comes first
@@ -228,7 +225,6 @@ class PlantNode(DriverNode):
             return
         if self.realtime:
             self._latest_slope = sample
-            self._latest_slope_seq = self.sim.seq
             return
         if k < self.sim.seq:
             return
@@ -237,19 +233,14 @@ class PlantNode(DriverNode):
             self.try_publish_state()
 
     def _realtime_slope(self) -> SlopeSample:
-        """The latest slope sample extrapolated to t_n on the plant's own step clock.
+        """The latest slope sample carried from its stamp to t_n (slope_profiles.carry_slope).
 
-        The scheduler publishes at ``slope.realtime_rate_hz`` (below the control rate); the
-        sample is taken as valid when it arrived (at the plant's step ``m``) and carried to
-        ``t_n`` as ``alpha + alpha_dot dt + alpha_ddot dt^2 / 2`` with ``dt = (n - m) Ts``.
+        The scheduler publishes at ``slope.realtime_rate_hz`` (below the control rate), stamped
+        on the plant's time base with the profile at that stamp; carried from the stamp (not
+        from its arrival), consecutive samples give the same slope at ``t_n`` to third order,
+        however late one arrives.
         """
-        slope = self._latest_slope
-        dt = (self.sim.seq - self._latest_slope_seq) * self.period
-        if dt <= 0.0:
-            return slope
-        alpha_ddot = slope.alpha_ddot
-        return SlopeSample(self.sim.t, slope.alpha + (slope.alpha_dot + 0.5 * alpha_ddot * dt) * dt,
-                           slope.alpha_dot + alpha_ddot * dt, alpha_ddot)
+        return carry_slope(self._latest_slope, self.sim.t)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -265,6 +265,21 @@ def make_slope_profile(config: SlopeProfileConfig) -> SlopeProfile:
     return load_piecewise_file(config.file)
 
 
+def carry_slope(sample: SlopeSample, t: float) -> SlopeSample:
+    """``sample`` carried from its own time ``sample.t`` to ``t`` [s] with its derivatives
+    (``alpha_ddot`` held): ``alpha + alpha_dot dt + alpha_ddot dt^2 / 2``, ``alpha_dot +
+    alpha_ddot dt``, ``dt = t - sample.t`` (also backwards, ``dt < 0``).
+
+    Two samples of one smooth profile carried to the same ``t`` agree up to the third-order
+    remainder, whenever each was taken: the realtime plant's slope has no jump when a new
+    sample arrives.
+    """
+    dt = t - sample.t
+    alpha_ddot = sample.alpha_ddot
+    return SlopeSample(t, sample.alpha + (sample.alpha_dot + 0.5 * alpha_ddot * dt) * dt,
+                       sample.alpha_dot + alpha_ddot * dt, alpha_ddot)
+
+
 def check_slope(alpha: float, robot: RobotParameters) -> None:
     """Raise ``ValueError`` naming ``alpha`` and the climb limit if ``|alpha|`` exceeds it."""
     limit = robot.climb_limit

@@ -8,6 +8,8 @@ import pytest
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
 from pdsr_sim.slope_profiles import (
     SlopeProfileConfig,
+    SlopeSample,
+    carry_slope,
     load_piecewise_file,
     make_slope_profile,
     validate_profile,
@@ -132,3 +134,33 @@ def test_profile_config_validation():
     with pytest.raises(ValueError, match=r"'profile\.amplitud' \(closest known: "
                                          r"'profile\.amplitude'\)"):
         SlopeProfileConfig.from_parameters({"profile.amplitud": 0.1})
+
+
+def test_carry_slope_hand_computed_forwards_and_backwards():
+    sample = SlopeSample(1.0, 0.5, 0.02, -0.004)
+    ahead = carry_slope(sample, 1.5)
+    # dt = 0.5: 0.5 + (0.02 - 0.5 * 0.004 * 0.5) * 0.5 = 0.5 + 0.019 * 0.5 = 0.5095;
+    # alpha_dot = 0.02 - 0.004 * 0.5 = 0.018
+    assert (ahead.t, ahead.alpha, ahead.alpha_dot, ahead.alpha_ddot) == pytest.approx(
+        (1.5, 0.5095, 0.018, -0.004), rel=1e-12)
+    behind = carry_slope(sample, 0.5)
+    # dt = -0.5: 0.5 + (0.02 + 0.001) * -0.5 = 0.4895; alpha_dot = 0.02 + 0.002 = 0.022
+    assert (behind.alpha, behind.alpha_dot) == pytest.approx((0.4895, 0.022), rel=1e-12)
+    assert carry_slope(sample, 1.0) == sample
+
+
+def test_samples_of_one_profile_carried_to_the_same_time_agree_to_third_order():
+    # The realtime plant holds the newest sample; whenever a sample was taken (a late one
+    # too), carried from its own time to t_n it gives the profile there up to the Taylor
+    # remainder J age^3 / 6, J = amplitude * omega^3 the sine's largest third derivative.
+    profile = make_slope_profile(SlopeProfileConfig())  # the paper's sine
+    jerk = profile.amplitude * profile.angular_frequency ** 3
+    t_n = 10.0
+    exact = profile(t_n).alpha
+    for age in (0.0, 0.004, 0.01, 0.05, 0.2, 1.0):
+        carried = carry_slope(profile(t_n - age), t_n)
+        assert abs(carried.alpha - exact) <= jerk * age ** 3 / 6 + 1e-15, age
+    # Held from its arrival instead (the former rule), a sample 50 ms late is off by about
+    # alpha_dot * 0.05 = (pi/12)(pi/40) cos(pi/4) * 0.05 = 7.3e-4 rad at t = 10 s.
+    late = profile(t_n - 0.05)
+    assert abs(late.alpha - exact) == pytest.approx(7.3e-4, rel=0.01)
