@@ -26,6 +26,8 @@ from realtime_1khz import run_graph
 SCENARIO = "variable_slope_implicit_250hz"
 TRIP_LINE = "no valid torque command"
 RELEASE_LINE = "torque commands are back"
+MAX_LAG = 50
+"""Most periods back a command is looked for when matching applied torques to commands."""
 
 
 def tracking(bag: Path) -> dict[str, object]:
@@ -44,10 +46,37 @@ def tracking(bag: Path) -> dict[str, object]:
     torque = np.array([states[n].applied_torque for n in seqs])
     metrics = compute_metrics(t, error, torque, torque, None, None, -1.0, 1.5)
     periods = sorted({internals[n].sample_period for n in seqs})
-    return {"samples": len(seqs), "metrics": metrics,
+    return {"samples": len(seqs), "metrics": metrics, **late_runs(bag, states),
             "sample_periods": periods[:3] + (["..."] if len(periods) > 3 else []),
             "prediction_dropped": sum(not internals[n].disturbance_prediction_valid
                                       for n in seqs)}
+
+
+def late_runs(bag: Path, states: dict) -> dict[str, int]:
+    """How late the applied torques were, from the bag: the step into state ``n + 1`` applied
+    the command of state ``n - lag`` (``applied_torque`` equal to that command; the first
+    match going back, at most ``MAX_LAG``). Returns the steps with ``lag > 0``, the longest run
+    of consecutive such steps and the largest lag (the excursion of issue 11 followed a run of
+    late steps: docs/implicit-discretization.md, "Late commands")."""
+    from pdsr_bag.bag_io import read_messages
+
+    commands: dict[int, float] = {}
+    for _t, _ty, _ns, msg in read_messages(bag, ["/torque_command"]):
+        commands.setdefault(msg.state_seq, msg.torque)
+    late = longest = run = largest = 0
+    for n in sorted(states):
+        if n == 0 or n - 1 not in commands:
+            continue
+        applied = states[n].applied_torque
+        lag = next((d for d in range(MAX_LAG) if commands.get(n - 1 - d) == applied), MAX_LAG)
+        if lag:
+            late += 1
+            run += 1
+            longest = max(longest, run)
+            largest = max(largest, lag)
+        else:
+            run = 0
+    return {"late_applied_steps": late, "longest_late_run": longest, "largest_lag": largest}
 
 
 def trips_after_first_command(log: str) -> int:
@@ -84,6 +113,9 @@ def main() -> None:
         ("watchdog trips after the first command",
          str(result["watchdog_trips_after_first_command"]), "0"),
         ("samples without d_hat", str(result["tracking"]["prediction_dropped"]), "-"),
+        ("late steps in the bag: longest run / largest lag",
+         f"{result['tracking']['longest_late_run']} / {result['tracking']['largest_lag']} "
+         "periods", "-"),
         ("round trip p99", f"{result['rtt_p99_ms']:.3f} ms "
          f"(ping-pong {floor['rtt_p99_ms']:.3f}, ratio "
          f"{result['rtt_p99_ms'] / floor['rtt_p99_ms']:.1f})", "-"),
