@@ -53,6 +53,15 @@ CHUNK_COMPRESSIONS = ("none", "zstd")
 by rosbags, mcap and Foxglove); zstd comes with rosbags and mcap, no extra dependency."""
 
 
+_MESSAGE_RECORD = struct.Struct("<BQHIQQ")
+"""An MCAP Message record's opcode, record length, then channel id, sequence, log time and publish
+time (little endian, no padding), as rosbags' ``McapWriter.write`` writes them."""
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_FIXED_BYTES = 2 + 4 + 8 + 8
+"""Bytes of a Message record before its data (channel id, sequence, two times)."""
+_CHUNK_BYTES = 2**20
+"""rosbags closes a chunk once its uncompressed size exceeds this [bytes]."""
+
 INFINITE_DURATION = QosTime(9223372036, 854775807)
 """rosbag2's "infinite" QoS duration (what ``ros2 bag`` stores for unset deadlines etc.)."""
 
@@ -310,8 +319,43 @@ class BagWriter:
         return self._connections[topic]
 
     def write(self, connection: Any, log_time_ns: int, data: bytes | memoryview) -> None:
-        """Append one serialized (CDR) message."""
-        self._writer.write(connection, log_time_ns, data)  # type: ignore[union-attr]
+        """Append one serialized (CDR) message.
+
+        The same bytes and bookkeeping as ``rosbags``' ``Writer.write`` with its MCAP storage
+        (the record layout of ``McapWriter.write``, pinned rosbags 0.11.x), in one
+        ``struct.pack``: the recorder calls this for every message (docs/performance.md).
+        ``connection`` must come from :meth:`add_topic` of this bag.
+        """
+        writer = self._writer
+        if writer is None:
+            raise BagError("bag is not open")
+        if writer.compression_mode == CompressionMode.MESSAGE:  # not used here: rosbags' path
+            writer.write(connection, log_time_ns, data)
+            return
+        storage = writer.storage
+        chunk = storage.chunk
+        cid = connection.id
+        if log_time_ns < storage.message_start_time:
+            storage.message_start_time = log_time_ns
+        if log_time_ns > storage.message_end_time:
+            storage.message_end_time = log_time_ns
+        storage.channel_stats[cid] += 1
+        if log_time_ns < chunk.message_start_time:
+            chunk.message_start_time = log_time_ns
+        if log_time_ns > chunk.message_end_time:
+            chunk.message_end_time = log_time_ns
+        bio = chunk.bio
+        chunk.msgs[cid].append((log_time_ns, bio.tell()))
+        bio.write(_MESSAGE_RECORD.pack(_MESSAGE_OPCODE, _MESSAGE_FIXED_BYTES + len(data), cid, 0,
+                                       log_time_ns, log_time_ns))
+        bio.write(data)
+        if bio.tell() > _CHUNK_BYTES:
+            storage.close_chunk()
+        writer.counts[cid] += 1
+        if log_time_ns < writer.min_timestamp:
+            writer.min_timestamp = log_time_ns
+        if log_time_ns > writer.max_timestamp:
+            writer.max_timestamp = log_time_ns
 
     def flush(self) -> None:
         """Close the pending chunk and push the file to the OS (survives SIGKILL)."""

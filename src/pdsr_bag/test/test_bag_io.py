@@ -109,6 +109,40 @@ def test_written_bag_reads_back_with_all_three_readers(tmp_path):
     assert thetas == [0.01 * i for i in range(300)]
 
 
+@pytest.mark.parametrize("compression", ["none", "zstd"])
+def test_fast_write_gives_the_bytes_of_rosbags_own_writer(tmp_path, compression):
+    """BagWriter.write packs the MCAP Message record itself; the file must be byte for byte the
+    one rosbags' Writer.write makes from the same calls: two topics, log times out of order
+    (the start/end times are minima/maxima, not first/last), more than 1 MiB so that chunks
+    close on size, and a flush in between."""
+    ts = make_typestore()
+    paths = {}
+    for how in ("fast", "rosbags"):
+        bag = tmp_path / how / "bag"
+        bag.parent.mkdir()
+        writer = BagWriter(bag, ts, compression=compression)
+        writer.open()
+        plant = writer.add_topic("/plant_state", PLANT, [make_qos(depth=1000)])
+        command = writer.add_topic("/torque_command", COMMAND, [make_qos()])
+        write = writer.write if how == "fast" else writer._writer.write
+        for i in range(6000):  # ~190 bytes per pair: ~1.1 MiB
+            log_time = 10**6 * i + (7919 * i) % 5000  # not monotonic
+            write(plant, log_time, plant_bytes(ts, i))
+            write(command, 10**10 - log_time, command_bytes(ts, i))
+            if i == 2500:
+                writer.flush()
+        counts = writer.message_counts()
+        writer.close()
+        assert counts == {"/plant_state": 6000, "/torque_command": 6000}
+        paths[how] = bag
+    fast, slow = (paths[h] / "bag.mcap" for h in ("fast", "rosbags"))
+    if compression == "none":
+        assert fast.stat().st_size > 2**20  # so some chunks were closed on size
+    assert fast.read_bytes() == slow.read_bytes()
+    assert ((paths["fast"] / "metadata.yaml").read_text()
+            == (paths["rosbags"] / "metadata.yaml").read_text())
+
+
 def test_writer_refuses_an_existing_bag(tmp_path):
     (tmp_path / "bag").mkdir()
     with pytest.raises(BagError, match="exists already"):
