@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import weakref
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -92,27 +93,29 @@ def gid_taker(subscription: Any) -> Callable[..., tuple[Any, dict] | None] | Non
     to_python = _capsule_function(meta._CONVERT_TO_PY,
                                   ctypes.PYFUNCTYPE(ctypes.py_object, ctypes.c_void_p))
     handle = subscription.handle
+    # One C message and one info struct for every take of this subscription (rcl_take fills
+    # them in place, the converter copies into a new Python message): no allocation per take,
+    # and the sweep of the spin loop takes once more on every pass, mostly finding nothing.
+    raw_message = create()
+    if not raw_message:
+        raise MemoryError("could not allocate a ROS message")
+    weakref.finalize(subscription, destroy, raw_message)
+    info = _MessageInfo()
+    info_ref = ctypes.byref(info)
+    gid = info.publisher_gid.data
 
     def take(_msg_type: Any = None, _raw: bool = False) -> tuple[Any, dict] | None:
-        info = _MessageInfo()
-        raw_message = create()
-        if not raw_message:
-            raise MemoryError("could not allocate a ROS message")
-        try:
-            with handle:
-                ret = rcl_take(handle.pointer, raw_message, ctypes.byref(info), None)
-            if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
-                return None
-            if ret != RCL_RET_OK:
-                raise RuntimeError(f"rcl_take failed with code {ret}")
-            message = to_python(raw_message)
-        finally:
-            destroy(raw_message)
-        return message, {
+        with handle:
+            ret = rcl_take(handle.pointer, raw_message, info_ref, None)
+        if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+            return None
+        if ret != RCL_RET_OK:
+            raise RuntimeError(f"rcl_take failed with code {ret}")
+        return to_python(raw_message), {
             "source_timestamp": info.source_timestamp,
             "received_timestamp": info.received_timestamp,
             "publication_sequence_number": info.publication_sequence_number,
-            "publisher_gid": bytes(info.publisher_gid.data),
+            "publisher_gid": bytes(gid),
         }
 
     return take
