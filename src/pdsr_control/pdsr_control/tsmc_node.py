@@ -30,9 +30,11 @@ import math
 import sys
 import time
 
+from pdsr_common.cdr import CONTROLLER_STATE, PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from pdsr_common.node_main import run_node
 from pdsr_common.qos import STREAM_QOS
+from pdsr_common.raw_messages import unpack
 from pdsr_common.ros_parameters import ParameterError, declare_parameters, on_parameter_change
 from rclpy.node import Node
 
@@ -73,7 +75,10 @@ class TsmcNode(Node):
             ControllerState, "controller_state", STREAM_QOS
         )
         self._diagnostics = DiagnosticsReporter(self, "controller", "pdsr")
-        self.create_subscription(PlantState, "plant_state", self._on_plant_state, STREAM_QOS)
+        # Raw: the state is read and the answers are published as serialized bytes
+        # (pdsr_common.cdr: the same bytes, without rclpy's message conversions).
+        self.create_subscription(PlantState, "plant_state", self._on_plant_state, STREAM_QOS,
+                                 raw=True)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
         self._monitor = StreamMonitor(self._config.gap_threshold, self._config.control_rate_hz)
@@ -81,10 +86,7 @@ class TsmcNode(Node):
         self._commands = 0
         self._resets = 0
         self._duplicates = 0  # states received again (same seq and stamp), answered again
-        self._last_answer: tuple[TorqueCommand, ControllerState] | None = None
-        # Outgoing messages, filled in place for every state (no allocation on the hot path).
-        self._command = TorqueCommand()
-        self._internals = ControllerState()
+        self._last_answer: tuple[bytes, bytes] | None = None  # serialized command, internals
         self._publish_command = self._command_publisher.publish
         self._publish_internals = self._state_publisher.publish
         self._isfinite = math.isfinite
@@ -123,12 +125,12 @@ class TsmcNode(Node):
         )
 
     # -- the control loop ----------------------------------------------------------------------
-    def _on_plant_state(self, state: PlantState) -> None:
+    def _on_plant_state(self, data: bytes) -> None:
+        (sec, nanosec, frame_id, seq, theta, theta_dot, alpha, alpha_dot, alpha_ddot, phi,
+         phi_dot, _x, applied_torque) = unpack(PLANT_STATE, PlantState, data)
         self._states += 1
         self._last_state_wall = time.monotonic()
-        stamp = state.header.stamp
-        stamp_ns = stamp.sec * NANOSECONDS + stamp.nanosec
-        seq = state.seq
+        stamp_ns = sec * NANOSECONDS + nanosec
         verdict = self._monitor.observe(seq, stamp_ns)
         if verdict.event is StreamEvent.RESEND and self._last_answer:
             # The same state again (a lockstep plant re-sends after a stall): answer it again
@@ -145,9 +147,6 @@ class TsmcNode(Node):
             self.get_logger().warn(f"state stream interrupted ({verdict.reason}): "
                                    "controller reset")
 
-        theta, theta_dot = state.theta, state.theta_dot
-        alpha, alpha_dot, alpha_ddot = state.alpha, state.alpha_dot, state.alpha_ddot
-        phi, phi_dot = state.phi, state.phi_dot
         isfinite = self._isfinite
         if not (isfinite(theta) and isfinite(theta_dot) and isfinite(alpha)
                 and isfinite(alpha_dot) and isfinite(alpha_ddot) and isfinite(phi)
@@ -155,7 +154,7 @@ class TsmcNode(Node):
             self._reject(seq, "non-finite values in plant_state")
             return
         measurement = Measurement(stamp_ns / NANOSECONDS, theta, theta_dot, alpha, alpha_dot,
-                                  alpha_ddot, phi, phi_dot, state.applied_torque)
+                                  alpha_ddot, phi, phi_dot, applied_torque)
         try:
             out = self._controller.update(measurement)
         except ValueError as error:  # slope beyond the model's climb limit
@@ -170,44 +169,20 @@ class TsmcNode(Node):
         if observer_error > self._max_observer_error:
             self._max_observer_error = observer_error
 
-        command = self._command
-        header = command.header
-        header.stamp.sec = stamp.sec
-        header.stamp.nanosec = stamp.nanosec
-        header.frame_id = state.header.frame_id
-        command.state_seq = seq
-        command.torque = out.torque
-        command.torque_unsaturated = out.torque_unsaturated
+        command = TORQUE_COMMAND.pack(sec, nanosec, frame_id, seq, out.torque,
+                                      out.torque_unsaturated)
         self._publish_command(command)
         self._commands += 1
         self._commands_in_period += 1
         if out.torque != out.torque_unsaturated:
             self._saturated_in_period += 1
 
-        internals = self._internals
-        internals.header.stamp.sec = stamp.sec
-        internals.header.stamp.nanosec = stamp.nanosec
-        internals.header.frame_id = header.frame_id
-        internals.state_seq = seq
-        internals.controller = self._controller.name
-        internals.equilibrium = out.equilibrium
-        internals.reference = out.reference
-        internals.reference_dot = out.reference_dot
-        internals.reference_ddot = out.reference_ddot
-        internals.error = out.error
-        internals.error_dot = out.error_dot
-        internals.s1 = out.s1
-        internals.s2 = out.s2
-        internals.observer_z = out.observer_z
-        internals.observer_s = out.observer_s
-        internals.disturbance_estimate = out.disturbance_estimate
-        internals.drift = out.drift
-        internals.input_gain = out.input_gain
-        internals.virtual_control = out.virtual_control
-        internals.observer_reset = out.observer_reset
-        internals.sample_period = out.sample_period
-        internals.disturbance_prediction = out.disturbance_prediction
-        internals.disturbance_prediction_valid = out.disturbance_prediction_valid
+        internals = CONTROLLER_STATE.pack(
+            sec, nanosec, frame_id, seq, self._controller.name, out.equilibrium, out.reference,
+            out.reference_dot, out.reference_ddot, out.error, out.error_dot, out.s1, out.s2,
+            out.observer_z, out.observer_s, out.disturbance_estimate, out.drift, out.input_gain,
+            out.virtual_control, out.observer_reset, out.sample_period,
+            out.disturbance_prediction, out.disturbance_prediction_valid)
         self._publish_internals(internals)
         self._last_answer = (command, internals)
         self._monitor.answered()

@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
+from pdsr_common.cdr import PLANT_STATE
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
 from pdsr_common.parameter_spec import ParameterSpec
@@ -121,7 +122,7 @@ class DriverNode(Node):
         else:
             self.get_logger().warn("publisher GIDs are not available from rcl here: the "
                                    "one-commander rule cannot tell commanders apart")
-        self._state_msg = PlantState()
+        self.state_stamp = (0, 0)  # (sec, nanosec) of the last published state
         self._names: dict[bytes, str] = {}  # publisher GID -> node name, from the graph
         self._discovering: set[bytes] = set()  # GIDs listed in the graph without a node name
         self._graph_checked = -math.inf
@@ -215,20 +216,13 @@ class DriverNode(Node):
         return self.ready_to_start()
 
     def _publish_state(self, sample: Sensors) -> None:
-        msg = self._state_msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
-            step_stamp_ns(self.n, self.rate), NANOSECONDS)
-        msg.seq = self.n
-        msg.theta = sample.theta
-        msg.theta_dot = sample.theta_dot
-        msg.alpha = sample.alpha
-        msg.alpha_dot = sample.alpha_dot
-        msg.alpha_ddot = sample.alpha_ddot
-        msg.phi = sample.phi
-        msg.phi_dot = sample.phi_dot
-        msg.x = sample.x
-        msg.applied_torque = self.applied_torque
-        self._state_pub.publish(msg)
+        # Published as serialized bytes (pdsr_common.cdr: the bytes rclpy would send, without
+        # its conversion of a Python message, most of a publish's cost).
+        sec, nanosec = self.state_stamp = divmod(step_stamp_ns(self.n, self.rate), NANOSECONDS)
+        self._state_pub.publish(PLANT_STATE.pack(
+            sec, nanosec, "", self.n, sample.theta, sample.theta_dot, sample.alpha,
+            sample.alpha_dot, sample.alpha_ddot, sample.phi, sample.phi_dot, sample.x,
+            self.applied_torque))
         self.after_state(self.n, sample)
 
     def _step(self, torque: float) -> None:

@@ -57,7 +57,9 @@ import math
 import sys
 
 from geometry_msgs.msg import PoseStamped
+from pdsr_common.cdr import CLOCK, SLOPE_STATE
 from pdsr_common.qos import STREAM_QOS
+from pdsr_common.raw_messages import unpack
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_driver.driver_node import DELIVERY_TIMEOUT_S, DriverNode, run
 from pdsr_driver.timing import stamp_step as _stamp_step
@@ -114,10 +116,12 @@ class PlantNode(DriverNode):
         self._truth_msg = PlantState()
         self._pose_pub = self.create_publisher(PoseStamped, "pose", STREAM_QOS)
         self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS)
-        self.create_subscription(SlopeState, "slope_state", self._on_slope, STREAM_QOS)
+        # Raw, read with pdsr_common.cdr (no rclpy message conversion per step); the state and
+        # /clock are published as serialized bytes likewise.
+        self.create_subscription(SlopeState, "slope_state", self._on_slope, STREAM_QOS,
+                                 raw=True)
         self._pose_msg = PoseStamped()
         self._pose_msg.header.frame_id = WORLD_FRAME
-        self._clock_msg = Clock()
 
         self._slopes: dict[int, SlopeSample] = {}  # lockstep: slope samples by step
         self._latest_slope: SlopeSample | None = None  # realtime (t: its stamp)
@@ -162,8 +166,7 @@ class PlantNode(DriverNode):
         if self._truth_pub is not None:  # after the state: the controller's answer comes first
             sample = self.sim.true_sample(self._read_slope)
             msg = self._truth_msg
-            stamp = self._state_msg.header.stamp
-            msg.header.stamp.sec, msg.header.stamp.nanosec = stamp.sec, stamp.nanosec
+            msg.header.stamp.sec, msg.header.stamp.nanosec = self.state_stamp
             msg.seq = sample.seq
             msg.theta, msg.theta_dot = sample.theta, sample.theta_dot
             msg.alpha, msg.alpha_dot, msg.alpha_ddot = (sample.alpha, sample.alpha_dot,
@@ -175,8 +178,7 @@ class PlantNode(DriverNode):
             self.get_logger().info(f"t = {sample.t:g} s of {self.config.horizon:g} s")
         if not n % self._pose_stride:
             pose = self._pose_msg
-            stamp = self._state_msg.header.stamp
-            pose.header.stamp.sec, pose.header.stamp.nanosec = stamp.sec, stamp.nanosec
+            pose.header.stamp.sec, pose.header.stamp.nanosec = self.state_stamp
             position = pose.pose.position
             position.x, position.y, position.z = shell_position(sample.x, sample.alpha, self._rho)
             orientation = pose.pose.orientation
@@ -206,14 +208,14 @@ class PlantNode(DriverNode):
 
     # -- the simulator's inputs and outputs ----------------------------------------------------
     def _publish_clock(self) -> None:
-        ns = step_stamp_ns(self.sim.seq, self.rate)
-        stamp = self._clock_msg.clock
-        stamp.sec, stamp.nanosec = divmod(ns, NANOSECONDS)
-        self._clock_pub.publish(self._clock_msg)
+        self._clock_pub.publish(CLOCK.pack(*divmod(step_stamp_ns(self.sim.seq, self.rate),
+                                                   NANOSECONDS)))
 
-    def _on_slope(self, msg: SlopeState) -> None:
-        k = stamp_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.rate)
-        sample = SlopeSample(k * self.config.period, msg.alpha, msg.alpha_dot, msg.alpha_ddot)
+    def _on_slope(self, data: bytes) -> None:
+        sec, nanosec, _frame_id, alpha, alpha_dot, alpha_ddot = unpack(SLOPE_STATE, SlopeState,
+                                                                       data)
+        k = stamp_step(sec, nanosec, self.rate)
+        sample = SlopeSample(k * self.config.period, alpha, alpha_dot, alpha_ddot)
         if not (math.isfinite(sample.alpha) and math.isfinite(sample.alpha_dot)
                 and math.isfinite(sample.alpha_ddot)):
             self.fail(f"non-finite slope sample for step {k}: {sample}")

@@ -30,8 +30,10 @@ import math
 import sys
 import time
 
+from pdsr_common.cdr import CLOCK, SLOPE_STATE
 from pdsr_common.node_main import run_node
 from pdsr_common.qos import STREAM_QOS
+from pdsr_common.raw_messages import unpack
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -76,18 +78,18 @@ class SlopeSchedulerNode(Node):
         self._period = 1.0 / self._rate
         self._mode = values["mode"]
         self._publisher = self.create_publisher(SlopeState, "slope_state", STREAM_QOS)
-        self._msg = SlopeState()
         self._last_sent = -1
         self._last_clock_step: int | None = None
         publish_rate = self._rate
         if self._mode == "lockstep":
-            self.create_subscription(Clock, "/clock", self._on_clock, STREAM_QOS)
+            self.create_subscription(Clock, "/clock", self._on_clock, STREAM_QOS, raw=True)
         else:
             self._clock_ns: int | None = None  # latest /clock [ns]
             self._clock_wall = 0.0  # monotonic time when it arrived [s]
             self._published_clock_ns: int | None = None
             self._startup_published = -math.inf
-            self.create_subscription(Clock, "/clock", self._on_realtime_clock, STREAM_QOS)
+            self.create_subscription(Clock, "/clock", self._on_realtime_clock, STREAM_QOS,
+                                     raw=True)
             publish_rate = min(options.realtime_rate_hz, self._rate)
             self._publish_period = 1.0 / publish_rate
             self.create_timer(1.0 / publish_rate, self._on_timer)
@@ -99,16 +101,14 @@ class SlopeSchedulerNode(Node):
 
     def _publish_step(self, k: int) -> None:
         sample = self._profile(k * self._period)  # t_k = k * Ts, as the plant computes it
-        msg = self._msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
-            round(k * NANOSECONDS / self._rate), NANOSECONDS)
-        msg.alpha = sample.alpha
-        msg.alpha_dot = sample.alpha_dot
-        msg.alpha_ddot = sample.alpha_ddot
-        self._publisher.publish(msg)
+        sec, nanosec = divmod(round(k * NANOSECONDS / self._rate), NANOSECONDS)
+        # Serialized bytes (pdsr_common.cdr: what rclpy would send, without its conversion).
+        self._publisher.publish(SLOPE_STATE.pack(sec, nanosec, "", sample.alpha,
+                                                 sample.alpha_dot, sample.alpha_ddot))
 
-    def _on_clock(self, msg: Clock) -> None:
-        ns = msg.clock.sec * NANOSECONDS + msg.clock.nanosec
+    def _on_clock(self, data: bytes) -> None:
+        sec, nanosec = unpack(CLOCK, Clock, data)
+        ns = sec * NANOSECONDS + nanosec
         k = round(ns * self._rate / NANOSECONDS)
         if k == self._last_clock_step:  # the plant asks again: re-send
             self._publish_step(k)
@@ -119,8 +119,9 @@ class SlopeSchedulerNode(Node):
             self._publish_step(step)
         self._last_sent = max(self._last_sent, k + 1)
 
-    def _on_realtime_clock(self, msg: Clock) -> None:
-        self._clock_ns = msg.clock.sec * NANOSECONDS + msg.clock.nanosec
+    def _on_realtime_clock(self, data: bytes) -> None:
+        sec, nanosec = unpack(CLOCK, Clock, data)
+        self._clock_ns = sec * NANOSECONDS + nanosec
         self._clock_wall = time.monotonic()
 
     def _on_timer(self) -> None:
