@@ -12,12 +12,17 @@ destroy, ``rclpy.try_shutdown``. Exit codes (the same for every node):
   or a ``--params-file`` names no file (one line naming it and the current folder, before rcl
   would fail with a traceback).
 
+Before the spin, :func:`freeze_heap` takes every object made so far (imports, the node) out of
+the cyclic garbage collector's view, so that its collections during the run scan only what
+the run makes (docs/performance.md).
+
 After the spin (and ``cleanup``) the middleware teardown gets ``TEARDOWN_DEADLINE_S``; a
 teardown that hangs no longer keeps a stopped node alive until SIGKILL.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import threading
@@ -64,6 +69,18 @@ def missing_params_files(argv: Sequence[str], cwd: str | os.PathLike[str] = ".")
     return missing
 
 
+def freeze_heap() -> None:
+    """Collect once, then move every live object to the collector's permanent generation.
+
+    A node process imports rclpy, numpy, numba and rosbags (a heap of some 10^5-10^6 objects)
+    before its first step; Python's full collections scan all of it, which cost ~9 % of the
+    composed lockstep loop in the profile. Frozen objects are still freed by reference
+    counting; only reference cycles among them are never collected (there are none to speak
+    of in start-up objects that live as long as the process)."""
+    gc.collect()
+    gc.freeze()
+
+
 def run_node(
     make_node: Callable[[], NodeT],
     name: str,
@@ -93,6 +110,7 @@ def run_node(
     code = EXIT_OK
     try:
         node = make_node()
+        freeze_heap()
         if spin is None:
             spin_until_shutdown(node)
         else:
