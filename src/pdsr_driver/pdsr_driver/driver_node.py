@@ -26,11 +26,12 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
-from pdsr_common.cdr import PLANT_STATE
+from pdsr_common.cdr import PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.qos import STREAM_QOS
+from pdsr_common.raw_messages import unpack
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
 from pdsr_common.spinning import TAKE_ATTRIBUTE, spin_until_shutdown
 from rclpy.duration import Duration
@@ -113,8 +114,9 @@ class DriverNode(Node):
 
         self._state_pub = self.create_publisher(PlantState, "plant_state", STREAM_QOS)
         self._diagnostics = DiagnosticsReporter(self, status_name, hardware_id)
+        # Raw: the commands are read with pdsr_common.cdr (no rclpy message conversion).
         self._command_sub = self.create_subscription(TorqueCommand, "torque_command",
-                                                     self._on_command, STREAM_QOS)
+                                                     self._on_command, STREAM_QOS, raw=True)
         taker = gid_taker(self._command_sub)
         self.publisher_identity = taker is not None
         if taker is not None:
@@ -254,16 +256,17 @@ class DriverNode(Node):
         return name or ""
 
     # -- commands ----------------------------------------------------------------------------
-    def _on_command(self, msg: TorqueCommand, info: dict[str, Any]) -> None:
+    def _on_command(self, data: bytes, info: dict[str, Any]) -> None:
         if self.exit_code is not None:
             return
+        _sec, _nanosec, _frame_id, state_seq, torque, _unsaturated = unpack(
+            TORQUE_COMMAND, TorqueCommand, data)
         now = time.monotonic()
         gid = info.get("publisher_gid")
         node = self._publisher_name(gid, now)
         core = self.core
         before = core.lock.commander
-        torque = msg.torque
-        reception = core.receive(torque, msg.state_seq, gid, node, now, self.n)
+        reception = core.receive(torque, state_seq, gid, node, now, self.n)
         if reception is Reception.FOREIGN:
             name = node or "(unknown node)"
             if name not in self._foreign_logged:
@@ -280,12 +283,12 @@ class DriverNode(Node):
             return
         if reception is Reception.REJECTED and not self._rejection_logged:
             self.get_logger().warn(f"implausible torque command {torque!r} for seq "
-                                   f"{msg.state_seq} rejected (safe torque applied; logged once)")
+                                   f"{state_seq} rejected (safe torque applied; logged once)")
             self._rejection_logged = True
         if self.realtime:
             if reception is Reception.ACCEPTED and core.accepted_commands == 1:
                 self.get_logger().info(
-                    f"first torque command received (answers state seq {msg.state_seq})")
+                    f"first torque command received (answers state seq {state_seq})")
             return
         # Lockstep: the answer to state n (valid or not): step with what the actuator applies.
         self._step(core.actuate(torque))

@@ -4,7 +4,10 @@ rclpy (Jazzy, the PyPI wheels) hands a subscription callback a message-info dict
 publisher GID that ``rcl_take`` fills in. :func:`gid_taker` builds a replacement for
 ``Subscription.handle.take_message`` that calls ``rcl_take`` through ctypes on the same
 subscription and converts the message with the type's own rosidl functions, so the info carries
-``publisher_gid`` (bytes, equal to ``TopicEndpointInfo.endpoint_gid`` of the graph).
+``publisher_gid`` (bytes, equal to ``TopicEndpointInfo.endpoint_gid`` of the graph). For a raw
+subscription (``raw=True``) it calls ``rcl_take_serialized_message`` instead and returns the
+serialized bytes, as rclpy's raw take does (no message conversion: the driver base reads them
+with pdsr_common.cdr).
 
 The spin loop (``pdsr_common.spinning``) uses a subscription's ``TAKE_ATTRIBUTE`` (set by
 the driver node base) in place of its handle's ``take_message``. If the library cannot be
@@ -31,6 +34,25 @@ RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
 class _Gid(ctypes.Structure):
     _fields_ = [("implementation_identifier", ctypes.c_char_p),
                 ("data", ctypes.c_uint8 * RMW_GID_STORAGE_SIZE)]
+
+
+class _Allocator(ctypes.Structure):
+    """rcutils_allocator_t (rcutils/allocator.h)."""
+
+    _fields_ = [("allocate", ctypes.c_void_p), ("deallocate", ctypes.c_void_p),
+                ("reallocate", ctypes.c_void_p), ("zero_allocate", ctypes.c_void_p),
+                ("state", ctypes.c_void_p)]
+
+
+class _Uint8Array(ctypes.Structure):
+    """rcutils_uint8_array_t = rcl_serialized_message_t (rcutils/types/uint8_array.h)."""
+
+    _fields_ = [("buffer", ctypes.c_void_p), ("buffer_length", ctypes.c_size_t),
+                ("buffer_capacity", ctypes.c_size_t), ("allocator", _Allocator)]
+
+
+SERIALIZED_CAPACITY = 256
+"""Initial capacity of the serialized-message buffer of a raw take [bytes] (rmw grows it)."""
 
 
 class _MessageInfo(ctypes.Structure):
@@ -82,6 +104,8 @@ def gid_taker(subscription: Any) -> Callable[..., tuple[Any, dict] | None] | Non
     rcl_take.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_MessageInfo),
                          ctypes.c_void_p]
     rcl_take.restype = ctypes.c_int
+    if getattr(subscription, "raw", False):
+        return _serialized_taker(subscription, rcl)
     msg_type = subscription.msg_type
     meta = type(msg_type)
     if meta._CREATE_ROS_MESSAGE is None:
@@ -112,6 +136,59 @@ def gid_taker(subscription: Any) -> Callable[..., tuple[Any, dict] | None] | Non
         if ret != RCL_RET_OK:
             raise RuntimeError(f"rcl_take failed with code {ret}")
         return to_python(raw_message), {
+            "source_timestamp": info.source_timestamp,
+            "received_timestamp": info.received_timestamp,
+            "publication_sequence_number": info.publication_sequence_number,
+            "publisher_gid": bytes(gid),
+        }
+
+    return take
+
+
+def _serialized_taker(subscription: Any,
+                      rcl: Any) -> Callable[..., tuple[bytes, dict] | None] | None:
+    """The raw form of :func:`gid_taker`: ``(serialized bytes, info)``."""
+    path = _loaded_library("librcutils.so") or ctypes.util.find_library("rcutils")
+    if path is None:
+        return None
+    try:
+        rcutils = ctypes.CDLL(path)
+        default_allocator = rcutils.rcutils_get_default_allocator
+        array_init = rcutils.rcutils_uint8_array_init
+        array_fini = rcutils.rcutils_uint8_array_fini
+        rcl_take = rcl.rcl_take_serialized_message
+    except (OSError, AttributeError):
+        return None
+    default_allocator.restype = _Allocator
+    default_allocator.argtypes = []
+    array_init.argtypes = [ctypes.POINTER(_Uint8Array), ctypes.c_size_t,
+                           ctypes.POINTER(_Allocator)]
+    array_init.restype = ctypes.c_int
+    array_fini.argtypes = [ctypes.POINTER(_Uint8Array)]
+    array_fini.restype = ctypes.c_int
+    rcl_take.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Uint8Array),
+                         ctypes.POINTER(_MessageInfo), ctypes.c_void_p]
+    rcl_take.restype = ctypes.c_int
+    allocator = default_allocator()
+    serialized = _Uint8Array()
+    if array_init(ctypes.byref(serialized), SERIALIZED_CAPACITY, ctypes.byref(allocator)) != 0:
+        raise MemoryError("could not allocate a serialized-message buffer")
+    weakref.finalize(subscription, array_fini, ctypes.byref(serialized))
+    serialized_ref = ctypes.byref(serialized)
+    info = _MessageInfo()
+    info_ref = ctypes.byref(info)
+    gid = info.publisher_gid.data
+    handle = subscription.handle
+    string_at = ctypes.string_at
+
+    def take(_msg_type: Any = None, _raw: bool = True) -> tuple[bytes, dict] | None:
+        with handle:
+            ret = rcl_take(handle.pointer, serialized_ref, info_ref, None)
+        if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+            return None
+        if ret != RCL_RET_OK:
+            raise RuntimeError(f"rcl_take_serialized_message failed with code {ret}")
+        return string_at(serialized.buffer, serialized.buffer_length), {
             "source_timestamp": info.source_timestamp,
             "received_timestamp": info.received_timestamp,
             "publication_sequence_number": info.publication_sequence_number,
