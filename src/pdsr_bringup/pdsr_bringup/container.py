@@ -30,7 +30,13 @@ import sys
 from collections.abc import Sequence
 
 import rclpy
-from pdsr_common.node_main import EXIT_BAD_PARAMETER, EXIT_FAILURE, EXIT_OK, freeze_heap
+from pdsr_common.node_main import (
+    EXIT_BAD_PARAMETER,
+    EXIT_FAILURE,
+    EXIT_OK,
+    freeze_heap,
+    thaw_heap,
+)
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_common.spinning import drain_nodes, spin_nodes_until_shutdown
 from rclpy._rclpy_pybind11 import RCLInvalidROSArgsError
@@ -122,7 +128,10 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
                     f" on one thread{'' if enders else ' until SIGINT/SIGTERM'}")
         background = [node for entry, node in constructed if entry.background]
         freeze_heap()
-        spin_nodes_until_shutdown(nodes, done=ended, background=background)
+        try:
+            spin_nodes_until_shutdown(nodes, done=ended, background=background)
+        finally:
+            thaw_heap()
         ender = next((node for node in enders if node.exit_code is not None), None)
         if ender is not None:
             code = ender.exit_code

@@ -14,7 +14,7 @@ destroy, ``rclpy.try_shutdown``. Exit codes (the same for every node):
 
 Before the spin, :func:`freeze_heap` takes every object made so far (imports, the node) out of
 the cyclic garbage collector's view, so that its collections during the run scan only what
-the run makes (docs/performance.md).
+the run makes (docs/performance.md); :func:`thaw_heap` gives them back when the spin ends.
 
 After the spin (and ``cleanup``) the middleware teardown gets ``TEARDOWN_DEADLINE_S``; a
 teardown that hangs no longer keeps a stopped node alive until SIGKILL.
@@ -75,10 +75,14 @@ def freeze_heap() -> None:
     A node process imports rclpy, numpy, numba and rosbags (a heap of some 10^5-10^6 objects)
     before its first step; Python's full collections scan all of it, which cost ~9 % of the
     composed lockstep loop in the profile. Frozen objects are still freed by reference
-    counting; only reference cycles among them are never collected (there are none to speak
-    of in start-up objects that live as long as the process)."""
+    counting; reference cycles among them wait for :func:`thaw_heap`."""
     gc.collect()
     gc.freeze()
+
+
+def thaw_heap() -> None:
+    """Undo :func:`freeze_heap` (after the spin: shut-down collects as it always did)."""
+    gc.unfreeze()
 
 
 def run_node(
@@ -111,12 +115,15 @@ def run_node(
     try:
         node = make_node()
         freeze_heap()
-        if spin is None:
-            spin_until_shutdown(node)
-        else:
-            result = spin(node)
-            if result is not None:
-                code = result
+        try:
+            if spin is None:
+                spin_until_shutdown(node)
+            else:
+                result = spin(node)
+                if result is not None:
+                    code = result
+        finally:
+            thaw_heap()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as error:
