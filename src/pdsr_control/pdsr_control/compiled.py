@@ -26,10 +26,13 @@ CPython, so a compiled run follows the scalar controller to rounding (the tests:
 
 from __future__ import annotations
 
+import hashlib
 import math
+import sys
 import types
 from collections import namedtuple
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -237,16 +240,37 @@ def python_forms() -> dict[str, LawForms]:
             for key, sample in LAW_SAMPLES.items()}
 
 
+LAW_SOURCES = (sliding, controller_model, tsmc, smc)
+"""The modules whose functions the compiled law is made of (besides this one)."""
+
+
+def source_digest(*modules: types.ModuleType) -> str:
+    """A short hash of the source files of ``modules``. The compiled functions carry it in
+    their names: numba's on-disk cache (``cache=True``) checks only the file of the function
+    it compiled, not the files of the functions that one calls, so without it an edit of, say,
+    ``tsmc_law`` would be answered with the machine code of its previous version; with it, the
+    edited sources get entries of their own (the old ones stay unused in ``__pycache__``)."""
+    digest = hashlib.sha256()
+    for module in modules:
+        digest.update(Path(module.__file__).read_bytes())
+    return digest.hexdigest()[:16]
+
+
 _KERNELS: dict[str, LawForms] | None = None
 
 
 def kernels() -> dict[str, LawForms]:
-    """The compiled forms by :func:`law_key` (ImportError without numba)."""
+    """The compiled forms by :func:`law_key` (ImportError without numba); each function's
+    name ends with :func:`source_digest` of the law's sources."""
     global _KERNELS  # a cache of compiled code, not state of a computation
     if _KERNELS is None:
         import numba
 
-        jit = numba.njit(cache=True)
+        tag = source_digest(*LAW_SOURCES, sys.modules[__name__])
+
+        def jit(function: Callable) -> Callable:
+            function.__qualname__ = f"{function.__qualname__}_{tag}"
+            return numba.njit(cache=True)(function)
         helpers = {name: jit(_rebind(getattr(sliding, name), f"compiled_{name}"))
                    for name in ("sig", "sig_rate", "switch", "saturate", "robust_inverse",
                                 "implicit_root")}

@@ -141,3 +141,24 @@ def test_compiled_law_refuses_a_slope_beyond_the_climb_limit(form):
         law.update(Measurement(0.0, np.zeros(2), np.zeros(2), alpha))
     assert math.isfinite(law.update(Measurement(0.0, np.zeros(2), np.zeros(2),
                                                 np.array([0.1, 0.2]))).torque[1])
+
+
+def test_source_digest_follows_every_source_of_the_compiled_law(tmp_path, monkeypatch):
+    """numba's cache checks only the compiled function's own file: the digest in the names
+    must change when any source changes (else an edited law would run its old machine code)."""
+    module = tmp_path / "law_source_probe.py"
+    module.write_text("def law(x):\n    return x + 1.0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import law_source_probe
+
+    before = compiled.source_digest(*compiled.LAW_SOURCES, law_source_probe)
+    assert before == compiled.source_digest(*compiled.LAW_SOURCES, law_source_probe)
+    module.write_text("def law(x):\n    return x + 10.0\n")
+    assert compiled.source_digest(*compiled.LAW_SOURCES, law_source_probe) != before
+    if compiled.available():
+        import sys
+
+        tag = compiled.source_digest(*compiled.LAW_SOURCES, sys.modules["pdsr_control.compiled"])
+        for forms in compiled.kernels().values():
+            for function in forms:
+                assert function.py_func.__qualname__.endswith(f"_{tag}")

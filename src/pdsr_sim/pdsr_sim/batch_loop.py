@@ -15,6 +15,7 @@ compiled law and plant. Without numba the batch keeps the step-by-step numpy pat
 
 from __future__ import annotations
 
+import sys
 import types
 from collections.abc import Callable
 from typing import Any
@@ -112,12 +113,17 @@ _COMPILED: dict[str, Callable] = {}
 def compiled_block(key: str) -> Callable:
     """``numba.njit`` of :func:`run_block` for the law ``key``, with the compiled law
     (:func:`pdsr_control.compiled.kernels`) and plant (``kernels.forms("numba")``);
-    ImportError without numba."""
+    ImportError without numba. The names end with the
+    :func:`pdsr_control.compiled.source_digest` of every source they are made of (numba's
+    cache would otherwise not see an edit of the law or the plant)."""
     if key not in _COMPILED:
         import numba
 
+        tag = compiled.source_digest(*compiled.LAW_SOURCES, compiled, kernels,
+                                     sys.modules[__name__])
         jit = numba.njit(cache=True)
         _COMPILED[key] = jit(_rebind(
-            run_block, f"compiled_run_block_{key}", law_sample=compiled.kernels()[key].sample,
-            rk4=kernels.forms("numba")["rk4"], actuate=jit(_rebind(actuate, "compiled_actuate"))))
+            run_block, f"compiled_run_block_{key}_{tag}",
+            law_sample=compiled.kernels()[key].sample, rk4=kernels.forms("numba")["rk4"],
+            actuate=jit(_rebind(actuate, f"compiled_actuate_{tag}"))))
     return _COMPILED[key]
