@@ -16,14 +16,23 @@ Before the spin, :func:`freeze_heap` takes every object made so far (imports, th
 the cyclic garbage collector's view, so that its collections during the run scan only what
 the run makes (docs/performance.md); :func:`thaw_heap` gives them back when the spin ends.
 
-After the spin (and ``cleanup``) the middleware teardown gets ``TEARDOWN_DEADLINE_S``; a
-teardown that hangs no longer keeps a stopped node alive until SIGKILL.
+Stopping (docs/reliability.md, "Stopping a node"): once the node's own work is over (the spin
+ended and ``cleanup`` ran), rclpy's SIGINT/SIGTERM handlers are uninstalled and both signals get
+their default action, so a further SIGINT or SIGTERM ends the process at once; rclpy's handler
+never lets SIGTERM terminate a process by itself, it only shuts the context down, which does
+nothing to a process stuck past its spin. The middleware teardown (``destroy_node``, which
+deletes the DDS participant, and ``rclpy.try_shutdown``) then gets ``TEARDOWN_DEADLINE_S``
+(a timer thread: exit with the run's code) and at most ``TEARDOWN_HARD_DEADLINE_S``, enforced
+by :mod:`faulthandler`'s watchdog thread, which needs no GIL (rclpy's calls into rcl hold it, so
+a Python timer cannot run while one hangs): it prints every thread's stack and exits with 1.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import gc
 import os
+import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
@@ -44,10 +53,13 @@ EXIT_BAD_PARAMETER = 2
 
 NodeT = TypeVar("NodeT", bound=Node)
 
-TEARDOWN_DEADLINE_S = 1.5
-"""Longest ``destroy_node`` + ``rclpy.try_shutdown`` after the node's work has ended [s]: a
-process that stopped spinning exits within it even if DDS teardown hangs (run_scenario.sh
-gives a node 2 s after SIGINT)."""
+TEARDOWN_DEADLINE_S = 1.2
+"""Longest ``destroy_node`` + ``rclpy.try_shutdown`` after the node's work has ended [s]; past
+it a timer thread ends the process with the run's own exit code (when it can get the GIL)."""
+TEARDOWN_HARD_DEADLINE_S = 1.5
+"""Past this [s], faulthandler's watchdog (no GIL needed) prints every thread's stack and ends
+the process with exit code 1: a teardown stuck in a GIL-holding call. Within run_scenario.sh's
+2 s after SIGINT, with the spin's own wake-up."""
 
 
 def missing_params_files(argv: Sequence[str], cwd: str | os.PathLike[str] = ".") -> list[str]:
@@ -109,10 +121,10 @@ def run_node(
         print(f"{name}: --params-file {missing[0]}: no such file (a relative path is taken from "
               f"the current folder, {os.getcwd()})", file=sys.stderr)
         return EXIT_BAD_PARAMETER
-    rclpy.init(args=args)
     node: NodeT | None = None
     code = EXIT_OK
     try:
+        rclpy.init(args=args)  # in the try: Ctrl-C while it runs is a clean stop too
         node = make_node()
         freeze_heap()
         try:
@@ -139,16 +151,23 @@ def run_node(
         finally:
             # The node's own work is done (the recorder's bag is closed): what is left is the
             # middleware's teardown, which must not keep a stopped process alive.
-            watchdog = _exit_after(TEARDOWN_DEADLINE_S, name, code)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-            watchdog.cancel()
+            restore_signals = _signals_stop_the_process()
+            timer = _exit_after(TEARDOWN_DEADLINE_S, name, code)
+            _dump_and_exit_after(TEARDOWN_HARD_DEADLINE_S)
+            try:
+                if node is not None:
+                    node.destroy_node()
+                rclpy.try_shutdown()
+            finally:
+                timer.cancel()
+                faulthandler.cancel_dump_traceback_later()
+                restore_signals()
     return code
 
 
 def _exit_after(seconds: float, name: str, code: int) -> threading.Timer:
-    """A started daemon timer that ends the process with ``code`` after ``seconds``."""
+    """A started daemon timer that ends the process with ``code`` after ``seconds`` (it runs
+    only when it can take the GIL: :func:`_dump_and_exit_after` covers the other case)."""
 
     def give_up() -> None:
         print(f"[{name}] middleware teardown did not finish within {seconds:g} s; exiting",
@@ -159,3 +178,41 @@ def _exit_after(seconds: float, name: str, code: int) -> threading.Timer:
     timer.daemon = True
     timer.start()
     return timer
+
+
+def _signals_stop_the_process() -> Callable[[], None]:
+    """Uninstall rclpy's SIGINT/SIGTERM handlers and give both signals their default action
+    (terminate); returns the function that puts the Python handlers of before back.
+
+    Off the main thread (where Python cannot set handlers) nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    from rclpy.signals import uninstall_signal_handlers
+
+    uninstall_signal_handlers()
+    previous = {number: signal.signal(number, signal.SIG_DFL)
+                for number in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore() -> None:
+        for number, handler in previous.items():
+            signal.signal(number, handler if handler is not None else signal.SIG_DFL)
+
+    return restore
+
+
+def _dump_and_exit_after(seconds: float) -> None:
+    """Arm faulthandler's watchdog: after ``seconds`` it prints "Timeout (...)!" and every
+    thread's stack to stderr and ends the process with exit code 1 (cancel with
+    ``faulthandler.cancel_dump_traceback_later``)."""
+    print_to = sys.stderr if _has_fileno(sys.stderr) else sys.__stderr__
+    if not _has_fileno(print_to):
+        return  # no file descriptor to print to (an embedding host): no watchdog
+    faulthandler.dump_traceback_later(seconds, exit=True, file=print_to)
+
+
+def _has_fileno(stream) -> bool:
+    try:
+        stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return False
+    return True

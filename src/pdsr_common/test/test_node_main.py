@@ -120,3 +120,105 @@ def test_relative_params_file_from_another_folder_is_one_line(tmp_path):
     assert len(lines) == 1 and "Traceback" not in result.stderr
     assert lines[0] == (f"tsmc_node: --params-file config/tsmc.yaml: no such file (a relative "
                         f"path is taken from the current folder, {tmp_path})")
+
+
+def test_teardown_runs_with_default_signal_actions_and_restores_the_handlers():
+    """During destroy_node, SIGINT and SIGTERM terminate (rclpy's handlers are uninstalled: its
+    SIGTERM handler only shuts the context down); afterwards the Python handlers of before."""
+    import signal
+
+    seen = {}
+
+    class Recording(StandInNode):
+        def destroy_node(self) -> None:
+            seen["int"] = signal.getsignal(signal.SIGINT)
+            seen["term"] = signal.getsignal(signal.SIGTERM)
+            super().destroy_node()
+
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    assert run_node(Recording, "some_node", [], spin=lambda n: None) == EXIT_OK
+    assert seen == {"int": signal.SIG_DFL, "term": signal.SIG_DFL}
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+CHILD = """
+import re, sys, time
+from pdsr_common import node_main
+
+class Stuck:
+    def destroy_node(self):
+        print("tearing down", flush=True)
+        {hang}
+
+node_main.TEARDOWN_DEADLINE_S = {deadline}
+node_main.TEARDOWN_HARD_DEADLINE_S = {hard_deadline}
+sys.exit(node_main.run_node(Stuck, "stuck_node", [], spin=lambda node: None))
+"""
+LIVENESS_S = 20.0
+"""How long a child that must end gets (a liveness bound, not a timing measurement) [s]."""
+
+
+def _child(hang: str, deadline: float, hard_deadline: float):
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.Popen([sys.executable, "-c", CHILD.format(hang=hang, deadline=deadline,
+                                                          hard_deadline=hard_deadline)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+
+
+def test_a_teardown_hung_in_a_call_that_holds_the_gil_still_ends_the_process():
+    """A C call that never returns and holds the GIL (exponential regex backtracking, as rcl's
+    DDS teardown holds it): a Python timer thread could not run; faulthandler's watchdog ends
+    the process after the deadline with exit code 1 and the stack of where it hung."""
+    import subprocess
+
+    child = _child("re.match(r'(a+)+$', 'a' * 48 + 'b')", deadline=0.5, hard_deadline=1.0)
+    try:
+        out, err = child.communicate(timeout=LIVENESS_S)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.communicate()
+        pytest.fail(f"the hung teardown was not ended within {LIVENESS_S:g} s")
+    assert "tearing down" in out
+    assert child.returncode == 1, err
+    assert "Timeout" in err and "destroy_node" in err  # faulthandler names the stuck frame
+
+
+def test_sigterm_ends_a_stuck_teardown_at_once():
+    """With rclpy's handler installed SIGTERM only shut the context down and the process slept
+    on; now it is the default action: the process dies of SIGTERM."""
+    import signal
+    import subprocess
+
+    child = _child("time.sleep(120)", deadline=300.0, hard_deadline=300.0)
+    try:
+        assert child.stdout.readline().strip() == "tearing down"
+        child.send_signal(signal.SIGTERM)
+        child.wait(timeout=LIVENESS_S)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"SIGTERM did not end the stuck teardown within {LIVENESS_S:g} s")
+    finally:
+        if child.poll() is None:
+            child.kill()
+        child.communicate()
+    assert child.returncode == -signal.SIGTERM
+
+
+def test_a_teardown_hung_where_the_gil_is_free_exits_with_the_run_code():
+    """A hang that releases the GIL (a sleep, a wait in C that drops it): the timer thread ends
+    the process first, with the run's own exit code (0: the run was fine), before the
+    faulthandler backstop (exit 1)."""
+    import subprocess
+
+    child = _child("time.sleep(120)", deadline=0.5, hard_deadline=60.0)
+    try:
+        _out, err = child.communicate(timeout=LIVENESS_S)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.communicate()
+        pytest.fail(f"the hung teardown was not ended within {LIVENESS_S:g} s")
+    assert child.returncode == 0, err
+    assert "middleware teardown did not finish within 0.5 s" in err
