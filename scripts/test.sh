@@ -2,14 +2,15 @@
 # The project's test command: set-up if needed, then ruff and pytest over src/*/test and test/.
 #   scripts/test.sh [--fast] [PYTEST ARGS...]   e.g. scripts/test.sh -k bag -x
 #   scripts/test.sh -h|--help                   this text
-#   --fast   unit tests only (-m "not ros": no DDS process or context)
+#   --fast   the fast tier: unit tests only, without the slow ones (-m "not ros and not slow":
+#            no DDS process or context, no test that takes seconds); < 60 s on a quiet machine
 # Each test claims a ROS domain of its own (pdsr_common.testing: an flock per domain), so an
 # exported ROS_DOMAIN_ID is ignored and concurrent runs never hear each other; on a shared
 # machine still run one suite at a time for the CPU: flock /tmp/pdsr-ros-tests.lock scripts/test.sh
 # The full run also repeats the node tests with rclpy's executor (PDSR_SPIN=executor).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-case "${1:-}" in -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
+case "${1:-}" in -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 cd "$ROOT"
 fast=0
 if [[ "${1:-}" == "--fast" ]]; then fast=1; shift; fi
@@ -19,8 +20,8 @@ source scripts/env.sh
 echo "[test] ruff check"
 ruff check src test scripts benchmarks
 if [[ $fast == 1 ]]; then
-    echo "[test] pytest (unit tests: -m 'not ros')"
-    exec python -m pytest src test -m "not ros" "$@"
+    echo "[test] pytest (fast tier: -m 'not ros and not slow')"
+    exec python -m pytest src test -m "not ros and not slow" "$@"
 fi
 echo "[test] pytest"
 python -m pytest src test "$@"

@@ -34,6 +34,7 @@ def _one_line_error(result: subprocess.CompletedProcess, prefix: str) -> str:
     (["--scenario", "constant_slope", "--duration", "0.01", "--out", "/proc/no/such/dir"],
      "cannot write"),
 ])
+@pytest.mark.slow  # a pdsr_offline process each (imports numpy/numba)
 def test_pdsr_offline(tmp_path, args, expected):
     corrupt = tmp_path / "corrupt.yaml"
     corrupt.write_bytes(b"\x89MCAP0\r\n- not a parameter file\n")

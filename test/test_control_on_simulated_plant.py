@@ -50,6 +50,7 @@ def run(parameters: dict, duration: float) -> tuple[list[float], list[float]]:
         plant.step(out.torque, slope)
 
 
+@pytest.mark.slow  # 80 s of simulated time, 80 001 control periods
 @pytest.mark.parametrize("controller", ["tsmc", "smc"])
 def test_position_hold_on_the_simulated_variable_slope(controller):
     offsets, errors = run({"controller": controller, "position_hold.enabled": True}, 80.0)

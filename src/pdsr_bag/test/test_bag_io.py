@@ -258,6 +258,7 @@ def test_reader_errors_are_bag_errors(tmp_path):
         assert "\n" not in text and str(path) in text, (name, text)
 
 
+@pytest.mark.slow  # a process per foreign file
 @pytest.mark.parametrize("tool", ["pdsr_plot", "bag_player"])
 def test_cli_one_line_errors(tmp_path, tool):
     for name, path in _foreign_files(tmp_path).items():

@@ -77,6 +77,7 @@ def run_plot(*args: str):
                           capture_output=True, text=True, timeout=90)
 
 
+@pytest.mark.slow  # a pdsr_plot process (matplotlib)
 def test_one_bag_figures_and_metrics(tmp_path):
     bag = tmp_path / "tsmc"
     write_run(bag)
@@ -117,6 +118,7 @@ def test_reconstructed_disturbance(tmp_path):
     assert run.limits == (-1.0, 1.5) and run.limits_source == "default"
 
 
+@pytest.mark.slow  # three pdsr_plot processes
 def test_two_bags_side_by_side_with_recorded_limits(tmp_path):
     first, second = tmp_path / "a", tmp_path / "b.mcap"
     write_run(first)

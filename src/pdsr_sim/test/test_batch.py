@@ -105,6 +105,7 @@ def test_batch_refuses_bad_arguments(tmp_path, capsys):
     assert "--mass-spread" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # process pools
 def test_study_in_chunks_and_processes_keeps_every_run_in_order():
     parameters = _parameters()
     variants = batch.sample_variants(parameters, 5, seed=3)
@@ -123,6 +124,7 @@ STREAMING_RELATIVE = 1e-12
 LONG_DURATION = 2.6  # [s] so that the windows from 1 s and 2 s after the start hold samples
 
 
+@pytest.mark.slow  # 10 runs of 2.6 s with every series kept
 def test_streaming_metrics_equal_the_metrics_of_the_stored_series():
     """Both laws, the nominal robot and robots far from the controller's model (the SMC
     never settles on those: its error stays outside both bands to the end)."""
@@ -267,8 +269,15 @@ def _scenario_parameters(scenario: str) -> dict:
     return _parameters(scenario)
 
 
+def _fast_first(names: list[str]) -> list:
+    """The first scenario in the fast tier, the others ``slow`` (2.6 s runs, each batch twice
+    and every run alone)."""
+    return [pytest.param(name, marks=() if i == 0 else pytest.mark.slow)
+            for i, name in enumerate(names)]
+
+
 @needs_numba
-@pytest.mark.parametrize("scenario", [*SCENARIO_FAMILIES, *IMPLICIT_OPTIONS])
+@pytest.mark.parametrize("scenario", _fast_first([*SCENARIO_FAMILIES, *IMPLICIT_OPTIONS]))
 def test_compiled_batch_law_equals_the_scalar_runs(scenario):
     """The closed loop with the compiled law (the default with numba) against pdsr_offline's
     class-based controller, run by run (numba plant on both sides), to 1e-12 relative: the same

@@ -18,6 +18,8 @@ from pdsr_sim.offline import main, parameter_files, resolve_scenario
 
 from pdsr_sim import batch
 
+pytestmark = pytest.mark.slow  # scheduler and worker processes (seconds each)
+
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 DURATION = 0.3
 START_TIMEOUT = 180.0

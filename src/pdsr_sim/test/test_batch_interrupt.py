@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from pdsr_sim.config_files import load_parameter_files
 from pdsr_sim.offline import EXIT_INTERRUPTED, parameter_files, resolve_scenario
 
@@ -22,6 +23,7 @@ EXIT_TIMEOUT = 180.0
 """[s] generous: the pool stops its workers, then the results are written."""
 
 
+@pytest.mark.slow  # a pdsr_offline process with a worker pool
 def test_sigint_stops_the_study_and_writes_what_finished(tmp_path):
     out = tmp_path / "study"
     command = [sys.executable, "-m", "pdsr_sim.offline", "--scenario", "variable_slope",

@@ -109,6 +109,7 @@ def test_offline_controller_sees_the_reading_metrics_see_the_truth():
     assert noisy["torque"] != plain["torque"]
 
 
+@pytest.mark.slow  # an offline run with a bag, read back and measured by pdsr_plot's code
 def test_offline_bag_has_truth_and_reading_and_pdsr_plot_measures_the_truth(tmp_path):
     params = tmp_path / "noise.yaml"
     params.write_text("/**:\n  ros__parameters:\n" + "".join(
@@ -151,6 +152,7 @@ def test_offline_bag_without_sensors_has_no_truth_topic(tmp_path):
     assert "/plant_state" in topics and "/plant_truth" not in topics
 
 
+@pytest.mark.slow  # four batch runs and four scalar runs per backend
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_batch_runs_with_their_own_sensors_equal_scalar_runs(backend):
     """Each run's own sensor.* (seed, noise, delay) in one batch: each run equals
