@@ -118,3 +118,12 @@ def test_numba_switch(monkeypatch):
     else:
         with pytest.raises(ImportError, match="numba"):
             kernels.default_scalar_backend()
+
+
+def test_numba_form_exists_wherever_numba_imports(monkeypatch):
+    """numba is a dependency: where it imports, its form must build and be the default."""
+    pytest.importorskip("numba")
+    monkeypatch.delenv(kernels.NUMBA_ENV, raising=False)
+    assert kernels.numba_available()
+    assert set(kernels.forms("numba")) == set(kernels.forms("python"))
+    assert kernels.default_scalar_backend() == "numba"

@@ -111,6 +111,34 @@ def test_disturbance_adds_exactly_d_to_reduced_theta_ddot(injection):
                                 abs_tol=1e-12)
 
 
+@pytest.mark.parametrize("injection", ["matched", "theta"])
+def test_no_disturbance_is_no_force(injection):
+    """d = 0 (e.g. a sinusoidal disturbance at a zero crossing) is no force at all, exactly."""
+    force = make_disturbance_force(RobotParameters(), injection)
+    for theta in (-1.0, 0.0, 0.4):
+        assert force(theta, 0.0) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("backend", ["python", "numba"])
+def test_a_constant_disturbance_adds_d_ts_to_theta_dot_over_one_period(backend):
+    """Both injections add exactly d to theta_ddot (the test above), so over one period
+    Ts = 1 ms the disturbed plant's theta_dot gains d Ts = 1.5e-3 rad/s more than the
+    undisturbed one from the same state, up to O(Ts^2) from the states drifting apart."""
+    if backend == "numba":
+        pytest.importorskip("numba")
+    d = 1.5
+    slope = SlopeSample(0.0, 0.3, 0.1, 0.0)
+    finals = []
+    for disturbance in (DisturbanceConfig(type="constant", offset=d),
+                        DisturbanceConfig(type="none")):
+        sim = PlantSimulator(PlantConfig(disturbance=disturbance, initial_theta=0.2,
+                                         initial_phi_dot=0.5), backend=backend)
+        sim.step(0.1, slope)
+        finals.append(sim.state[3])
+    gained = finals[0] - finals[1]
+    assert abs(gained - d * 1e-3) <= 1e-2 * d * 1e-3, gained
+
+
 def _final_state(substeps: int) -> tuple[float, ...]:
     """1 s of a moderate swing (0.05 s periods, time-varying slope, constant torque)."""
     accel = make_accelerations(RobotParameters(), "full")
@@ -141,3 +169,47 @@ def test_slope_is_held_as_quadratic_within_a_period():
         split = rk4_period(accel, split, s, 0.01, 10, 0.0, 0.3 + 0.5 * s + s * s, 0.5 + 2.0 * s,
                            2.0)
     assert max(abs(a - b) for a, b in zip(quadratic, split, strict=True)) < 1e-11
+
+
+# A robot with round numbers for hand-computed energies: M = m_s + m_p = 2 kg, the pendulum's
+# share of the mass centre r_G = m_p r / M = 1.5 * 0.1 / 2 = 0.075 m, x = x0 + rho phi.
+ROUND_ROBOT = RobotParameters(shell_mass=0.5, pendulum_mass=1.5, shell_radius=0.2,
+                              pendulum_length=0.1, shell_inertia=0.01, initial_position=1.0,
+                              gravity=10.0)
+
+
+def test_total_energy_at_rest_is_the_potential_of_the_mass_centre_by_hand():
+    """At rest (all rates 0) T = 0 and V = M g h, h = height of the mass centre above the
+    horizontal through the pivot: the shell centre sits at x = 1 m along the plane and
+    rho = 0.2 m above it, the mass centre r_G = 0.075 m below the shell centre along the
+    pendulum (theta = 0: along the plane's downward normal), so in the plane's axes it is at
+    (1, 0.125) and h = 1 sin(alpha) + 0.125 cos(alpha)."""
+    alpha = 0.3
+    expected = 2.0 * 10.0 * (1.0 * math.sin(alpha) + 0.125 * math.cos(alpha))  # = 8.2987 J
+    assert total_energy(ROUND_ROBOT, 0.0, 0.0, 0.0, 0.0, alpha) == pytest.approx(expected,
+                                                                                 rel=1e-12)
+    # theta = pi/2 turns the pendulum parallel to the plane, towards +x (a point (a, b) of the
+    # plane's axes is at height a sin(alpha) + b cos(alpha)): the mass centre at
+    # (1 + 0.075, 0.2) -> h = 1.075 sin(alpha) + 0.2 cos(alpha)
+    swung = 2.0 * 10.0 * (1.075 * math.sin(alpha) + 0.2 * math.cos(alpha))
+    assert total_energy(ROUND_ROBOT, 0.0, math.pi / 2, 0.0, 0.0, alpha) == pytest.approx(
+        swung, rel=1e-12)
+
+
+def test_total_energy_on_a_turning_plane_by_rigid_body_kinematics():
+    """The plane turns at alpha_dot = 2 rad/s about its pivot, the robot is locked to it
+    (phi_dot = theta_dot = 0) at alpha = 0, x = 1 m, theta = 0. Every point moves as
+    omega x r: in the plane's axes (along, normal) a point at (a, b) has velocity
+    2 (-b, a). Shell centre (1, 0.2) -> (-0.4, 2), pendulum mass (1, 0.1) -> (-0.2, 2); the
+    shell spins with the plane at 2 rad/s.
+    T = 0.5 0.5 (0.16 + 4) + 0.5 0.01 4 + 0.5 1.5 (0.04 + 4) = 1.04 + 0.02 + 3.03 = 4.09 J,
+    V = M g (0.2 - 0.075) = 2.5 J (alpha = 0: only the heights above the plane count)."""
+    assert total_energy(ROUND_ROBOT, 0.0, 0.0, 0.0, 0.0, 0.0, alpha_dot=2.0) == pytest.approx(
+        4.09 + 2.5, rel=1e-12)
+    # rolling at phi_dot = 2 with the plane: the shell's contact point is still on the plane,
+    # the centre's velocity along the plane is rho (phi_dot - alpha_dot) = 0, the shell no
+    # longer spins (alpha_dot - phi_dot = 0); the pendulum hangs still relative to the centre
+    # but turns with the plane: its velocity is the centre's (0, 2) plus r w (1, 0) = (0.2, 2).
+    # T = 0.5 0.5 4 + 0 + 0.5 1.5 (0.04 + 4) = 1 + 3.03 = 4.03 J
+    assert total_energy(ROUND_ROBOT, 0.0, 0.0, 2.0, 0.0, 0.0, alpha_dot=2.0) == pytest.approx(
+        4.03 + 2.5, rel=1e-12)

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from pdsr_sim.disturbances import DisturbanceConfig, make_disturbance
 from pdsr_sim.integrator import rk4_period
 from pdsr_sim.plant_model import make_accelerations
 from pdsr_sim.pose import shell_pose
-from pdsr_sim.robot_parameters import RobotParameters
+from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
 
@@ -93,3 +94,17 @@ def test_pose_on_tilted_plane():
     # rolling uphill by phi turns the shell clockwise (negative about z) at alpha = 0
     _, (_, _, qz2, qw2) = shell_pose(1.0, 0.0, 0.5, rho)
     assert math.isclose(2 * math.atan2(qz2, qw2), -0.5) and qx == qy == 0.0
+
+
+def test_the_plausibility_bound_must_cover_the_actuator_range():
+    """Actuator [-2, 3] N m: the largest magnitude it can apply is 3 N m, so a bound of exactly
+    3 N m is the smallest accepted and anything below it is refused, naming the parameter."""
+    limits = ActuatorLimits(torque_min=-2.0, torque_max=3.0)
+    assert PlantConfig(actuator=limits, max_command_magnitude=3.0).max_command_magnitude == 3.0
+    with pytest.raises(ValueError, match=r"plant.max_command_magnitude.*\[3.0, inf\)"):
+        PlantConfig(actuator=limits, max_command_magnitude=2.9)
+    # the safe torque must be one the actuator can apply: -2 and 3 are, 3.5 is not
+    assert PlantConfig(actuator=limits, safe_torque=-2.0).safe_torque == -2.0
+    assert PlantConfig(actuator=limits, safe_torque=3.0).safe_torque == 3.0
+    with pytest.raises(ValueError, match=r"plant\.safe_torque"):
+        PlantConfig(actuator=limits, safe_torque=3.5)
