@@ -320,3 +320,27 @@ def test_vector_law_equals_the_scalar_law_run_by_run(controller_name, prediction
                 assert value == pytest.approx(getattr(expected, name), rel=1e-9, abs=1e-9), name
             valid = np.broadcast_to(got.disturbance_prediction_valid, (runs,))[i]
             assert bool(valid) == expected.disturbance_prediction_valid
+
+
+@pytest.mark.parametrize("discretization", ["explicit", "implicit"])
+def test_tsmc_surfaces_follow_their_definitions_on_a_moving_slope(discretization):
+    """On a turning slope the reference moves (reference_dot, reference_ddot != 0), so the
+    error rate is the measured rate minus the reference's: s1 = theta - theta_r,
+    s1_dot = theta_dot - theta_r_dot, s2 = s1_dot + alpha1 s1 + beta1 sig(s1, p1/q1) + s
+    (paper eqs 18 and 22 with the observer's s), checked on the outputs of a few samples."""
+    from pdsr_control.sliding import sig
+
+    gains = TsmcGains()
+    controller = TsmcController(MODEL, gains, WIDE, 1e-3,
+                                discretization=Discretization(discretization))
+    for n, theta_dot in enumerate((0.0, 0.3, -0.2, 0.1)):
+        theta = THETA_E + 0.02 - 0.004 * n
+        out = controller.update(Measurement(n * 1e-3, theta, theta_dot, ALPHA + 0.01 * n,
+                                            0.4, -0.3, applied_torque=0.1))
+        assert abs(out.reference_dot) > 0.1 and out.reference_ddot != 0.0  # really moving
+        assert out.error == pytest.approx(theta - out.reference, abs=1e-15)
+        assert out.error_dot == pytest.approx(theta_dot - out.reference_dot, abs=1e-15)
+        s1 = out.error
+        expected = (out.error_dot + gains.alpha1 * s1
+                    + gains.beta1 * sig(s1, gains.p1 / gains.q1) + out.observer_s)
+        assert out.s2 == pytest.approx(expected, rel=1e-12, abs=1e-15)

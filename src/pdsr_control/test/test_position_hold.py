@@ -81,3 +81,19 @@ def test_position_hold_validation():
     with pytest.raises(ValueError, match=r"position_hold\.max_offset"):
         PositionHoldConfig(max_offset=0.0)
     assert math.isfinite(PositionHoldConfig().kp)
+
+
+@pytest.mark.parametrize("controller", ["tsmc", "smc"])
+def test_reset_forgets_the_latched_position_and_the_filter(controller):
+    """After reset() the controller answers as a new one: the next sample latches phi_ref
+    afresh (here 2 rad instead of the 0 rad of the first run), the filter starts at rest."""
+    parameters = {"controller": controller, "position_hold.enabled": True}
+    used = make_controller(ControllerConfig.from_parameters(parameters))
+    alpha = math.pi / 8
+    for n in range(50):  # latch phi_ref = 0, then roll away from it: the offset builds up
+        used.update(Measurement(n * 1e-3, 0.1, 0.0, alpha, 0.0, 0.0, 0.01 * n, 0.5))
+    used.reset()
+    fresh = make_controller(ControllerConfig.from_parameters(parameters))
+    for n in range(3):
+        sample = Measurement((60 + n) * 1e-3, 0.1, 0.0, alpha, 0.0, 0.0, 2.0 + 0.01 * n, 0.5)
+        assert used.update(sample) == fresh.update(sample), n

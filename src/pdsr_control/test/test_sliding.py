@@ -92,3 +92,4 @@ def test_exponents_must_be_odd_and_proper(p, q):
 
 def test_valid_exponent():
     assert check_odd_ratio("tsmc.p1", 3, "tsmc.q1", 5) == 0.6
+    assert check_odd_ratio("tsmc.p1", 1, "tsmc.q1", 3) == 1 / 3  # 1 is the smallest odd

@@ -216,3 +216,16 @@ def test_bank_delay_longer_than_the_run():
     for n in range(4):
         later = bank.read(*(np.array([v + n + 1.0]) for v in (1.0, 2.0, 3.0, 4.0)))
         assert [float(a[0]) for a in later] == [float(a[0]) for a in first] == [1, 2, 3, 4]
+
+
+def test_the_smallest_draw_block_is_one_reading():
+    """block = 1 (one generator call per reading) is allowed for the bank as for the scalar
+    sensor and gives the same bits; 0 readings per block is refused for both."""
+    config = SensorConfig(seed=4, **STDS)
+    bank = SensorBank([config], block=1)
+    rows = [tuple(float(a[0]) for a in bank.read(*(np.array([v]) for v in TRUE)))
+            for _ in range(30)]
+    assert rows == [tuple(row) for row in _stream(config, 30, block=1)]
+    for make in (lambda: Sensor(config, block=0), lambda: SensorBank([config], block=0)):
+        with pytest.raises(ValueError, match="block must be >= 1"):
+            make()

@@ -86,6 +86,7 @@ def test_piecewise_file(tmp_path):
     ("0.0, 0.1\n0.0, 0.2\n", r":2: time 0.0 s is not after"),
     ("# nothing\n", r"no \(t, alpha\) rows"),
     ("0.0, nan\n", r":1: values must be finite"),
+    ("0.0, 0.1\nt, alpha\n", r":2:"),  # a header only before the first row
 ])
 def test_piecewise_file_errors_name_file_and_line(tmp_path, text, message):
     path = tmp_path / "bad.csv"
@@ -164,3 +165,15 @@ def test_samples_of_one_profile_carried_to_the_same_time_agree_to_third_order():
     # alpha_dot * 0.05 = (pi/12)(pi/40) cos(pi/4) * 0.05 = 7.3e-4 rad at t = 10 s.
     late = profile(t_n - 0.05)
     assert abs(late.alpha - exact) == pytest.approx(7.3e-4, rel=0.01)
+
+
+def test_piecewise_table_needs_one_alpha_per_time_and_increasing_times():
+    from pdsr_sim.slope_profiles import PiecewiseLinearProfile
+
+    assert PiecewiseLinearProfile([2.0], [0.1])(5.0).alpha == 0.1  # one point: held
+    for times, alphas in (([0.0, 1.0], [0.1]), ([0.0], [0.1, 0.2]), ([], [])):
+        with pytest.raises(ValueError, match="at least one"):
+            PiecewiseLinearProfile(times, alphas)
+    for times in ([0.0, 1.0, 1.0], [0.0, 2.0, 1.0]):  # equal or falling
+        with pytest.raises(ValueError, match="strictly increasing"):
+            PiecewiseLinearProfile(times, [0.1, 0.2, 0.3])
