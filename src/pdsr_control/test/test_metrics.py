@@ -189,3 +189,15 @@ def test_streaming_windows_that_hold_no_sample():
     assert m["saturated_fraction"] == 1.0  # 2.0 > 1.0 on every sample
     with pytest.raises(ValueError, match="at least one sample"):
         MetricsAccumulator(torque_min=-1.0, torque_max=1.0).results()
+
+
+def test_a_block_without_positions_leaves_the_final_position_unknown():
+    """Positions for the first samples only: the last sample's position is unknown, so is
+    the offset (it is not taken from an earlier sample)."""
+    accumulator = MetricsAccumulator(torque_min=-1.0, torque_max=1.0)
+    accumulator.add_block([0.0, 0.1], [0.1, 0.1], [0.0, 0.0], [0.0, 0.0], [0.0, 0.5])
+    accumulator.add_block([0.2, 0.3], [0.1, 0.1], [0.0, 0.0], [0.0, 0.0], None)
+    assert accumulator.results()[0]["final_position_offset"] is None
+    whole = MetricsAccumulator(torque_min=-1.0, torque_max=1.0)
+    whole.add_block([0.0, 0.1], [0.1, 0.1], [0.0, 0.0], [0.0, 0.0], [0.0, 0.5])
+    assert whole.results()[0]["final_position_offset"] == 0.5  # 0.5 - 0.0

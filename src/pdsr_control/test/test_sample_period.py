@@ -73,3 +73,24 @@ def test_a_stamp_stepping_back_restarts_and_reset_forgets():
 def test_bad_rules_are_refused(kwargs):
     with pytest.raises(ValueError):
         PeriodRule(**kwargs)
+
+
+def test_reset_returns_to_the_nominal_period_at_once():
+    estimator = SamplePeriod(PeriodRule(nominal=1e-3, window=2))
+    periods(estimator, [0.0, 0.004, 0.008])
+    assert estimator.period == pytest.approx(0.004, rel=1e-12)  # regular 4 ms stamps
+    estimator.reset()
+    assert estimator.period == 1e-3 and estimator.consecutive is False
+
+
+@pytest.mark.parametrize(("step", "consecutive"), [
+    (1.0, True), (1.5, True),    # within half a period of one period: the sample just before
+    (1.625, False), (2.0, False),  # about two periods: a sample is missing
+    (0.5, True), (0.375, False),
+])
+def test_consecutive_means_one_period_within_half_a_period(step, consecutive):
+    # nominal 1 (binary fractions: the comparisons are exact); the window never fills
+    estimator = SamplePeriod(PeriodRule(nominal=1.0, window=8))
+    estimator.update(10.0)
+    estimator.update(10.0 + step)
+    assert estimator.consecutive is consecutive

@@ -104,3 +104,12 @@ def test_the_previous_state_moves_on_after_a_gap():
     assert monitor.observe(100, 100 * TS_NS).event is StreamEvent.GAP
     assert monitor.last_seq == 100
     assert monitor.observe(101, 101 * TS_NS).event is StreamEvent.CONTINUOUS
+
+
+def test_an_answer_covers_only_the_state_it_answered():
+    """State 3 answered, state 4 arrives (continuous) and is not answered: 4 again is not a
+    re-send (the answer was to 3) but a gap, seq standing still."""
+    monitor = monitor_after(3, 3 * TS_NS)
+    monitor.answered()
+    assert monitor.observe(4, 4 * TS_NS).event is StreamEvent.CONTINUOUS
+    assert monitor.observe(4, 4 * TS_NS).event is StreamEvent.GAP
