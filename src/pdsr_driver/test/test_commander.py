@@ -90,3 +90,13 @@ def test_unknown_identity_is_one_commander():
     lock.claim(None, "", 0.0)
     assert lock.accepts(None, "", 0.01)
     assert not lock.graph([A])  # nothing to compare: never released
+
+
+def test_claim_says_whether_it_locked():
+    """claim() is True when it (re)locks, False for the commander already locked; a first
+    claim without a node name learns the name from a later one."""
+    lock = CommanderLock()
+    assert lock.claim(A, "", 0.0) is True
+    assert lock.claim(A, "/tsmc_node", 0.001) is False
+    assert lock.commander.node == "/tsmc_node"
+    assert lock.claim(B, "/other", 0.002) is True and lock.commander.gid == B

@@ -304,3 +304,44 @@ def test_stale_reason_follows_the_held_command_while_tripped():
     assert "10 periods" in core.stale_reason and core.last_trip_reason == "no valid command held"
     send(core, 0.5, 11, now=0.0105, n=11)
     assert core.step_torque(11, 0.011) == (0.5, "released") and core.stale_reason == ""
+
+
+# -- edges that the protocol tests above do not reach ----------------------------------------
+def test_a_fresh_core_reports_no_stale_reason_and_no_trip():
+    """Diagnostics read these before any step: empty strings, not missing."""
+    core = realtime_core()
+    assert core.stale_reason == "" and core.last_trip_reason == ""
+    assert core.watchdog_trips == 0 and math.isnan(core.last_trip_command_age)
+
+
+def test_schedule_parameters_at_their_edges():
+    assert RealtimeSchedule(1000.0, max_catch_up=1).max_catch_up == 1  # one step per tick
+    for rate, cap in ((1000.0, 0), (0.0, 50), (-1.0, 50)):
+        with pytest.raises(ValueError, match="max_catch_up >= 1"):
+            RealtimeSchedule(rate, max_catch_up=cap)
+
+
+def test_achieved_rate_within_the_first_second():
+    # 50 steps in 0.25 s: 200 Hz (the rate is defined from the first moment after the start)
+    schedule = RealtimeSchedule(1000.0)
+    schedule.start(2.0)
+    assert schedule.achieved_rate_hz(2.25, 50) == pytest.approx(200.0)
+    assert math.isnan(schedule.achieved_rate_hz(2.0, 0))  # no time elapsed yet
+
+
+def test_the_default_round_trip_ring_remembers_256_states():
+    """DEFAULT_ROUND_TRIP_RING (its docstring: the recent states that keep their publish time)
+    is 256: an answer to a state 255 publishes old is measured, 256 old is not."""
+    for age, measured in ((255, True), (256, False)):
+        meter = RoundTripMeter()
+        for n in range(age + 1):
+            meter.sent(n, n * 1e-3)
+        meter.answered(0, age * 1e-3 + 0.5)
+        assert bool(meter.round_trips) is measured, age
+
+
+def test_a_stale_answer_is_false_not_just_falsy():
+    stepper = LockstepStepper()
+    stepper.published(0.0)
+    assert stepper.answers(3, 3) is True
+    assert stepper.answers(2, 3) is False and stepper.stale_commands == 1
