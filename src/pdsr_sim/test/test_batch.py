@@ -344,6 +344,7 @@ def test_fused_loop_refuses_a_slope_beyond_the_climb_limit():
         batch.run_batch(parameters, variants[:1], "numba", loop="fast")
 
 
+@pytest.mark.slow  # a Python process without numba, its plant in pure Python
 def test_batch_runs_the_implicit_laws_without_numba(tmp_path):
     """The numpy fallback: in a process where numba cannot be imported, a study of the
     implicit TSMC runs the numpy law and plant and equals the scalar runs (pure-Python plant
