@@ -47,6 +47,7 @@ PACKAGES = ("pdsr_common", "pdsr_control", "pdsr_driver", "pdsr_sim")
 _SIM = "src/pdsr_sim/test/"
 _CTL = "src/pdsr_control/test/"
 _DRV = "src/pdsr_driver/test/"
+_FILTERS = "test_filters_and_limits.py"
 _DOCS = "test/test_parameter_docs.py"  # the documented defaults (of the modules' schemas)
 MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     # name: (source file, the ROS-free unit tests that cover it)
@@ -64,15 +65,18 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "sensors": ("src/pdsr_sim/pdsr_sim/sensors.py",
                 (_SIM + "test_sensors.py", _SIM + "test_sensor_plant.py", _DOCS)),
     "tsmc": ("src/pdsr_control/pdsr_control/tsmc.py",
-             (_CTL + "test_tsmc.py", _CTL + "test_implicit_law.py", _DOCS)),
+             (_CTL + "test_tsmc.py", _CTL + "test_implicit_law.py", _CTL + _FILTERS,
+              _CTL + "test_position_hold.py", _DOCS)),
     "smc": ("src/pdsr_control/pdsr_control/smc.py",
-            (_CTL + "test_smc.py", _CTL + "test_implicit_law.py", _DOCS)),
+            (_CTL + "test_smc.py", _CTL + "test_implicit_law.py", _CTL + _FILTERS,
+             _CTL + "test_position_hold.py", _DOCS)),
     "sliding": ("src/pdsr_control/pdsr_control/sliding.py",
                 (_CTL + "test_sliding.py", _CTL + "test_implicit_step.py",
-                 _CTL + "test_implicit_law.py")),
+                 _CTL + "test_implicit_law.py", _CTL + _FILTERS)),
     "controller_base": ("src/pdsr_control/pdsr_control/controller_base.py",
                         (_CTL + "test_tsmc.py", _CTL + "test_smc.py",
-                         _CTL + "test_position_hold.py", _CTL + "test_implicit_law.py", _DOCS)),
+                         _CTL + "test_position_hold.py", _CTL + "test_implicit_law.py",
+                         _CTL + _FILTERS, _DOCS)),
     "controller_model": ("src/pdsr_control/pdsr_control/controller_model.py",
                          (_CTL + "test_controller_model.py", _CTL + "test_tsmc.py",
                           _CTL + "test_smc.py", _DOCS)),

@@ -163,3 +163,41 @@ def test_gains_change_at_run_time_and_negative_gains_are_refused():
     with pytest.raises(ValueError, match="controller"):
         update_parameters(controller, new_config, {"controller": "smc"})
     assert controller.gains.gamma == 10.0 and controller.gains.q1 == 5
+
+
+def test_tsmc_law_with_every_term_by_hand():
+    """The explicit law (module docstring) on a sample where every term acts (s != 0, a
+    moving reference): z = 1, theta_dot = 0.5 -> s = 0.5; theta = 0.3, reference 0.1 (rate
+    -0.1, acceleration 0.5) -> s1 = 0.2, s1_dot = 0.6; f = -3, g = 4; k = 10, gamma = 2,
+    eps = 0.8, p0/q0 = 7/9, alpha1 = 5, beta1 = 0.7, p1/q1 = 0.6, delta = 2, mu = 0.5,
+    p2/q2 = 0.6, tau = 1, eta = 1e-3, Ts = 1 ms, limits [-1, 1.5].
+      sig(0.5, 7/9) = 0.583265, sig(0.2, 0.6) = 0.380731
+      observer terms = -10 0.5 - 2 1 - 0.8 0.583265 - 3 1 = -10.466612
+      D_hat = -10.466612 - (-3) = -7.466612
+      s2 = 0.6 + 5 0.2 + 0.7 0.380731 + 0.5 = 2.366512, sig(s2, 0.6) = 1.676709
+      d/dt sig(s1) = 0.6 0.2^-0.4 0.6 = 0.685316
+      v_r = 3 + 0.5 - 5 0.6 - 0.7 0.685316 + 7.466612 - 2 2.366512 - 0.5 1.676709 = 1.915512
+      u = 4 1.915512 / (16 + 1) = 0.450709, z_next = 1 + 1e-3 (-10.466612 + 1.915512)
+    With a boundary layer of width 1 every sign(s) becomes sat(0.5) = 0.5: the observer
+    terms rise by (2 + 3) 0.5 = 2.5, so D_hat = -4.966612 and v_r = 1.915512 - 2.5."""
+    from pdsr_control.tsmc import tsmc_law
+
+    def law(width):
+        return tsmc_law(1.0, 0.3, 0.5, 0.1, -0.1, 0.5, -3.0, 4.0, 10.0, 2.0, 0.8, 7 / 9, 5.0,
+                        0.7, 0.6, 2.0, 0.5, 0.6, 1.0, 1e-3, width, 1e-3, -1.0, 1.5)
+
+    torque, unsaturated, z_next, s, s1, s1_dot, s2, d_hat, v_r = law(0.0)
+    assert (s, s1, s1_dot) == pytest.approx((0.5, 0.2, 0.6), rel=1e-12)
+    assert s2 == pytest.approx(2.366512, rel=1e-6)
+    assert d_hat == pytest.approx(-7.466612, rel=1e-6)
+    assert v_r == pytest.approx(1.915512, rel=1e-4)  # the hand value's rounding: 1e-5
+    assert unsaturated == pytest.approx(4 * v_r / 17, rel=1e-12) == torque
+    assert torque == pytest.approx(0.450709, rel=1e-4)
+    assert z_next == pytest.approx(1.0 + 1e-3 * (-10.466612 + v_r), rel=1e-8)
+    _t, layer_unsaturated, layer_z, *_, layer_d_hat, layer_v_r = law(1.0)
+    assert layer_d_hat == pytest.approx(-4.966612, rel=1e-6)
+    assert layer_v_r == pytest.approx(v_r - 2.5, rel=1e-9)
+    assert layer_unsaturated == pytest.approx(4 * (v_r - 2.5) / 17, rel=1e-9)
+    # v_r contains -D_hat = -(observer terms) + f, so z_dot = observer terms + v_r does not
+    # depend on the observer terms (the module docstring's note): the same z_next
+    assert layer_z == pytest.approx(z_next, rel=1e-12)

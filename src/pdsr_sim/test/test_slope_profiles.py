@@ -87,6 +87,7 @@ def test_piecewise_file(tmp_path):
     ("# nothing\n", r"no \(t, alpha\) rows"),
     ("0.0, nan\n", r":1: values must be finite"),
     ("0.0, 0.1\nt, alpha\n", r":2:"),  # a header only before the first row
+    ("t, alpha\ntime, angle\n0.0, 0.1\n", r":2:"),  # one header line only
 ])
 def test_piecewise_file_errors_name_file_and_line(tmp_path, text, message):
     path = tmp_path / "bad.csv"
