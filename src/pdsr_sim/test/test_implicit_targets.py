@@ -88,6 +88,7 @@ def offline_metrics(tmp_path: Path, name: str, scenario: str, overrides: dict) -
     return json.loads((out / "metrics.json").read_text())
 
 
+@pytest.mark.slow  # four pdsr_offline runs of 80 s
 def test_noisy_implicit_tsmc_meets_the_targets_and_beats_both_baselines(tmp_path):
     tsmc = offline_metrics(tmp_path, "tsmc", "variable_slope_implicit_noisy", {})
     explicit = offline_metrics(tmp_path, "explicit", "variable_slope_noisy", {})
