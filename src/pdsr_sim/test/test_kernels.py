@@ -127,3 +127,34 @@ def test_numba_form_exists_wherever_numba_imports(monkeypatch):
     assert kernels.numba_available()
     assert set(kernels.forms("numba")) == set(kernels.forms("python"))
     assert kernels.default_scalar_backend() == "numba"
+
+
+def test_rk4_runs_steps_each_run_as_rk4_alone():
+    """The batch step (python form: prange = range) on two robots with their own torque and
+    slope sample equals rk4 run by run, in place on the state arrays."""
+    masses = [1.2, 2.1]
+    constants = np.array([robot_constants(RobotParameters(pendulum_mass=m)) for m in masses]).T
+    torque, alpha = np.array([0.3, -0.2]), np.array([0.35, 0.1])
+    alpha_dot, alpha_ddot = np.array([0.01, -0.02]), np.array([0.5, -1.0])
+    start = [(0.0, 0.2, 0.1, -0.3), (0.5, -0.1, 0.0, 0.2)]
+    phi, theta, phi_dot, theta_dot = np.array(start, dtype=float).T.copy()
+    disturbance = (True, 0.5, 1.0, 2.0, 0.3)  # disturbed, offset, amplitude, frequency, phase
+    kernels.forms("python")["rk4_runs"](0, 0, constants, 0.01, torque, alpha, alpha_dot,
+                                        alpha_ddot, *disturbance, phi, theta, phi_dot,
+                                        theta_dot, 1e-3, 2)
+    for i, mass in enumerate(masses):
+        ctx = (0, 0, robot_constants(RobotParameters(pendulum_mass=mass)), 0.01, torque[i],
+               alpha[i], alpha_dot[i], alpha_ddot[i], *disturbance)
+        alone = kernels.rk4(ctx, *start[i], 1e-3, 2)
+        assert (phi[i], theta[i], phi_dot[i], theta_dot[i]) == alone, i
+    assert theta[0] != start[0][1]  # the step moved the state
+
+
+def test_no_numba_form_where_numba_cannot_be_imported(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "numba", None)  # import numba -> ImportError
+    monkeypatch.setattr(kernels, "_FORMS", {})
+    monkeypatch.delenv(kernels.NUMBA_ENV, raising=False)
+    assert kernels.numba_available() is False
+    assert kernels.default_scalar_backend() == "python"

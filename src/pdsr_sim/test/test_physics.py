@@ -213,3 +213,13 @@ def test_total_energy_on_a_turning_plane_by_rigid_body_kinematics():
     # T = 0.5 0.5 4 + 0 + 0.5 1.5 (0.04 + 4) = 1 + 3.03 = 4.03 J
     assert total_energy(ROUND_ROBOT, 0.0, 0.0, 2.0, 0.0, 0.0, alpha_dot=2.0) == pytest.approx(
         4.03 + 2.5, rel=1e-12)
+    # theta = pi/2 (pendulum along +x, its mass at (1.1, 0.2)), locked to the turning plane:
+    # pendulum velocity 2 (-0.2, 1.1) = (-0.4, 2.2), shell centre (-0.4, 2) as above;
+    # T = 1.04 + 0.02 + 0.5 1.5 (0.16 + 4.84) = 4.81 J, V = M g (0.2 - 0.075 cos(pi/2)) = 4 J
+    assert total_energy(ROUND_ROBOT, 0.0, math.pi / 2, 0.0, 0.0, 0.0,
+                        alpha_dot=2.0) == pytest.approx(4.81 + 4.0, rel=1e-12)
+
+
+def test_an_unknown_model_variant_is_refused_naming_the_parameter():
+    with pytest.raises(ValueError, match=r"plant\.model_variant"):
+        make_accelerations(RobotParameters(), "fulll")

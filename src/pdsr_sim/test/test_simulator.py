@@ -11,7 +11,7 @@ from pdsr_sim.plant_model import make_accelerations
 from pdsr_sim.pose import shell_pose
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
-from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
+from pdsr_sim.slope_profiles import SlopeProfileConfig, SlopeSample, make_slope_profile
 
 SLOPE = make_slope_profile(SlopeProfileConfig())
 
@@ -108,3 +108,20 @@ def test_the_plausibility_bound_must_cover_the_actuator_range():
     assert PlantConfig(actuator=limits, safe_torque=3.0).safe_torque == 3.0
     with pytest.raises(ValueError, match=r"plant\.safe_torque"):
         PlantConfig(actuator=limits, safe_torque=3.5)
+
+
+def test_the_slope_is_held_as_a_quadratic_over_the_period():
+    """A sample with a large alpha_ddot (5 rad/s^2): the plant's step equals the generic
+    RK4 of pdsr_sim.integrator (its own quadratic hold alpha + alpha_dot s + alpha_ddot s^2/2)
+    on the same equations, and differs from holding only the linear part."""
+    config = PlantConfig(disturbance=DisturbanceConfig(type="none"), initial_theta=0.2,
+                         initial_phi_dot=0.5)
+    sim = PlantSimulator(config, backend="python")
+    accel = make_accelerations(config.robot, config.model_variant)
+    start = sim.state
+    slope = SlopeSample(0.0, 0.3, 0.2, 5.0)
+    expected = rk4_period(accel, start, 0.0, 1e-3, config.substeps, 0.4, 0.3, 0.2, 5.0)
+    sim.step(0.4, slope)
+    assert max(abs(a - b) for a, b in zip(sim.state, expected, strict=True)) < 1e-15
+    linear = rk4_period(accel, start, 0.0, 1e-3, config.substeps, 0.4, 0.3, 0.2, 0.0)
+    assert max(abs(a - b) for a, b in zip(sim.state, linear, strict=True)) > 1e-9
