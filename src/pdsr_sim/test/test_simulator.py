@@ -125,3 +125,13 @@ def test_the_slope_is_held_as_a_quadratic_over_the_period():
     assert max(abs(a - b) for a, b in zip(sim.state, expected, strict=True)) < 1e-15
     linear = rk4_period(accel, start, 0.0, 1e-3, config.substeps, 0.4, 0.3, 0.2, 0.0)
     assert max(abs(a - b) for a, b in zip(sim.state, linear, strict=True)) > 1e-9
+
+
+def test_step_stamps_by_hand():
+    from pdsr_sim.simulator import step_stamp_ns
+
+    # t_n = n / rate in integer ns, rounded, never accumulated
+    assert step_stamp_ns(3, 1000.0) == 3_000_000
+    assert step_stamp_ns(1, 300.0) == 3_333_333  # 3 333 333.33 ns
+    assert step_stamp_ns(2, 300.0) == 6_666_667  # 6 666 666.67 ns
+    assert step_stamp_ns(80_000, 1000.0) == 80_000_000_000
