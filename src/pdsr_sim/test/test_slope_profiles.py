@@ -178,3 +178,35 @@ def test_piecewise_table_needs_one_alpha_per_time_and_increasing_times():
     for times in ([0.0, 1.0, 1.0], [0.0, 2.0, 1.0]):  # equal or falling
         with pytest.raises(ValueError, match="strictly increasing"):
             PiecewiseLinearProfile(times, [0.1, 0.2, 0.3])
+
+
+@pytest.mark.parametrize("phase", [-2.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.5, 4.0])
+@pytest.mark.parametrize("t_end", [3.0, 11.0, 50.0])
+def test_sine_alpha_range_equals_brute_force(phase, t_end):
+    """The range over [0, t_end] against the extremes of 40 001 samples (the grid misses the
+    true extreme by at most amplitude (w dt)^2 / 8 = 0.2 (0.5 t_end / 40000)^2 / 8)."""
+    from pdsr_sim.slope_profiles import SineProfile
+
+    profile = SineProfile(0.3, 0.2, 0.5, phase)
+    values = [profile(t_end * i / 40_000).alpha for i in range(40_001)]
+    grid_error = 0.2 * (0.5 * t_end / 40_000) ** 2 / 8 + 1e-15
+    low, high = profile.alpha_range(t_end)
+    assert min(values) - grid_error <= low <= min(values) + 1e-15
+    assert max(values) - 1e-15 <= high <= max(values) + grid_error
+
+
+def test_a_ramp_that_ends_before_it_starts_is_constant():
+    from pdsr_sim.slope_profiles import ramp_profile
+
+    for start, end in ((5.0, 5.0), (5.0, 2.0)):
+        profile = ramp_profile(0.1, 0.01, start, end)
+        assert [profile(t).alpha for t in (0.0, 5.0, 9.0)] == [0.1, 0.1, 0.1]
+        assert profile(6.0).alpha_dot == 0.0
+
+
+def test_scheduler_options_are_validated():
+    from pdsr_sim.slope_profiles import SlopeSchedulerOptions
+
+    for rate in (0.0, -10.0, math.nan):
+        with pytest.raises(ValueError, match=r"slope\.realtime_rate_hz"):
+            SlopeSchedulerOptions(realtime_rate_hz=rate)
