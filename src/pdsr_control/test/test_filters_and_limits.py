@@ -139,3 +139,9 @@ def test_position_hold_switched_on_at_run_time_shapes_the_reference():
         out = controller.update(Measurement(n * 1e-3, THETA_E, 0.0, ALPHA, 0.0, 0.0,
                                             0.05 * n, 1.0))
     assert abs(out.reference - out.equilibrium) > 1e-4
+
+
+def test_a_filter_below_one_hertz_still_needs_the_implicit_law():
+    for name in ("disturbance_filter_hz", "velocity_filter_hz"):
+        with pytest.raises(ValueError, match="needs discretization"):
+            Discretization("explicit", **{name: 0.5})

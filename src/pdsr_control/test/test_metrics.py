@@ -201,3 +201,14 @@ def test_a_block_without_positions_leaves_the_final_position_unknown():
     whole = MetricsAccumulator(torque_min=-1.0, torque_max=1.0)
     whole.add_block([0.0, 0.1], [0.1, 0.1], [0.0, 0.0], [0.0, 0.0], [0.0, 0.5])
     assert whole.results()[0]["final_position_offset"] == 0.5  # 0.5 - 0.0
+
+
+def test_settling_time_by_hand_and_no_samples_refused():
+    from pdsr_control.metrics import settling_time
+
+    t = np.array([0.0, 0.1, 0.2, 0.3])
+    # |e| < 0.01 from t = 0.2 on (0.005, 0.001); 0.02 at t = 0.1 is outside
+    assert settling_time(t, np.array([0.5, 0.02, 0.005, 0.001]), 0.01) == 0.2
+    assert settling_time(t, np.array([0.5, 0.02, 0.005, 0.02]), 0.01) is None
+    with pytest.raises(ValueError, match="at least one sample"):
+        compute_metrics([], [], [], [], None, None, -1.0, 1.5)

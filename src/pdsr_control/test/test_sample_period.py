@@ -94,3 +94,12 @@ def test_consecutive_means_one_period_within_half_a_period(step, consecutive):
     estimator.update(10.0)
     estimator.update(10.0 + step)
     assert estimator.consecutive is consecutive
+
+
+def test_a_new_estimator_has_no_previous_sample_and_reset_empties_the_window():
+    estimator = SamplePeriod(PeriodRule(nominal=1e-3, window=2))
+    assert estimator.consecutive is False and estimator.period == 1e-3
+    periods(estimator, [0.0, 0.004, 0.008])  # window full: 4 ms
+    estimator.reset()
+    # the window starts empty: two more regular steps are needed before 4 ms is trusted
+    assert periods(estimator, [0.012, 0.016, 0.020]) == pytest.approx([1e-3, 1e-3, 0.004])

@@ -93,3 +93,14 @@ def test_exponents_must_be_odd_and_proper(p, q):
 def test_valid_exponent():
     assert check_odd_ratio("tsmc.p1", 3, "tsmc.q1", 5) == 0.6
     assert check_odd_ratio("tsmc.p1", 1, "tsmc.q1", 3) == 1 / 3  # 1 is the smallest odd
+
+
+def test_implicit_root_of_no_right_side_is_zero():
+    from pdsr_control.sliding import implicit_root
+
+    # linear r + fractional r^p = rhs has the root 0 for rhs = 0; rhs < 0 has none >= 0: 0
+    for rhs in (0.0, -1.0, -1e-300):
+        assert implicit_root(rhs, 2.0, 1.0, 0.5) == 0.0
+    # rhs = 3, linear 2, fractional 1, p = 1/2 (odd root exponent not needed here):
+    # 2 r + sqrt(r) = 3 -> r = 1 exactly
+    assert implicit_root(3.0, 2.0, 1.0, 0.5) == pytest.approx(1.0, rel=1e-15)

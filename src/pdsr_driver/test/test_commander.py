@@ -82,6 +82,14 @@ def test_node_matches():
     assert not node_matches("tsmc_node", "/tsmc_node_2")
     assert not node_matches("/a/tsmc_node", "/b/tsmc_node")
     assert not node_matches("tsmc_node", "")
+    assert node_matches("tsmc_node", "tsmc_node")  # a name without namespace (no "/")
+
+
+def test_a_foreign_command_is_refused_with_false():
+    lock = CommanderLock()
+    assert lock.accepts(A, "/tsmc_node", 0.0) is True
+    lock.claim(A, "/tsmc_node", 0.0)
+    assert lock.accepts(B, "/other", 0.001) is False and lock.foreign_commands == 1
 
 
 def test_unknown_identity_is_one_commander():

@@ -345,3 +345,12 @@ def test_a_stale_answer_is_false_not_just_falsy():
     stepper.published(0.0)
     assert stepper.answers(3, 3) is True
     assert stepper.answers(2, 3) is False and stepper.stale_commands == 1
+
+
+def test_lockstep_counts_the_accepted_answers():
+    core = DriverCore(DriverConfig())
+    for n in range(3):
+        core.lockstep.published(n * 1e-3)
+        assert send(core, 0.2, n, now=n * 1e-3 + 1e-4) is Reception.ACCEPTED
+        core.lockstep.stepped(n * 1e-3 + 2e-4)
+    assert core.accepted_commands == 3 and core.rejected_commands == 0
