@@ -49,6 +49,17 @@ EVENT_PERIOD_S = 0.05
 """Shortest time between two rounds that wait on the QoS event handlers [s]."""
 SPIN_ENV = "PDSR_SPIN"
 """Environment variable choosing the loop: ``waitset`` (default) or ``executor``."""
+SERVE_ATTRIBUTE = "serve_pending"
+"""A node with this attribute (initially None) gets from the wait-set loop of several nodes
+(a container) a callable that takes and handles, without waiting, what is queued for the
+foreground subscriptions of every node the loop serves (until a pass takes nothing). A
+realtime driver calls it right after publishing a state: in a container the controller then
+answers at once, before the driver's other publishes and before the next step of a catch-up
+burst (which otherwise all start before their commands). A loop of one node and rclpy's
+executor leave it None."""
+SERVE_MAX_PASSES = 8
+"""Most passes over the subscriptions of one ``serve_pending`` call (a state, its command, and
+what they cause in turn)."""
 TAKE_ATTRIBUTE = "take_with_info"
 """A subscription with this attribute (a ``take_message(msg_type, raw)`` replacement returning
 ``(msg, info)`` or None) is taken through it by both loops: the driver base uses it to read the
@@ -183,6 +194,23 @@ class _WaitSetLoop:
         self._timers: list = []
         self._services: list = []
         self._waitables: list = []
+        if len(self._nodes) > 1:  # alone in its process, a node has nobody to wait for
+            for node in self._nodes:
+                if hasattr(node, SERVE_ATTRIBUTE):
+                    setattr(node, SERVE_ATTRIBUTE, self.serve_pending)
+
+    def serve_pending(self) -> None:
+        """Take and handle what is queued for the foreground subscriptions, without waiting,
+        until a pass takes nothing (at most ``SERVE_MAX_PASSES``)."""
+        if not self._foreground_subs and not self._background_subs:
+            self._refresh(time.monotonic())
+        for _ in range(SERVE_MAX_PASSES):
+            taken = 0
+            for _handle, _pointer, take, msg_type, raw, callback, with_info in \
+                    self._foreground_subs:
+                taken += _drain_take(take, msg_type, raw, callback, with_info)
+            if not taken:
+                return
 
     def run(self, done: Callable[[], bool], min_round_period_s: float = 0.0) -> None:
         context = self._context
@@ -199,6 +227,9 @@ class _WaitSetLoop:
             self.close()
 
     def close(self) -> None:
+        for node in self._nodes:
+            if getattr(node, SERVE_ATTRIBUTE, None) == self.serve_pending:
+                setattr(node, SERVE_ATTRIBUTE, None)
         self._wait_set = None
         try:
             self._sigint.destroy()

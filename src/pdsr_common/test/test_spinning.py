@@ -140,3 +140,39 @@ def test_queued_messages_are_handled_before_a_ready_timer(context) -> None:
     assert events[:2] == ["message 7", "timer"]
     timer_node.destroy_node()
     sub_node.destroy_node()
+
+
+class CatchingUp(Node):
+    """A driver's view: publishes ``state`` and keeps the ``command`` answers it takes."""
+
+    def __init__(self, context) -> None:
+        super().__init__("catching_up", context=context)
+        self.serve_pending = None  # the loop of several nodes fills it in
+        self.answers: list[int] = []
+        self.pub = self.create_publisher(Int64, "state", STREAM_QOS)
+        self.create_subscription(Int64, "command", lambda m: self.answers.append(m.data),
+                                 STREAM_QOS)
+
+
+def test_serve_pending_lets_a_node_of_the_process_answer_between_two_steps(context) -> None:
+    """What a realtime driver calls between catch-up steps: the answerer's callback and then
+    the driver's own run in it, without the loop's wait (nothing timed: only who ran)."""
+    driver, answerer = CatchingUp(context), Answerer(context)
+    wait_matched([driver, answerer], context)
+    alone = _WaitSetLoop([driver])
+    assert driver.serve_pending is None  # alone in its process: nothing to serve
+    alone.close()
+    loop = _WaitSetLoop([driver, answerer])
+    try:
+        assert driver.serve_pending is not None
+        for n in range(3):
+            driver.pub.publish(Int64(data=n))
+            deadline = time.monotonic() + MATCH_TIMEOUT_S
+            while driver.answers[-1:] != [n] and time.monotonic() < deadline:
+                driver.serve_pending()  # the state to the answerer, its command to the driver
+            assert driver.answers == list(range(n + 1))
+    finally:
+        loop.close()
+    assert driver.serve_pending is None  # not left pointing at a closed loop
+    driver.destroy_node()
+    answerer.destroy_node()

@@ -111,6 +111,11 @@ class DriverNode(Node):
         self.n = 0
         self.applied_torque = 0.0
         self.started = False
+        # Set by the wait-set loop of a container (pdsr_common.spinning.SERVE_ATTRIBUTE):
+        # handles what is queued for the other nodes of the process. Realtime: called right
+        # after each state is published, so that a controller in the process answers it
+        # before the driver's other publishes and before a catch-up step.
+        self.serve_pending: Callable[[], None] | None = None
 
         self._state_pub = self.create_publisher(PlantState, "plant_state", STREAM_QOS)
         self._diagnostics = DiagnosticsReporter(self, status_name, hardware_id)
@@ -217,7 +222,7 @@ class DriverNode(Node):
             return False
         return self.ready_to_start()
 
-    def _publish_state(self, sample: Sensors) -> None:
+    def _publish_state(self, sample: Sensors, serve: Callable[[], None] | None = None) -> None:
         # Published as serialized bytes (pdsr_common.cdr: the bytes rclpy would send, without
         # its conversion of a Python message, most of a publish's cost).
         sec, nanosec = self.state_stamp = divmod(step_stamp_ns(self.n, self.rate), NANOSECONDS)
@@ -225,6 +230,8 @@ class DriverNode(Node):
             sec, nanosec, "", self.n, sample.theta, sample.theta_dot, sample.alpha,
             sample.alpha_dot, sample.alpha_ddot, sample.phi, sample.phi_dot, sample.x,
             self.applied_torque))
+        if serve is not None:
+            serve()
         self.after_state(self.n, sample)
 
     def _step(self, torque: float) -> None:
@@ -373,7 +380,7 @@ class DriverNode(Node):
     def _publish_realtime_state(self, now: float) -> None:
         self.core.round_trips.sent(self.n, now)
         sample = self.read_state(self.n)
-        self._publish_state(sample)
+        self._publish_state(sample, self.serve_pending)
         if self.finished(self.n):
             self._finish()
 
