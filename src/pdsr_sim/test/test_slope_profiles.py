@@ -210,3 +210,12 @@ def test_scheduler_options_are_validated():
     for rate in (0.0, -10.0, math.nan):
         with pytest.raises(ValueError, match=r"slope\.realtime_rate_hz"):
             SlopeSchedulerOptions(realtime_rate_hz=rate)
+
+
+def test_step_alpha_range_by_hand():
+    from pdsr_sim.slope_profiles import StepProfile
+
+    profile = StepProfile(0.1, 0.2, 1.0)  # 0.1 rad, then 0.3 rad from t = 1 s
+    assert profile.alpha_range(0.5) == (0.1, 0.1)  # before the step
+    assert profile.alpha_range(2.0) == pytest.approx((0.1, 0.3), rel=1e-15)
+    assert StepProfile(0.3, -0.2, 1.0).alpha_range(2.0) == pytest.approx((0.1, 0.3))  # down
