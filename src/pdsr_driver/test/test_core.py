@@ -354,3 +354,10 @@ def test_lockstep_counts_the_accepted_answers():
         assert send(core, 0.2, n, now=n * 1e-3 + 1e-4) is Reception.ACCEPTED
         core.lockstep.stepped(n * 1e-3 + 2e-4)
     assert core.accepted_commands == 3 and core.rejected_commands == 0
+
+
+def test_realtime_counts_the_accepted_commands_not_the_rejected():
+    core = realtime_core()
+    for n, torque in enumerate((0.1, math.nan, 0.2, 2e6, 0.3)):
+        send(core, torque, n, now=n * 1e-3)
+    assert core.accepted_commands == 3 and core.rejected_commands == 2
