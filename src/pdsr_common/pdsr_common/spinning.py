@@ -100,6 +100,11 @@ def spin_nodes_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = 
     if any(node.context is not context for node in nodes):
         raise ValueError("the nodes spun together must share one context")
     use_executor = os.environ.get(SPIN_ENV, "waitset") == "executor"
+    if not context.ok():
+        # Stopped before the spin began (a signal during start-up): rclpy could not create the
+        # loop's SIGINT guard condition on a shut-down context, and the half-made object's
+        # __del__ would print a traceback although the stop is clean.
+        return
     try:
         if use_executor or any(list(node.clients) or list(node.guards) for node in nodes):
             _spin_executor(nodes, done)
