@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pdsr_common.rebinding import rebind
 
 from pdsr_control import controller_model, sliding, smc, tsmc
 from pdsr_control.controller_model import CLIMB_LIMIT_MARGIN
@@ -221,22 +222,13 @@ law_sample = tsmc_sample
 """The python form of the functions above calls the scalar functions themselves."""
 
 
-def _rebind(function: Callable, name: str, **bindings: Any) -> Callable:
-    scope = dict(function.__globals__)
-    scope.update(bindings)
-    copy = types.FunctionType(function.__code__, scope, name, function.__defaults__,
-                              function.__closure__)
-    copy.__qualname__ = name
-    return copy
-
-
 LawForms = namedtuple("LawForms", ("sample", "runs"))
 """The per-run function of a law (``*_sample``) and its loop over runs (:func:`law_runs`)."""
 
 
 def python_forms() -> dict[str, LawForms]:
     """The uncompiled forms by :func:`law_key` (what the compiled ones are compiled from)."""
-    return {key: LawForms(sample, _rebind(law_runs, f"{key}_runs", law_sample=sample))
+    return {key: LawForms(sample, rebind(law_runs, f"{key}_runs", law_sample=sample))
             for key, sample in LAW_SAMPLES.items()}
 
 
@@ -271,40 +263,40 @@ def kernels() -> dict[str, LawForms]:
         def jit(function: Callable) -> Callable:
             function.__qualname__ = f"{function.__qualname__}_{tag}"
             return numba.njit(cache=True)(function)
-        helpers = {name: jit(_rebind(getattr(sliding, name), f"compiled_{name}"))
+        helpers = {name: jit(rebind(getattr(sliding, name), f"compiled_{name}"))
                    for name in ("sig", "sig_rate", "switch", "saturate", "robust_inverse",
                                 "implicit_root")}
-        helpers["implicit_step"] = jit(_rebind(sliding.implicit_step, "compiled_implicit_step",
-                                               implicit_root=helpers["implicit_root"]))
-        low_pass = jit(_rebind(sliding.low_pass, "compiled_low_pass"))
+        helpers["implicit_step"] = jit(rebind(sliding.implicit_step, "compiled_implicit_step",
+                                              implicit_root=helpers["implicit_root"]))
+        low_pass = jit(rebind(sliding.low_pass, "compiled_low_pass"))
         functions = {
-            "filter_disturbance": jit(_rebind(tsmc.filter_disturbance,
-                                              "compiled_filter_disturbance", low_pass=low_pass)),
-            "estimate_velocity": jit(_rebind(tsmc.estimate_velocity,
-                                             "compiled_estimate_velocity", low_pass=low_pass)),
-            "drift": jit(_rebind(controller_model.drift, "compiled_drift")),
-            "input_gain": jit(_rebind(controller_model.input_gain, "compiled_input_gain")),
-            "equilibrium_terms": jit(_rebind(controller_model.equilibrium_terms,
-                                             "compiled_equilibrium_terms")),
-            "delayed_disturbance": jit(_rebind(tsmc.delayed_disturbance,
-                                               "compiled_delayed_disturbance")),
-            "applied_torque_offset": jit(_rebind(tsmc.applied_torque_offset,
-                                                 "compiled_applied_torque_offset")),
+            "filter_disturbance": jit(rebind(tsmc.filter_disturbance,
+                                             "compiled_filter_disturbance", low_pass=low_pass)),
+            "estimate_velocity": jit(rebind(tsmc.estimate_velocity,
+                                            "compiled_estimate_velocity", low_pass=low_pass)),
+            "drift": jit(rebind(controller_model.drift, "compiled_drift")),
+            "input_gain": jit(rebind(controller_model.input_gain, "compiled_input_gain")),
+            "equilibrium_terms": jit(rebind(controller_model.equilibrium_terms,
+                                            "compiled_equilibrium_terms")),
+            "delayed_disturbance": jit(rebind(tsmc.delayed_disturbance,
+                                              "compiled_delayed_disturbance")),
+            "applied_torque_offset": jit(rebind(tsmc.applied_torque_offset,
+                                                "compiled_applied_torque_offset")),
             "low_pass": low_pass,
-            "low_pass_coefficient": jit(_rebind(sliding.low_pass_coefficient,
-                                                "compiled_low_pass_coefficient")),
-            "tsmc_law": jit(_rebind(tsmc.tsmc_law, "compiled_tsmc_law", **helpers)),
-            "tsmc_implicit_law": jit(_rebind(tsmc.tsmc_implicit_law,
-                                             "compiled_tsmc_implicit_law", **helpers)),
-            "smc_law": jit(_rebind(smc.smc_law, "compiled_smc_law", **helpers)),
-            "smc_implicit_law": jit(_rebind(smc.smc_implicit_law, "compiled_smc_implicit_law",
-                                            **helpers)),
+            "low_pass_coefficient": jit(rebind(sliding.low_pass_coefficient,
+                                               "compiled_low_pass_coefficient")),
+            "tsmc_law": jit(rebind(tsmc.tsmc_law, "compiled_tsmc_law", **helpers)),
+            "tsmc_implicit_law": jit(rebind(tsmc.tsmc_implicit_law,
+                                            "compiled_tsmc_implicit_law", **helpers)),
+            "smc_law": jit(rebind(smc.smc_law, "compiled_smc_law", **helpers)),
+            "smc_implicit_law": jit(rebind(smc.smc_implicit_law, "compiled_smc_implicit_law",
+                                           **helpers)),
         }
         compiled = {}
         for key, function in LAW_SAMPLES.items():
-            sample = jit(_rebind(function, f"compiled_{key}_sample", **functions))
-            compiled[key] = LawForms(sample, jit(_rebind(law_runs, f"compiled_{key}_runs",
-                                                         law_sample=sample)))
+            sample = jit(rebind(function, f"compiled_{key}_sample", **functions))
+            compiled[key] = LawForms(sample, jit(rebind(law_runs, f"compiled_{key}_runs",
+                                                        law_sample=sample)))
         _KERNELS = compiled
     return _KERNELS
 

@@ -25,6 +25,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from pdsr_common.rebinding import rebind
 
 from pdsr_control import controller_base, controller_model, position_hold, sliding, smc, tsmc
 
@@ -33,13 +34,8 @@ _NP_MATH = types.SimpleNamespace(sin=np.sin, cos=np.cos, asin=np.arcsin, sqrt=np
 
 
 def _rebind(function: Callable, **bindings: Any) -> Callable:
-    scope = dict(function.__globals__)
-    scope.update(bindings)
-    copy = types.FunctionType(function.__code__, scope, function.__name__,
-                              function.__defaults__, function.__closure__)
-    copy.__qualname__ = function.__qualname__ + "_vector"
-    copy.__doc__ = function.__doc__
-    return copy
+    """The vector form of ``function``: its globals in ``bindings`` replaced."""
+    return rebind(function, function.__qualname__ + "_vector", **bindings)
 
 
 def sig(x, exponent):

@@ -59,6 +59,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from pdsr_common.rebinding import rebind
 
 from pdsr_sim import kernels
 from pdsr_sim.disturbances import sinusoid_parameters
@@ -96,7 +97,7 @@ _NP_MATH = types.SimpleNamespace(sin=np.sin, cos=np.cos)
 
 
 class _VectorSineProfile(SineProfile):
-    __call__ = kernels._rebind(SineProfile.__call__, "SineProfile_call_vector", math=_NP_MATH)
+    __call__ = rebind(SineProfile.__call__, "SineProfile_call_vector", math=_NP_MATH)
 
 
 def sample_variants(parameters: Mapping[str, Any], runs: int, seed: int,

@@ -16,9 +16,9 @@ compiled law and plant. Without numba the batch keeps the step-by-step numpy pat
 from __future__ import annotations
 
 import sys
-import types
 from collections.abc import Callable
-from typing import Any
+
+from pdsr_common.rebinding import rebind
 
 from pdsr_control import compiled
 from pdsr_sim import kernels
@@ -98,15 +98,6 @@ rk4 = kernels.rk4
 """The law and plant of the source form (:func:`compiled_block` rebinds them per law)."""
 
 
-def _rebind(function: Callable, name: str, **bindings: Any) -> Callable:
-    scope = dict(function.__globals__)
-    scope.update(bindings)
-    copy = types.FunctionType(function.__code__, scope, name, function.__defaults__,
-                              function.__closure__)
-    copy.__qualname__ = name
-    return copy
-
-
 _COMPILED: dict[str, Callable] = {}
 
 
@@ -122,8 +113,8 @@ def compiled_block(key: str) -> Callable:
         tag = compiled.source_digest(*compiled.LAW_SOURCES, compiled, kernels,
                                      sys.modules[__name__])
         jit = numba.njit(cache=True)
-        _COMPILED[key] = jit(_rebind(
+        _COMPILED[key] = jit(rebind(
             run_block, f"compiled_run_block_{key}_{tag}",
             law_sample=compiled.kernels()[key].sample, rk4=kernels.forms("numba")["rk4"],
-            actuate=jit(_rebind(actuate, f"compiled_actuate_{tag}"))))
+            actuate=jit(rebind(actuate, f"compiled_actuate_{tag}"))))
     return _COMPILED[key]

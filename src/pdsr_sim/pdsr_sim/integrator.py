@@ -13,6 +13,8 @@ code on any acceleration callable (e.g. a deliberately wrong model in a test).
 
 from __future__ import annotations
 
+from pdsr_common.rebinding import rebind
+
 from pdsr_sim import kernels
 from pdsr_sim.disturbances import DisturbanceFunction
 from pdsr_sim.plant_model import AccelerationFunction, DisturbanceForceFunction
@@ -32,7 +34,7 @@ def _callable_rhs(ctx, s, ph, th, ph_d, th_d):
                          alpha_dot + alpha_ddot * s, alpha_ddot, q_phi, q_theta)
 
 
-_rk4_callable = kernels._rebind(kernels.rk4, "rk4_callable", _rhs=_callable_rhs)
+_rk4_callable = rebind(kernels.rk4, "rk4_callable", _rhs=_callable_rhs)
 
 
 def rk4_period(accelerations: AccelerationFunction, state: MechanicalState, t0: float,

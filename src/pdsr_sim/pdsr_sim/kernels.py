@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import math
 import os
-import types
 from collections.abc import Callable
 from typing import Any
+
+from pdsr_common.rebinding import rebind
 
 sin = math.sin
 cos = math.cos
@@ -189,30 +190,19 @@ def rk4_runs(variant, injection, constants, t0, torque, alpha, alpha_dot, alpha_
 _rk4 = rk4
 
 
-def _rebind(function: Callable, name: str, **bindings: Any) -> Callable:
-    """A copy of ``function`` (same code object) whose globals have ``bindings`` replaced."""
-    scope = dict(function.__globals__)
-    scope.update(bindings)
-    copy = types.FunctionType(function.__code__, scope, name, function.__defaults__,
-                              function.__closure__)
-    copy.__qualname__ = name
-    copy.__doc__ = function.__doc__
-    return copy
-
-
 def _numpy_forms() -> dict[str, Callable]:
     import numpy as np
 
     trig = {"sin": np.sin, "cos": np.cos}
-    solve = _rebind(_solve, "_solve_numpy", **trig)
-    force = _rebind(_force, "_force_numpy", **trig)
-    rhs = _rebind(plant_rhs, "plant_rhs_numpy", _solve=solve, _force=force, **trig)
+    solve = rebind(_solve, "_solve_numpy", **trig)
+    force = rebind(_force, "_force_numpy", **trig)
+    rhs = rebind(plant_rhs, "plant_rhs_numpy", _solve=solve, _force=force, **trig)
     return {
-        "accelerations": _rebind(accelerations, "accelerations_numpy", _solve=solve, **trig),
-        "disturbance_force": _rebind(disturbance_force, "disturbance_force_numpy", _force=force,
-                                     **trig),
+        "accelerations": rebind(accelerations, "accelerations_numpy", _solve=solve, **trig),
+        "disturbance_force": rebind(disturbance_force, "disturbance_force_numpy", _force=force,
+                                    **trig),
         "plant_rhs": rhs,
-        "rk4": _rebind(rk4, "rk4_numpy", _rhs=rhs),
+        "rk4": rebind(rk4, "rk4_numpy", _rhs=rhs),
         "rk4_runs": rk4_runs,
     }
 
@@ -239,17 +229,17 @@ def _numba_forms() -> dict[str, Callable] | None:
     except ImportError:
         return None
     jit = numba.njit(cache=True)
-    solve = jit(_rebind(_solve, "_solve_numba"))
-    force = jit(_rebind(_force, "_force_numba"))
-    rhs = jit(_rebind(plant_rhs, "plant_rhs_numba", _solve=solve, _force=force))
+    solve = jit(rebind(_solve, "_solve_numba"))
+    force = jit(rebind(_force, "_force_numba"))
+    rhs = jit(rebind(plant_rhs, "plant_rhs_numba", _solve=solve, _force=force))
     return {
-        "accelerations": jit(_rebind(accelerations, "accelerations_numba", _solve=solve)),
-        "disturbance_force": jit(_rebind(disturbance_force, "disturbance_force_numba",
-                                         _force=force)),
+        "accelerations": jit(rebind(accelerations, "accelerations_numba", _solve=solve)),
+        "disturbance_force": jit(rebind(disturbance_force, "disturbance_force_numba",
+                                        _force=force)),
         "plant_rhs": rhs,
-        "rk4": (rk4_jit := jit(_rebind(rk4, "rk4_numba", _rhs=rhs))),
+        "rk4": (rk4_jit := jit(rebind(rk4, "rk4_numba", _rhs=rhs))),
         "rk4_runs": numba.njit(cache=True, parallel=True)(
-            _rebind(rk4_runs, "rk4_runs_numba", _rk4=rk4_jit, prange=numba.prange)),
+            rebind(rk4_runs, "rk4_runs_numba", _rk4=rk4_jit, prange=numba.prange)),
     }
 
 
