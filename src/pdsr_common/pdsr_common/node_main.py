@@ -123,13 +123,16 @@ def run_node(
         return EXIT_BAD_PARAMETER
     node: NodeT | None = None
     code = EXIT_OK
+    sigint_received, restore_sigint = _record_sigint()
     try:
         rclpy.init(args=args)  # in the try: Ctrl-C while it runs is a clean stop too
         node = make_node()
         freeze_heap()
         try:
-            if spin is None:
-                spin_until_shutdown(node)
+            if sigint_received.is_set():
+                pass  # Ctrl-C came during start-up and its KeyboardInterrupt was lost
+            elif spin is None:
+                spin_until_shutdown(node, done=sigint_received.is_set)
             else:
                 result = spin(node)
                 if result is not None:
@@ -162,6 +165,7 @@ def run_node(
                 timer.cancel()
                 faulthandler.cancel_dump_traceback_later()
                 restore_signals()
+                restore_sigint()
     return code
 
 
@@ -178,6 +182,27 @@ def _exit_after(seconds: float, name: str, code: int) -> threading.Timer:
     timer.daemon = True
     timer.start()
     return timer
+
+
+def _record_sigint() -> tuple[threading.Event, Callable[[], None]]:
+    """Make SIGINT also set the returned event; returns it and the function that puts the
+    previous SIGINT handler back.
+
+    The handler raises KeyboardInterrupt as Python's default one does, and the default spin
+    stops on the event too, so a Ctrl-C whose exception is lost during start-up (a loaded CI
+    run saw a node that had been sent SIGINT while starting spin on) still stops the node.
+    rclpy's handler, installed by ``rclpy.init`` after this, calls this one first. Off the main
+    thread nothing changes."""
+    received = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        return received, lambda: None
+
+    def on_sigint(_signum: int, _frame: object) -> None:
+        received.set()
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    return received, lambda: signal.signal(signal.SIGINT, previous)
 
 
 def _signals_stop_the_process() -> Callable[[], None]:

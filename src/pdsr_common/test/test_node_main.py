@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import time
+
 import pytest
 
 pytest.importorskip("rclpy")
@@ -13,6 +17,8 @@ from pdsr_common.node_main import (
     run_node,
 )
 from pdsr_common.ros_parameters import ParameterError
+
+from pdsr_common import node_main
 
 
 class StandInNode:
@@ -222,3 +228,47 @@ def test_a_teardown_hung_where_the_gil_is_free_exits_with_the_run_code():
         pytest.fail(f"the hung teardown was not ended within {LIVENESS_S:g} s")
     assert child.returncode == 0, err
     assert "middleware teardown did not finish within 0.5 s" in err
+
+
+def swallowed_sigint() -> None:
+    """Send this process SIGINT and lose its KeyboardInterrupt, as library code that catches
+    everything would."""
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.2)  # the Python handler runs here, in the main thread
+    except KeyboardInterrupt:
+        pass
+
+
+def spin_waiting_for_done(rounds: int = 2000):
+    """A stand-in for the default spin: returns once ``done()`` holds, fails after ``rounds``."""
+
+    def spin(node, done):
+        for _ in range(rounds):
+            if done():
+                return
+            time.sleep(0.001)
+        raise AssertionError("the spin was never told to stop")
+
+    return spin
+
+
+def test_a_ctrl_c_lost_during_start_up_still_stops_the_node(monkeypatch):
+    monkeypatch.setattr(node_main, "spin_until_shutdown", spin_waiting_for_done())
+
+    def make_node() -> StandInNode:
+        swallowed_sigint()
+        return StandInNode()
+
+    assert run_node(make_node, "some_node", []) == EXIT_OK
+
+
+def test_a_ctrl_c_lost_while_spinning_still_stops_the_default_spin(monkeypatch):
+    wait = spin_waiting_for_done()
+
+    def spin(node, done):
+        swallowed_sigint()
+        wait(node, done)
+
+    monkeypatch.setattr(node_main, "spin_until_shutdown", spin)
+    assert run_node(StandInNode, "some_node", []) == EXIT_OK

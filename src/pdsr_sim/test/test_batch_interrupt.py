@@ -16,9 +16,11 @@ from pdsr_sim.offline import EXIT_INTERRUPTED, parameter_files, resolve_scenario
 from pdsr_sim import batch
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
-RUNS = 2000
-"""Far more one-run chunks than can finish between the first progress line and the signal."""
-DURATION = 0.5
+RUNS = 5000
+DURATION = 5.0
+"""[s] RUNS one-run chunks of DURATION: about 100 s of work even with the compiled batch loop
+(~20 ms per run here), far more than can finish between the first progress line (a few seconds
+in) and the signal (2000 runs of 0.5 s finished before a loaded CI run's signal arrived)."""
 EXIT_TIMEOUT = 180.0
 """[s] generous: the pool stops its workers, then the results are written."""
 
