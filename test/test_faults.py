@@ -28,6 +28,7 @@ from dds_profile import dds_environment
 from fault_observer import Observer
 from pdsr_common.qos import STREAM_DEPTH
 from pdsr_common.testing import RosProcess, node_command, ros_environment, wait_until
+from pdsr_driver.driver_node import DIAGNOSTICS_PERIOD_S
 from pdsr_sim.config_files import base_config_files, load_parameter_files
 from pdsr_sim.offline import parameter_files, resolve_scenario
 from pdsr_sim.offline import run as offline_run
@@ -149,7 +150,10 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
         time.sleep(1.5)
         after = [a for w, _, a in observer.states if w > resumed_at + 0.5]
         controlled_after = sum(a != SAFE_TORQUE for a in after) / len(after)
-        released = latest(observer, "plant", resumed_at + 0.5, 5.0)
+        # The first report whose whole period follows the takeover (a report covers the last
+        # DIAGNOSTICS_PERIOD_S: one straddling it counts the new controller's commands from
+        # before the lock moved to it as foreign).
+        released = latest(observer, "plant", resumed_at + DIAGNOSTICS_PERIOD_S + 0.1, 5.0)
         uncontrolled = sum(1 for w, _, a in observer.states
                            if killed_at < w < resumed_at and a == SAFE_TORQUE)
         print(f"controller restart: control again {resumed_at - restarted:.2f} s after the "

@@ -188,11 +188,11 @@ def _record_sigint() -> tuple[threading.Event, Callable[[], None]]:
     """Make SIGINT also set the returned event; returns it and the function that puts the
     previous SIGINT handler back.
 
-    The handler raises KeyboardInterrupt as Python's default one does, and the default spin
-    stops on the event too, so a Ctrl-C whose exception is lost during start-up (a loaded CI
-    run saw a node that had been sent SIGINT while starting spin on) still stops the node.
-    rclpy's handler, installed by ``rclpy.init`` after this, calls this one first. Off the main
-    thread nothing changes."""
+    The handler raises KeyboardInterrupt as Python's default one does, also in a process that
+    inherited SIGINT ignored (a background command of a shell without job control), and the
+    default spin stops on the event too, so the stop holds where library code swallows the
+    exception (docs/reliability.md, "Stopping a node"). rclpy's handler, installed by
+    ``rclpy.init`` after this, calls this one first. Off the main thread nothing changes."""
     received = threading.Event()
     if threading.current_thread() is not threading.main_thread():
         return received, lambda: None

@@ -183,6 +183,18 @@ class RosProcess:
 
 
 # -- pytest plugin ------------------------------------------------------------------------------
+def pytest_configure(config: pytest.Config) -> None:
+    """Give SIGINT back its default disposition when the test run inherited it ignored.
+
+    A shell without job control starts a background command (``.ci/run ... &``, nohup) with
+    SIGINT ignored, and every process the tests start would inherit that: a node or
+    ``pdsr_offline`` signalled during its imports would never see the signal (Python installs
+    its KeyboardInterrupt handler only where SIGINT was not ignored). Here SIGINT is what a
+    terminal's Ctrl-C delivers, the case the tests are about."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Mark ``ros`` every test that uses a fixture of this harness or is ``realtime`` (the
     markers are registered in pyproject.toml)."""

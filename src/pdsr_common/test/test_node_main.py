@@ -272,3 +272,25 @@ def test_a_ctrl_c_lost_while_spinning_still_stops_the_default_spin(monkeypatch):
 
     monkeypatch.setattr(node_main, "spin_until_shutdown", spin)
     assert run_node(StandInNode, "some_node", []) == EXIT_OK
+
+
+def test_sigint_stops_a_node_started_with_sigint_ignored(monkeypatch):
+    """A shell without job control starts background commands (run_scenario.sh's nodes) with
+    SIGINT ignored; from run_node on, SIGINT stops the node all the same."""
+    wait = spin_waiting_for_done()
+
+    def spin(node, done):
+        os.kill(os.getpid(), signal.SIGINT)
+        try:
+            time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+        wait(node, done)
+
+    monkeypatch.setattr(node_main, "spin_until_shutdown", spin)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        assert run_node(StandInNode, "some_node", []) == EXIT_OK
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # put back as found
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -326,6 +327,9 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
+    # Ctrl-C / SIGINT stops a study (exit 130, what finished written) even when this process
+    # was started in the background by a shell without job control, which ignores SIGINT.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     parser = _parser()
     args = parser.parse_args(argv)
     if args.duration is not None and not (0.0 < args.duration < float("inf")):
