@@ -69,6 +69,11 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         silent = [a for w, _, a in observer.states if w > killed_at + 0.5]
         assert silent and all(a == SAFE_TORQUE for a in silent), sorted(set(silent))[:5]
 
+        # Rule 4 next: the same node name takes over the silent lock. The second controller
+        # stops first: should the restart take longer than the DDS lease of the killed one (a
+        # loaded CI run: 20 s), rule 3 frees the lock and the first valid publisher claims it,
+        # which the second would win; that race is CommanderLock's unit tests' to pin down.
+        kill(second)
         restarted = time.monotonic()
         group.start("tsmc_b", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
         assert wait_until(lambda: observer.states[-1][2] != SAFE_TORQUE, HANDOVER_BOUND_S), \
