@@ -175,19 +175,25 @@ def _child(hang: str, deadline: float, hard_deadline: float):
                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
 
 
-def test_a_teardown_hung_in_a_call_that_holds_the_gil_still_ends_the_process():
-    """A C call that never returns and holds the GIL (exponential regex backtracking, as rcl's
-    DDS teardown holds it): a Python timer thread could not run; faulthandler's watchdog ends
-    the process after the deadline with exit code 1 and the stack of where it hung."""
+def _ended(child) -> tuple[str, str]:
+    """The output of a child whose hung teardown must end by itself; fails past LIVENESS_S."""
     import subprocess
 
-    child = _child("re.match(r'(a+)+$', 'a' * 48 + 'b')", deadline=0.5, hard_deadline=1.0)
     try:
-        out, err = child.communicate(timeout=LIVENESS_S)
+        return child.communicate(timeout=LIVENESS_S)
     except subprocess.TimeoutExpired:
         child.kill()
         child.communicate()
         pytest.fail(f"the hung teardown was not ended within {LIVENESS_S:g} s")
+
+
+def test_a_teardown_hung_in_a_call_that_holds_the_gil_still_ends_the_process():
+    """A C call that never returns and holds the GIL (exponential regex backtracking, as rcl's
+    DDS teardown holds it): a Python timer thread could not run; faulthandler's watchdog ends
+    the process after the deadline with exit code 1 and the stack of where it hung."""
+
+    child = _child("re.match(r'(a+)+$', 'a' * 48 + 'b')", deadline=0.5, hard_deadline=1.0)
+    out, err = _ended(child)
     assert "tearing down" in out
     assert child.returncode == 1, err
     assert "Timeout" in err and "destroy_node" in err  # faulthandler names the stuck frame
@@ -217,15 +223,9 @@ def test_a_teardown_hung_where_the_gil_is_free_exits_with_the_run_code():
     """A hang that releases the GIL (a sleep, a wait in C that drops it): the timer thread ends
     the process first, with the run's own exit code (0: the run was fine), before the
     faulthandler backstop (exit 1)."""
-    import subprocess
 
     child = _child("time.sleep(120)", deadline=0.5, hard_deadline=60.0)
-    try:
-        _out, err = child.communicate(timeout=LIVENESS_S)
-    except subprocess.TimeoutExpired:
-        child.kill()
-        child.communicate()
-        pytest.fail(f"the hung teardown was not ended within {LIVENESS_S:g} s")
+    _out, err = _ended(child)
     assert child.returncode == 0, err
     assert "middleware teardown did not finish within 0.5 s" in err
 
@@ -280,11 +280,7 @@ def test_sigint_stops_a_node_started_with_sigint_ignored(monkeypatch):
     wait = spin_waiting_for_done()
 
     def spin(node, done):
-        os.kill(os.getpid(), signal.SIGINT)
-        try:
-            time.sleep(0.2)
-        except KeyboardInterrupt:
-            pass
+        swallowed_sigint()
         wait(node, done)
 
     monkeypatch.setattr(node_main, "spin_until_shutdown", spin)
