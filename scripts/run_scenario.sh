@@ -17,7 +17,8 @@
 # gets the same --params-file layering as pdsr_offline (docs/architecture.md). After the plant's
 # horizon every node gets SIGINT; one that has not stopped 2 s later (the recorder: 10 s, it
 # closes the bag) gets SIGTERM, then SIGKILL. A node killed after a finished run is reported and
-# the run still closes (a killed recorder's bag is reindexed), plots and measures its bag.
+# the run still closes (the bag of a recorder killed or crashed is reindexed), plots and
+# measures its bag.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -230,6 +231,7 @@ stop_all "$STOP_GRACE_S" tsmc_node slope_scheduler_node
 stop_all "$RECORDER_GRACE_S" bag_recorder
 for node in tsmc_node slope_scheduler_node bag_recorder; do
     code=0; wait "${pids[$node]}" || code=$?; unset "pids[$node]"
+    [[ $node == bag_recorder ]] && recorder_code=$code
     sig="${stop_signal[$node]:-INT}"
     if [[ $sig != INT ]]; then
         warnings+=("node '$node' did not stop on SIGINT and was stopped with SIG$sig (exit $code) after the plant had finished; see $out/logs/$node.log")
@@ -240,11 +242,13 @@ done
 }
 
 warnings=()
+recorder_code=0   # the separate recorder's exit code (the container's recorder closes in-process)
 if [[ $composed == 1 ]]; then run_composed; else run_separate; fi
 for warning in "${warnings[@]}"; do echo "run_scenario: warning: $warning" >&2; done
-if [[ "${stop_signal[bag_recorder]:-INT}" == KILL ]]; then
-    # The recorder never wrote the summary: rebuild it from what it flushed.
-    echo "[run] the recorder was killed: reindexing its bag" >&2
+if [[ "${stop_signal[bag_recorder]:-INT}" == KILL || $recorder_code != 0 ]]; then
+    # The recorder did not close the bag (killed, or it crashed): rebuild the summary and the
+    # metadata from what it flushed.
+    echo "[run] the recorder did not close its bag (exit $recorder_code): reindexing it" >&2
     bag_reindex "$out/bag"
 fi
 echo "[run] bag closed: $out/bag"

@@ -38,11 +38,12 @@ from pdsr_common.node_main import (
     thaw_heap,
 )
 from pdsr_common.ros_parameters import ParameterError
-from pdsr_common.spinning import drain_nodes, spin_nodes_until_shutdown
+from pdsr_common.spinning import drain_nodes, release_sigint_guards, spin_nodes_until_shutdown
 from rclpy._rclpy_pybind11 import RCLInvalidROSArgsError
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
-from rclpy.utilities import remove_ros_args
+from rclpy.signals import uninstall_signal_handlers
+from rclpy.utilities import get_default_context, remove_ros_args
 
 from pdsr_bringup.registry import NODES, NodeEntry, resolve
 
@@ -102,6 +103,7 @@ def first_line(error: BaseException) -> str:
 def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
     """Construct, spin and stop the nodes of ``entries``; returns the exit code."""
     rclpy.init(args=["container", *args])
+    context = get_default_context()
     logger = get_logger(LOGGER_NAME)
     constructed: list[tuple[NodeEntry, object]] = []
     code = EXIT_OK
@@ -153,6 +155,8 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
                     code = code or EXIT_FAILURE
             node.destroy_node()
         rclpy.try_shutdown()
+        uninstall_signal_handlers()  # joins rclpy's signal thread: its guards can go
+        release_sigint_guards(context)
     return code
 
 

@@ -40,12 +40,13 @@ from pathlib import Path
 from typing import TypeVar
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
 
 from pdsr_common.ros_parameters import ParameterError
-from pdsr_common.spinning import spin_until_shutdown
+from pdsr_common.spinning import release_sigint_guards, spin_until_shutdown
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -154,7 +155,7 @@ def run_node(
         finally:
             # The node's own work is done (the recorder's bag is closed): what is left is the
             # middleware's teardown, which must not keep a stopped process alive.
-            restore_signals = _signals_stop_the_process()
+            restore_signals = _signals_stop_the_process(getattr(node, "context", None))
             timer = _exit_after(TEARDOWN_DEADLINE_S, name, code)
             _dump_and_exit_after(TEARDOWN_HARD_DEADLINE_S)
             try:
@@ -205,16 +206,19 @@ def _record_sigint() -> tuple[threading.Event, Callable[[], None]]:
     return received, lambda: signal.signal(signal.SIGINT, previous)
 
 
-def _signals_stop_the_process() -> Callable[[], None]:
+def _signals_stop_the_process(context: Context | None) -> Callable[[], None]:
     """Uninstall rclpy's SIGINT/SIGTERM handlers and give both signals their default action
-    (terminate); returns the function that puts the Python handlers of before back.
+    (terminate); returns the function that puts the Python handlers of before back. Then the
+    SIGINT guard conditions of ``context``'s loops can go (:func:`release_sigint_guards`).
 
     Off the main thread (where Python cannot set handlers) nothing changes."""
     if threading.current_thread() is not threading.main_thread():
         return lambda: None
     from rclpy.signals import uninstall_signal_handlers
 
-    uninstall_signal_handlers()
+    uninstall_signal_handlers()  # joins rclpy's signal thread
+    if context is not None:
+        release_sigint_guards(context)
     previous = {number: signal.signal(number, signal.SIG_DFL)
                 for number in (signal.SIGINT, signal.SIGTERM)}
 

@@ -16,6 +16,13 @@ container of pdsr_bringup):
 - ``executor``: rclpy's ``SingleThreadedExecutor`` with ``spin_once`` (the former loop; for
   comparison, or when a node has clients or guard conditions the wait-set loop does not serve).
   Choose it with ``PDSR_SPIN=executor`` in the environment.
+
+The SIGINT guard condition that wakes a loop on Ctrl-C is triggered by rclpy's signal thread,
+which walks the registered guard conditions with no lock against their destruction: destroying
+one while a signal is being handled is a use-after-free (the recorder's segfault at stop,
+docs/reliability.md, "Stopping a node"). So every loop of a context shares one guard
+condition, and it and rclpy executors' own are destroyed only by
+:func:`release_sigint_guards`, after ``uninstall_signal_handlers`` has joined that thread.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ import time
 from collections.abc import Callable, Sequence
 
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.context import Context
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -64,6 +72,9 @@ TAKE_ATTRIBUTE = "take_with_info"
 """A subscription with this attribute (a ``take_message(msg_type, raw)`` replacement returning
 ``(msg, info)`` or None) is taken through it by both loops: the driver base uses it to read the
 publisher GID that rclpy's own take drops (pdsr_driver.publisher_gid)."""
+SIGINT_GUARDS_ATTRIBUTE = "_pdsr_sigint_guards"
+"""Attribute of an rclpy ``Context``: the SIGINT guard conditions of its loops and executors,
+kept for :func:`release_sigint_guards`."""
 
 
 def spin_until_shutdown(node: Node, done: Callable[[], bool] = lambda: False,
@@ -117,6 +128,28 @@ def spin_nodes_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = 
             raise
 
 
+def release_sigint_guards(context: Context) -> None:
+    """Destroy the SIGINT guard conditions the loops of ``context`` used.
+
+    Call only once rclpy's signal handlers are uninstalled (``uninstall_signal_handlers``, also
+    run by ``rclpy.try_shutdown`` of the default context), which joins the thread that
+    triggers them; a later loop of the context makes a new one."""
+    for guard in context.__dict__.pop(SIGINT_GUARDS_ATTRIBUTE, ()):
+        try:
+            guard.destroy()
+        except (InvalidHandle, ValueError):  # already destroyed, or never registered
+            pass
+
+
+def _shared_sigint_guard(context: Context) -> SignalHandlerGuardCondition:
+    """A SIGINT guard condition of ``context`` for the wait-set loops (made once; any of the
+    kept ones does, they are all triggered together)."""
+    guards = context.__dict__.setdefault(SIGINT_GUARDS_ATTRIBUTE, [])
+    if not guards:
+        guards.append(SignalHandlerGuardCondition(context))
+    return guards[0]
+
+
 def drain_nodes(nodes: Sequence[Node], max_rounds: int = 1000) -> int:
     """Handle what is already queued for ``nodes`` without waiting; returns the rounds taken.
 
@@ -167,6 +200,10 @@ def _spin_executor(nodes: Sequence[Node], done: Callable[[], bool]) -> None:
         while context.ok() and not done():
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     finally:
+        # Its shutdown would destroy its SIGINT guard condition (see the module docstring).
+        guard, executor._sigint_gc = executor._sigint_gc, None
+        if guard is not None:
+            context.__dict__.setdefault(SIGINT_GUARDS_ATTRIBUTE, []).append(guard)
         executor.shutdown(timeout_sec=0)
 
 
@@ -189,7 +226,7 @@ class _WaitSetLoop:
         self._foreground_subs: list[tuple] = []
         self._background_subs: list[tuple] = []
         self._context = self._nodes[0].context
-        self._sigint = SignalHandlerGuardCondition(self._context)
+        self._sigint = _shared_sigint_guard(self._context)
         self._wait_set = None
         self._counts: tuple[int, ...] | None = None
         self._refresh_due = -math.inf
@@ -235,11 +272,7 @@ class _WaitSetLoop:
         for node in self._nodes:
             if getattr(node, SERVE_ATTRIBUTE, None) == self.serve_pending:
                 setattr(node, SERVE_ATTRIBUTE, None)
-        self._wait_set = None
-        try:
-            self._sigint.destroy()
-        except Exception:  # already gone at shutdown
-            pass
+        self._wait_set = None  # the SIGINT guard stays: release_sigint_guards destroys it
 
     def _refresh(self, now: float) -> None:
         """Collect the nodes' entities; a new wait set when their numbers changed."""
