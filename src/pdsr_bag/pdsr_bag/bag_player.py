@@ -16,6 +16,9 @@ import time
 
 from pdsr_bag.bag_io import BagError, BagReader
 
+SUBSCRIBER_POLL_PERIOD_S = 0.02
+"""How often ``--wait-for-subscribers`` looks at the subscriber counts [s]."""
+
 
 class _ArgumentParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
@@ -154,7 +157,9 @@ def main(args=None) -> int:
                     missing = [p.topic_name for p in waiting
                                if p.get_subscription_count() < options.wait_for_subscribers]
                     raise BagError(f"timed out waiting for subscribers on {' '.join(missing)}")
-                rclpy.spin_once(node, timeout_sec=0.02)
+                # Matching needs no spin (rmw counts the subscribers), and without an
+                # executor no SIGINT guard condition can outlive its use (pdsr_common.spinning).
+                time.sleep(SUBSCRIBER_POLL_PERIOD_S)
         if options.start_delay > 0:
             time.sleep(options.start_delay)
         print(f"bag_player: replaying {len(items)} messages", flush=True)

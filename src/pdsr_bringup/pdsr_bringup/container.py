@@ -42,7 +42,6 @@ from pdsr_common.spinning import drain_nodes, release_sigint_guards, spin_nodes_
 from rclpy._rclpy_pybind11 import RCLInvalidROSArgsError
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
-from rclpy.signals import uninstall_signal_handlers
 from rclpy.utilities import get_default_context, remove_ros_args
 
 from pdsr_bringup.registry import NODES, NodeEntry, resolve
@@ -155,7 +154,6 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
                     code = code or EXIT_FAILURE
             node.destroy_node()
         rclpy.try_shutdown()
-        uninstall_signal_handlers()  # joins rclpy's signal thread: its guards can go
         release_sigint_guards(context)
     return code
 

@@ -15,8 +15,10 @@ from contextlib import contextmanager
 from typing import Any
 
 import rclpy
+from pdsr_common.spinning import release_sigint_guards, shutdown_executor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.utilities import get_default_context
 
 DEFAULT_SPIN_TIME_S = 3.0
 """Longest wait for discovery before a graph verb answers [s]."""
@@ -35,6 +37,7 @@ class CliError(Exception):
 def cli_node(name: str = "ros2cli") -> Iterator[tuple[Node, SingleThreadedExecutor]]:
     """An initialised context with one hidden node (``_NAME_PID``) and its executor."""
     rclpy.init(args=[])
+    context = get_default_context()
     node = None
     executor = None
     try:
@@ -44,10 +47,11 @@ def cli_node(name: str = "ros2cli") -> Iterator[tuple[Node, SingleThreadedExecut
         yield node, executor
     finally:
         if executor is not None:
-            executor.shutdown(timeout_sec=0)
+            shutdown_executor(executor)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        release_sigint_guards(context)
 
 
 def graph_snapshot(node: Node) -> tuple:

@@ -216,9 +216,10 @@ def _signals_stop_the_process(context: Context | None) -> Callable[[], None]:
         return lambda: None
     from rclpy.signals import uninstall_signal_handlers
 
-    uninstall_signal_handlers()  # joins rclpy's signal thread
-    if context is not None:
-        release_sigint_guards(context)
+    if context is None:
+        uninstall_signal_handlers()
+    else:
+        release_sigint_guards(context)  # uninstalls them first
     previous = {number: signal.signal(number, signal.SIG_DFL)
                 for number in (signal.SIGINT, signal.SIGTERM)}
 

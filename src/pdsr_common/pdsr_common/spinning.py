@@ -35,7 +35,7 @@ from collections.abc import Callable, Sequence
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.context import Context
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerGuardCondition
@@ -129,16 +129,29 @@ def spin_nodes_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = 
 
 
 def release_sigint_guards(context: Context) -> None:
-    """Destroy the SIGINT guard conditions the loops of ``context`` used.
+    """Uninstall rclpy's signal handlers (which joins the thread that triggers the SIGINT
+    guard conditions), then destroy the guard conditions the loops and executors of
+    ``context`` kept; a later loop of the context makes a new one.
 
-    Call only once rclpy's signal handlers are uninstalled (``uninstall_signal_handlers``, also
-    run by ``rclpy.try_shutdown`` of the default context), which joins the thread that
-    triggers them; a later loop of the context makes a new one."""
+    Call once the process is done with signals from rclpy: after the spin (``run_node``), or
+    after ``rclpy.try_shutdown`` (which leaves the handlers installed)."""
+    from rclpy.signals import uninstall_signal_handlers
+
+    uninstall_signal_handlers()
     for guard in context.__dict__.pop(SIGINT_GUARDS_ATTRIBUTE, ()):
         try:
             guard.destroy()
         except (InvalidHandle, ValueError):  # already destroyed, or never registered
             pass
+
+
+def shutdown_executor(executor: Executor) -> None:
+    """``executor.shutdown``, except that its SIGINT guard condition is kept for
+    :func:`release_sigint_guards` (see the module docstring)."""
+    guard, executor._sigint_gc = executor._sigint_gc, None
+    if guard is not None:
+        executor.context.__dict__.setdefault(SIGINT_GUARDS_ATTRIBUTE, []).append(guard)
+    executor.shutdown(timeout_sec=0)
 
 
 def _shared_sigint_guard(context: Context) -> SignalHandlerGuardCondition:
@@ -200,11 +213,7 @@ def _spin_executor(nodes: Sequence[Node], done: Callable[[], bool]) -> None:
         while context.ok() and not done():
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     finally:
-        # Its shutdown would destroy its SIGINT guard condition (see the module docstring).
-        guard, executor._sigint_gc = executor._sigint_gc, None
-        if guard is not None:
-            context.__dict__.setdefault(SIGINT_GUARDS_ATTRIBUTE, []).append(guard)
-        executor.shutdown(timeout_sec=0)
+        shutdown_executor(executor)
 
 
 class _WaitSetLoop:
