@@ -144,8 +144,10 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
         assert all(applied == SAFE_TORQUE for _, _, applied in held)
 
         restarted = time.monotonic()
-        group.start("tsmc_b", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
-        assert wait_until(lambda: observer.states[-1][2] != SAFE_TORQUE, START_TIMEOUT_S)
+        second = group.start("tsmc_b", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
+        assert wait_until(lambda: observer.states[-1][2] != SAFE_TORQUE, START_TIMEOUT_S), (
+            "no control after the restart", observer.diagnostics_of("plant")[-2:],
+            observer.diagnostics_of("tsmc")[-2:], plant.output(), second.output())
         resumed_at = next(w for w, _, a in observer.states if w > restarted and a != SAFE_TORQUE)
         time.sleep(1.5)
         after = [a for w, _, a in observer.states if w > resumed_at + 0.5]
