@@ -1,8 +1,10 @@
 """Each scenario of the implicit discretization through the real node graph (lockstep).
 
-scripts/run_scenario.sh runs the four nodes over DDS for a short horizon; the graph's metrics
-must equal pdsr_offline's, every sample of the scenario's rate must be in the bag, and the
-controller's internals must report the implicit law (its period, its disturbance prediction).
+scripts/run_scenario.sh runs the four nodes for a short horizon; the graph's metrics must equal
+pdsr_offline's, every sample of the scenario's rate must be in the bag, and the controller's
+internals must report the implicit law (its period, its disturbance prediction). The main
+implicit scenario runs as separate processes over DDS, the others composed in one process
+(~4x faster here; composed == separate bit for bit is test_end_to_end's).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ SCENARIOS = {
     "variable_slope_noisy": (1000.0, "tsmc", False),
     "variable_slope_implicit_noisy": (1000.0, "tsmc", True),
 }
+SEPARATE_PROCESSES = {"variable_slope_implicit"}
+"""Scenarios run as four processes; the others run with ``--composed``."""
 
 
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
@@ -35,7 +39,8 @@ def test_scenario_through_the_graph_equals_offline(scenario, tmp_path, ros_domai
     graph, offline = tmp_path / "graph", tmp_path / "offline"
     result = subprocess.run(
         ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), scenario, "--duration",
-         str(DURATION_S), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph)],
+         str(DURATION_S), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph),
+         *(() if scenario in SEPARATE_PROCESSES else ("--composed",))],
         capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
     result = subprocess.run(

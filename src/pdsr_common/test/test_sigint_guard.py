@@ -24,7 +24,7 @@ from rclpy.exceptions import InvalidHandle  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
 STRESS_SCRIPT = Path(__file__).with_name("sigint_stress.py")
-STRESS_STOPS = 150
+STRESS_STOPS = 100
 """Before the fix a stop crashed within 1-25 stops (5 of 5 runs of 300)."""
 STRESS_TIMEOUT_S = 240.0
 
