@@ -186,34 +186,17 @@ def test_smc_velocity_filter_by_hand():
                           ("smc", 0.0, 20.0)])
 def test_vector_law_with_filters_equals_the_scalar_law(controller_name, disturbance_hz,
                                                        velocity_hz):
-    np = pytest.importorskip("numpy")
-    from pdsr_control.vector import make_vector_controller
+    pytest.importorskip("numpy")
+    from vector_law_check import assert_vector_law_equals_scalar_laws, random_samples
 
     config = ControllerConfig.from_parameters({
         "controller": controller_name, "discretization": "implicit",
         "implicit.disturbance_filter_hz": disturbance_hz,
         "implicit.velocity_filter_hz": velocity_hz, "control_rate_hz": 250.0})
-    runs, samples = 4, 60
-    rng = np.random.default_rng(11)
-    theta = THETA_E + np.cumsum(rng.normal(0.0, 2e-3, (samples, runs)), axis=0)
-    theta_dot = rng.normal(0.0, 0.3, (samples, runs))
-    applied = rng.uniform(-1.0, 1.5, (samples, runs))
+    theta, theta_dot, applied, alpha = random_samples(11, THETA_E, ALPHA)
     applied[20, 1] = math.nan  # run 1 does not report one torque: per-run validity
-    stamps = [n for n in range(samples) if n != 40]  # a missed sample for all runs
-    alpha = ALPHA + 0.01 * np.arange(runs)
-    vector_controller = make_vector_controller(config)
-    scalar_controllers = [make_controller(config) for _ in range(runs)]
-    for n in stamps:
-        t = n * config.control_period
-        got = vector_controller.update(Measurement(t, theta[n], theta_dot[n], alpha,
-                                                   applied_torque=applied[n]))
-        for i, scalar in enumerate(scalar_controllers):
-            expected = scalar.update(Measurement(t, float(theta[n, i]), float(theta_dot[n, i]),
-                                                 float(alpha[i]),
-                                                 applied_torque=float(applied[n, i])))
-            for name in ("torque_unsaturated", "error_dot", "observer_s", "disturbance_estimate",
-                         "disturbance_prediction", "virtual_control"):
-                value = np.broadcast_to(getattr(got, name), (runs,))[i]
-                assert value == pytest.approx(getattr(expected, name), rel=1e-9, abs=1e-9), name
-            valid = np.broadcast_to(got.disturbance_prediction_valid, (runs,))[i]
-            assert bool(valid) == expected.disturbance_prediction_valid
+    stamps = [n for n in range(len(theta)) if n != 40]  # a missed sample for all runs
+    assert_vector_law_equals_scalar_laws(
+        config, theta, theta_dot, applied, alpha, ("torque_unsaturated", "error_dot",
+        "observer_s", "disturbance_estimate", "disturbance_prediction", "virtual_control"),
+        stamps)

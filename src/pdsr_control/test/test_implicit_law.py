@@ -292,34 +292,16 @@ def test_implicit_smc_is_stable_at_100_hz():
 @pytest.mark.parametrize("controller_name", ["tsmc", "smc"])
 @pytest.mark.parametrize("prediction", [True, False])
 def test_vector_law_equals_the_scalar_law_run_by_run(controller_name, prediction):
-    np = pytest.importorskip("numpy")
-    from pdsr_control.vector import make_vector_controller
+    pytest.importorskip("numpy")
+    from vector_law_check import assert_vector_law_equals_scalar_laws, random_samples
 
     config = ControllerConfig.from_parameters({
         "controller": controller_name, "discretization": "implicit",
         "implicit.disturbance_prediction": prediction, "control_rate_hz": 250.0})
-    runs, samples = 4, 60
-    rng = np.random.default_rng(7)
-    theta = THETA_E + np.cumsum(rng.normal(0.0, 2e-3, (samples, runs)), axis=0)
-    theta_dot = rng.normal(0.0, 0.3, (samples, runs))
-    applied = rng.uniform(-1.0, 1.5, (samples, runs))
-    alpha = ALPHA + 0.01 * np.arange(runs)  # a different slope per run
-    vector_controller = make_vector_controller(config)
-    scalar_controllers = [make_controller(config) for _ in range(runs)]
-    for n in range(samples):
-        t = n * config.control_period
-        got = vector_controller.update(Measurement(t, theta[n], theta_dot[n], alpha,
-                                                   applied_torque=applied[n]))
-        for i, scalar in enumerate(scalar_controllers):
-            expected = scalar.update(Measurement(t, float(theta[n, i]), float(theta_dot[n, i]),
-                                                 float(alpha[i]),
-                                                 applied_torque=float(applied[n, i])))
-            for name in ("torque_unsaturated", "s2", "observer_s", "disturbance_estimate",
-                         "disturbance_prediction", "virtual_control"):
-                value = np.broadcast_to(getattr(got, name), (runs,))[i]
-                assert value == pytest.approx(getattr(expected, name), rel=1e-9, abs=1e-9), name
-            valid = np.broadcast_to(got.disturbance_prediction_valid, (runs,))[i]
-            assert bool(valid) == expected.disturbance_prediction_valid
+    theta, theta_dot, applied, alpha = random_samples(7, THETA_E, ALPHA)
+    assert_vector_law_equals_scalar_laws(
+        config, theta, theta_dot, applied, alpha, ("torque_unsaturated", "s2", "observer_s",
+        "disturbance_estimate", "disturbance_prediction", "virtual_control"))
 
 
 @pytest.mark.parametrize("discretization", ["explicit", "implicit"])
