@@ -24,6 +24,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -232,16 +233,26 @@ def figures(results: list[dict], out: Path) -> list[Path]:
     return written
 
 
+def run_in_pool(function: Callable[[tuple], dict], cases: list[tuple], jobs: int,
+                describe: Callable[[dict], str]) -> list[dict]:
+    """``function(case)`` for every case on ``jobs`` processes, in order; prints each result's
+    ``describe`` with its rms error and command variation as it comes."""
+    results = []
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        for result in pool.map(function, cases):
+            m = result["metrics"]
+            print(f"{describe(result)} rms {m['rms_error_after_1s']:.3g} "
+                  f"TV/s {m['control_variation_rate_after_2s']:.3g}", flush=True)
+            results.append(result)
+    return results
+
+
 def filter_study(duration: float, jobs: int, out: Path) -> int:
     cases = [(law, fv, fd, duration) for law, fv, fd in FILTER_STUDY]
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
-        results = []
-        for r in pool.map(run_filter_case, cases):
-            m = r["metrics"]
-            print(f"{r['law']} velocity {r['velocity_filter_hz']:g} Hz disturbance "
-                  f"{r['disturbance_filter_hz']} Hz: rms {m['rms_error_after_1s']:.3g} "
-                  f"TV/s {m['control_variation_rate_after_2s']:.3g}", flush=True)
-            results.append(r)
+    results = run_in_pool(
+        run_filter_case, cases, jobs,
+        lambda r: f"{r['law']} velocity {r['velocity_filter_hz']:g} Hz disturbance "
+                  f"{r['disturbance_filter_hz']} Hz:")
     out.mkdir(parents=True, exist_ok=True)
     (out / "filters.json").write_text(json.dumps(
         {"duration_s": duration, "noise": NOISE, "runs": results}, indent=2,
@@ -280,14 +291,10 @@ def main(argv: list[str] | None = None) -> int:
             parser.error("this pdsr_sim has no sensor model (pdsr_sim.sensors): use --no-noise")
     cases = [(variant, rate, noisy, args.duration)
              for noisy in noise for rate in args.rates for variant in VARIANTS]
-    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = []
-        for result in pool.map(run_case, cases):
-            m = result["metrics"]
-            print(f"{'noise' if result['noisy'] else 'perfect':7s} {result['rate_hz']:6g} Hz "
-                  f"{result['variant']:28s} rms {m['rms_error_after_1s']:.3g} "
-                  f"TV/s {m['control_variation_rate_after_2s']:.3g}", flush=True)
-            results.append(result)
+    results = run_in_pool(
+        run_case, cases, args.jobs,
+        lambda r: f"{'noise' if r['noisy'] else 'perfect':7s} {r['rate_hz']:6g} Hz "
+                  f"{r['variant']:28s}")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "figures").mkdir(exist_ok=True)
     table = [{k: v for k, v in r.items() if k != "trace"} for r in results]
