@@ -60,6 +60,19 @@ whether it was valid (1.0 / 0.0); the disturbance filter's state; the torque com
 previous sample."""
 
 
+def reference(ratio_c, margin, alpha, alpha_dot, alpha_ddot):
+    """``(within, theta_e, theta_e_dot, theta_e_ddot)`` of every law: the equilibrium and its
+    first two time derivatives on the slope ``alpha`` [rad] moving at ``alpha_dot``
+    [rad/s], ``alpha_ddot`` [rad/s^2]; ``within`` False (and zeros) where the slope is
+    within ``margin`` of the model's climb limit (``ratio_c sin(alpha)`` near 1)."""
+    w = ratio_c * sin(alpha)
+    if 1.0 - w * w < margin:
+        return False, 0.0, 0.0, 0.0
+    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+                                                           alpha_ddot)
+    return True, theta_e, theta_e_dot, theta_e_ddot
+
+
 def tsmc_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha, alpha_dot,
                 alpha_ddot, applied, model, ratio_c, margin, gains, width, torque_min,
                 torque_max):
@@ -70,11 +83,10 @@ def tsmc_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha, a
     beta1, e1, delta, mu, e2, tau, eta)``; ``consecutive`` and ``applied`` are not used (the
     signature is that of every law here)."""
     k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta = gains
-    w = ratio_c * sin(alpha)
-    if 1.0 - w * w < margin:
-        return False, 0.0, 0.0, 0.0
-    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+    within, theta_e, theta_e_dot, theta_e_ddot = reference(ratio_c, margin, alpha, alpha_dot,
                                                            alpha_ddot)
+    if not within:
+        return False, 0.0, 0.0, 0.0
     f = drift(model, theta, theta_dot, alpha)
     g = input_gain(model, theta)
     z = theta_dot if fresh else state[0, i]
@@ -97,11 +109,10 @@ def tsmc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot,
     ``implicit.velocity_filter_hz`` (the filters' state in ``state[4:7, i]``)."""
     (k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta, predict,
      disturbance_cutoff, velocity_cutoff) = gains
-    w = ratio_c * sin(alpha)
-    if 1.0 - w * w < margin:
-        return False, 0.0, 0.0, 0.0
-    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+    within, theta_e, theta_e_dot, theta_e_ddot = reference(ratio_c, margin, alpha, alpha_dot,
                                                            alpha_ddot)
+    if not within:
+        return False, 0.0, 0.0, 0.0
     adjacent = not fresh and consecutive
     if velocity_cutoff > 0.0 and adjacent:
         theta_dot = estimate_velocity(theta_dot, state[1, i], state[2, i], state[3, i],
@@ -144,11 +155,10 @@ def smc_sample(state, i, fresh, period, consecutive, theta, theta_dot, alpha, al
     """``SmcController.update`` (explicit, no position hold) for run ``i``, as
     :func:`tsmc_sample` (no state). ``gains``: ``(lambda, switching_gain, tau)``."""
     lambda_, switching_gain, tau = gains
-    w = ratio_c * sin(alpha)
-    if 1.0 - w * w < margin:
-        return False, 0.0, 0.0, 0.0
-    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+    within, theta_e, theta_e_dot, theta_e_ddot = reference(ratio_c, margin, alpha, alpha_dot,
                                                            alpha_ddot)
+    if not within:
+        return False, 0.0, 0.0, 0.0
     f = drift(model, theta, theta_dot, alpha)
     g = input_gain(model, theta)
     out = smc_law(theta, theta_dot, theta_e, theta_e_dot, theta_e_ddot, f, g, lambda_,
@@ -164,11 +174,10 @@ def smc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot, 
     those of :func:`smc_sample` and ``implicit.velocity_filter_hz`` (the filtered
     ``theta_dot`` of the previous sample in ``state[1, i]``)."""
     lambda_, switching_gain, tau, velocity_cutoff = gains
-    w = ratio_c * sin(alpha)
-    if 1.0 - w * w < margin:
-        return False, 0.0, 0.0, 0.0
-    theta_e, theta_e_dot, theta_e_ddot = equilibrium_terms(ratio_c, alpha, alpha_dot,
+    within, theta_e, theta_e_dot, theta_e_ddot = reference(ratio_c, margin, alpha, alpha_dot,
                                                            alpha_ddot)
+    if not within:
+        return False, 0.0, 0.0, 0.0
     if velocity_cutoff > 0.0:
         if not fresh and consecutive:
             theta_dot = low_pass(state[1, i], theta_dot,
@@ -276,8 +285,8 @@ def kernels() -> dict[str, LawForms]:
                                             "compiled_estimate_velocity", low_pass=low_pass)),
             "drift": jit(rebind(controller_model.drift, "compiled_drift")),
             "input_gain": jit(rebind(controller_model.input_gain, "compiled_input_gain")),
-            "equilibrium_terms": jit(rebind(controller_model.equilibrium_terms,
-                                            "compiled_equilibrium_terms")),
+            "reference": jit(rebind(reference, "compiled_reference", equilibrium_terms=jit(
+                rebind(controller_model.equilibrium_terms, "compiled_equilibrium_terms")))),
             "delayed_disturbance": jit(rebind(tsmc.delayed_disturbance,
                                               "compiled_delayed_disturbance")),
             "applied_torque_offset": jit(rebind(tsmc.applied_torque_offset,
