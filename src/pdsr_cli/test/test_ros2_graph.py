@@ -17,6 +17,10 @@ DOMAIN_ID = _DOMAIN_LEASE.domain_id
 
 pytestmark = pytest.mark.ros  # starts nodes and ros2 commands
 STARTUP_TIMEOUT_S = 60.0
+FIND = ("--spin-time", str(STARTUP_TIMEOUT_S))
+"""For a command that looks up a named node or topic: it answers as soon as discovery has
+found it; the default 3 s was too short for a fresh process on a loaded machine (a CI run:
+"Node not found" for the running tsmc_node)."""
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +61,7 @@ def test_topic_list_with_types(graph):
 
 
 def test_echo_once_prints_one_yaml_message(graph):
-    out = ros2(DOMAIN_ID, "topic", "echo", "/plant_state", "--once").stdout
+    out = ros2(DOMAIN_ID, "topic", "echo", "/plant_state", "--once", *FIND).stdout
     body, separator, rest = out.partition("---\n")
     assert separator and rest == ""
     message = yaml.safe_load(body)
@@ -67,10 +71,12 @@ def test_echo_once_prints_one_yaml_message(graph):
 
 
 def test_echo_field(graph):
-    out = ros2(DOMAIN_ID, "topic", "echo", "/plant_state", "--once", "--field", "seq").stdout
+    out = ros2(DOMAIN_ID, "topic", "echo", "/plant_state", "--once", "--field", "seq",
+               *FIND).stdout
     value, separator, _ = out.partition("\n---\n")
     assert separator and int(value) >= 0
-    bad = ros2(DOMAIN_ID, "topic", "echo", "/plant_state", "--field", "nope", check=False)
+    bad = ros2(DOMAIN_ID, "topic", "echo", "/plant_state", "--field", "nope", *FIND,
+               check=False)
     assert bad.returncode == 1 and "no field 'nope'" in bad.stderr
     assert "Traceback" not in bad.stderr
 
@@ -104,23 +110,23 @@ def test_topic_hz_prints_rate_until_interrupted(graph, tmp_path):
 
 
 def test_param_get_set_list_dump(graph):
-    assert ros2(DOMAIN_ID, "param", "get", "/tsmc_node", "controller").stdout == \
-        "String value is: tsmc\n"
-    listed = ros2(DOMAIN_ID, "param", "list", "/tsmc_node").stdout.splitlines()
+    def param(*args: str, check: bool = True):
+        return ros2(DOMAIN_ID, "param", *args, *FIND, check=check)
+
+    assert param("get", "/tsmc_node", "controller").stdout == "String value is: tsmc\n"
+    listed = param("list", "/tsmc_node").stdout.splitlines()
     assert "  tsmc.k" in listed and "  controller" in listed
-    typed = ros2(DOMAIN_ID, "param", "list", "tsmc_node", "--param-type").stdout
+    typed = param("list", "tsmc_node", "--param-type").stdout
     assert "  tsmc.k (type: double)" in typed
 
-    ok = ros2(DOMAIN_ID, "param", "set", "/tsmc_node", "tsmc.k", "900.0")
+    ok = param("set", "/tsmc_node", "tsmc.k", "900.0")
     assert ok.stdout.startswith("Set parameter successful")
-    assert ros2(DOMAIN_ID, "param", "get", "/tsmc_node", "tsmc.k").stdout == \
-        "Double value is: 900.0\n"
-    refused = ros2(DOMAIN_ID, "param", "set", "/tsmc_node", "controller", "smc", check=False)
+    assert param("get", "/tsmc_node", "tsmc.k").stdout == "Double value is: 900.0\n"
+    refused = param("set", "/tsmc_node", "controller", "smc", check=False)
     assert refused.returncode == 1 and refused.stderr.startswith("Setting parameter failed")
-    assert ros2(DOMAIN_ID, "param", "get", "/tsmc_node", "controller",
-                "--hide-type").stdout == "tsmc\n"
+    assert param("get", "/tsmc_node", "controller", "--hide-type").stdout == "tsmc\n"
 
-    dumped = yaml.safe_load(ros2(DOMAIN_ID, "param", "dump", "/tsmc_node").stdout)
+    dumped = yaml.safe_load(param("dump", "/tsmc_node").stdout)
     parameters = dumped["/tsmc_node"]["ros__parameters"]
     assert parameters["tsmc"]["k"] == 900.0 and parameters["controller"] == "tsmc"
 
