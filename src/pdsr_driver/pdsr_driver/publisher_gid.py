@@ -1,16 +1,15 @@
-"""Take a message together with its publisher's GID (rclpy glue; Linux).
+"""Take a serialized message together with its publisher's GID (rclpy glue; Linux).
 
 rclpy (Jazzy, the PyPI wheels) hands a subscription callback a message-info dict without the
-publisher GID that ``rcl_take`` fills in. :func:`gid_taker` builds a replacement for
-``Subscription.handle.take_message`` that calls ``rcl_take`` through ctypes on the same
-subscription and converts the message with the type's own rosidl functions, so the info carries
-``publisher_gid`` (bytes, equal to ``TopicEndpointInfo.endpoint_gid`` of the graph). For a raw
-subscription (``raw=True``) it calls ``rcl_take_serialized_message`` instead and returns the
-serialized bytes, as rclpy's raw take does (no message conversion: the driver base reads them
-with pdsr_common.cdr).
+publisher GID that rcl fills in. :func:`gid_taker` builds a replacement for
+``Subscription.handle.take_message`` of a raw subscription (``raw=True``) that calls
+``rcl_take_serialized_message`` through ctypes on the same subscription: it returns the
+serialized bytes, as rclpy's raw take does (the driver base reads them with pdsr_common.cdr),
+and an info that carries ``publisher_gid`` (bytes, equal to ``TopicEndpointInfo.endpoint_gid``
+of the graph).
 
 The spin loop (``pdsr_common.spinning``) uses a subscription's ``TAKE_ATTRIBUTE`` (set by
-the driver node base) in place of its handle's ``take_message``. If the library cannot be
+the driver node base) in place of its handle's ``take_message``. If the libraries cannot be
 found, :func:`gid_taker` returns None and the node runs without publisher identities (the
 one-commander lock then cannot tell publishers apart; the node says so in its log and on
 /diagnostics).
@@ -79,85 +78,37 @@ def _loaded_library(name: str) -> str | None:
     return None
 
 
-def _capsule_function(capsule: Any, prototype: Any) -> Any:
-    api = ctypes.pythonapi
-    api.PyCapsule_GetName.restype = ctypes.c_char_p
-    api.PyCapsule_GetName.argtypes = [ctypes.py_object]
-    api.PyCapsule_GetPointer.restype = ctypes.c_void_p
-    api.PyCapsule_GetPointer.argtypes = [ctypes.py_object, ctypes.c_char_p]
-    return prototype(api.PyCapsule_GetPointer(capsule, api.PyCapsule_GetName(capsule)))
-
-
-def gid_taker(subscription: Any) -> Callable[..., tuple[Any, dict] | None] | None:
-    """A ``take_message(msg_type, raw)`` for ``subscription`` whose info has ``publisher_gid``;
-    None where rcl cannot be reached through ctypes."""
-    import rclpy._rclpy_pybind11  # noqa: F401  (maps librcl.so into the process)
-
-    path = _loaded_library("librcl.so") or ctypes.util.find_library("rcl")
+def _library(name: str, short: str) -> ctypes.CDLL | None:
+    """The shared library ``name`` this process has mapped (else found by ``short``)."""
+    path = _loaded_library(name) or ctypes.util.find_library(short)
     if path is None:
         return None
     try:
-        rcl = ctypes.CDLL(path)
-        rcl_take = rcl.rcl_take
-    except (OSError, AttributeError):
+        return ctypes.CDLL(path)
+    except OSError:
         return None
-    rcl_take.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_MessageInfo),
-                         ctypes.c_void_p]
-    rcl_take.restype = ctypes.c_int
-    if getattr(subscription, "raw", False):
-        return _serialized_taker(subscription, rcl)
-    msg_type = subscription.msg_type
-    meta = type(msg_type)
-    if meta._CREATE_ROS_MESSAGE is None:
-        msg_type.__import_type_support__()
-    create = _capsule_function(meta._CREATE_ROS_MESSAGE, ctypes.CFUNCTYPE(ctypes.c_void_p))
-    destroy = _capsule_function(meta._DESTROY_ROS_MESSAGE,
-                                ctypes.CFUNCTYPE(None, ctypes.c_void_p))
-    # PYFUNCTYPE: the converter builds Python objects and must keep the GIL.
-    to_python = _capsule_function(meta._CONVERT_TO_PY,
-                                  ctypes.PYFUNCTYPE(ctypes.py_object, ctypes.c_void_p))
-    handle = subscription.handle
-    # One C message and one info struct for every take of this subscription (rcl_take fills
-    # them in place, the converter copies into a new Python message): no allocation per take,
-    # and the sweep of the spin loop takes once more on every pass, mostly finding nothing.
-    raw_message = create()
-    if not raw_message:
-        raise MemoryError("could not allocate a ROS message")
-    weakref.finalize(subscription, destroy, raw_message)
-    info = _MessageInfo()
-    info_ref = ctypes.byref(info)
-    gid = info.publisher_gid.data
-
-    def take(_msg_type: Any = None, _raw: bool = False) -> tuple[Any, dict] | None:
-        with handle:
-            ret = rcl_take(handle.pointer, raw_message, info_ref, None)
-        if ret == RCL_RET_SUBSCRIPTION_TAKE_FAILED:
-            return None
-        if ret != RCL_RET_OK:
-            raise RuntimeError(f"rcl_take failed with code {ret}")
-        return to_python(raw_message), {
-            "source_timestamp": info.source_timestamp,
-            "received_timestamp": info.received_timestamp,
-            "publication_sequence_number": info.publication_sequence_number,
-            "publisher_gid": bytes(gid),
-        }
-
-    return take
 
 
-def _serialized_taker(subscription: Any,
-                      rcl: Any) -> Callable[..., tuple[bytes, dict] | None] | None:
-    """The raw form of :func:`gid_taker`: ``(serialized bytes, info)``."""
-    path = _loaded_library("librcutils.so") or ctypes.util.find_library("rcutils")
-    if path is None:
+def gid_taker(subscription: Any) -> Callable[..., tuple[bytes, dict] | None] | None:
+    """A ``take_message(msg_type, raw)`` for the raw ``subscription``, returning
+    ``(serialized bytes, info)`` with ``publisher_gid`` in the info (None when nothing is
+    queued); None where rcl cannot be reached through ctypes. ValueError for a subscription
+    that is not raw."""
+    if not getattr(subscription, "raw", False):
+        raise ValueError("gid_taker takes serialized messages: create the subscription with "
+                         "raw=True")
+    import rclpy._rclpy_pybind11  # noqa: F401  (maps librcl.so and librcutils.so)
+
+    rcl = _library("librcl.so", "rcl")
+    rcutils = _library("librcutils.so", "rcutils")
+    if rcl is None or rcutils is None:
         return None
     try:
-        rcutils = ctypes.CDLL(path)
         default_allocator = rcutils.rcutils_get_default_allocator
         array_init = rcutils.rcutils_uint8_array_init
         array_fini = rcutils.rcutils_uint8_array_fini
         rcl_take = rcl.rcl_take_serialized_message
-    except (OSError, AttributeError):
+    except AttributeError:
         return None
     default_allocator.restype = _Allocator
     default_allocator.argtypes = []
@@ -169,6 +120,9 @@ def _serialized_taker(subscription: Any,
     rcl_take.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Uint8Array),
                          ctypes.POINTER(_MessageInfo), ctypes.c_void_p]
     rcl_take.restype = ctypes.c_int
+    # One buffer and one info struct for every take of this subscription (rcl fills them in
+    # place): no allocation per take, and the spin loop's sweep takes once more on every
+    # pass, mostly finding nothing.
     allocator = default_allocator()
     serialized = _Uint8Array()
     if array_init(ctypes.byref(serialized), SERIALIZED_CAPACITY, ctypes.byref(allocator)) != 0:

@@ -100,3 +100,14 @@ def test_gid_take_and_one_commander_lock_in_process(context):
         for node in commanders:
             node.destroy_node()
         driver.destroy_node()
+
+
+def test_gid_taker_refuses_a_subscription_that_is_not_raw(context):
+    node = rclpy.create_node("gid_taker_not_raw", context=context)
+    try:
+        sub = node.create_subscription(TorqueCommand, "torque_command", lambda _m: None,
+                                       STREAM_QOS)
+        with pytest.raises(ValueError, match="raw=True"):
+            gid_taker(sub)
+    finally:
+        node.destroy_node()
