@@ -34,8 +34,7 @@ from pdsr_common.node_main import (
     EXIT_BAD_PARAMETER,
     EXIT_FAILURE,
     EXIT_OK,
-    freeze_heap,
-    thaw_heap,
+    frozen_heap,
 )
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_common.spinning import drain_nodes, release_sigint_guards, spin_nodes_until_shutdown
@@ -128,11 +127,8 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
         logger.info(f"serving {', '.join(n.get_fully_qualified_name() for n in nodes)}"
                     f" on one thread{'' if enders else ' until SIGINT/SIGTERM'}")
         background = [node for entry, node in constructed if entry.background]
-        freeze_heap()
-        try:
+        with frozen_heap():
             spin_nodes_until_shutdown(nodes, done=ended, background=background)
-        finally:
-            thaw_heap()
         ender = next((node for node in enders if node.exit_code is not None), None)
         if ender is not None:
             code = ender.exit_code

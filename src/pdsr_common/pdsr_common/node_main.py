@@ -12,9 +12,9 @@ destroy, ``rclpy.try_shutdown``. Exit codes (the same for every node):
   or a ``--params-file`` names no file (one line naming it and the current folder, before rcl
   would fail with a traceback).
 
-Before the spin, :func:`freeze_heap` takes every object made so far (imports, the node) out of
-the cyclic garbage collector's view, so that its collections during the run scan only what
-the run makes (docs/performance.md); :func:`thaw_heap` gives them back when the spin ends.
+During the spin, :func:`frozen_heap` keeps every object made before it (imports, the node) out
+of the cyclic garbage collector's view, so that its collections during the run scan only what
+the run makes (docs/performance.md).
 
 Stopping (docs/reliability.md, "Stopping a node"): once the node's own work is over (the spin
 ended and ``cleanup`` ran), rclpy's SIGINT/SIGTERM handlers are uninstalled and both signals get
@@ -35,7 +35,8 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TypeVar
 
@@ -82,20 +83,21 @@ def missing_params_files(argv: Sequence[str], cwd: str | os.PathLike[str] = ".")
     return missing
 
 
-def freeze_heap() -> None:
-    """Collect once, then move every live object to the collector's permanent generation.
+@contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Around a spin: collect once, then move every live object to the collector's permanent
+    generation; give them back when the block ends (shut-down collects as it always did).
 
     A node process imports rclpy, numpy, numba and rosbags (a heap of some 10^5-10^6 objects)
     before its first step; Python's full collections scan all of it, which cost ~9 % of the
     composed lockstep loop in the profile. Frozen objects are still freed by reference
-    counting; reference cycles among them wait for :func:`thaw_heap`."""
+    counting; reference cycles among them wait for the end of the block."""
     gc.collect()
     gc.freeze()
-
-
-def thaw_heap() -> None:
-    """Undo :func:`freeze_heap` (after the spin: shut-down collects as it always did)."""
-    gc.unfreeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def run_node(
@@ -128,8 +130,7 @@ def run_node(
     try:
         rclpy.init(args=args)  # in the try: Ctrl-C while it runs is a clean stop too
         node = make_node()
-        freeze_heap()
-        try:
+        with frozen_heap():
             if sigint_received.is_set():
                 pass  # Ctrl-C came during start-up and its KeyboardInterrupt was lost
             elif spin is None:
@@ -138,8 +139,6 @@ def run_node(
                 result = spin(node)
                 if result is not None:
                     code = result
-        finally:
-            thaw_heap()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as error:
