@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -23,7 +25,6 @@ from pdsr_common import node_main
 
 class StandInNode:
     """Records what run_node does to it (a real Node would start DDS discovery)."""
-
     def __init__(self) -> None:
         self.calls: list[str] = []
 
@@ -113,8 +114,6 @@ def test_missing_params_files_are_named(tmp_path):
 
 
 def test_relative_params_file_from_another_folder_is_one_line(tmp_path):
-    import subprocess
-
     from ament_index_python.packages import get_package_prefix
 
     exe = f"{get_package_prefix('pdsr_control')}/lib/pdsr_control/tsmc_node"
@@ -131,8 +130,6 @@ def test_relative_params_file_from_another_folder_is_one_line(tmp_path):
 def test_teardown_runs_with_default_signal_actions_and_restores_the_handlers():
     """During destroy_node, SIGINT and SIGTERM terminate (rclpy's handlers are uninstalled: its
     SIGTERM handler only shuts the context down); afterwards the Python handlers of before."""
-    import signal
-
     seen = {}
 
     class Recording(StandInNode):
@@ -165,10 +162,6 @@ LIVENESS_S = 20.0
 
 
 def _child(hang: str, deadline: float, hard_deadline: float):
-    import os
-    import subprocess
-    import sys
-
     return subprocess.Popen([sys.executable, "-c", CHILD.format(hang=hang, deadline=deadline,
                                                           hard_deadline=hard_deadline)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -177,8 +170,6 @@ def _child(hang: str, deadline: float, hard_deadline: float):
 
 def _ended(child) -> tuple[str, str]:
     """The output of a child whose hung teardown must end by itself; fails past LIVENESS_S."""
-    import subprocess
-
     try:
         return child.communicate(timeout=LIVENESS_S)
     except subprocess.TimeoutExpired:
@@ -191,7 +182,6 @@ def test_a_teardown_hung_in_a_call_that_holds_the_gil_still_ends_the_process():
     """A C call that never returns and holds the GIL (exponential regex backtracking, as rcl's
     DDS teardown holds it): a Python timer thread could not run; faulthandler's watchdog ends
     the process after the deadline with exit code 1 and the stack of where it hung."""
-
     child = _child("re.match(r'(a+)+$', 'a' * 48 + 'b')", deadline=0.5, hard_deadline=1.0)
     out, err = _ended(child)
     assert "tearing down" in out
@@ -202,9 +192,6 @@ def test_a_teardown_hung_in_a_call_that_holds_the_gil_still_ends_the_process():
 def test_sigterm_ends_a_stuck_teardown_at_once():
     """With rclpy's handler installed SIGTERM only shut the context down and the process slept
     on; now it is the default action: the process dies of SIGTERM."""
-    import signal
-    import subprocess
-
     child = _child("time.sleep(120)", deadline=300.0, hard_deadline=300.0)
     try:
         assert child.stdout.readline().strip() == "tearing down"
@@ -223,7 +210,6 @@ def test_a_teardown_hung_where_the_gil_is_free_exits_with_the_run_code():
     """A hang that releases the GIL (a sleep, a wait in C that drops it): the timer thread ends
     the process first, with the run's own exit code (0: the run was fine), before the
     faulthandler backstop (exit 1)."""
-
     child = _child("time.sleep(120)", deadline=0.5, hard_deadline=60.0)
     _out, err = _ended(child)
     assert child.returncode == 0, err
