@@ -35,6 +35,9 @@ class Measurement:
         applied_torque: the motor torque really applied over the period that ended at this
             sample (``PlantState.applied_torque``) [N m]; NaN = not reported (the implicit
             TSMC then predicts without the delayed disturbance estimate).
+        applied_state_seq: the ``state_seq`` of the command whose torque was applied over
+            the period that ended at this sample (``PlantState.applied_state_seq``); -1 = the
+            safe torque or no command was applied, or not reported.
     """
 
     t: float
@@ -46,6 +49,7 @@ class Measurement:
     phi: float = 0.0
     phi_dot: float = 0.0
     applied_torque: float = math.nan
+    applied_state_seq: int = -1
 
 
 @dataclass(frozen=True, slots=True)
