@@ -14,6 +14,13 @@
                                   # the disturbance estimate [Hz] (0: off)
     implicit.velocity_filter_hz: 0.0  # implicit TSMC with prediction: model-based theta_dot
                                   # estimate, cutoff toward the measurement [Hz] (0: off)
+    implicit.sampled_surface: false  # implicit TSMC: sample-consistent surface, for slow
+                                  # loops (50 Hz); docs/implicit-discretization.md
+    delay_compensation.periods: 0  # implicit TSMC: loop delay to compensate [periods]
+                                  # (0: off; N: fixed; -1: measured from applied_state_seq);
+                                  # docs/delay-compensation.md
+    delay_compensation.history: 16  # commands kept in flight: the largest delay compensated
+    delay_compensation.window: 15  # measured delay: most frequent value over these samples
 
     # The controller's own model of the robot (may differ from the plant's: model mismatch).
     model.shell_mass: 0.3         # m_s [kg]

@@ -41,6 +41,7 @@ from pdsr_common.rebinding import rebind
 from pdsr_control import controller_model, sliding, smc, tsmc
 from pdsr_control.controller_model import CLIMB_LIMIT_MARGIN
 from pdsr_control.sample_period import PeriodRule, SamplePeriod
+from pdsr_control.vector import SCALAR_ONLY
 
 ModelConstants = namedtuple("ModelConstants", (
     "shell_radius", "mass_centre_radius", "coupling", "delta_base", "total_mass", "gravity",
@@ -105,10 +106,11 @@ def tsmc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot,
     ``g``; ``period`` and ``consecutive`` are those of the controller's
     :class:`pdsr_control.sample_period.SamplePeriod`; ``applied``: the sample's
     ``applied_torque`` [N m] (NaN: not reported). ``gains``: those of :func:`tsmc_sample`,
-    ``implicit.disturbance_prediction``, ``implicit.disturbance_filter_hz`` and
-    ``implicit.velocity_filter_hz`` (the filters' state in ``state[4:7, i]``)."""
+    ``implicit.disturbance_prediction``, ``implicit.disturbance_filter_hz``,
+    ``implicit.velocity_filter_hz`` (the filters' state in ``state[4:7, i]``) and
+    ``implicit.sampled_surface``."""
     (k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2, tau, eta, predict,
-     disturbance_cutoff, velocity_cutoff) = gains
+     disturbance_cutoff, velocity_cutoff, sampled_surface) = gains
     within, theta_e, theta_e_dot, theta_e_ddot = reference(ratio_c, margin, alpha, alpha_dot,
                                                            alpha_ddot)
     if not within:
@@ -143,7 +145,8 @@ def tsmc_implicit_sample(state, i, fresh, period, consecutive, theta, theta_dot,
     state[5, i] = 1.0 if valid else 0.0
     out = tsmc_implicit_law(z, theta, theta_dot, theta_e, theta_e_dot, theta_e_ddot, f, g,
                             predict, d_hat, k, gamma, epsilon, e0, alpha1, beta1, e1, delta,
-                            mu, e2, tau, eta, period, torque_min, torque_max)
+                            mu, e2, tau, eta, period, torque_min, torque_max,
+                            sampled_surface)
     state[0, i] = out[2]
     state[7, i] = out[0]
     return True, out[0], out[1], theta_e
@@ -277,6 +280,11 @@ def kernels() -> dict[str, LawForms]:
                                 "implicit_root")}
         helpers["implicit_step"] = jit(rebind(sliding.implicit_step, "compiled_implicit_step",
                                               implicit_root=helpers["implicit_root"]))
+        signed_root = jit(rebind(sliding.signed_root, "compiled_signed_root",
+                                 implicit_root=helpers["implicit_root"]))
+        helpers["sampled_error_acceleration"] = jit(rebind(
+            sliding.sampled_error_acceleration, "compiled_sampled_error_acceleration",
+            signed_root=signed_root))
         low_pass = jit(rebind(sliding.low_pass, "compiled_low_pass"))
         functions = {
             "filter_disturbance": jit(rebind(tsmc.filter_disturbance,
@@ -341,6 +349,8 @@ def law_arguments(config: Any) -> LawArguments:
     """:data:`LawArguments` of ``config`` (a ``ControllerConfig`` that :func:`supports`)."""
     if not supports(config):
         raise ValueError("the compiled batch law does not run position_hold")
+    if config.delay_compensation.enabled:
+        raise ValueError(SCALAR_ONLY)
     model = config.model
     if config.controller == "tsmc":
         g = config.tsmc
@@ -351,7 +361,8 @@ def law_arguments(config: Any) -> LawArguments:
         if discretization.implicit:
             gains = (*gains, bool(discretization.disturbance_prediction),
                      float(discretization.disturbance_filter_hz),
-                     float(discretization.velocity_filter_hz))
+                     float(discretization.velocity_filter_hz),
+                     bool(discretization.sampled_surface))
     else:
         g = config.smc
         gains = (float(g.lambda_), float(g.switching_gain), float(g.tau))

@@ -14,6 +14,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 from pdsr_common.parameter_schema import check_fields, parameter
 
 from pdsr_control.controller_model import equilibrium_reference
+from pdsr_control.delay_compensation import DelayCompensation
 from pdsr_control.position_hold import PositionHold, PositionHoldConfig
 from pdsr_control.sample_period import PeriodRule, SamplePeriod
 
@@ -38,6 +39,8 @@ class Measurement:
         applied_state_seq: the ``state_seq`` of the command whose torque was applied over
             the period that ended at this sample (``PlantState.applied_state_seq``); -1 = the
             safe torque or no command was applied, or not reported.
+        seq: the sample counter (``PlantState.seq``); -1 = not known (the controller then
+            counts its samples itself).
     """
 
     t: float
@@ -50,6 +53,7 @@ class Measurement:
     phi_dot: float = 0.0
     applied_torque: float = math.nan
     applied_state_seq: int = -1
+    seq: int = -1
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,6 +88,10 @@ class ControlOutput:
         disturbance_prediction_valid: implicit TSMC with prediction: false on a sample where
             ``d_hat`` was set to 0 (first sample, after a reset or a missed sample, or
             ``applied_torque`` not reported); false for every other law.
+        compensated_delay: the loop delay the law compensated on this sample [periods]
+            (``delay_compensation.*``; 0: none).
+        measured_delay: the loop delay measured from ``applied_state_seq``
+            (``delay_compensation.periods = -1``) [periods]; -1 when not measured.
     """
 
     torque: float
@@ -106,6 +114,8 @@ class ControlOutput:
     sample_period: float = math.nan
     disturbance_prediction: float = 0.0
     disturbance_prediction_valid: bool = False
+    compensated_delay: int = 0
+    measured_delay: int = -1
 
 
 DISCRETIZATIONS = ("explicit", "implicit")
@@ -126,6 +136,8 @@ class Discretization:
         velocity_filter_hz: implicit laws only: cutoff of the filtered ``theta_dot`` the law
             uses instead of the measured one [Hz] (TSMC: model-based estimate; SMC: plain
             low-pass); 0 = off.
+        sampled_surface: implicit TSMC only: the sample-consistent surface (false: the
+            surface terms at the sample, as before).
     """
 
     PARAMETER_PREFIX: ClassVar[str] = "implicit."
@@ -147,8 +159,17 @@ class Discretization:
         "low-pass; 0: off, the measured theta_dot); below control_rate_hz / 2", "Hz",
         min_value=0.0)
 
+    sampled_surface: bool = parameter(
+        False, "implicit TSMC: sample-consistent surface, the error acceleration held over "
+        "the period chosen so that the sampled s2 lands on the implicit reaching-law value "
+        "(false: the surface terms evaluated at the sample)")
+
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.sampled_surface and not (self.implicit and self.disturbance_prediction):
+            raise ValueError("parameter 'implicit.sampled_surface' true needs discretization "
+                             "'implicit' with implicit.disturbance_prediction true (the surface "
+                             "is solved with the delayed disturbance estimate)")
         for name in ("disturbance_filter_hz", "velocity_filter_hz"):
             if getattr(self, name) > 0.0 and not self.implicit:
                 raise ValueError(f"parameter 'implicit.{name}' > 0 needs discretization "
@@ -222,11 +243,13 @@ class SlidingModeController:
         boundary_width: float = 0.0,
         position_hold: PositionHoldConfig | None = None,
         discretization: Discretization | None = None,
+        delay_compensation: DelayCompensation | None = None,
     ) -> None:
         if not (math.isfinite(control_period) and control_period > 0.0):
             raise ValueError(f"control period must be > 0 s, got {control_period!r}")
         self._period = control_period
         self.discretization = discretization or Discretization()
+        self.delay_compensation = delay_compensation or DelayCompensation()
         self._sample_period = SamplePeriod(PeriodRule(control_period))
         self._hold = PositionHold(position_hold or PositionHoldConfig(), control_period)
         self.configure(model, gains, limits, boundary_width, position_hold)

@@ -24,6 +24,7 @@ def make_controller(config: ControllerConfig) -> Controller:
             config.boundary_width,
             config.position_hold,
             config.discretization,
+            config.delay_compensation,
         )
     if config.controller == "smc":
         return SmcController(

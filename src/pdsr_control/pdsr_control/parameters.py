@@ -28,6 +28,7 @@ from pdsr_common.run_parameters import CONTROL_RATE_HZ
 
 from pdsr_control.controller_base import Discretization, OutputLimits
 from pdsr_control.controller_model import ControllerModel
+from pdsr_control.delay_compensation import DelayCompensation
 from pdsr_control.position_hold import PositionHoldConfig
 from pdsr_control.smc import SmcGains
 from pdsr_control.tsmc import TsmcGains
@@ -53,8 +54,10 @@ class ControllerConfig:
         limits: output saturation (``output.torque_min/max``) [N m].
         gap_threshold: missing samples (seq) tolerated before an observer reset (node only).
         discretization: ``discretization`` (explicit = the paper),
-            ``implicit.disturbance_prediction``, ``implicit.disturbance_filter_hz`` and
-            ``implicit.velocity_filter_hz``; fixed at start.
+            ``implicit.disturbance_prediction``, ``implicit.disturbance_filter_hz``,
+            ``implicit.velocity_filter_hz`` and ``implicit.sampled_surface``; fixed at start.
+        delay_compensation: ``delay_compensation.*`` (implicit TSMC; off by default); fixed
+            at start.
     """
 
     PARAMETER_PREFIX: ClassVar[str] = ""
@@ -74,9 +77,21 @@ class ControllerConfig:
                                    "missing samples tolerated before the observer is reset",
                                    "samples", min_value=0, read_only=False)
     discretization: Discretization = group(Discretization)
+    delay_compensation: DelayCompensation = group(DelayCompensation)
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.discretization.sampled_surface and self.controller != "tsmc":
+            raise ValueError("parameter 'implicit.sampled_surface' applies to the TSMC only "
+                             f"(the {self.controller} has no terminal surface)")
+        if self.delay_compensation.enabled:
+            if self.controller != "tsmc" or not self.discretization.implicit:
+                raise ValueError("parameter 'delay_compensation.periods' != 0 needs controller "
+                                 "'tsmc' with discretization 'implicit'")
+            if self.position_hold.enabled:
+                raise ValueError("parameter 'delay_compensation.periods' != 0 and "
+                                 "position_hold.enabled exclude each other (the prediction "
+                                 "does not cover the outer loop)")
         if self.boundary_width > 0.0 and self.discretization.implicit:
             raise ValueError("parameter 'boundary_layer.width' must be 0 with discretization "
                              "'implicit' (the implicit law replaces sign() by a projection)")

@@ -9,6 +9,9 @@
 - :func:`saturate`: clamp to ``[low, high]``.
 - :func:`implicit_step`: one backward-Euler step of ``x_dot = -a x - b sig(x)^p - c Sgn(x)``
   (the implicit discretization of a sliding-mode term, docs/implicit-discretization.md).
+- :func:`signed_root`: the odd solution ``w`` of ``a w + b sig(w)^p = rhs``.
+- :func:`sampled_error_acceleration`: the error acceleration of the sample-consistent surface
+  (``implicit.sampled_surface``, docs/implicit-discretization.md).
 - :func:`low_pass`, :func:`low_pass_coefficient`: the first-order discrete low-pass of the
   implicit laws' measurement filters (``implicit.*_filter_hz``).
 """
@@ -185,6 +188,47 @@ def implicit_step(
     r = implicit_root(magnitude - band, 1.0 + period * linear, period * fractional, exponent)
     x = r if y > 0.0 else -r
     return x, (x - y) / period
+
+
+def signed_root(rhs: float, linear: float, fractional: float, exponent: float) -> float:
+    """The solution ``w`` of ``linear w + fractional sig(w, exponent) = rhs``.
+
+    ``linear > 0``, ``fractional >= 0``, ``0 < exponent < 1``: the left side is odd and
+    strictly increasing, so ``w`` is unique and has the sign of ``rhs``
+    (:func:`implicit_root` of ``|rhs|``).
+    """
+    r = implicit_root(abs(rhs), linear, fractional, exponent)
+    return r if rhs > 0.0 else -r
+
+
+def sampled_error_acceleration(
+    error: float, error_rate: float, observer_next: float, surface_next: float,
+    alpha1: float, beta1: float, exponent: float, period: float,
+) -> float:
+    """Error acceleration [rad/s^2] to hold over the period so that the sampled surface lands
+    on ``surface_next`` (the implicit reaching-law value of ``s2``).
+
+    With the acceleration ``A`` held over ``[t_n, t_n + Ts]`` the error moves exactly as
+    ``e+ = e + Ts e' + Ts^2 A / 2``, ``e'+ = e' + Ts A``; ``A`` solves
+    ``e'+ + alpha1 e+ + beta1 sig(e+, exponent) + x = surface_next`` with ``x`` the observer
+    variable's implicit next value. In ``w = e+`` that is
+    ``(2 / Ts + alpha1) w + beta1 sig(w) = surface_next - x + e' + 2 e / Ts``
+    (:func:`signed_root`, one monotone solve). Derivation: docs/implicit-discretization.md.
+
+    Args:
+        error: ``e = s1 = theta - reference`` [rad].
+        error_rate: ``e' = theta_dot - reference_dot`` [rad/s].
+        observer_next: the observer variable's implicit next value ``x`` [rad/s].
+        surface_next: the implicit reaching-law value ``x2`` of ``s2`` [rad/s].
+        alpha1: linear surface gain [1/s], > 0.
+        beta1: fractional surface gain, >= 0.
+        exponent: ``p1/q1`` in ``(0, 1)``.
+        period: ``Ts`` [s], > 0.
+    """
+    next_error = signed_root(
+        surface_next - observer_next + error_rate + 2.0 * error / period,
+        2.0 / period + alpha1, beta1, exponent)
+    return 2.0 * (next_error - error - period * error_rate) / (period * period)
 
 
 def low_pass_coefficient(cutoff_hz: float, period: float) -> float:

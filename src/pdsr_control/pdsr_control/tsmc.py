@@ -51,6 +51,16 @@ sample ``n`` with the period ``Ts`` of :mod:`pdsr_control.sample_period`::
 
 each inclusion solved by :func:`pdsr_control.sliding.implicit_step`.
 
+``implicit.sampled_surface`` (option; docs/implicit-discretization.md, "The sample-consistent
+surface") replaces the surface terms: with ``x`` and ``x2`` the implicit next values of ``s``
+and ``s2``, ``A`` = :func:`pdsr_control.sliding.sampled_error_acceleration`
+``(s1, s1_dot, x, x2)`` and ``v_r = -f + y_d_ddot + A - d_hat``.
+
+``delay_compensation.periods`` (option; docs/delay-compensation.md): with a loop delay of
+``d > 0`` periods the law above runs on the state predicted ``d`` periods ahead
+(:func:`pdsr_control.delay_compensation.predict_state` with the commands in flight and
+``d_hat``); ``d_hat`` itself and the previous sample stay those of the measurements.
+
 Options against sensor noise (both 0 = off, the law above bit for bit; docs/implicit-
 discretization.md, "Measurement noise"): ``implicit.velocity_filter_hz = f_v`` replaces the
 measured ``theta_dot_n`` everywhere above (``s``, ``s1_dot``, ``f``, ``d_hat``) by the estimate
@@ -63,7 +73,7 @@ the poles ``a = exp(-2 pi f Ts)`` (:func:`low_pass_coefficient`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 from pdsr_common.parameter_schema import POSITIVE, check_fields, parameter
@@ -79,6 +89,13 @@ from pdsr_control.controller_model import (
     drift,
     input_gain,
 )
+from pdsr_control.delay_compensation import (
+    MEASURED,
+    CommandsInFlight,
+    DelayEstimator,
+    finite_or,
+    predict_state,
+)
 from pdsr_control.position_hold import PositionHoldConfig
 from pdsr_control.sliding import (
     check_odd_ratio,
@@ -86,6 +103,7 @@ from pdsr_control.sliding import (
     low_pass,
     low_pass_coefficient,
     robust_inverse,
+    sampled_error_acceleration,
     saturate,
     sig,
     sig_rate,
@@ -173,6 +191,12 @@ class TsmcController(SlidingModeController):
         self._previous: tuple | None = None  # theta_dot, f, g, d_hat, valid of sample n-1
         self._sent = math.nan  # implicit: the torque commanded for sample n-1 [N m]
         self._filtered_disturbance = math.nan  # low-pass state of d_hat (NaN: none yet)
+        self._seq = -1  # the last sample's seq (counted when the measurements carry none)
+        compensation = self.delay_compensation
+        if not hasattr(self, "_delay_estimator"):  # the measured delay survives a reset
+            self._delay_estimator = DelayEstimator(compensation.window)
+        self._delay_estimator.reset()
+        self._in_flight = CommandsInFlight(compensation.history)
         super().reset()
 
     @property
@@ -261,13 +285,35 @@ class TsmcController(SlidingModeController):
             self._filtered_disturbance, d_hat, valid = filter_disturbance(
                 self._filtered_disturbance, d_hat, valid, low_pass_coefficient(cutoff, period))
         self._previous = (theta_dot, f, g, d_hat, valid)
+        compensated, measured = 0, -1
+        if self.delay_compensation.enabled:
+            seq = measurement.seq if measurement.seq >= 0 else self._seq + 1
+            compensated, measured = self._delay(measurement, seq)
+            if compensated > 0:  # the law runs on the state its command will act from
+                predicted = predict_state(
+                    model, theta, theta_dot, measurement.alpha, measurement.alpha_dot,
+                    measurement.alpha_ddot,
+                    self._in_flight.torques(seq, compensated, self._held_torque(measurement)),
+                    d_hat, period)
+                _, reference, reference_dot, reference_ddot = self._reference(
+                    replace(measurement, t=measurement.t + predicted.horizon,
+                            theta=predicted.theta, theta_dot=predicted.theta_dot,
+                            alpha=predicted.alpha, alpha_dot=predicted.alpha_dot))
+                theta, theta_dot = predicted.theta, predicted.theta_dot
+                f = drift(model, theta, theta_dot, predicted.alpha)
+                g = input_gain(model, theta)
+                z = theta_dot if observer_reset else self._z
         (torque, torque_unsaturated, self._z, s, s1, s1_dot, s2, disturbance_estimate,
          virtual_control) = tsmc_implicit_law(
             z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g, predict, d_hat,
             gains.k, gains.gamma, gains.epsilon, self._e0, gains.alpha1, gains.beta1, self._e1,
             gains.delta, gains.mu, self._e2, gains.tau, gains.eta, period,
-            self.limits.torque_min, self.limits.torque_max)
+            self.limits.torque_min, self.limits.torque_max,
+            self.discretization.sampled_surface)
         self._sent = torque
+        if self.delay_compensation.enabled:
+            self._in_flight.record(seq, torque)
+            self._seq = seq
 
         return ControlOutput(
             torque=torque,
@@ -290,7 +336,24 @@ class TsmcController(SlidingModeController):
             sample_period=period,
             disturbance_prediction=d_hat,
             disturbance_prediction_valid=valid,
+            compensated_delay=compensated,
+            measured_delay=measured,
         )
+
+    def _delay(self, measurement: Measurement, seq: int) -> tuple[int, int]:
+        """``(compensated, measured)`` loop delay of this sample [periods]: the fixed
+        ``delay_compensation.periods``, or the measured one (:class:`DelayEstimator`) up to
+        ``delay_compensation.history``; ``measured`` is -1 when not measured."""
+        compensation = self.delay_compensation
+        if compensation.periods != MEASURED:
+            return compensation.periods, -1
+        measured = self._delay_estimator.update(seq, measurement.applied_state_seq)
+        return min(measured, compensation.history), measured
+
+    def _held_torque(self, measurement: Measurement) -> float:
+        """The torque a period without a known command is predicted with [N m]: the one the
+        robot reports it applied last, else the last command, else 0."""
+        return finite_or(measurement.applied_torque, finite_or(self._sent, 0.0))
 
 
 def tsmc_law(z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g, k, gamma,
@@ -332,32 +395,43 @@ def tsmc_law(z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g
 
 def tsmc_implicit_law(z, theta, theta_dot, reference, reference_dot, reference_ddot, f, g,
                       predict, d_hat, k, gamma, epsilon, e0, alpha1, beta1, e1, delta, mu, e2,
-                      tau, eta, period, torque_min, torque_max):
+                      tau, eta, period, torque_min, torque_max, sampled_surface):
     """One sample of the implicit TSMC law and observer (module docstring), on plain numbers.
 
     Inputs as :func:`tsmc_law` (no ``width``: the implicit law has no boundary layer), plus
     ``predict`` (``implicit.disturbance_prediction``) and the delayed disturbance estimate
     ``d_hat`` [rad/s^2] to predict with (0 where there is none); ``period`` is the sample's
-    period [s]. Returns what :func:`tsmc_law` returns. :meth:`TsmcController.update` and the
-    compiled batch law (:mod:`pdsr_control.compiled`) both run this code.
+    period [s]; ``sampled_surface`` (``implicit.sampled_surface``) replaces
+    ``-alpha1 s1_dot - beta1 d/dt sig(s1) - D_hat + R`` by the error acceleration of
+    :func:`pdsr_control.sliding.sampled_error_acceleration` less ``d_hat``. Returns what :func:`tsmc_law`
+    returns. :meth:`TsmcController.update` and the compiled batch law
+    (:mod:`pdsr_control.compiled`) both run this code.
     """
     s = z - theta_dot
     y = s - period * (f + d_hat) if predict else s
-    _, correction = implicit_step(y, period, k, epsilon, e0, gamma + abs(f))
+    x, correction = implicit_step(y, period, k, epsilon, e0, gamma + abs(f))
     disturbance_estimate = correction - f
 
     s1 = theta - reference
     s1_dot = theta_dot - reference_dot
     s2 = s1_dot + alpha1 * s1 + beta1 * sig(s1, e1) + s
-    _, reaching = implicit_step(s2, period, delta, mu, e2, 0.0)
-    virtual_control = (
-        -f
-        + reference_ddot
-        - alpha1 * s1_dot
-        - beta1 * sig_rate(s1, s1_dot, e1, eta)
-        - disturbance_estimate
-        + reaching
-    )
+    x2, reaching = implicit_step(s2, period, delta, mu, e2, 0.0)
+    if sampled_surface:
+        virtual_control = (
+            -f
+            + reference_ddot
+            + sampled_error_acceleration(s1, s1_dot, x, x2, alpha1, beta1, e1, period)
+            - d_hat
+        )
+    else:
+        virtual_control = (
+            -f
+            + reference_ddot
+            - alpha1 * s1_dot
+            - beta1 * sig_rate(s1, s1_dot, e1, eta)
+            - disturbance_estimate
+            + reaching
+        )
     torque_unsaturated = robust_inverse(g, tau, virtual_control)
     torque = saturate(torque_unsaturated, torque_min, torque_max)
     z_next = z + period * (correction + virtual_control)

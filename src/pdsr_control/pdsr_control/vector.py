@@ -29,6 +29,10 @@ from pdsr_common.rebinding import rebind
 
 from pdsr_control import controller_base, controller_model, position_hold, sliding, smc, tsmc
 
+SCALAR_ONLY = ("delay_compensation.periods != 0 runs in the scalar controller only (tsmc_node, "
+               "pdsr_offline without --batch/--sweep)")
+"""Why a batch refuses delay compensation."""
+
 _NP_MATH = types.SimpleNamespace(sin=np.sin, cos=np.cos, asin=np.arcsin, sqrt=np.sqrt,
                                  degrees=np.degrees, isfinite=np.isfinite)
 
@@ -102,6 +106,17 @@ def implicit_step(y, period, linear, fractional, exponent, switching):
     return x, (x - y) / period
 
 
+def signed_root(rhs, linear, fractional, exponent):
+    """Elementwise :func:`pdsr_control.sliding.signed_root`."""
+    r = implicit_root(np.abs(rhs), linear, fractional, exponent)
+    return np.where(rhs > 0.0, r, -r)
+
+
+sampled_error_acceleration = _rebind(sliding.sampled_error_acceleration,
+                                     signed_root=signed_root)
+"""Elementwise :func:`pdsr_control.sliding.sampled_error_acceleration` (the same source)."""
+
+
 def delayed_disturbance(theta_dot, previous_theta_dot, previous_drift, previous_gain,
                         applied_torque, period):
     """Elementwise :func:`pdsr_control.tsmc.delayed_disturbance` (validity per run)."""
@@ -147,7 +162,8 @@ def _any_below(value, limit) -> bool:
 _HELPERS = {"sig": sig, "sig_rate": sig_rate, "switch": switch, "saturate": saturate,
             "implicit_step": implicit_step, "delayed_disturbance": delayed_disturbance,
             "filter_disturbance": filter_disturbance, "estimate_velocity": estimate_velocity,
-            "applied_torque_offset": applied_torque_offset}
+            "applied_torque_offset": applied_torque_offset,
+            "sampled_error_acceleration": sampled_error_acceleration}
 _MODEL = {
     "drift": _rebind(controller_model.drift, math=_NP_MATH),
     "input_gain": _rebind(controller_model.input_gain, math=_NP_MATH),
@@ -190,7 +206,10 @@ class VectorSmcController(smc.SmcController):
 
 
 def make_vector_controller(config) -> tsmc.TsmcController | smc.SmcController:
-    """The vector form of the controller ``config`` selects (like ``make_controller``)."""
+    """The vector form of the controller ``config`` selects (like ``make_controller``);
+    ValueError for ``delay_compensation`` (scalar controller only)."""
+    if config.delay_compensation.enabled:
+        raise ValueError(SCALAR_ONLY)
     cls = {"tsmc": VectorTsmcController, "smc": VectorSmcController}[config.controller]
     gains = config.tsmc if config.controller == "tsmc" else config.smc
     return cls(config.model, gains, config.limits, config.control_period, config.boundary_width,
