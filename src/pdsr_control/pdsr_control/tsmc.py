@@ -403,8 +403,8 @@ def tsmc_implicit_law(z, theta, theta_dot, reference, reference_dot, reference_d
     ``d_hat`` [rad/s^2] to predict with (0 where there is none); ``period`` is the sample's
     period [s]; ``sampled_surface`` (``implicit.sampled_surface``) replaces
     ``-alpha1 s1_dot - beta1 d/dt sig(s1) - D_hat + R`` by the error acceleration of
-    :func:`pdsr_control.sliding.sampled_error_acceleration` less ``d_hat``. Returns what :func:`tsmc_law`
-    returns. :meth:`TsmcController.update` and the compiled batch law
+    :func:`pdsr_control.sliding.sampled_error_acceleration` less ``d_hat``. Returns what
+    :func:`tsmc_law` returns. :meth:`TsmcController.update` and the compiled batch law
     (:mod:`pdsr_control.compiled`) both run this code.
     """
     s = z - theta_dot

@@ -47,6 +47,8 @@ CONFIGS = {
         "implicit", disturbance_filter_hz=50.0)),
     "smc_implicit_velocity_filter": ControllerConfig(
         controller="smc", discretization=Discretization("implicit", velocity_filter_hz=20.0)),
+    "tsmc_implicit_sampled_surface_50hz": ControllerConfig(
+        control_rate_hz=50.0, discretization=Discretization("implicit", sampled_surface=True)),
 }
 APPLIED_MISSING_FROM = 0.5  # [s]: from the sample at 0.5 s on no applied torque is reported
 
@@ -108,7 +110,7 @@ def test_compiled_law_equals_the_scalar_controller_over_a_run(name, form):
             assert all(_close(float(v), z_next) for v in z), (m.t, z, z_next)
         saturated += unsaturated != torque
     # the run covers both the saturated and the unsaturated law (TSMC) or at least moves
-    assert len({o[0] for o in outputs}) > 100
+    assert len({o[0] for o in outputs}) > min(100, len(outputs) // 2)
     if name in ("tsmc", "tsmc_implicit"):
         assert 0 < saturated < len(outputs)
     # the delayed disturbance estimate: used while the applied torque is reported (not on

@@ -289,15 +289,18 @@ def test_implicit_smc_is_stable_at_100_hz():
     assert max(late) < 5.0 * period / SmcGains().lambda_
 
 
-@pytest.mark.parametrize("controller_name", ["tsmc", "smc"])
-@pytest.mark.parametrize("prediction", [True, False])
-def test_vector_law_equals_the_scalar_law_run_by_run(controller_name, prediction):
+@pytest.mark.parametrize(("controller_name", "prediction", "sampled_surface"), [
+    ("tsmc", True, False), ("tsmc", False, False), ("tsmc", True, True),
+    ("smc", True, False), ("smc", False, False)])
+def test_vector_law_equals_the_scalar_law_run_by_run(controller_name, prediction,
+                                                     sampled_surface):
     pytest.importorskip("numpy")
     from vector_law_check import assert_vector_law_equals_scalar_laws, random_samples
 
     config = ControllerConfig.from_parameters({
         "controller": controller_name, "discretization": "implicit",
-        "implicit.disturbance_prediction": prediction, "control_rate_hz": 250.0})
+        "implicit.disturbance_prediction": prediction, "control_rate_hz": 250.0,
+        "implicit.sampled_surface": sampled_surface})
     theta, theta_dot, applied, alpha = random_samples(7, THETA_E, ALPHA)
     assert_vector_law_equals_scalar_laws(
         config, theta, theta_dot, applied, alpha, ("torque_unsaturated", "s2", "observer_s",
