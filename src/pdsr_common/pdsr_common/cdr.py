@@ -206,6 +206,7 @@ CONTROLLER_STATE = _codec("pdsr_msgs/msg/ControllerState", (
                                      "observer_z", "observer_s", "disturbance_estimate", "drift",
                                      "input_gain", "virtual_control")),
     ("observer_reset", "bool"), ("sample_period", "float64"),
-    ("disturbance_prediction", "float64"), ("disturbance_prediction_valid", "bool")))
+    ("disturbance_prediction", "float64"), ("disturbance_prediction_valid", "bool"),
+    ("compensated_delay", "int32"), ("measured_delay", "int32")))
 CLOCK = _codec("rosgraph_msgs/msg/Clock", (("sec", "int32"), ("nanosec", "uint32")),
                (("clock", "sec"), ("clock", "nanosec")))

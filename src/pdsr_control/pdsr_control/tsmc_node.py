@@ -182,7 +182,8 @@ class TsmcNode(Node):
             out.reference_dot, out.reference_ddot, out.error, out.error_dot, out.s1, out.s2,
             out.observer_z, out.observer_s, out.disturbance_estimate, out.drift, out.input_gain,
             out.virtual_control, out.observer_reset, out.sample_period,
-            out.disturbance_prediction, out.disturbance_prediction_valid)
+            out.disturbance_prediction, out.disturbance_prediction_valid,
+            out.compensated_delay, out.measured_delay)
         self._publish_internals(internals)
         self._last_answer = (command, internals)
         self._monitor.answered()

@@ -25,3 +25,5 @@ float64 sample_period             # period the law integrated with [s]: 1/contro
 float64 disturbance_prediction    # implicit TSMC: one-step-delayed lumped disturbance estimate d_hat [rad/s^2] (else 0)
 bool disturbance_prediction_valid # implicit TSMC with prediction: false where d_hat was set to 0 (first sample,
                                   # after a reset or a missed sample, applied_torque not finite); false for other laws
+int32 compensated_delay           # implicit TSMC with delay_compensation: loop delay compensated on this sample [periods] (0: none)
+int32 measured_delay              # loop delay measured from PlantState.applied_state_seq [periods]; -1 when not measured

@@ -98,7 +98,8 @@ class OfflineBag:
             input_gain=out.input_gain, virtual_control=out.virtual_control,
             observer_reset=out.observer_reset, sample_period=out.sample_period,
             disturbance_prediction=out.disturbance_prediction,
-            disturbance_prediction_valid=out.disturbance_prediction_valid))
+            disturbance_prediction_valid=out.disturbance_prediction_valid,
+            compensated_delay=out.compensated_delay, measured_delay=out.measured_delay))
 
     def close(self) -> None:
         self._writer.close()
