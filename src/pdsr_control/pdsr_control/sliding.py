@@ -120,6 +120,8 @@ def check_odd_ratio(name_p: str, p: int, name_q: str, q: int) -> float:
 IMPLICIT_MAX_ITERATIONS = 60
 """Cap of the Newton iterations of :func:`implicit_root` (convergence takes < 10; the cap
 only guards against a non-finite input)."""
+LOG_LARGEST_FLOAT = math.log(1.7976931348623157e308)
+"""``ln`` of the largest float: ``x ** (1 / p)`` is finite while ``ln x < p`` times it."""
 IMPLICIT_RELATIVE_TOLERANCE = 4e-16
 """Newton stops when its step is below this share of the root."""
 
@@ -132,16 +134,21 @@ def implicit_root(rhs: float, linear: float, fractional: float, exponent: float)
     root increases monotonically to it and cannot overshoot; the start
     ``min(rhs / (2 linear), (rhs / (2 fractional))^(1/exponent))`` is left of the root (each
     term is at most ``rhs / 2`` there). Iterates are clamped to ``rhs / linear`` (an upper
-    bound), so the result always lies in the bracket. A root below the smallest float is 0.
+    bound), so the result always lies in the bracket. A root below the smallest float is 0;
+    a huge ``rhs`` (a diverged loop) gives a finite root, never an OverflowError.
     """
     if not rhs > 0.0:
         return 0.0
     upper = rhs / linear
     r = 0.5 * upper
     if fractional > 0.0:
-        r = min(r, (0.5 * rhs / fractional) ** (1.0 / exponent))
-        if r == 0.0:  # the root is below the smallest float (rhs ~ 1e-300)
+        ratio = 0.5 * rhs / fractional
+        if ratio == 0.0:  # the root is below the smallest float (rhs ~ 1e-300)
             return 0.0
+        if math.log(ratio) < exponent * LOG_LARGEST_FLOAT:  # else the bound is not a float
+            r = min(r, ratio ** (1.0 / exponent))
+            if r == 0.0:
+                return 0.0
     for _ in range(IMPLICIT_MAX_ITERATIONS):
         power = r**exponent
         residual = linear * r + fractional * power - rhs

@@ -125,3 +125,12 @@ def test_vector_step_equals_scalar_step():
             # numpy's power may differ from libm's by one ulp
             assert x_vec[i] == pytest.approx(x, rel=1e-14, abs=0.0)
             assert term_vec[i] == pytest.approx(term, rel=1e-10, abs=1e-12)
+
+
+def test_a_huge_right_side_gives_a_finite_root_not_an_overflow():
+    # (rhs / (2 b))^(1/p) is beyond the floats for rhs ~ 1e300 and p = 0.6: a diverged loop
+    # must still get a number (the bracket's bound), not an OverflowError in the node
+    r = implicit_root(1e300, 1.0, 0.6, 0.6)
+    assert math.isfinite(r) and 1.0 * r + 0.6 * r**0.6 == pytest.approx(1e300, rel=1e-12)
+    x, term = implicit_step(-1e300, 0.02, 100.0, 0.6, 0.6, 0.0)
+    assert x == pytest.approx(-1e300 / 3.0, rel=1e-12) and math.isfinite(term)
