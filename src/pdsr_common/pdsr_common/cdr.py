@@ -29,7 +29,7 @@ ENCAPSULATION_CDR_LE = b"\x00\x01\x00\x00"
 HEADER_BYTES = len(ENCAPSULATION_CDR_LE)
 STRING = "string"
 """Field kind of a string (uint32 length including the NUL, then the bytes)."""
-PRIMITIVES = {"int32": "i", "uint32": "I", "uint64": "Q", "float64": "d", "bool": "?"}
+PRIMITIVES = {"int32": "i", "uint32": "I", "int64": "q", "uint64": "Q", "float64": "d", "bool": "?"}
 """Field kinds of primitives -> ``struct`` codes (size = alignment)."""
 MAX_CACHED_LAYOUTS = 64
 """Most distinct string-length combinations whose compiled ``struct`` is kept per codec."""
@@ -193,7 +193,8 @@ def _codec(type_name: str, fields: Sequence[tuple[str, str]],
 PLANT_STATE = _codec("pdsr_msgs/msg/PlantState", (
     *HEADER_FIELDS, ("seq", "uint64"),
     *((name, "float64") for name in ("theta", "theta_dot", "alpha", "alpha_dot", "alpha_ddot",
-                                     "phi", "phi_dot", "x", "applied_torque"))))
+                                     "phi", "phi_dot", "x", "applied_torque")),
+    ("applied_state_seq", "int64")))
 TORQUE_COMMAND = _codec("pdsr_msgs/msg/TorqueCommand", (
     *HEADER_FIELDS, ("state_seq", "uint64"), ("torque", "float64"),
     ("torque_unsaturated", "float64")))

@@ -48,6 +48,8 @@ def random_values(codec: cdr.MessageCodec, rng: random.Random, frame_id: str) ->
             values.append(rng.randint(-2**31, 2**31 - 1))
         elif kind == "uint32":
             values.append(rng.randint(0, 999_999_999))
+        elif kind == "int64":
+            values.append(rng.choice([-1, rng.randint(-2**63, 2**63 - 1)]))
         else:
             values.append(rng.randint(0, 2**64 - 1))
     return values
@@ -94,14 +96,16 @@ def test_pack_and_unpack_agree_with_rclpy(codec, msg_class):
 def test_padding_is_zero_and_only_where_the_alignment_needs_it():
     # PlantState with frame_id "": encapsulation(4) sec(4) nanosec(4) len(4)=1 "\0"(1), then
     # seq (uint64) aligned to 8 from the end of the encapsulation: 4+4+4+1 = 13 -> 3 padding
-    # bytes, seq at payload offset 16, nine float64 at 24..96: 4 + 96 = 100 bytes.
-    data = cdr.PLANT_STATE.pack(1, 2, "", 3, *range(9))
-    assert len(data) == 100
+    # bytes, seq at payload offset 16, nine float64 at 24..96, applied_state_seq (int64) at
+    # 96..104: 4 + 104 = 108 bytes.
+    data = cdr.PLANT_STATE.pack(1, 2, "", 3, *range(9), -1)
+    assert len(data) == 108
     assert data[4 + 13:4 + 16] == b"\0\0\0"
     assert struct.unpack_from("<Q", data, 4 + 16) == (3,)
     assert struct.unpack_from("<9d", data, 4 + 24) == tuple(float(i) for i in range(9))
+    assert struct.unpack_from("<q", data, 4 + 96) == (-1,)
     # frame_id "abc": 4+4+4+4 = 16 bytes, no padding before seq.
-    assert len(cdr.PLANT_STATE.pack(1, 2, "abc", 3, *range(9))) == 100
+    assert len(cdr.PLANT_STATE.pack(1, 2, "abc", 3, *range(9), 7)) == 108
 
 
 def test_other_encapsulations_are_left_to_rclpy():
@@ -119,12 +123,12 @@ def test_other_encapsulations_are_left_to_rclpy():
 
 
 def test_bad_data_and_arguments_are_errors():
-    data = cdr.PLANT_STATE.pack(1, 2, "", 3, *range(9))
+    data = cdr.PLANT_STATE.pack(1, 2, "", 3, *range(9), -1)
     with pytest.raises(ValueError, match="PlantState"):
         cdr.PLANT_STATE.unpack(data[:60])  # cut short
     with pytest.raises(ValueError, match="PlantState"):
         cdr.PLANT_STATE.unpack(data[:12] + struct.pack("<I", 10**6) + data[16:])
-    with pytest.raises(TypeError, match="13 values expected, got 12"):
-        cdr.PLANT_STATE.pack(1, 2, "", 3, *range(8))
+    with pytest.raises(TypeError, match="14 values expected, got 13"):
+        cdr.PLANT_STATE.pack(1, 2, "", 3, *range(9))
     with pytest.raises(ValueError, match="unknown field kind"):
         cdr.MessageCodec("x/msg/Y", (("a", "float32"),))

@@ -127,7 +127,7 @@ class TsmcNode(Node):
     # -- the control loop ----------------------------------------------------------------------
     def _on_plant_state(self, data: bytes) -> None:
         (sec, nanosec, frame_id, seq, theta, theta_dot, alpha, alpha_dot, alpha_ddot, phi,
-         phi_dot, _x, applied_torque) = unpack(PLANT_STATE, PlantState, data)
+         phi_dot, _x, applied_torque, applied_state_seq) = unpack(PLANT_STATE, PlantState, data)
         self._states += 1
         self._last_state_wall = time.monotonic()
         stamp_ns = sec * NANOSECONDS + nanosec
@@ -154,7 +154,7 @@ class TsmcNode(Node):
             self._reject(seq, "non-finite values in plant_state")
             return
         measurement = Measurement(stamp_ns / NANOSECONDS, theta, theta_dot, alpha, alpha_dot,
-                                  alpha_ddot, phi, phi_dot, applied_torque)
+                                  alpha_ddot, phi, phi_dot, applied_torque, applied_state_seq)
         try:
             out = self._controller.update(measurement)
         except ValueError as error:  # slope beyond the model's climb limit

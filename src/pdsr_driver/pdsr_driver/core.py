@@ -94,6 +94,7 @@ class DriverCore:
         self.last_trip_command_age = math.nan
         self.last_trip_reason = ""
         self.stale_reason = ""  # why the held command is stale now ("" while fresh)
+        self.applied_state_seq = -1  # seq answered by the torque of the last realtime step
 
     # -- commands ----------------------------------------------------------------------------
     def plausible(self, torque: float) -> bool:
@@ -143,7 +144,8 @@ class DriverCore:
     # -- realtime steps ----------------------------------------------------------------------
     def step_torque(self, n: int, now: float) -> tuple[float, str | None]:
         """Torque for the realtime step from ``t_n`` at time ``now`` and the watchdog event
-        (``"tripped: <reason>"``, ``"released"`` or None); counts a late step."""
+        (``"tripped: <reason>"``, ``"released"`` or None); counts a late step. Sets
+        :attr:`applied_state_seq`: the held command's ``state_seq``, -1 for the safe torque."""
         held = self.held
         if held is None or held.state_seq != n:
             self.late_commands += 1
@@ -158,9 +160,11 @@ class DriverCore:
                                               else math.inf)
                 self.last_trip_reason = reason
                 event = f"tripped: {reason}"
+            self.applied_state_seq = -1
             return self.config.safe_torque, event
         event = None
         if self.watchdog_active:
             self.watchdog_active = False
             event = "released"
+        self.applied_state_seq = held.state_seq
         return self.limit(held.torque), event

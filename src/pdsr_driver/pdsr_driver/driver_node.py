@@ -10,13 +10,16 @@ A driver subclasses :class:`DriverNode` and writes two methods:
 
 The base does the rest, exactly as docs/driver-contract.md states: parameters
 (:data:`pdsr_driver.config.DRIVER_PARAMETER_SPECS`, plus the subclass's), ``plant_state``
-with ``seq = n``, stamp ``n Ts`` (the scheduled sample time) and ``applied_torque``;
+with ``seq = n``, stamp ``n Ts`` (the scheduled sample time), ``applied_torque`` and
+``applied_state_seq``;
 ``torque_command`` with the publisher GID of every command (the one-commander lock), the
 rejection of bad commands, the actuator limits and, in realtime, the watchdog, late counting,
 catch-up and round trips (:class:`pdsr_driver.core.DriverCore`); the lockstep start and re-send
 rules; ``/diagnostics`` once a second. Optional hooks: :meth:`ready_to_start`,
 :meth:`request_prerequisites`, :meth:`after_state`, :meth:`finished`,
-:meth:`on_realtime_start`, :meth:`summary`. Relative topic names, ``STREAM_QOS``.
+:meth:`on_realtime_start`, :meth:`summary`, and for a simulated link :meth:`applied_command`,
+:meth:`intercept_command` (with :meth:`deliver_command`) and :meth:`before_realtime_step`.
+Relative topic names, ``STREAM_QOS``.
 """
 
 from __future__ import annotations
@@ -110,6 +113,8 @@ class DriverNode(Node):
         self.exit_code: int | None = None
         self.n = 0
         self.applied_torque = 0.0
+        self.applied_state_seq = -1  # seq answered by applied_torque (-1: safe torque / none)
+        self.command_seq = -1  # seq answered by the torque apply_torque is given (-1: safe)
         self.started = False
         # Set by the wait-set loop of a container (pdsr_common.spinning.SERVE_ATTRIBUTE):
         # handles what is queued for the other nodes of the process. Realtime: called right
@@ -181,6 +186,20 @@ class DriverNode(Node):
         """Text of the final log line (after ``... steps``)."""
         return ""
 
+    def applied_command(self) -> tuple[float, int] | None:
+        """(torque [N m], state_seq) that really acted over the period just stepped, when the
+        driver knows better than the base (a simulator's link model); None: the torque given
+        to ``apply_torque`` and :attr:`command_seq`."""
+        return None
+
+    def intercept_command(self, data: bytes, info: dict[str, Any]) -> bool:
+        """True when the driver takes a received command itself (a simulated radio that
+        delays it) and hands it on later with :meth:`deliver_command`; False: handle it now."""
+        return False
+
+    def before_realtime_step(self, now: float) -> None:
+        """Realtime: called before each step's torque is chosen (``now``: monotonic [s])."""
+
     # -- helpers -----------------------------------------------------------------------------
     def fail(self, message: str) -> None:
         """Log an error and stop the node with exit code 1."""
@@ -229,14 +248,17 @@ class DriverNode(Node):
         self._state_pub.publish(PLANT_STATE.pack(
             sec, nanosec, "", self.n, sample.theta, sample.theta_dot, sample.alpha,
             sample.alpha_dot, sample.alpha_ddot, sample.phi, sample.phi_dot, sample.x,
-            self.applied_torque))
+            self.applied_torque, self.applied_state_seq))
         if serve is not None:
             serve()
         self.after_state(self.n, sample)
 
-    def _step(self, torque: float) -> None:
+    def _step(self, torque: float, state_seq: int) -> None:
+        self.command_seq = state_seq
         self.apply_torque(torque, self.n)
-        self.applied_torque = torque
+        applied = self.applied_command()
+        self.applied_torque, self.applied_state_seq = (
+            (torque, state_seq) if applied is None else applied)
         self.n += 1
 
     # -- commander identity --------------------------------------------------------------------
@@ -264,6 +286,11 @@ class DriverNode(Node):
 
     # -- commands ----------------------------------------------------------------------------
     def _on_command(self, data: bytes, info: dict[str, Any]) -> None:
+        if not self.intercept_command(data, info):
+            self.deliver_command(data, info)
+
+    def deliver_command(self, data: bytes, info: dict[str, Any]) -> None:
+        """Handle a received ``torque_command`` (serialized ``data``, message ``info``)."""
         if self.exit_code is not None:
             return
         _sec, _nanosec, _frame_id, state_seq, torque, _unsaturated = unpack(
@@ -298,7 +325,7 @@ class DriverNode(Node):
                     f"first torque command received (answers state seq {state_seq})")
             return
         # Lockstep: the answer to state n (valid or not): step with what the actuator applies.
-        self._step(core.actuate(torque))
+        self._step(core.actuate(torque), state_seq if core.plausible(torque) else -1)
         core.lockstep.stepped(time.monotonic())
         # The state first (the controller's answer is the critical path).
         self._try_publish_state()
@@ -364,6 +391,7 @@ class DriverNode(Node):
             self._publish_realtime_state(now)
             return
         for _ in range(core.schedule.due(now, self.n)):
+            self.before_realtime_step(time.monotonic())
             torque, event = core.step_torque(self.n, time.monotonic())
             if event == "released":
                 self.get_logger().info("torque commands are back: watchdog released")
@@ -372,7 +400,7 @@ class DriverNode(Node):
                     f"no valid torque command within {self.driver_config.command_timeout:g} s "
                     f"(newest {core.last_trip_command_age:.3f} s old): {core.last_trip_reason}; "
                     f"applying the safe torque {self.driver_config.safe_torque:g} N m")
-            self._step(torque)
+            self._step(torque, core.applied_state_seq)
             self._publish_realtime_state(time.monotonic())
             if self.exit_code is not None:
                 return

@@ -126,7 +126,8 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
         truth = sim.true_sample(slope) if sim.sensors_enabled else sample
         out = controller.update(Measurement(sample.t, sample.theta, sample.theta_dot,
                                             sample.alpha, sample.alpha_dot, sample.alpha_ddot,
-                                            sample.phi, sample.phi_dot, sample.applied_torque))
+                                            sample.phi, sample.phi_dot, sample.applied_torque,
+                                            sample.applied_state_seq))
         for key in ("t", "theta", "theta_dot", "alpha", "phi", "phi_dot", "x",
                     "applied_torque"):
             series[key].append(getattr(truth, key))

@@ -84,7 +84,8 @@ class OfflineBag:
                 header=header, seq=state.seq, theta=state.theta, theta_dot=state.theta_dot,
                 alpha=state.alpha, alpha_dot=state.alpha_dot, alpha_ddot=state.alpha_ddot,
                 phi=state.phi, phi_dot=state.phi_dot, x=state.x,
-                applied_torque=state.applied_torque))
+                applied_torque=state.applied_torque,
+                applied_state_seq=state.applied_state_seq))
         self._write("/torque_command", stamp_ns, types[TOPICS["/torque_command"]](
             header=header, state_seq=sample.seq, torque=out.torque,
             torque_unsaturated=out.torque_unsaturated))

@@ -55,9 +55,12 @@ from __future__ import annotations
 
 import math
 import sys
+import time
+from dataclasses import replace
+from typing import Any
 
 from geometry_msgs.msg import PoseStamped
-from pdsr_common.cdr import CLOCK, SLOPE_STATE
+from pdsr_common.cdr import CLOCK, SLOPE_STATE, TORQUE_COMMAND
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.raw_messages import unpack
 from pdsr_common.ros_parameters import ParameterError
@@ -66,7 +69,8 @@ from pdsr_driver.timing import stamp_step as _stamp_step
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 
-from pdsr_msgs.msg import PlantState, SlopeState
+from pdsr_msgs.msg import PlantState, SlopeState, TorqueCommand
+from pdsr_sim.link import DelayLine, LinkConfig
 from pdsr_sim.pose import shell_orientation, shell_position
 from pdsr_sim.simulator import (
     NANOSECONDS,
@@ -103,7 +107,12 @@ class PlantNode(DriverNode):
         except ValueError as error:
             raise ParameterError(str(error)) from None
         config = self.config
-        self.sim = PlantSimulator(config)
+        # Realtime: the link delays each received command in this process (DelayLine), so the
+        # simulator steps on what the driver base holds; lockstep: the simulator's link model.
+        self._radio = (DelayLine(config.link) if self.realtime and config.link.enabled
+                       else None)
+        self.sim = PlantSimulator(replace(config, link=LinkConfig()) if self.realtime
+                                  else config)
         self._rho = config.robot.shell_radius
         self._robot = config.robot
         self._pose_stride = max(1, round(self.rate / options.pose_rate_hz))
@@ -133,6 +142,9 @@ class PlantNode(DriverNode):
             f"{config.actuator.torque_max:g}] N m, horizon {config.horizon:g} s, pose at "
             f"{self.rate / self._pose_stride:g} Hz"
             + (", sensor model on (plant_truth: the true state)" if self._truth_pub else "")
+            + (f", link model on (delay {config.link.fixed_delay:g} s + jitter "
+               f"{config.link.jitter:g} s, loss {config.link.loss:g})"
+               if config.link.enabled else "")
         )
 
     # -- the driver's two methods --------------------------------------------------------------
@@ -143,7 +155,27 @@ class PlantNode(DriverNode):
 
     def apply_torque(self, torque: float, n: int) -> None:
         slope = self._realtime_slope() if self.realtime else self._slopes.pop(n)
-        self.sim.step(torque, slope)
+        self.sim.step(torque, slope, self.command_seq)
+
+    def intercept_command(self, data: bytes, info: dict[str, Any]) -> bool:
+        if self._radio is None:
+            return False
+        try:
+            state_seq = unpack(TORQUE_COMMAND, TorqueCommand, data)[3]
+        except ValueError:
+            return False  # not a command: the base's handling of bad frames
+        self._radio.receive(state_seq, (bytes(data), info), time.monotonic())
+        return True
+
+    def before_realtime_step(self, now: float) -> None:
+        if self._radio is not None:
+            for data, info in self._radio.due(now):
+                self.deliver_command(data, info)
+
+    def applied_command(self) -> tuple[float, int]:
+        # The simulator's own account: with the link model on (lockstep) the command that
+        # acted is the one the link delivered, not the answer just received.
+        return self.sim.applied_torque, self.sim.applied_state_seq
 
     # -- hooks ---------------------------------------------------------------------------------
     def ready_to_start(self) -> bool:
@@ -173,6 +205,7 @@ class PlantNode(DriverNode):
                                                         sample.alpha_ddot)
             msg.phi, msg.phi_dot, msg.x = sample.phi, sample.phi_dot, sample.x
             msg.applied_torque = sample.applied_torque
+            msg.applied_state_seq = sample.applied_state_seq
             self._truth_pub.publish(msg)
         if not n % self._progress_stride:
             self.get_logger().info(f"t = {sample.t:g} s of {self.config.horizon:g} s")
@@ -190,6 +223,18 @@ class PlantNode(DriverNode):
 
     def finished(self, n: int) -> bool:
         return self.sim.finished  # the state at the horizon is the last one
+
+    def diagnostic_values(self) -> list[tuple[str, Any]]:
+        if self._radio is not None:
+            return [("link_lost_commands", self._radio.lost_messages),
+                    ("link_overtaken_commands", self._radio.overtaken_messages),
+                    ("link_in_flight", self._radio.in_flight)]
+        link = self.sim.link
+        if link is None:
+            return []
+        return [("link_lost_commands", link.lost_commands),
+                ("link_overtaken_commands", link.overtaken_commands),
+                ("link_safe_steps", link.safe_steps), ("link_watchdog_trips", link.watchdog_trips)]
 
     def summary(self) -> str:
         return f"horizon {self.config.horizon:g} s reached "

@@ -23,9 +23,11 @@ from pdsr_common.parameter_schema import (
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.run_parameters import CONTROL_RATE_HZ, HORIZON, MIN_SUBSCRIBERS, MODE
 from pdsr_driver.config import COMMANDER_SPEC, MAX_COMMAND_AGE_SPEC
+from pdsr_driver.core import CommandWatchdog
 
 from pdsr_sim import kernels
 from pdsr_sim.disturbances import DisturbanceConfig, sinusoid_parameters
+from pdsr_sim.link import NO_COMMAND, CommandLink, LinkConfig
 from pdsr_sim.plant_model import (
     DEFAULT_MODEL_VARIANT,
     MODEL_VARIANTS,
@@ -75,6 +77,7 @@ class PlantConfig:
     actuator: ActuatorLimits = group(ActuatorLimits)
     disturbance: DisturbanceConfig = group(DisturbanceConfig)
     sensor: SensorConfig = group(SensorConfig)
+    link: LinkConfig = group(LinkConfig)
     model_variant: str = parameter(
         DEFAULT_MODEL_VARIANT,
         "full: corrected model; paper: eqs 12-13 as printed; reduced: eqs 34-35",
@@ -164,7 +167,8 @@ class PlantSample:
     """One sample of the plant, with the fields of ``pdsr_msgs/PlantState``.
 
     ``applied_torque`` [N m] is what the actuator applied over the period that ended at ``t``
-    (always the true value, also in a sensor reading).
+    and ``applied_state_seq`` the seq of the state whose command that was (-1: the safe torque
+    or none); always the true values, also in a sensor reading.
     """
 
     seq: int
@@ -178,6 +182,7 @@ class PlantSample:
     phi_dot: float
     x: float
     applied_torque: float
+    applied_state_seq: int = NO_COMMAND
 
 
 class PlantSimulator:
@@ -186,8 +191,10 @@ class PlantSimulator:
     ``sample(slope)`` reports the state at ``t_n``; ``step(command, slope)`` applies the actuator
     (non-finite commands and those beyond ``max_command_magnitude`` rejected and counted, the
     safe torque applied instead; then the actuator limits), integrates ``[t_n, t_{n+1}]`` and
-    increments ``n``. The slope sample is taken as valid at ``t_n`` (its own ``t`` is not used
-    for the extrapolation).
+    increments ``n``. With the link model on (``config.link``, :mod:`pdsr_sim.link`) the
+    command of ``step`` enters the link and the step applies the command the link delivers.
+    The slope sample is taken as valid at ``t_n`` (its own ``t`` is not used for the
+    extrapolation).
 
     Sensors (``config.sensor``, :mod:`pdsr_sim.sensors`): ``sample`` is what the sensors report
     for ``t_n`` (theta, theta_dot, phi, phi_dot and ``x = x0 + rho phi`` from the reading; the
@@ -231,6 +238,10 @@ class PlantSimulator:
         self.state = (float(c.initial_phi), float(c.initial_theta), float(c.initial_phi_dot),
                       float(c.initial_theta_dot))
         self.applied_torque = 0.0
+        self.applied_state_seq = NO_COMMAND
+        self.link = (CommandLink(c.link, c.control_rate_hz,
+                                 CommandWatchdog(c.command_timeout, c.max_command_age))
+                     if c.link.enabled else None)
         self.rejected_commands = 0
         self.saturated_commands = 0
         if self._sensor is not None:
@@ -269,33 +280,54 @@ class PlantSimulator:
         theta, theta_dot, phi, phi_dot = self._reading
         return PlantSample(self.seq, self.t, theta, theta_dot, slope.alpha, slope.alpha_dot,
                            slope.alpha_ddot, phi, phi_dot, self._x0 + self._rho * phi,
-                           self.applied_torque)
+                           self.applied_torque, self.applied_state_seq)
 
     def true_sample(self, slope: SlopeSample) -> PlantSample:
         """The true state at ``t_n`` with the slope ``slope`` (the sample for ``t_n``)."""
         phi, theta, phi_dot, theta_dot = self.state
         return PlantSample(self.seq, self.t, theta, theta_dot, slope.alpha, slope.alpha_dot,
                            slope.alpha_ddot, phi, phi_dot, self._x0 + self._rho * phi,
-                           self.applied_torque)
+                           self.applied_torque, self.applied_state_seq)
 
     def actuate(self, torque_command: float) -> float:
         """What the actuator applies for ``torque_command`` [N m] (counts rejections)."""
+        return self._judge(torque_command)[0]
+
+    def _judge(self, torque_command: float) -> tuple[float, bool]:
+        """(applied torque, plausible) for ``torque_command`` (counts rejections, saturation)."""
         limits = self.config.actuator
-        if not abs(torque_command) <= self._max_command:  # NaN, +-inf and absurd values
+        plausible = abs(torque_command) <= self._max_command  # False: NaN, +-inf, absurd
+        if not plausible:
             self.rejected_commands += 1
             torque_command = self.config.safe_torque
         torque = limits.clamp(torque_command)
         if torque != torque_command:
             self.saturated_commands += 1
-        return torque
+        return torque, plausible
 
-    def step(self, torque_command: float, slope: SlopeSample) -> float:
-        """Apply ``torque_command`` [N m] over ``[t_n, t_{n+1}]``; return the applied torque."""
-        torque = self.actuate(torque_command)
+    def step(self, torque_command: float, slope: SlopeSample,
+             command_seq: int | None = None) -> float:
+        """Apply ``torque_command`` [N m] over ``[t_n, t_{n+1}]``; return the applied torque.
+
+        ``command_seq``: the seq of the state the command answers (default ``n``, the lockstep
+        answer); -1: ``torque_command`` is the safe torque standing in for no valid command.
+        It becomes ``applied_state_seq`` (-1 for a rejected command). With the link model on,
+        the command answering ``n`` enters the link and the step applies what the link
+        delivers (the safe torque when nothing has arrived or the held command is stale)."""
+        torque, plausible = self._judge(torque_command)
+        valid = plausible and command_seq != NO_COMMAND
+        seq = self.seq if command_seq is None else command_seq
+        applied_seq = seq if valid else NO_COMMAND
+        if self.link is not None:
+            self.link.send(self.seq, torque, valid)
+            delivered = self.link.select(self.seq)
+            torque, applied_seq = ((self.config.safe_torque, NO_COMMAND) if delivered is None
+                                   else delivered)
         ctx = (self._variant, self._injection, self._constants, self.seq * self.period, torque,
                slope.alpha, slope.alpha_dot, slope.alpha_ddot, *self._disturbance_parameters)
         self.state = self._rk4(ctx, *self.state, self.period, self._substeps)
         self.applied_torque = torque
+        self.applied_state_seq = applied_seq
         self.seq += 1
         if self._sensor is not None:
             self._read_sensors()
