@@ -28,6 +28,9 @@ The sensor model (``sensor.*``, :mod:`pdsr_sim.sensors`) is each run's own: a va
 ``pdsr_offline`` with those parameters gets (:class:`pdsr_sim.sensors.SensorBank`). The
 metrics are taken on the true state.
 
+The link model (``link.*``, :mod:`pdsr_sim.link`) is not in the batch loops: a study with any
+``link.*`` delay, jitter or loss set is refused with one line naming the parameter.
+
 Same source as ``pdsr_offline``: the plant is :func:`pdsr_sim.kernels.rk4` (numpy form over
 runs, or the numba form run by run in parallel when numba is installed), the controller is
 :mod:`pdsr_control.compiled` with numba (the scalar law functions compiled, one call per step
@@ -273,6 +276,7 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
                              "offset/amplitude (run_study groups the others)")
         merged = {**parameters, **variant}
         plant = PlantConfig.from_parameters(merged)
+        plant.link.refuse("batch studies")
         slope_config = SlopeProfileConfig.from_parameters(merged)
         validate_profile(make_slope_profile(slope_config), plant.robot, plant.actuator,
                          plant.horizon)
@@ -390,7 +394,7 @@ def _run_steps(controller: Any, runs: int, profile: Any, plant0: PlantConfig, co
                                                np.array(measured[1], dtype=float), slope.alpha,
                                                slope.alpha_dot, slope.alpha_ddot,
                                                np.array(measured[2], dtype=float),
-                                               measured[3], applied))
+                                               measured[3], applied, n - 1))
         error = theta - result.equilibrium
         x = x0 + rho * phi
         accumulator.add_sample(t, error, result.torque, result.torque_unsaturated, x)

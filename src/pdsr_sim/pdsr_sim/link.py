@@ -74,6 +74,16 @@ class LinkConfig:
         """True when any delay, jitter or loss is set (the seed alone changes nothing)."""
         return bool(self.command_delay or self.state_delay or self.jitter or self.loss)
 
+    def refuse(self, where: str) -> None:
+        """ValueError naming the first link parameter that is set, for a ``where`` (e.g. the
+        batch loop) that has no link model; nothing when the link is off."""
+        for name in ("command_delay", "state_delay", "jitter", "loss"):
+            value = getattr(self, name)
+            if value:
+                raise ValueError(f"parameter 'link.{name}' = {value!r} is not supported by "
+                                 f"{where} (it has no link model): set link.* to 0 there or "
+                                 "run pdsr_offline without --batch/--sweep")
+
     @property
     def fixed_delay(self) -> float:
         """``state_delay + command_delay`` [s]: the loop delay without jitter."""

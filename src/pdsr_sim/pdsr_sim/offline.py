@@ -300,6 +300,7 @@ def _validate_variant(parameters: dict[str, Any], variant: dict[str, float]) -> 
 
     merged = {**parameters, **variant}
     plant = PlantConfig.from_parameters(merged)
+    plant.link.refuse("batch studies")
     validate_profile(make_slope_profile(SlopeProfileConfig.from_parameters(merged)),
                      plant.robot, plant.actuator, plant.horizon)
     ControllerConfig.from_parameters(merged)

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from pdsr_driver.core import CommandWatchdog
-
 from pdsr_sim.link import CommandLink, DelayLine, LinkConfig
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeSample
@@ -189,3 +189,18 @@ def test_delay_line_holds_each_message_for_its_delay_and_drops_lost_and_overtake
     assert line.due(0.0135) == ["d"]
     assert line.due(1.0) == []  # a arrives after d: overtaken
     assert (line.lost_messages, line.overtaken_messages, line.in_flight) == (1, 1, 0)
+
+
+def test_batch_studies_refuse_the_link_naming_the_parameter(tmp_path, capsys):
+    from pdsr_sim.offline import main
+
+    params = tmp_path / "link.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    link:\n      jitter: 0.002\n")
+    config_dir = Path(__file__).resolve().parents[3] / "config"
+    assert main(["--scenario", "variable_slope", "--duration", "0.1", "--config-dir",
+                 str(config_dir), "--params-file", str(params), "--batch", "2",
+                 "--out", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert "parameter 'link.jitter' = 0.002 is not supported by batch studies" in error
+    assert "\n" not in error
+    assert not (tmp_path / "out" / "batch.json").exists()
