@@ -6,6 +6,7 @@ Need the built workspace (``source scripts/env.sh``); skipped otherwise.
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import pytest
@@ -117,13 +118,17 @@ def test_lockstep_one_step_per_answer_nan_never_applied(ros_context, domain_id, 
         assert state.header.stamp.sec * 1_000_000_000 + state.header.stamp.nanosec == round(
             expected.t * 1e9)
         for name in ("theta", "theta_dot", "phi", "phi_dot", "x", "alpha", "alpha_dot",
-                     "alpha_ddot", "applied_torque"):
+                     "alpha_ddot", "applied_torque", "applied_state_seq"):
             assert getattr(state, name) == getattr(expected, name), (state.seq, name)
         sim.step(_lockstep_torque(state.seq), slope)
     applied = {state.seq: state.applied_torque for _, state in controller.states}
     assert applied[NAN_AT_SEQ + 1] == SAFE_TORQUE  # the NaN was replaced by the safe torque
     assert applied[NAN_AT_SEQ] == applied[NAN_AT_SEQ + 2] == COMMAND
     assert all(math.isfinite(v) for v in applied.values())
+    # Which command acted: the answer to the previous state, none for the NaN and at start.
+    applied_seq = {state.seq: state.applied_state_seq for _, state in controller.states}
+    assert applied_seq == {seq: -1 if seq in (0, NAN_AT_SEQ + 1) else seq - 1
+                           for seq in applied_seq}
 
 
 @pytest.mark.realtime
@@ -176,7 +181,44 @@ def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_
         controller.close()
 
 
+@pytest.mark.realtime
+def test_realtime_link_delays_each_command_in_the_plant(ros_context, domain_id, start_node):
+    rate, delay, horizon = 200.0, 0.03, 1.5
+    common = {"mode": "realtime", "control_rate_hz": rate, "horizon": horizon}
+    plant = start_node("plant_node", {**common, "link.command_delay": delay,
+                                      "plant.safe_torque": SAFE_TORQUE}, domain_id)
+    start_node("slope_scheduler_node", common, domain_id)
+    controller = FakeController(ros_context)
+    try:
+        assert controller.wait_states(1, START_TIMEOUT_S), plant.output()
+        seen = 0
+        end = time.monotonic() + horizon + EXIT_TIMEOUT_S
+        while plant.process.poll() is None and time.monotonic() < end:
+            controller.executor.spin_once(timeout_sec=0.002)
+            while seen < len(controller.states):
+                controller.answer(controller.states[seen][1], COMMAND)
+                seen += 1
+        assert plant.wait(EXIT_TIMEOUT_S) == 0, plant.output()
+    finally:
+        controller.close()
+    # Every command is handed on no earlier than its receipt + the delay, so every round trip
+    # (publish of state n -> the plant takes its command) is at least the delay, however the
+    # machine schedules the processes.
+    match = re.search(r"command round trip p50/p99/max: ([\d.]+)/[\d.]+/[\d.]+ ms "
+                      r"\((\d+) answered\)", plant.output())
+    assert match, plant.output()
+    assert float(match.group(1)) >= 1e3 * delay and int(match.group(2)) > 0
+    states = [state for _, state in controller.states]
+    assert any(s.applied_state_seq >= 0 for s in states)
+    assert states[0].seq == 0 and states[0].applied_state_seq == -1  # nothing applied yet
+    for s in states[1:]:
+        assert s.applied_state_seq < s.seq
+        assert s.applied_torque == (COMMAND if s.applied_state_seq >= 0 else SAFE_TORQUE)
+
+
 @pytest.mark.parametrize("node,params,expected", [
+    ("plant_node", {"link.loss": 1.0}, "link.loss"),
+    ("plant_node", {"link.command_delay": -0.004}, "link.command_delay"),
     ("plant_node", {"robot.shell_mass": -1.0}, "robot.shell_mass"),
     ("plant_node", {"robot.pendulum_length": 0.2}, "robot.pendulum_length"),
     ("plant_node", {"mode": "fast"}, "mode"),
