@@ -61,6 +61,7 @@ def _sample_messages() -> list:
         phi_dot=0.75,
         x=-0.25,
         applied_torque=1.5,
+        applied_state_seq=2**40 + 5,
     )
     plant.header.stamp = _stamp(80, 999_999_999)
     plant.header.frame_id = "plane"
@@ -151,6 +152,7 @@ def test_message_fields_match_the_contract(message) -> None:
             "phi_dot",
             "x",
             "applied_torque",
+            "applied_state_seq",
         ],
         "SlopeState": ["header", "alpha", "alpha_dot", "alpha_ddot"],
         "TorqueCommand": ["header", "state_seq", "torque", "torque_unsaturated"],

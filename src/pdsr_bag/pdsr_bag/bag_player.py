@@ -2,6 +2,9 @@
 
 The serialized CDR bytes from the bag are published as they are (rclpy ``publish(bytes)``);
 the Python message class is only needed for the type support and is imported by type name.
+Messages recorded with an older schema of a type that has gained fields since (e.g. a
+``PlantState`` without ``applied_state_seq``) are re-serialized in today's layout first, the new
+fields at their defaults (:mod:`pdsr_bag.schema_upgrade`), so today's subscribers can decode them.
 Publishers use the QoS offered by the recording (reliable/best effort, durability, depth).
 
     bag_player BAG [--rate R] [--clock [HZ]] [--topics T ...] [--loop]
@@ -14,7 +17,7 @@ import argparse
 import sys
 import time
 
-from pdsr_bag.bag_io import BagError, BagReader
+from pdsr_bag.bag_io import BagError, BagMessage, BagReader
 
 SUBSCRIBER_POLL_PERIOD_S = 0.02
 """How often ``--wait-for-subscribers`` looks at the subscriber counts [s]."""
@@ -100,7 +103,28 @@ def load_messages(path: str, topics: list[str] | None) -> tuple[BagReader, list]
         print(f"bag_player: warning: {path} is truncated (recording did not close); "
               f"replaying its {len(items)} complete messages", file=sys.stderr)
     items.sort(key=lambda item: item.log_time_ns)
-    return reader, items
+    return reader, upgrade_old_layouts(reader, items)
+
+
+def upgrade_old_layouts(reader: BagReader, items: list[BagMessage]) -> list[BagMessage]:
+    """``items`` with the messages of topics recorded in an older layout of their type
+    re-serialized in today's (one note per topic on stderr); BagError if impossible."""
+    from pdsr_bag.schema_upgrade import SchemaUpgrade
+
+    upgrade = SchemaUpgrade(reader.typestore)
+    old = {}
+    for topic, info in sorted(reader.topics.items()):
+        missing = upgrade.missing_fields(info.msgtype)
+        if missing:
+            old[topic] = info.msgtype
+            print(f"bag_player: note: {topic} was recorded with an older {info.msgtype} "
+                  f"(without {', '.join(missing)}): replayed with the defaults",
+                  file=sys.stderr)
+    if not old:
+        return items
+    return [BagMessage(item.topic, item.msgtype, item.log_time_ns,
+                       upgrade.upgrade(bytes(item.message), item.msgtype))
+            if item.topic in old else item for item in items]
 
 
 def main(args=None) -> int:

@@ -89,6 +89,18 @@ class Run:
     truncated: bool
     theta_measured: np.ndarray | None = None
     """theta as plant_state reported it, when the bag also has plant_truth (else None)."""
+    applied_state_seq: np.ndarray | None = None
+    """``PlantState.applied_state_seq`` per sample (-1: the safe torque or none); None when
+    the bag predates the field."""
+
+    def loop_delay(self) -> np.ndarray:
+        """Per sample ``n`` whose period applied a command: ``n - 1 - applied_state_seq``,
+        the whole periods between the state a command answered and the period it acted in
+        (0: the next period, the lockstep handshake). Empty without the field."""
+        if self.applied_state_seq is None:
+            return np.empty(0, dtype=np.int64)
+        applied = self.applied_state_seq
+        return (self.seq - 1 - applied)[applied >= 0]
 
     @property
     def error(self) -> np.ndarray:
@@ -207,7 +219,24 @@ def load_run(path: str, label: str, limits: tuple[float, float] | None, strict: 
         limits_source=source,
         truncated=reader.truncated,
         theta_measured=arr(m.theta for m in measured) if truths else None,
+        applied_state_seq=(np.asarray([m.applied_state_seq for m in p], dtype=np.int64)
+                           if hasattr(p[0], "applied_state_seq") else None),
     )
+
+
+def loop_delay_summary(run: Run) -> str | None:
+    """One line on which commands acted when (``PlantState.applied_state_seq``), or None when
+    the bag predates the field or every command acted in the period after its state."""
+    if run.applied_state_seq is None:
+        return None
+    delay = run.loop_delay()
+    periods = max(run.seq.size - 1, 1)
+    safe = int(np.count_nonzero(run.applied_state_seq[1:] < 0))
+    if safe == 0 and not np.any(delay):
+        return None
+    text = (f"loop delay p50/max {np.median(delay):g}/{delay.max()} periods"
+            if delay.size else "no command acted")
+    return f"{run.label}: {text}, safe torque in {safe} of {periods} periods"
 
 
 def run_metrics(run: Run) -> dict:
@@ -530,6 +559,10 @@ def main(args=None) -> int:
         return 1
     from pdsr_control.metrics import write_metrics
 
+    for run in runs:
+        summary = loop_delay_summary(run)
+        if summary is not None:
+            print(f"pdsr_plot: note: {summary}", file=sys.stderr)
     written = make_figures(runs, out, options.zoom, options.zoom_width)
     metrics_path = Path(options.metrics) if options.metrics else out / "metrics.json"
     write_metrics(metrics_path, metrics[runs[0].label] if len(runs) == 1 else metrics)

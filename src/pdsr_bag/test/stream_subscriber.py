@@ -17,6 +17,8 @@ def main() -> int:
     parser.add_argument("--expect", type=int, required=True)
     parser.add_argument("--out", required=True)
     parser.add_argument("--timeout", type=float, default=30.0)
+    parser.add_argument("--plant-field", default="x",
+                        help="the PlantState field recorded as the value (default x)")
     args = parser.parse_args()
 
     import rclpy
@@ -31,7 +33,8 @@ def main() -> int:
     rclpy.init()
     node = rclpy.create_node("stream_subscriber")
     node.create_subscription(PlantState, "/plant_state",
-                             lambda m: received.append(["/plant_state", m.seq, m.x]), qos)
+                             lambda m: received.append(["/plant_state", m.seq,
+                                                        getattr(m, args.plant_field)]), qos)
     node.create_subscription(TorqueCommand, "/torque_command",
                              lambda m: received.append(["/torque_command", m.state_seq,
                                                         m.torque]), qos)

@@ -13,7 +13,7 @@ from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_ros2.decoder import DecoderFactory
 from pdsr_bag.bag_io import BagError, BagReader, BagWriter, make_qos, make_typestore
-from pdsr_bag_testing import executable, tool_env
+from pdsr_bag_testing import executable, old_layout_typestore, tool_env
 from rosbags.rosbag2 import Reader
 from ruamel.yaml import YAML
 
@@ -21,15 +21,17 @@ PLANT = "pdsr_msgs/msg/PlantState"
 COMMAND = "pdsr_msgs/msg/TorqueCommand"
 
 
-def plant_bytes(ts, i: int) -> bytes:
+def plant_bytes(ts, i: int, old_layout: bool = False) -> bytes:
+    """PlantState ``i``; ``old_layout``: without applied_state_seq (``ts`` of that layout)."""
     types = ts.types
+    newer = {} if old_layout else {"applied_state_seq": i - 1}
     msg = types[PLANT](
         header=types["std_msgs/msg/Header"](
             stamp=types["builtin_interfaces/msg/Time"](sec=i // 100, nanosec=(i % 100) * 10**7),
             frame_id="plane",
         ),
         seq=i, theta=0.01 * i, theta_dot=-0.5 * i, alpha=0.1, alpha_dot=0.0, alpha_ddot=0.0,
-        phi=0.0, phi_dot=0.0, x=2.0 + i, applied_torque=0.25,
+        phi=0.0, phi_dot=0.0, x=2.0 + i, applied_torque=0.25, **newer,
     )
     return bytes(ts.serialize_cdr(msg, PLANT))
 
@@ -46,15 +48,17 @@ def command_bytes(ts, i: int) -> bytes:
 
 
 def write_bag(
-    path: Path, count: int = 200, flush_every: int = 0, command_reliable: bool = False
+    path: Path, count: int = 200, flush_every: int = 0, command_reliable: bool = False,
+    old_layout: bool = False,
 ) -> None:
-    ts = make_typestore()
+    """``old_layout``: PlantState as recorded before applied_state_seq existed."""
+    ts = old_layout_typestore() if old_layout else make_typestore()
     with BagWriter(path, ts) as writer:
         plant = writer.add_topic("/plant_state", PLANT, [make_qos(depth=1000)])
         offered = [make_qos(reliable=command_reliable, depth=5)]
         command = writer.add_topic("/torque_command", COMMAND, offered)
         for i in range(count):
-            writer.write(plant, 10**7 * i, plant_bytes(ts, i))
+            writer.write(plant, 10**7 * i, plant_bytes(ts, i, old_layout))
             writer.write(command, 10**7 * i + 1, command_bytes(ts, i))
             if flush_every and i % flush_every == flush_every - 1:
                 writer.flush()
@@ -69,6 +73,39 @@ def test_type_hashes_match_rosidl():
         rosidl = json.loads((msg_dir / f"{name}.json").read_text())["type_hashes"][0]
         assert rosidl["type_name"] == f"pdsr_msgs/msg/{name}"
         assert ts.hash_rihs01(f"pdsr_msgs/msg/{name}") == rosidl["hash_string"]
+
+
+def test_a_bag_recorded_before_applied_state_seq_reads_with_its_own_schema(tmp_path):
+    bag = tmp_path / "old"
+    write_bag(bag, count=20, old_layout=True)
+    plants = [item.message for item in BagReader(bag).messages(["/plant_state"])]
+    assert [m.seq for m in plants] == list(range(20))
+    assert [m.x for m in plants] == [2.0 + i for i in range(20)]
+    assert all(m.applied_torque == 0.25 for m in plants)
+    assert not any(hasattr(m, "applied_state_seq") for m in plants)
+    # today's layout is 8 bytes longer (one int64 at the end): the old bytes are not it
+    raw = next(BagReader(bag).messages(["/plant_state"], raw=True)).message
+    assert len(raw) + 8 == len(plant_bytes(make_typestore(), 0))
+
+
+def test_schema_upgrade_brings_old_messages_into_today_s_layout(tmp_path):
+    from pdsr_bag.schema_upgrade import SchemaUpgrade
+
+    bag = tmp_path / "old"
+    write_bag(bag, count=5, old_layout=True)
+    reader = BagReader(bag)
+    raw = [item.message for item in reader.messages(["/plant_state"], raw=True)]
+    upgrade = SchemaUpgrade(reader.typestore)
+    assert upgrade.missing_fields(PLANT) == ("applied_state_seq",)
+    assert upgrade.missing_fields(COMMAND) == ()
+    today = make_typestore()
+    for i, data in enumerate(raw):
+        message = today.deserialize_cdr(upgrade.upgrade(data, PLANT), PLANT)
+        assert message.applied_state_seq == -1  # unknown, not "the command of state 0"
+        old = reader.typestore.deserialize_cdr(data, PLANT)
+        assert (message.seq, message.x, message.header.frame_id) == (i, 2.0 + i, "plane")
+        assert all(getattr(message, name) == getattr(old, name) for name in
+                   ("theta", "theta_dot", "alpha", "phi", "phi_dot", "applied_torque"))
 
 
 def test_written_bag_reads_back_with_all_three_readers(tmp_path):

@@ -36,6 +36,27 @@ def test_replay_into_a_fresh_subscriber(tmp_path, processes):
     assert elapsed > 1.8, elapsed
 
 
+def test_a_bag_recorded_before_applied_state_seq_replays_in_today_s_layout(tmp_path,
+                                                                           processes):
+    count = 50
+    bag = tmp_path / "old"
+    write_bag(bag, count=count, command_reliable=True, old_layout=True)
+    received_path = tmp_path / "received.json"
+    subscriber = processes("subscriber", [
+        sys.executable, str(TEST_DIR / "stream_subscriber.py"), "--expect", str(2 * count),
+        "--out", str(received_path), "--plant-field", "applied_state_seq"])
+    assert subscriber.wait_for_output("stream_subscriber: ready", timeout=20)
+    player = processes("player", [executable("bag_player"), str(bag), "--rate", "10",
+                                  "--wait-for-subscribers", "1"])
+    assert player.wait(timeout=30) == 0, player.output()
+    assert "/plant_state was recorded with an older pdsr_msgs/msg/PlantState (without " \
+        "applied_state_seq)" in player.output()
+    assert subscriber.wait(timeout=10) == 0, subscriber.output()
+    received = json.loads(received_path.read_text())
+    plants = [(seq, value) for topic, seq, value in received if topic == "/plant_state"]
+    assert plants == [(i, -1) for i in range(count)]
+
+
 def test_topic_filter_and_unknown_topic(tmp_path):
     import subprocess
 

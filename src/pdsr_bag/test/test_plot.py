@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 from pdsr_bag.bag_io import BagWriter, make_qos, make_typestore
-from pdsr_bag_testing import executable, tool_env
+from pdsr_bag_testing import executable, old_layout_typestore, tool_env
 
 TS = 0.001
 N = 3000
@@ -33,8 +33,11 @@ def make(cls, **values):
     return cls(**values)
 
 
-def write_run(path, parameters: dict | None = None, skip_command_of: int = -1) -> None:
-    ts = make_typestore()
+def write_run(path, parameters: dict | None = None, skip_command_of: int = -1,
+              applied=lambda n: n - 1, old_layout: bool = False) -> None:
+    """A synthetic run; ``applied(n)``: PlantState.applied_state_seq of sample n;
+    ``old_layout``: PlantState as recorded before that field existed."""
+    ts = old_layout_typestore() if old_layout else make_typestore()
     T = ts.types
     with BagWriter(path, ts) as writer:
         plant = writer.add_topic("/plant_state", "pdsr_msgs/msg/PlantState", [make_qos()])
@@ -52,7 +55,8 @@ def write_run(path, parameters: dict | None = None, skip_command_of: int = -1) -
             theta = 0.2 + 0.1 * np.exp(-t / 0.2)
             writer.write(plant, ns, bytes(ts.serialize_cdr(T["pdsr_msgs/msg/PlantState"](
                 header=header, seq=n, theta=theta, theta_dot=0.5 * t, alpha=0.0, alpha_dot=0.0,
-                alpha_ddot=0.0, phi=0.0, phi_dot=0.0, x=3.0 + 0.5 * t, applied_torque=0.05),
+                alpha_ddot=0.0, phi=0.0, phi_dot=0.0, x=3.0 + 0.5 * t, applied_torque=0.05,
+                **({} if old_layout else {"applied_state_seq": applied(n)})),
                 "pdsr_msgs/msg/PlantState")))
             u = unsaturated(t)
             if n != skip_command_of:
@@ -116,6 +120,46 @@ def test_reconstructed_disturbance(tmp_path):
     np.testing.assert_allclose(compound, 0.4, atol=1e-9)
     np.testing.assert_allclose(external, 0.3, atol=1e-9)
     assert run.limits == (-1.0, 1.5) and run.limits_source == "default"
+
+
+def test_loop_delay_from_applied_state_seq(tmp_path):
+    from pdsr_bag.plot import load_run, loop_delay_summary
+
+    prompt, delayed = tmp_path / "prompt", tmp_path / "delayed"
+    write_run(prompt)  # every command acts in the period after its state
+    write_run(delayed, applied=lambda n: n - 3 if n >= 3 else -1)  # two periods late
+    run = load_run(str(prompt), "prompt", None, strict=False)
+    assert run.applied_state_seq.tolist() == [n - 1 for n in range(N)]
+    assert run.loop_delay().tolist() == [0] * (N - 1)
+    assert loop_delay_summary(run) is None
+    run = load_run(str(delayed), "delayed", None, strict=False)
+    # sample n reports [t_{n-1}, t_n], the command of n - 3: n - 1 - (n - 3) = 2 periods
+    assert run.loop_delay().tolist() == [2] * (N - 3)
+    assert loop_delay_summary(run) == (f"delayed: loop delay p50/max 2/2 periods, safe torque "
+                                       f"in 2 of {N - 1} periods")
+
+
+def test_a_bag_recorded_before_applied_state_seq_plots_and_measures_the_same(tmp_path):
+    from pdsr_bag.plot import load_run, loop_delay_summary, run_metrics
+
+    old, new = tmp_path / "old", tmp_path / "new"
+    write_run(old, old_layout=True)
+    write_run(new)
+    old_run = load_run(str(old), "old", None, strict=False)
+    assert old_run.applied_state_seq is None and old_run.loop_delay().size == 0
+    assert loop_delay_summary(old_run) is None
+    assert run_metrics(old_run) == run_metrics(load_run(str(new), "new", None, strict=False))
+
+
+@pytest.mark.slow  # a pdsr_plot process (matplotlib)
+def test_pdsr_plot_draws_a_bag_recorded_before_applied_state_seq(tmp_path):
+    bag = tmp_path / "old"
+    write_run(bag, old_layout=True)
+    result = run_plot(str(bag), "--out", str(tmp_path / "plots"))
+    assert result.returncode == 0, result.stderr
+    assert list(json.loads((tmp_path / "plots" / "metrics.json").read_text())) == METRIC_KEYS
+    for name in ("output", "control_input", "disturbance"):
+        assert imread(tmp_path / "plots" / f"{name}.png")[..., :3].std() > 0.05, name
 
 
 @pytest.mark.slow  # three pdsr_plot processes

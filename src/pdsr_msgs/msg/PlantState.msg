@@ -17,6 +17,6 @@ float64 phi_dot             # [rad/s]
 float64 x                   # position along the plane, x = x0 + rho * phi [m]
 float64 applied_torque      # motor torque really applied over the period that ended at this sample,
                             # after the actuator's own limits and safety logic [N m]
-int64 applied_state_seq     # state_seq of the command whose torque was applied over the period that
+int64 applied_state_seq -1  # state_seq of the command whose torque was applied over the period that
                             # ended at this sample; -1 when the safe torque or no command was applied
                             # (or the driver cannot tell)
