@@ -4,6 +4,7 @@
     scripts/ablation.py [--duration S] [--rates 1000 500 250 100] [--jobs N] [--no-noise]
                         [--out DIR]                         (default: 80 s, runs/ablation)
     scripts/ablation.py --filter-study [--duration S] [--jobs N] [--out DIR]
+    scripts/ablation.py --delay-study [--duration S] [--jobs N] [--out DIR]
 
 Runs ``pdsr_offline``'s closed loop (full model, paper disturbance, saturation [-1, 1.5] N m,
 variable slope) for every combination of controller (TSMC: explicit, implicit with
@@ -15,6 +16,9 @@ keeps its 1e-4 s RK4 step) and sensor (perfect; theta noise 2e-4 rad and theta_d
 (the table of docs/paper-reproduction.md) and ``DIR/figures/*.png`` (error, control input,
 0.2 s zoom of the control input). ``--filter-study`` runs instead the noisy 1 kHz cases of
 :data:`FILTER_STUDY` (the filters' cutoffs) -> ``DIR/filters.json``, ``DIR/filters.md``.
+``--delay-study`` runs the implicit TSMC of ``variable_slope_implicit`` at every rate of
+:data:`DELAY_STUDY_RATES` with 0-3 periods of loop delay (``link.command_delay``), for each
+option of :data:`DELAY_VARIANTS` -> ``DIR/delays.json``, ``DIR/delays.md``.
 Needs ``source scripts/env.sh``.
 """
 
@@ -67,6 +71,17 @@ FILTER_STUDY = [
 """The velocity cutoff with the disturbance cutoff at a quarter of it (the critically damped
 estimator), then the disturbance cutoff at 20 Hz, then the SMC with the same velocity filter
 (its 0 and 20 Hz rows are the ablation's)."""
+DELAY_STUDY_RATES = (1000.0, 250.0, 100.0, 50.0, 25.0)
+DELAY_STUDY_PERIODS = (0, 1, 2, 3)
+DELAY_VARIANTS = {
+    # name: overrides of variable_slope_implicit
+    "implicit + prediction": {},
+    "+ sampled surface": {"implicit.sampled_surface": True},
+    "+ sampled surface + compensation": {"implicit.sampled_surface": True,
+                                         "delay_compensation.periods": -1},
+}
+"""The options of --delay-study, each added to the one before; the compensation measures the
+delay from applied_state_seq."""
 METRICS = ("rms_error_after_1s", "max_abs_error_after_2s", "control_variation_rate_after_2s",
            "saturated_fraction", "settling_time_1e-3")
 
@@ -106,6 +121,74 @@ def run_filter_case(case: tuple[str, float, float, float]) -> dict:
     return {"law": law, "velocity_filter_hz": velocity_hz,
             "disturbance_filter_hz": disturbance_hz if law == "TSMC" else None,
             "metrics": _metrics(series)}
+
+
+def delay_case_parameters(variant: str, rate_hz: float, periods: int,
+                          duration: float) -> dict:
+    """The parameters of one --delay-study run: ``periods`` whole periods of command delay."""
+    parameters = case_parameters("TSMC implicit + prediction", rate_hz, False, duration)
+    parameters.update(DELAY_VARIANTS[variant])
+    parameters["link.command_delay"] = periods / rate_hz
+    return parameters
+
+
+def run_delay_case(case: tuple[str, float, int, float]) -> dict:
+    """Metrics of one --delay-study run."""
+    variant, rate_hz, periods, duration = case
+    try:
+        metrics = _metrics(_run(delay_case_parameters(variant, rate_hz, periods, duration)))
+    except (ValueError, ArithmeticError) as error:  # the loop went beyond what it models
+        metrics = {key: None for key in METRICS} | {"diverged": True, "error": str(error)}
+    metrics = {key: value if not isinstance(value, float) or math.isfinite(value) else None
+               for key, value in metrics.items()}  # a lost run's NaN: no number
+    return {"variant": variant, "rate_hz": rate_hz, "delay_periods": periods,
+            "metrics": metrics}
+
+
+def delay_markdown(results: list[dict]) -> str:
+    """rms after 1 s per rate (rows) and delay (columns), one table per option."""
+    lines = []
+    for variant in DELAY_VARIANTS:
+        lines += [f"**{variant}** (rms e after 1 s [rad]; saturated share where > 1 %)", "",
+                  "| rate | " + " | ".join(f"{d} period{'s' if d != 1 else ''}"
+                                           for d in DELAY_STUDY_PERIODS) + " |",
+                  "| --- |" + " --- |" * len(DELAY_STUDY_PERIODS)]
+        for rate in DELAY_STUDY_RATES:
+            cells = []
+            for periods in DELAY_STUDY_PERIODS:
+                r = next(r for r in results if (r["variant"], r["rate_hz"],
+                                                r["delay_periods"]) == (variant, rate, periods))
+                m = r["metrics"]
+                if m["diverged"] or m["rms_error_after_1s"] is None:
+                    cells.append("lost")
+                    continue
+                cell = fmt(m["rms_error_after_1s"], "rms_error_after_1s")
+                if m["saturated_fraction"] > 0.01:
+                    cell += f" ({fmt(m['saturated_fraction'], 'saturated_fraction')})"
+                cells.append(cell)
+            lines.append(f"| {rate:g} Hz | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def delay_study(duration: float, jobs: int, out: Path) -> int:
+    cases = [(variant, rate, periods, duration) for variant in DELAY_VARIANTS
+             for rate in DELAY_STUDY_RATES for periods in DELAY_STUDY_PERIODS]
+    results = []
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        for r in pool.map(run_delay_case, cases):
+            rms = r["metrics"]["rms_error_after_1s"]
+            print(f"{r['variant']:34s} {r['rate_hz']:6g} Hz delay {r['delay_periods']}: rms "
+                  f"{'lost' if rms is None or r['metrics']['diverged'] else f'{rms:.3g}'}",
+                  flush=True)
+            results.append(r)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "delays.json").write_text(json.dumps(
+        {"duration_s": duration, "plant_step_s": PLANT_STEP_S, "runs": results}, indent=2,
+        allow_nan=False) + "\n")
+    (out / "delays.md").write_text(delay_markdown(results))
+    print(f"table: {out / 'delays.md'}")
+    return 0
 
 
 def _run(parameters: dict) -> dict:
@@ -274,6 +357,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="instead: the noisy 1 kHz runs of FILTER_STUDY (cutoffs of "
                              "implicit.velocity_filter_hz / disturbance_filter_hz) -> "
                              "DIR/filters.json, DIR/filters.md")
+    parser.add_argument("--delay-study", action="store_true",
+                        help="instead: the implicit TSMC at 1000-25 Hz with 0-3 periods of "
+                             "loop delay, with and without the sampled surface and the delay "
+                             "compensation -> DIR/delays.json, DIR/delays.md")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration > 2.0):
         parser.error("--duration must be > 2 s (the metrics start at 2 s)")
@@ -283,6 +370,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--rates: {rate:g} Hz is not a whole number of {PLANT_STEP_S:g} s steps")
     if args.filter_study:
         return filter_study(args.duration, args.jobs, args.out)
+    if args.delay_study:
+        return delay_study(args.duration, args.jobs, args.out)
     noise = [False] if args.no_noise else [False, True]
     if True in noise:
         try:

@@ -3,6 +3,7 @@
 With 8 ms of command delay (two periods at 250 Hz), jitter and 2 % command loss, plant_node
 still waits for the answer to each state (the lockstep handshake), feeds it into the link
 model and steps on the command the link delivers; pdsr_offline does the same in one process.
+The controller compensates the delay it measures from applied_state_seq.
 The recorded streams must be those of pdsr_offline, and the applied_state_seq they carry must
 show the delay and the losses that the documented draws give.
 """
@@ -23,6 +24,9 @@ DURATION_S = 1.0
 CONTROL_RATE_HZ = 250.0
 RUN_TIMEOUT_S = 240.0
 LINK = {"command_delay": 0.008, "jitter": 0.003, "loss": 0.02, "seed": 3}
+CONTROL = {"implicit.sampled_surface": "true", "delay_compensation.periods": -1}
+"""The controller measures the delay from applied_state_seq and compensates it: the graph must
+carry seq and applied_state_seq into it as pdsr_offline does."""
 TOPICS = ("/plant_state", "/torque_command", "/controller_state")
 
 pytestmark = pytest.mark.ros
@@ -35,6 +39,7 @@ def runs(tmp_path_factory):
     scenario = tmp / f"{SCENARIO}_link.yaml"
     scenario.write_text(
         (REPO_ROOT / "config" / "scenarios" / f"{SCENARIO}.yaml").read_text()
+        + "".join(f"    {k}: {v}\n" for k, v in CONTROL.items())
         + "    link:\n" + "".join(f"      {k}: {v!r}\n" for k, v in LINK.items()))
     graph = tmp / "graph"
     with claim_domain() as domain:
@@ -78,6 +83,14 @@ def test_applied_state_seq_shows_the_delay_and_the_losses(runs):
     applied = {seq: applied for seq, applied in states}
     # The first two periods (8 ms) nothing has arrived: the safe torque.
     assert applied[1] == applied[2] == -1
+    # the controller's delay: the most frequent of the plant's reports over its window (ties:
+    # the larger), from seq and applied_state_seq, compensated as measured
+    delays = {m.state_seq: (m.measured_delay, m.compensated_delay) for _t, _type, _time, m in
+              read_messages(offline / "bag", ["/controller_state"])}
+    last = max(delays)
+    shown = [seq - 1 - applied[seq] for seq in range(last - 14, last + 1) if applied[seq] >= 0]
+    expected = max(set(shown), key=lambda d: (shown.count(d), d))
+    assert expected in (2, 3) and delays[last] == (expected, expected)
     acted = {a for a in applied.values() if a >= 0}
     assert not any(lost[k] for k in acted)
     # Sample n + 1 reports [t_n, t_{n+1}]: the command of at most n - 2 (8 ms), at least

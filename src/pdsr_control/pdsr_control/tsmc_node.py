@@ -154,7 +154,8 @@ class TsmcNode(Node):
             self._reject(seq, "non-finite values in plant_state")
             return
         measurement = Measurement(stamp_ns / NANOSECONDS, theta, theta_dot, alpha, alpha_dot,
-                                  alpha_ddot, phi, phi_dot, applied_torque, applied_state_seq)
+                                  alpha_ddot, phi, phi_dot, applied_torque, applied_state_seq,
+                                  seq)
         try:
             out = self._controller.update(measurement)
         except ValueError as error:  # slope beyond the model's climb limit

@@ -127,7 +127,7 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
         out = controller.update(Measurement(sample.t, sample.theta, sample.theta_dot,
                                             sample.alpha, sample.alpha_dot, sample.alpha_ddot,
                                             sample.phi, sample.phi_dot, sample.applied_torque,
-                                            sample.applied_state_seq))
+                                            sample.applied_state_seq, sample.seq))
         for key in ("t", "theta", "theta_dot", "alpha", "phi", "phi_dot", "x",
                     "applied_torque"):
             series[key].append(getattr(truth, key))
@@ -146,6 +146,7 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
     if bag is not None:
         bag.close()
     series["rejected_commands"] = [sim.rejected_commands]
+    series["watchdog_trips"] = [sim.link.watchdog_trips if sim.link is not None else 0]
     return series
 
 
