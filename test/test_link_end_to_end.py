@@ -70,6 +70,10 @@ def test_graph_equals_offline_with_the_link_model(runs):
     for topic in TOPICS:
         assert len(written[topic]) == len(recorded[topic]) == samples, topic
         assert written[topic] == recorded[topic], topic
+    # the controller node logs each change of the measured delay
+    log = (graph / "logs" / "tsmc_node.log").read_text()
+    assert "delay compensation: measured from applied_state_seq" in log
+    assert "loop delay measured from applied_state_seq: " in log
 
 
 def test_applied_state_seq_shows_the_delay_and_the_losses(runs):

@@ -21,7 +21,9 @@
   states were rejected or the controller produced a non-finite output in the last second; WARN
   when no ``plant_state`` came for ``STATE_SILENCE_WARN_S`` (the message says for how long: the
   plant or the link is gone, and no command is sent), when the observer was re-initialised after
-  a gap, or when most commands were saturated; else OK.
+  a gap, when most commands were saturated, or when the measured loop delay exceeds
+  ``delay_compensation.history``; else OK. The measured and compensated loop delays
+  (``delay_compensation.*``) are reported, and every change of the measured one is logged.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from rclpy.node import Node
 
 from pdsr_control.controller_base import Measurement
 from pdsr_control.controllers import make_controller, update_parameters
+from pdsr_control.delay_compensation import MEASURED
 from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig
 from pdsr_control.stream_monitor import StreamEvent, StreamMonitor
 from pdsr_msgs.msg import ControllerState, PlantState, TorqueCommand
@@ -101,6 +104,8 @@ class TsmcNode(Node):
         self._report_rejected = 0
         self._report_resets = 0
         self._report_non_finite = 0
+        self._measured_delay = -1  # delay_compensation: the last measured loop delay
+        self._compensated_delay = self._config.delay_compensation.periods
         self.get_logger().info(
             f"{self._config.controller} controller at {self._config.control_rate_hz:g} Hz, "
             f"output limits [{self._config.limits.torque_min:g}, "
@@ -111,8 +116,10 @@ class TsmcNode(Node):
             + (f" (disturbance prediction "
                f"{'on' if self._config.discretization.disturbance_prediction else 'off'}, "
                f"filters: disturbance {self._config.discretization.disturbance_filter_hz:g} Hz, "
-               f"velocity {self._config.discretization.velocity_filter_hz:g} Hz)"
+               f"velocity {self._config.discretization.velocity_filter_hz:g} Hz"
+               f"{', sampled surface' if self._config.discretization.sampled_surface else ''})"
                if self._config.discretization.implicit else "")
+            + _delay_compensation_text(self._config.delay_compensation.periods)
         )
 
     # -- parameters ----------------------------------------------------------------------------
@@ -166,6 +173,8 @@ class TsmcNode(Node):
             self._non_finite_outputs += 1
             self._reject(seq, "non-finite command (controller reset)")
             return
+        if out.measured_delay != self._measured_delay:
+            self._log_delay_change(out.measured_delay, out.compensated_delay)
         observer_error = abs(out.observer_s)
         if observer_error > self._max_observer_error:
             self._max_observer_error = observer_error
@@ -188,6 +197,20 @@ class TsmcNode(Node):
         self._publish_internals(internals)
         self._last_answer = (command, internals)
         self._monitor.answered()
+
+    def _log_delay_change(self, measured: int, compensated: int) -> None:
+        """One line when the measured loop delay changes (delay_compensation.periods = -1)."""
+        period_ms = 1e3 / self._config.control_rate_hz
+        text = (f"loop delay measured from applied_state_seq: {measured} period(s) "
+                f"({measured * period_ms:g} ms beyond the next period), compensating "
+                f"{compensated}")
+        if compensated < measured:
+            self.get_logger().warn(text + " (delay_compensation.history is the largest "
+                                   "compensated)")
+        else:
+            self.get_logger().info(text)
+        self._measured_delay = measured
+        self._compensated_delay = compensated
 
     def _reject(self, seq: int, why: str) -> None:
         self._rejected += 1
@@ -229,6 +252,10 @@ class TsmcNode(Node):
         elif share > SATURATION_WARN_SHARE:
             level = WARN
             message = "command mostly saturated"
+        elif self._compensated_delay < self._measured_delay:
+            level = WARN
+            message = (f"loop delay {self._measured_delay} periods, beyond "
+                       "delay_compensation.history")
         else:
             level = OK
             message = "running"
@@ -247,7 +274,18 @@ class TsmcNode(Node):
             ("observer_max_abs_s_last_period", f"{observer_error:.6g}"),
             ("saturated_share_last_period", f"{share:.3f}"),
             ("last_seq", self._monitor.last_seq),
+            ("loop_delay_measured_periods", self._measured_delay),
+            ("loop_delay_compensated_periods", max(self._compensated_delay, 0)),
         ))
+
+
+def _delay_compensation_text(periods: int) -> str:
+    """The start line's words for ``delay_compensation.periods``."""
+    if periods == 0:
+        return ""
+    if periods == MEASURED:
+        return ", delay compensation: measured from applied_state_seq"
+    return f", delay compensation: {periods} period(s)"
 
 
 def main(args: list[str] | None = None) -> int:
