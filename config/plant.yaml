@@ -27,6 +27,12 @@
       quantization_step: 0.0   # [rad] encoder resolution of theta and phi (nearest count, after the noise)
       delay_periods: 0         # plant_state at step n reports the reading of step n - k (first one before)
       # With any of these on, plant_node also publishes the true state on plant_truth.
+    link:                      # a radio between controller and plant (pdsr_sim.link); all 0 = none (default)
+      command_delay: 0.0       # [s] the command answering state k arrives at t_k + state_delay + command_delay + jitter draw
+      state_delay: 0.0         # [s] (folded into the command's arrival; the state's stamp stays t_k)
+      jitter: 0.0              # [s] extra delay per command, uniform in [0, jitter)
+      loss: 0.0                # share of commands lost, in [0, 1)
+      seed: 0                  # numpy default_rng seed (2 draws per command: loss, jitter)
     disturbance:
       type: paper              # paper | none | constant | sinusoid
       injection: matched       # matched: motor torque d / g(theta) | theta: theta-only force

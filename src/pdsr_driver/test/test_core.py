@@ -72,6 +72,20 @@ def test_realtime_watchdog_trips_by_arrival_time_and_releases():
     assert core.watchdog_trips == 1
 
 
+def test_realtime_step_reports_which_command_it_applied():
+    core = realtime_core(max_command_age=3)
+    core.step_torque(0, 0.0)
+    assert core.applied_state_seq == -1  # nothing held: the safe torque
+    send(core, 0.5, 0, now=0.0005, n=1)
+    for n in (1, 2, 3):  # the command of state 0, held while it is fresh
+        core.step_torque(n, n * 1e-3)
+        assert core.applied_state_seq == 0
+    core.step_torque(4, 0.004)  # 4 periods old > 3: the safe torque
+    assert core.applied_state_seq == -1
+    send(core, 0.25, 4, now=0.0041, n=4)
+    assert core.step_torque(4, 0.0042)[0] == 0.25 and core.applied_state_seq == 4
+
+
 def test_realtime_watchdog_trips_by_state_age_while_commands_keep_coming():
     # A controller that answers every state, always 8 periods late (8 ms at 1 kHz), commands
     # arriving each period: the arrival rule never trips, the state-age rule (max 5) does.
