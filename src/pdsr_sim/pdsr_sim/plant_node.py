@@ -45,6 +45,11 @@ only what a simulator has beyond a robot: the slope input, ``/clock``, ``pose`` 
   rejected in the last second; else OK. Values: rates, late/rejected/saturated commands (totals and
   last second), watchdog trips and the age of the newest command at the last trip, the commander and
   the foreign commands and nodes.
+- Link model (``link.*``, default off; docs/architecture.md, "Link model"): in lockstep each
+  answer enters the simulator's link model (:class:`pdsr_sim.link.CommandLink`) and the step
+  applies what it delivers; in realtime each received command is held in this process for its
+  drawn delay (:class:`pdsr_sim.link.DelayLine`) before the driver base handles it.
+  ``applied_torque``/``applied_state_seq`` report what really acted.
 - A slope sample beyond the robot's climb limit stops the node with an error (exit code 1).
 - Stops by itself at ``horizon`` after publishing the state at the horizon (seq ``round(horizon *
   rate)``: a run has that many periods plus one samples; log, exit 0). A bad parameter: error naming
@@ -162,8 +167,8 @@ class PlantNode(DriverNode):
             return False
         try:
             state_seq = unpack(TORQUE_COMMAND, TorqueCommand, data)[3]
-        except ValueError:
-            return False  # not a command: the base's handling of bad frames
+        except Exception:  # struct's ValueError, rclpy's deserializer errors
+            return False  # not a command: the base's handling of bad frames decides
         self._radio.receive(state_seq, (bytes(data), info), time.monotonic())
         return True
 
