@@ -27,6 +27,7 @@ SCENARIOS = {
     "variable_slope_smc_implicit": (1000.0, "smc", False),
     "variable_slope_noisy": (1000.0, "tsmc", False),
     "variable_slope_implicit_noisy": (1000.0, "tsmc", True),
+    "variable_slope_wireless": (50.0, "tsmc", True),  # sampled surface, link, compensation
 }
 SEPARATE_PROCESSES = {"variable_slope_implicit"}
 """Scenarios run as four processes; the others run with ``--composed``."""
