@@ -39,11 +39,11 @@ FINAL_LINE = re.compile(
     r"(?P<max>[\d.na]+) ms \((?P<answered>\d+) answered\), skipped periods: (?P<skipped>\d+)")
 
 
-def run_graph(seconds: float, domain: int, tmp: Path,
-              scenario: str = "variable_slope") -> dict[str, object]:
+def run_graph(seconds: float, domain: int, tmp: Path, scenario: str = "variable_slope",
+              overrides: dict[str, object] | None = None) -> dict[str, object]:
     env = ros_env(domain)
-    args = param_args(scenario, {"horizon": seconds, "mode": "realtime",
-                                         "bag.path": str(tmp / "bag")}, tmp)
+    args = param_args(scenario, {**(overrides or {}), "horizon": seconds, "mode": "realtime",
+                                 "bag.path": str(tmp / "bag")}, tmp)
     procs = {}
     try:
         for name, pkg in NODES:

@@ -9,6 +9,10 @@ watchdog trip after the first command. Round trips are reported with the ping-po
 the same run.
 
     python benchmarks/realtime_implicit_250hz.py [--seconds 60] [--domain 36] [--keep DIR]
+        [--scenario NAME] [--set KEY=VALUE ...]
+
+``--scenario variable_slope_250hz_delay --set link.command_delay=0.008``: the issue-20 case,
+8 ms of command delay in the realtime plant's link model with the measured compensation.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ import argparse
 import sys
 import tempfile
 from pathlib import Path
+
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, write_result
@@ -93,12 +99,22 @@ def main() -> None:
     parser.add_argument("--domain", type=int, default=36)
     parser.add_argument("--keep", type=Path, default=None,
                         help="keep the run's bag and logs in this directory (default: removed)")
+    parser.add_argument("--scenario", default=SCENARIO, help=f"scenario ({SCENARIO})")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a parameter over the scenario's (YAML value), repeatable")
     args = parser.parse_args()
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            parser.error(f"--set {item!r}: expected KEY=VALUE")
+        overrides[key] = yaml.safe_load(value)
     floor = ping_pong(4.0, args.domain)
     with tempfile.TemporaryDirectory(prefix="pdsr-implicit-rt-") as scratch:
         tmp = args.keep or scratch
         Path(tmp).mkdir(parents=True, exist_ok=True)
-        result = run_graph(args.seconds, args.domain + 1, Path(tmp), scenario=SCENARIO)
+        result = run_graph(args.seconds, args.domain + 1, Path(tmp), scenario=args.scenario,
+                           overrides=overrides)
         log = (Path(tmp) / "plant_node.log").read_text()
         result["watchdog_trips_after_first_command"] = trips_after_first_command(log)
         result["tracking"] = tracking(Path(tmp) / "bag")
@@ -121,10 +137,11 @@ def main() -> None:
          f"{result['rtt_p99_ms'] / floor['rtt_p99_ms']:.1f})", "-"),
         ("CPU whole graph", f"{result['cpu_cores_total']:.2f} cores", "-"),
     ]
-    print_table(f"Realtime implicit TSMC at 250 Hz for {args.seconds:g} s", rows)
+    print_table(f"Realtime {args.scenario} {' '.join(args.set)} for {args.seconds:g} s", rows)
     met = (result["late_share"] < 0.01 and rms is not None and rms <= 1e-4
            and result["watchdog_trips_after_first_command"] == 0)
-    write_result("realtime_implicit_250hz", {"seconds": args.seconds, "ping_pong": floor,
+    write_result("realtime_implicit_250hz", {"seconds": args.seconds, "scenario": args.scenario,
+                                             "overrides": overrides, "ping_pong": floor,
                                              "graph": result, "met": met})
 
 

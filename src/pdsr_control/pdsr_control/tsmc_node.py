@@ -23,7 +23,8 @@
   plant or the link is gone, and no command is sent), when the observer was re-initialised after
   a gap, when most commands were saturated, or when the measured loop delay exceeds
   ``delay_compensation.history``; else OK. The measured and compensated loop delays
-  (``delay_compensation.*``) are reported, and every change of the measured one is logged.
+  (``delay_compensation.*``) are reported, and changes of the measured one are logged (at
+  most one line a second).
 """
 
 from __future__ import annotations
@@ -199,16 +200,17 @@ class TsmcNode(Node):
         self._monitor.answered()
 
     def _log_delay_change(self, measured: int, compensated: int) -> None:
-        """One line when the measured loop delay changes (delay_compensation.periods = -1)."""
+        """One line when the measured loop delay changes (delay_compensation.periods = -1; at
+        most one a second: a loaded link makes it change often)."""
         period_ms = 1e3 / self._config.control_rate_hz
         text = (f"loop delay measured from applied_state_seq: {measured} period(s) "
                 f"({measured * period_ms:g} ms beyond the next period), compensating "
                 f"{compensated}")
         if compensated < measured:
             self.get_logger().warn(text + " (delay_compensation.history is the largest "
-                                   "compensated)")
+                                   "compensated)", throttle_duration_sec=LOG_THROTTLE_S)
         else:
-            self.get_logger().info(text)
+            self.get_logger().info(text, throttle_duration_sec=LOG_THROTTLE_S)
         self._measured_delay = measured
         self._compensated_delay = compensated
 
