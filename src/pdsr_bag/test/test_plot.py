@@ -25,11 +25,11 @@ def unsaturated(t: float) -> float:
 
 
 def make(cls, **values):
-    """``cls(**values)`` with every other field 0.0 (messages may gain float fields)."""
+    """``cls(**values)`` with every other field 0 of its type (messages may gain fields)."""
     import dataclasses
 
     for item in dataclasses.fields(cls):
-        values.setdefault(item.name, 0.0)
+        values.setdefault(item.name, 0 if "int" in str(item.type) else 0.0)
     return cls(**values)
 
 
