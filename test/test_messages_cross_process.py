@@ -90,6 +90,8 @@ def _sample_messages() -> list:
         sample_period=0.004,
         disturbance_prediction=-2.75,
         disturbance_prediction_valid=True,
+        compensated_delay=3,
+        measured_delay=-1,
     )
     controller.header.stamp = _stamp(3, 3)
     return [plant, slope, command, controller]
@@ -178,6 +180,8 @@ def test_message_fields_match_the_contract(message) -> None:
             "sample_period",
             "disturbance_prediction",
             "disturbance_prediction_valid",
+            "compensated_delay",
+            "measured_delay",
         ],
     }
     assert list(message.get_fields_and_field_types()) == contract[type(message).__name__]
