@@ -6,12 +6,13 @@
 #
 #   scripts/run_scenario.sh NAME|PATH [--duration S] [--mode lockstep|realtime]
 #                           [--controller tsmc|smc] [--out DIR] [--domain ID] [--composed]
-#                           [-h|--help]
+#                           [--rt-priority N] [-h|--help]
 #
 # NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file; options go
 # before or after it, as `--opt VALUE` or `--opt=VALUE`. The ROS domain is --domain, else an
 # exported ROS_DOMAIN_ID, else one of the run's own (10 + PID % 90); the script prints how to
-# listen to the run from another terminal.
+# listen to the run from another terminal. --rt-priority N: the realtime.priority of the run's
+# nodes (SCHED_FIFO where permitted, 0: normal scheduling; docs/reliability.md).
 # Output: DIR/bag/, DIR/plots/*.png, DIR/metrics.json, DIR/logs/*.log, DIR/parameters.yaml.
 # Each node is resolved through the ament index as `ros2 run` does (scripts/ros2_run.sh) and
 # gets the same --params-file layering as pdsr_offline (docs/architecture.md). After the plant's
@@ -22,11 +23,11 @@
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '7,9p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '7,10p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run_scenario: $*" >&2; exit 2; }
 exported_domain="${ROS_DOMAIN_ID:-}"   # before env.sh, which sets a default
 
-scenario="" duration="" mode="" controller="" out="" domain="" composed=0
+scenario="" duration="" mode="" controller="" out="" domain="" composed=0 rt_priority=""
 while [[ $# -gt 0 ]]; do
     arg="$1"; shift
     value=""
@@ -34,13 +35,13 @@ while [[ $# -gt 0 ]]; do
     case "$arg" in
         -h|--help) usage; exit 0 ;;
         --composed) composed=1 ;;
-        --duration|--mode|--controller|--out|--domain)
+        --duration|--mode|--controller|--out|--domain|--rt-priority)
             [[ $# -ge 1 && ( -n "$value" || "$1" != --* ) ]] || die "$arg needs a value"
             value="$1"; shift
             case "$arg" in
                 --duration) duration="$value" ;; --mode) mode="$value" ;;
                 --controller) controller="$value" ;; --out) out="$value" ;;
-                --domain) domain="$value" ;;
+                --domain) domain="$value" ;; --rt-priority) rt_priority="$value" ;;
             esac ;;
         -*) die "unknown argument '$arg' (see --help)" ;;
         *) [[ -z "$scenario" ]] || die "one scenario only, got '$scenario' and '$arg'"
@@ -62,6 +63,7 @@ fi
 [[ -z "$mode" || "$mode" == lockstep || "$mode" == realtime ]] || die "--mode must be lockstep or realtime, got '$mode'"
 [[ -z "$controller" || "$controller" == tsmc || "$controller" == smc ]] || die "--controller must be tsmc or smc, got '$controller'"
 [[ -z "$domain" || ( "$domain" =~ ^[0-9]+$ && "$domain" -le 232 ) ]] || die "--domain must be 0..232, got '$domain'"
+[[ -z "$rt_priority" || ( "$rt_priority" =~ ^[0-9]+$ && "$rt_priority" -le 99 ) ]] || die "--rt-priority must be 0..99 (0: normal scheduling), got '$rt_priority'"
 if [[ -z "$domain" && -n "$exported_domain" ]]; then
     [[ "$exported_domain" =~ ^[0-9]+$ && "$exported_domain" -le 232 ]] \
         || die "exported ROS_DOMAIN_ID must be 0..232, got '$exported_domain'"
@@ -88,6 +90,7 @@ overrides="$out/overrides.yaml"
     [[ -n "$duration" ]] && echo "    horizon: $duration"
     [[ -n "$mode" ]] && echo "    mode: $mode"
     [[ -n "$controller" ]] && echo "    controller: $controller"
+    [[ -n "$rt_priority" ]] && echo "    realtime.priority: $((10#$rt_priority))"
     echo "    bag.path: $out/bag"
 } > "$overrides"
 # The base files in layering order: config/layers.txt (the one list), then the scenario and the

@@ -23,6 +23,7 @@ from datetime import datetime
 from pathlib import Path
 
 from pdsr_common.node_main import run_node
+from pdsr_common.realtime_scheduling import node_priority, recorder_priority
 from pdsr_common.ros_parameters import declare_parameters
 from pdsr_common.spinning import spin_until_shutdown
 from rclpy.clock import Clock, ClockType
@@ -77,6 +78,12 @@ class BagRecorder(Node):
         self.batch_period = float(params["bag.batch_period"]) if realtime else 0.0
         self._standalone = standalone
         self._gid_prefix: bytes | None = None  # this participant's GUID prefix, once known
+        # Its process's SCHED_FIFO priority (pdsr_common.node_main.requested_priority): below
+        # the control path's; none in a container, which takes the plant's.
+        control_priority = node_priority(str(params["mode"]), int(params["realtime.priority"]))
+        self.realtime_priority = (recorder_priority(control_priority,
+                                                    int(params["bag.priority_below"]))
+                                  if standalone else 0)
         if realtime and standalone and int(params["bag.niceness"]) > 0:
             try:
                 os.nice(int(params["bag.niceness"]))

@@ -11,7 +11,7 @@ from typing import ClassVar
 
 from pdsr_common.parameter_schema import check_fields, parameter, shared, specs_of
 from pdsr_common.parameter_spec import ParameterSpec
-from pdsr_common.run_parameters import MODE
+from pdsr_common.run_parameters import MODE, REALTIME_PRIORITY
 
 from pdsr_bag.bag_io import CHUNK_COMPRESSIONS
 
@@ -54,6 +54,12 @@ class RecorderConfig:
         "are the simulation time at the take, up to this much later. 0 in lockstep",
         "s", min_value=0.0, max_value=0.1)
     mode: str = shared(MODE)
+    realtime_priority: int = shared(REALTIME_PRIORITY)
+    priority_below: int = parameter(
+        10,
+        "realtime mode: the recorder (its own process) asks for SCHED_FIFO this much below "
+        "realtime.priority, so that it keeps up with the stream but never delays a state or a "
+        "command; none when that leaves no priority >= 1", min_value=0, max_value=98)
 
     def __post_init__(self) -> None:
         check_fields(self)

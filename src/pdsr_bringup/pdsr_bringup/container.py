@@ -34,7 +34,9 @@ from pdsr_common.node_main import (
     EXIT_BAD_PARAMETER,
     EXIT_FAILURE,
     EXIT_OK,
+    apply_realtime_priority,
     frozen_heap,
+    requested_priority,
 )
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_common.spinning import drain_nodes, release_sigint_guards, spin_nodes_until_shutdown
@@ -124,6 +126,9 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
                     return True
             return False
 
+        # One process: the highest priority any of its nodes asks for (the plant's).
+        apply_realtime_priority(max((requested_priority(node) for node in nodes), default=0),
+                                logger)
         logger.info(f"serving {', '.join(n.get_fully_qualified_name() for n in nodes)}"
                     f" on one thread{'' if enders else ' until SIGINT/SIGTERM'}")
         background = [node for entry, node in constructed if entry.background]

@@ -46,7 +46,16 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
 
+from pdsr_common.realtime_scheduling import (
+    RealtimeOutcome,
+    SystemCalls,
+    node_priority,
+    outcome_line,
+    request_realtime,
+    system_calls,
+)
 from pdsr_common.ros_parameters import ParameterError
+from pdsr_common.run_parameters import MODE, REALTIME_PRIORITY
 from pdsr_common.spinning import release_sigint_guards, spin_until_shutdown
 
 EXIT_OK = 0
@@ -54,6 +63,10 @@ EXIT_FAILURE = 1
 EXIT_BAD_PARAMETER = 2
 
 NodeT = TypeVar("NodeT", bound=Node)
+
+REALTIME_PRIORITY_ATTRIBUTE = "realtime_priority"
+"""A node attribute that overrides the SCHED_FIFO priority :func:`requested_priority` finds in
+its parameters (the recorder's lower one; 0 in a container)."""
 
 TEARDOWN_DEADLINE_S = 1.2
 """Longest ``destroy_node`` + ``rclpy.try_shutdown`` after the node's work has ended [s]; past
@@ -100,6 +113,32 @@ def frozen_heap() -> Iterator[None]:
         gc.unfreeze()
 
 
+def requested_priority(node: object) -> int:
+    """The SCHED_FIFO priority ``node`` asks for: its :data:`REALTIME_PRIORITY_ATTRIBUTE` if it
+    has one, else ``realtime.priority`` in realtime ``mode`` (both declared), else 0 (none)."""
+    explicit = getattr(node, REALTIME_PRIORITY_ATTRIBUTE, None)
+    if explicit is not None:
+        return int(explicit)
+    has_parameter = getattr(node, "has_parameter", None)
+    if (has_parameter is None or not has_parameter(MODE.name)
+            or not has_parameter(REALTIME_PRIORITY.name)):
+        return 0
+    return node_priority(str(node.get_parameter(MODE.name).value),
+                         int(node.get_parameter(REALTIME_PRIORITY.name).value))
+
+
+def apply_realtime_priority(priority: int, logger, calls: SystemCalls | None = None
+                            ) -> RealtimeOutcome:
+    """Ask for SCHED_FIFO ``priority`` and locked memory for this process (nothing for 0) and
+    log the one line of the outcome: info when both were granted, else a warning
+    (docs/reliability.md, "Realtime scheduling")."""
+    outcome = request_realtime(priority, calls if calls is not None else system_calls())
+    line = outcome_line(outcome)
+    if line:
+        (logger.info if outcome.scheduled and outcome.locked else logger.warn)(line)
+    return outcome
+
+
 def run_node(
     make_node: Callable[[], NodeT],
     name: str,
@@ -130,6 +169,8 @@ def run_node(
     try:
         rclpy.init(args=args)  # in the try: Ctrl-C while it runs is a clean stop too
         node = make_node()
+        # After construction: the DDS threads exist and get the priority too.
+        apply_realtime_priority(requested_priority(node), get_logger(name))
         with frozen_heap():
             if sigint_received.is_set():
                 pass  # Ctrl-C came during start-up and its KeyboardInterrupt was lost

@@ -3,7 +3,8 @@
 They sit at the top level of the config files (config/run.yaml) so that every node of the graph
 reads the same value: the plant and the controller step at ``control_rate_hz``, the slope
 scheduler and the recorder follow ``mode``, the plant stops at ``horizon`` and waits for
-``min_subscribers``. Config dataclasses bind them with
+``min_subscribers``; in realtime mode every node asks for ``realtime.priority``. Config
+dataclasses bind them with
 :func:`pdsr_common.parameter_schema.shared`.
 """
 
@@ -31,6 +32,14 @@ MIN_SUBSCRIBERS = ParameterSpec(
     "min_subscribers", 1, "plant_state subscribers the plant waits for before step 0",
     min_value=0, read_only=True)
 
+REALTIME_PRIORITY = ParameterSpec(
+    "realtime.priority", 50,
+    "realtime mode: SCHED_FIFO priority each node asks for, for all its threads, with its memory "
+    "locked (mlockall); the recorder asks for bag.priority_below less. 0: normal scheduling. "
+    "Refused (no CAP_SYS_NICE / rtprio limit): one warning line, the run goes on unprotected "
+    "(docs/reliability.md, \"Realtime scheduling\"). Lockstep: not used",
+    min_value=0, max_value=99, read_only=True)
+
 RUN_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (CONTROL_RATE_HZ, MODE, HORIZON,
-                                                  MIN_SUBSCRIBERS)
+                                                  MIN_SUBSCRIBERS, REALTIME_PRIORITY)
 """Every run-wide parameter."""

@@ -276,3 +276,60 @@ def test_sigint_stops_a_node_started_with_sigint_ignored(monkeypatch):
         assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # put back as found
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+class ParameterNode(StandInNode):
+    """A stand-in with declared parameters (``has_parameter``/``get_parameter`` as rclpy's)."""
+
+    def __init__(self, **values: object) -> None:
+        super().__init__()
+        self.values = {name.replace("__", "."): value for name, value in values.items()}
+
+    def has_parameter(self, name: str) -> bool:
+        return name in self.values
+
+    def get_parameter(self, name: str):
+        return type("Parameter", (), {"value": self.values[name]})()
+
+
+def test_the_priority_asked_for_is_realtime_priority_in_realtime_mode_only():
+    assert node_main.requested_priority(ParameterNode(mode="realtime", realtime__priority=50)) == 50
+    assert node_main.requested_priority(ParameterNode(mode="lockstep", realtime__priority=50)) == 0
+    assert node_main.requested_priority(ParameterNode(mode="realtime")) == 0  # not declared
+    assert node_main.requested_priority(StandInNode()) == 0
+    recorder = ParameterNode(mode="realtime", realtime__priority=50)
+    recorder.realtime_priority = 40  # the node's own choice wins
+    assert node_main.requested_priority(recorder) == 40
+
+
+class Logger:
+    def __init__(self) -> None:
+        self.lines: list[tuple[str, str]] = []
+
+    def info(self, text: str) -> None:
+        self.lines.append(("info", text))
+
+    def warn(self, text: str) -> None:
+        self.lines.append(("warn", text))
+
+
+def fake_calls(refuse: bool) -> node_main.SystemCalls:
+    def set_fifo(_tid: int, _priority: int) -> None:
+        if refuse:
+            raise PermissionError(1, "Operation not permitted")
+
+    return node_main.SystemCalls(set_fifo=set_fifo, thread_ids=lambda: [1],
+                                 lock_memory=lambda _flags: None, may_lock_all=lambda: True)
+
+
+def test_one_info_line_when_granted_one_warning_when_refused_none_for_zero():
+    logger = Logger()
+    node_main.apply_realtime_priority(50, logger, fake_calls(refuse=False))
+    assert logger.lines == [("info", "SCHED_FIFO 50, memory locked")]
+    logger = Logger()
+    node_main.apply_realtime_priority(50, logger, fake_calls(refuse=True))
+    assert len(logger.lines) == 1 and logger.lines[0][0] == "warn"
+    assert "running at normal priority: latency not protected" in logger.lines[0][1]
+    logger = Logger()
+    node_main.apply_realtime_priority(0, logger, fake_calls(refuse=False))
+    assert logger.lines == []

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from pdsr_common.run_parameters import RUN_PARAMETER_SPECS
 from pdsr_control.parameters import PARAMETER_SPECS, RUNTIME_PARAMETERS, ControllerConfig
 
 CONFIG_FILE = Path(__file__).resolve().parents[3] / "config" / "tsmc.yaml"
@@ -88,6 +89,8 @@ def test_round_trip_and_with_parameters():
 
 def test_config_file_holds_every_parameter_at_its_default():
     values = yaml.safe_load(CONFIG_FILE.read_text())["/**"]["ros__parameters"]
-    # control_rate_hz is run-wide: config/run.yaml holds it, for every node.
-    assert set(values) == {spec.name for spec in PARAMETER_SPECS} - {"control_rate_hz"}
+    # The run-wide keys (control_rate_hz in config/run.yaml, mode, realtime.priority) are the
+    # same for every node: not in the controller's file.
+    assert set(values) == ({spec.name for spec in PARAMETER_SPECS}
+                           - {spec.name for spec in RUN_PARAMETER_SPECS})
     assert ControllerConfig.from_parameters(values) == ControllerConfig()

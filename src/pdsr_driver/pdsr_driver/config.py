@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
+from pdsr_common.run_parameters import REALTIME_PRIORITY
 
 MODES: tuple[str, ...] = ("lockstep", "realtime")
 DEFAULT_CONTROL_RATE_HZ = 1000.0
@@ -79,6 +80,7 @@ DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     SAFE_TORQUE_SPEC,
     MAX_COMMAND_MAGNITUDE_SPEC,
     COMMANDER_SPEC,
+    REALTIME_PRIORITY,
 )
 """Every parameter of a driver built on the node base (names shared with plant_node)."""
 

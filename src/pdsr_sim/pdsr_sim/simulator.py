@@ -21,7 +21,13 @@ from pdsr_common.parameter_schema import (
     specs_of,
 )
 from pdsr_common.parameter_spec import ParameterSpec
-from pdsr_common.run_parameters import CONTROL_RATE_HZ, HORIZON, MIN_SUBSCRIBERS, MODE
+from pdsr_common.run_parameters import (
+    CONTROL_RATE_HZ,
+    HORIZON,
+    MIN_SUBSCRIBERS,
+    MODE,
+    REALTIME_PRIORITY,
+)
 from pdsr_driver.config import COMMANDER_SPEC, MAX_COMMAND_AGE_SPEC
 
 from pdsr_sim import kernels
@@ -145,6 +151,7 @@ class PlantNodeOptions:
         DEFAULT_POSE_RATE_HZ,
         "rate of the pose topic: the pose of every round(control_rate_hz / pose_rate_hz)-th "
         "state (capped at control_rate_hz)", "Hz", **POSITIVE)
+    realtime_priority: int = shared(REALTIME_PRIORITY)
 
     def __post_init__(self) -> None:
         check_fields(self)

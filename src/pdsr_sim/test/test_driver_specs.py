@@ -4,11 +4,11 @@ must be the same parameter (default, range, read-only), so the two cannot drift 
 from __future__ import annotations
 
 from pdsr_driver.config import DRIVER_PARAMETER_SPECS, DriverConfig
-from pdsr_sim.simulator import PARAMETER_SPECS, PlantConfig
+from pdsr_sim.simulator import PLANT_NODE_SPECS, PlantConfig
 
 
 def test_shared_parameter_names_have_the_same_spec():
-    plant = {spec.name: spec for spec in PARAMETER_SPECS}
+    plant = {spec.name: spec for spec in PLANT_NODE_SPECS}  # what plant_node declares
     shared = [spec for spec in DRIVER_PARAMETER_SPECS if spec.name in plant]
     # Every driver parameter is a plant parameter too (plant_node is a driver).
     assert [spec.name for spec in shared] == [spec.name for spec in DRIVER_PARAMETER_SPECS]
