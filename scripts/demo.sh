@@ -43,8 +43,16 @@ bash "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
 
-bash "$ROOT/scripts/run_scenario.sh" variable_slope "${duration[@]}" "${domain[@]}" "${layout[@]}" --out "$out/tsmc"
-bash "$ROOT/scripts/run_scenario.sh" variable_slope_smc "${duration[@]}" "${domain[@]}" "${layout[@]}" --out "$out/smc"
+# A run that completed degraded (run_scenario.sh exit 3: a realtime run whose health gate
+# failed) does not stop the others; the script then exits 3 too. Any other failure stops it.
+degraded=()
+run_scenario() {
+    local code=0
+    bash "$ROOT/scripts/run_scenario.sh" "$@" || code=$?
+    if [[ $code == 3 ]]; then degraded+=("$1"); elif [[ $code != 0 ]]; then exit "$code"; fi
+}
+run_scenario variable_slope "${duration[@]}" "${domain[@]}" "${layout[@]}" --out "$out/tsmc"
+run_scenario variable_slope_smc "${duration[@]}" "${domain[@]}" "${layout[@]}" --out "$out/smc"
 pdsr_plot "$out/tsmc/bag" "$out/smc/bag" --labels "variable_slope TSMC" "variable_slope SMC" --out "$out/comparison" >/dev/null
 
 echo
@@ -54,3 +62,7 @@ echo "  SMC (paper Figs 11-13):       $out/smc/plots/"
 echo "  side by side:                 $out/comparison/"
 echo "  metrics: $out/tsmc/metrics.json $out/smc/metrics.json $out/comparison/metrics.json"
 echo "  bags (replay with ros2 bag play): $out/tsmc/bag $out/smc/bag"
+if [[ ${#degraded[@]} -gt 0 ]]; then
+    echo "[demo] completed, degraded (exit 3): ${degraded[*]}; see the realtime summaries above" >&2
+    exit 3
+fi

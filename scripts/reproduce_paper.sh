@@ -33,8 +33,16 @@ done
 [[ ${#domain[@]} -gt 0 || -z "$exported_domain" ]] || domain=(--domain "$exported_domain")
 scenarios=(constant_slope variable_slope variable_slope_no_saturation variable_slope_smc
            variable_slope_position_hold variable_slope_model_mismatch)
+# A run that completed degraded (run_scenario.sh exit 3: a realtime run whose health gate
+# failed) does not stop the others; the script then exits 3 too. Any other failure stops it.
+degraded=()
+run_scenario() {
+    local code=0
+    bash "$ROOT/scripts/run_scenario.sh" "$@" || code=$?
+    if [[ $code == 3 ]]; then degraded+=("$1"); elif [[ $code != 0 ]]; then exit "$code"; fi
+}
 for name in "${scenarios[@]}"; do
-    bash "$ROOT/scripts/run_scenario.sh" "$name" "${duration[@]}" "${domain[@]}" --out "$out/$name"
+    run_scenario "$name" "${duration[@]}" "${domain[@]}" --out "$out/$name"
 done
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
@@ -47,9 +55,13 @@ out, names = Path(sys.argv[1]), sys.argv[2:]
 metrics = {name: json.loads((out / name / "metrics.json").read_text()) for name in names}
 print("| metric | " + " | ".join(names) + " |")
 print("| --- |" + " --- |" * len(names))
-for key in metrics[names[0]]:
+for key in [k for k, v in metrics[names[0]].items() if not isinstance(v, dict)]:
     cells = ["null" if metrics[n][key] is None else f"{metrics[n][key]:.4g}" for n in names]
     print(f"| {key} | " + " | ".join(cells) + " |")
 PYEOF
 cat "$out/metrics_table.md"
 echo "[reproduce] figures: $out/<scenario>/plots/"
+if [[ ${#degraded[@]} -gt 0 ]]; then
+    echo "[reproduce] completed, degraded (exit 3): ${degraded[*]}; see the realtime summaries above" >&2
+    exit 3
+fi

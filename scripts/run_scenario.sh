@@ -6,13 +6,18 @@
 #
 #   scripts/run_scenario.sh NAME|PATH [--duration S] [--mode lockstep|realtime]
 #                           [--controller tsmc|smc] [--out DIR] [--domain ID] [--composed]
-#                           [--rt-priority N] [-h|--help]
+#                           [--rt-priority N] [--max-late PCT] [-h|--help]
 #
 # NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file; options go
 # before or after it, as `--opt VALUE` or `--opt=VALUE`. The ROS domain is --domain, else an
 # exported ROS_DOMAIN_ID, else one of the run's own (10 + PID % 90); the script prints how to
 # listen to the run from another terminal. --rt-priority N: the realtime.priority of the run's
 # nodes (SCHED_FIFO where permitted, 0: normal scheduling; docs/reliability.md).
+# A realtime run ends with the plant's timing summary (late share, watchdog trips after the
+# first command, round trips, skipped periods; also in metrics.json) and exits 3, "completed,
+# degraded", when more than --max-late % (default 2) of its steps were late, the watchdog
+# tripped after the first command or periods were skipped; bag, figures and metrics are
+# written all the same. Exit 1: a run that failed; 2: bad arguments.
 # Output: DIR/bag/, DIR/plots/*.png, DIR/metrics.json, DIR/logs/*.log, DIR/parameters.yaml.
 # Each node is resolved through the ament index as `ros2 run` does (scripts/ros2_run.sh) and
 # gets the same --params-file layering as pdsr_offline (docs/architecture.md). After the plant's
@@ -23,11 +28,11 @@
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '7,10p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '7,9p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run_scenario: $*" >&2; exit 2; }
 exported_domain="${ROS_DOMAIN_ID:-}"   # before env.sh, which sets a default
 
-scenario="" duration="" mode="" controller="" out="" domain="" composed=0 rt_priority=""
+scenario="" duration="" mode="" controller="" out="" domain="" composed=0 rt_priority="" max_late=""
 while [[ $# -gt 0 ]]; do
     arg="$1"; shift
     value=""
@@ -35,13 +40,14 @@ while [[ $# -gt 0 ]]; do
     case "$arg" in
         -h|--help) usage; exit 0 ;;
         --composed) composed=1 ;;
-        --duration|--mode|--controller|--out|--domain|--rt-priority)
+        --duration|--mode|--controller|--out|--domain|--rt-priority|--max-late)
             [[ $# -ge 1 && ( -n "$value" || "$1" != --* ) ]] || die "$arg needs a value"
             value="$1"; shift
             case "$arg" in
                 --duration) duration="$value" ;; --mode) mode="$value" ;;
                 --controller) controller="$value" ;; --out) out="$value" ;;
                 --domain) domain="$value" ;; --rt-priority) rt_priority="$value" ;;
+                --max-late) max_late="$value" ;;
             esac ;;
         -*) die "unknown argument '$arg' (see --help)" ;;
         *) [[ -z "$scenario" ]] || die "one scenario only, got '$scenario' and '$arg'"
@@ -63,6 +69,7 @@ fi
 [[ -z "$mode" || "$mode" == lockstep || "$mode" == realtime ]] || die "--mode must be lockstep or realtime, got '$mode'"
 [[ -z "$controller" || "$controller" == tsmc || "$controller" == smc ]] || die "--controller must be tsmc or smc, got '$controller'"
 [[ -z "$domain" || ( "$domain" =~ ^[0-9]+$ && "$domain" -le 232 ) ]] || die "--domain must be 0..232, got '$domain'"
+[[ -z "$max_late" || "$max_late" =~ ^[0-9]+([.][0-9]+)?$ ]] || die "--max-late must be a percentage >= 0, got '$max_late'"
 [[ -z "$rt_priority" || ( "$rt_priority" =~ ^[0-9]+$ && "$rt_priority" -le 99 ) ]] || die "--rt-priority must be 0..99 (0: normal scheduling), got '$rt_priority'"
 if [[ -z "$domain" && -n "$exported_domain" ]]; then
     [[ "$exported_domain" =~ ^[0-9]+$ && "$exported_domain" -le 232 ]] \
@@ -82,6 +89,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
 mkdir -p "$out/logs" "$out/plots"
 out="$(cd "$out" && pwd)"
+summary="$out/realtime_summary.json"   # the plant writes it at the end of a realtime run
+rm -f "$summary"
 overrides="$out/overrides.yaml"
 {
     echo "# Command-line overrides of scripts/run_scenario.sh (last in the layering)."
@@ -190,6 +199,7 @@ run_composed() {
     local composed_params="$out/composed.yaml"
     printf '%s\n' "# Node-specific parameters of the composed run (scripts/run_scenario.sh)." \
         "/plant_node:" "  ros__parameters:" "    min_subscribers: 2" \
+        "    plant.summary_path: $summary" \
         "/bag_recorder:" "  ros__parameters:" "    use_sim_time: true" > "$composed_params"
     echo "[run] scenario $name (composed, domain $ROS_DOMAIN_ID) -> $out"
     listen_hint
@@ -225,7 +235,7 @@ for (( waited = 0; ; waited++ )); do
 done
 sleep "$RECORDER_MATCH_DELAY_S"
 # The plant waits for the controller and the recorder on plant_state before its first step.
-start plant_node pdsr_sim plant_node -p min_subscribers:=2
+start plant_node pdsr_sim plant_node -p min_subscribers:=2 -p "plant.summary_path:=$summary"
 
 wait_for_plant plant_node "$out/logs/plant_node.log" bag_recorder tsmc_node slope_scheduler_node
 check_alive bag_recorder tsmc_node slope_scheduler_node
@@ -257,14 +267,34 @@ fi
 echo "[run] bag closed: $out/bag"
 
 pdsr_plot "$out/bag" --labels "$name" --out "$out/plots" --metrics "$out/metrics.json"
+# The health gate of a realtime run (docs/reliability.md, "Health gate"): prints the plant's
+# summary, adds it to metrics.json, exit 3 when degraded.
+gate=0
+if [[ -f "$summary" ]]; then
+    python3 -m pdsr_driver.run_summary "$summary" --metrics "$out/metrics.json" \
+        ${max_late:+--max-late "$max_late"} || gate=$?
+    if [[ $gate != 0 && $gate != 3 ]]; then
+        echo "run_scenario: the plant's realtime summary $summary could not be read" >&2; exit 1
+    fi
+fi
 python3 - "$out/metrics.json" <<'PYEOF'
 import json, sys
 metrics = json.load(open(sys.argv[1]))
-width = max(map(len, metrics))
+flat = {}
 for key, value in metrics.items():
+    if isinstance(value, dict):
+        flat.update({f"{key}.{inner}": item for inner, item in value.items()})
+    else:
+        flat[key] = value
+width = max(map(len, flat))
+for key, value in flat.items():
     print(f"  {key:<{width}}  {value if not isinstance(value, float) else f'{value:.6g}'}")
 PYEOF
 echo "[run] figures: $out/plots"
 if [[ ${#warnings[@]} -gt 0 ]]; then
     echo "[run] done, with ${#warnings[@]} warning(s) above: the bag, figures and metrics are complete"
+fi
+if [[ $gate == 3 ]]; then
+    echo "[run] completed, degraded (exit 3): the bag, figures and metrics are written; see the realtime summary above" >&2
+    exit 3
 fi

@@ -35,13 +35,19 @@ FINAL_LOG = re.compile(
 
 
 def run_scenario(out, domain: int, *extra: str) -> subprocess.CompletedProcess:
-    """Run scripts/run_scenario.sh; fail the test with its output when it fails."""
+    """Run scripts/run_scenario.sh; fail the test with its output when it fails.
+
+    A realtime run that completed degraded (exit 3: late commands, a watchdog trip or skipped
+    periods, a matter of the machine's load) is complete: accepted, as timing is not asserted
+    here (test/test_health_gate.py tests the gate)."""
     result = subprocess.run(
         ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), SCENARIO,
          "--duration", str(DURATION_S), "--domain", str(domain), "--out", str(out), *extra],
         capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL,
     )
-    assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
+    completed = (0, 3) if "realtime" in extra else (0,)
+    assert result.returncode in completed, \
+        f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
     return result
 
 

@@ -71,6 +71,9 @@ def test_run_scenario_options_in_any_order(tmp_path, args):
     (["--duration"], "--duration needs a value"),
     (["--duration", "--mode", "realtime", "variable_slope"], "--duration needs a value"),
     (["--duration=abc", "variable_slope"], "--duration must be a positive number"),
+    (["--rt-priority", "100", "variable_slope"], "--rt-priority must be 0..99"),
+    (["--rt-priority=-1", "variable_slope"], "--rt-priority must be 0..99"),
+    (["--max-late", "two", "variable_slope"], "--max-late must be a percentage"),
     ([], "run_scenario.sh NAME|PATH"),  # the usage
 ])
 def test_run_scenario_argument_errors(args, expected):

@@ -60,6 +60,11 @@ COMMANDER_SPEC = ParameterSpec(
     "plant.commander", "",
     "node name whose torque commands alone are accepted ('name' or '/namespace/name'); empty: "
     "the first publisher of a valid command", "", read_only=True)
+SUMMARY_PATH_SPEC = ParameterSpec(
+    "plant.summary_path", "",
+    "realtime mode: JSON file the driver writes its timing summary to at the end of the run "
+    "(late share, watchdog trips, round trips, skipped periods: the health gate of "
+    "scripts/run_scenario.sh reads it); empty: none", "", read_only=True)
 
 DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec("control_rate_hz", DEFAULT_CONTROL_RATE_HZ,
@@ -81,6 +86,7 @@ DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     MAX_COMMAND_MAGNITUDE_SPEC,
     COMMANDER_SPEC,
     REALTIME_PRIORITY,
+    SUMMARY_PATH_SPEC,
 )
 """Every parameter of a driver built on the node base (names shared with plant_node)."""
 

@@ -91,6 +91,7 @@ class DriverCore:
         self.late_commands = 0
         self.watchdog_active = False
         self.watchdog_trips = 0
+        self.trips_after_first_command = 0  # the health gate's (the start-up trip is expected)
         self.last_trip_command_age = math.nan
         self.last_trip_reason = ""
         self.stale_reason = ""  # why the held command is stale now ("" while fresh)
@@ -154,6 +155,8 @@ class DriverCore:
             if not self.watchdog_active:
                 self.watchdog_active = True
                 self.watchdog_trips += 1
+                if self.accepted_commands:
+                    self.trips_after_first_command += 1
                 self.last_trip_command_age = (now - held.received_at if held is not None
                                               else math.inf)
                 self.last_trip_reason = reason

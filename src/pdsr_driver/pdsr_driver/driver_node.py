@@ -37,9 +37,10 @@ from pdsr_common.spinning import TAKE_ATTRIBUTE, spin_until_shutdown
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from pdsr_driver.config import DRIVER_PARAMETER_SPECS, DriverConfig
+from pdsr_driver.config import DRIVER_PARAMETER_SPECS, SUMMARY_PATH_SPEC, DriverConfig
 from pdsr_driver.core import DriverCore, Reception
 from pdsr_driver.publisher_gid import gid_taker
+from pdsr_driver.run_summary import RunSummary, write_summary
 from pdsr_driver.timing import NANOSECONDS, step_stamp_ns
 from pdsr_msgs.msg import PlantState, TorqueCommand
 
@@ -202,6 +203,18 @@ class DriverNode(Node):
                 f"{meter.quantile_ms(1.0):.3f} ms ({len(meter.round_trips)} answered), "
                 f"skipped periods: {core.schedule.skipped_periods}")
 
+    def run_summary(self) -> RunSummary:
+        """Realtime: the run's timing so far (what :meth:`timing_summary` logs)."""
+        core = self.core
+        meter = core.round_trips
+        return RunSummary(
+            steps=self.n, control_rate_hz=self.rate, achieved_rate_hz=self.achieved_rate_hz(),
+            late_commands=core.late_commands, watchdog_trips=core.watchdog_trips,
+            watchdog_trips_after_first_command=core.trips_after_first_command,
+            skipped_periods=core.schedule.skipped_periods, answered=len(meter.round_trips),
+            round_trip_p50_ms=meter.quantile_ms(0.5), round_trip_p99_ms=meter.quantile_ms(0.99),
+            round_trip_max_ms=meter.quantile_ms(1.0))
+
     def achieved_rate_hz(self) -> float:
         """Realtime steps per wall-clock second since the start (NaN before / in lockstep)."""
         return self.core.schedule.achieved_rate_hz(time.monotonic(), self.n)
@@ -213,6 +226,13 @@ class DriverNode(Node):
             f"{self.summary()}after {self.n} steps (rejected commands: "
             f"{core.rejected_commands}, saturated: {core.saturated_commands}, foreign commands: "
             f"{core.lock.foreign_commands}, watchdog trips: {core.watchdog_trips}{timing})")
+        summary_path = str(self.parameter_values.get(SUMMARY_PATH_SPEC.name, ""))
+        if self.realtime and summary_path:
+            try:
+                write_summary(self.run_summary(), summary_path)
+            except OSError as error:
+                self.get_logger().error(f"plant.summary_path: cannot write {summary_path}: "
+                                        f"{error}")
         self.exit_code = EXIT_OK
 
     def _ready(self) -> bool:

@@ -361,3 +361,16 @@ def test_realtime_counts_the_accepted_commands_not_the_rejected():
     for n, torque in enumerate((0.1, math.nan, 0.2, 2e6, 0.3)):
         send(core, torque, n, now=n * 1e-3)
     assert core.accepted_commands == 3 and core.rejected_commands == 2
+
+
+def test_only_trips_after_the_first_command_count_for_the_health_gate():
+    core = realtime_core()
+    # Start-up: no command yet, the watchdog trips at step 0 and stays tripped.
+    assert core.step_torque(0, 0.0)[1].startswith("tripped")
+    assert core.step_torque(1, 0.001) == (0.0, None)
+    assert (core.watchdog_trips, core.trips_after_first_command) == (1, 0)
+    send(core, 0.5, 1, now=0.0015)
+    assert core.step_torque(1, 0.002) == (0.5, "released")
+    # The controller falls silent: a second trip, the first after a command.
+    assert core.step_torque(200, 0.2)[1].startswith("tripped")
+    assert (core.watchdog_trips, core.trips_after_first_command) == (2, 1)

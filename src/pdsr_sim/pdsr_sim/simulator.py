@@ -28,7 +28,7 @@ from pdsr_common.run_parameters import (
     MODE,
     REALTIME_PRIORITY,
 )
-from pdsr_driver.config import COMMANDER_SPEC, MAX_COMMAND_AGE_SPEC
+from pdsr_driver.config import COMMANDER_SPEC, MAX_COMMAND_AGE_SPEC, SUMMARY_PATH_SPEC
 
 from pdsr_sim import kernels
 from pdsr_sim.disturbances import DisturbanceConfig, sinusoid_parameters
@@ -152,6 +152,7 @@ class PlantNodeOptions:
         "rate of the pose topic: the pose of every round(control_rate_hz / pose_rate_hz)-th "
         "state (capped at control_rate_hz)", "Hz", **POSITIVE)
     realtime_priority: int = shared(REALTIME_PRIORITY)
+    summary_path: str = shared(SUMMARY_PATH_SPEC)
 
     def __post_init__(self) -> None:
         check_fields(self)
