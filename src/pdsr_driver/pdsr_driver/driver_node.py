@@ -41,6 +41,7 @@ from pdsr_driver.config import DRIVER_PARAMETER_SPECS, SUMMARY_PATH_SPEC, Driver
 from pdsr_driver.core import DriverCore, Reception
 from pdsr_driver.publisher_gid import gid_taker
 from pdsr_driver.run_summary import RunSummary, write_summary
+from pdsr_driver.start_wait import StartWaitReporter, missing_for_start
 from pdsr_driver.timing import NANOSECONDS, step_stamp_ns
 from pdsr_msgs.msg import PlantState, TorqueCommand
 
@@ -134,6 +135,7 @@ class DriverNode(Node):
         self._names: dict[bytes, str] = {}  # publisher GID -> node name, from the graph
         self._discovering: set[bytes] = set()  # GIDs listed in the graph without a node name
         self._graph_checked = -math.inf
+        self._start_wait = StartWaitReporter()
         self._rejection_logged = False
         self._foreign_logged: set[str] = set()
         # /diagnostics: counters at the previous report
@@ -163,6 +165,11 @@ class DriverNode(Node):
         """Extra start condition of the driver (the base checks subscribers and, in lockstep,
         a torque_command publisher)."""
         return True
+
+    def waiting_for(self) -> list[str]:
+        """What the driver's own start condition still waits for, in words (empty: ready);
+        logged every few seconds while the start waits. Default: :meth:`ready_to_start`."""
+        return [] if self.ready_to_start() else ["the driver's own start condition"]
 
     def request_prerequisites(self) -> None:
         """Lockstep: ask again for what ``read_state(n)`` waits for (at start, after each step,
@@ -236,11 +243,14 @@ class DriverNode(Node):
         self.exit_code = EXIT_OK
 
     def _ready(self) -> bool:
-        if self._state_pub.get_subscription_count() < self.driver_config.min_subscribers:
-            return False
-        if not self.realtime and self.count_publishers(self._command_sub.topic_name) == 0:
-            return False
-        return self.ready_to_start()
+        missing = missing_for_start(
+            self._state_pub.get_subscription_count(), self.driver_config.min_subscribers,
+            0 if self.realtime else self.count_publishers(self._command_sub.topic_name),
+            needs_command_publisher=not self.realtime, driver_missing=self.waiting_for())
+        line = self._start_wait.line(time.monotonic(), missing)
+        if line is not None:
+            self.get_logger().warn(line)
+        return not missing
 
     def _publish_state(self, sample: Sensors, serve: Callable[[], None] | None = None) -> None:
         # Published as serialized bytes (pdsr_common.cdr: the bytes rclpy would send, without

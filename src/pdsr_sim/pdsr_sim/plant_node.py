@@ -147,16 +147,26 @@ class PlantNode(DriverNode):
 
     # -- hooks ---------------------------------------------------------------------------------
     def ready_to_start(self) -> bool:
+        return not self.waiting_for()
+
+    def waiting_for(self) -> list[str]:
+        missing = []
         # Every plant_state subscriber but the controller (a recorder) is expected on
         # plant_truth too, so that a bag holds the true state from step 0.
-        if self._truth_pub is not None and (self._truth_pub.get_subscription_count()
-                                            < self.driver_config.min_subscribers - 1):
-            return False
+        wanted = self.driver_config.min_subscribers - 1
+        if self._truth_pub is not None and self._truth_pub.get_subscription_count() < wanted:
+            missing.append(f"plant_truth subscribers: {self._truth_pub.get_subscription_count()}"
+                           f" of {wanted}")
         if self.realtime:
-            return self._latest_slope is not None
+            if self._latest_slope is None:
+                missing.append("a slope_state sample")
+            return missing
         # Lockstep: a slope source must be there, and something hears /clock.
-        return (self.count_publishers("slope_state") > 0
-                and self._clock_pub.get_subscription_count() > 0)
+        if self.count_publishers("slope_state") == 0:
+            missing.append("a slope_state publisher")
+        if self._clock_pub.get_subscription_count() == 0:
+            missing.append("a /clock subscriber")
+        return missing
 
     def request_prerequisites(self) -> None:
         # The slope for t_n comes as the scheduler's answer to /clock = t_n (one step ahead).
