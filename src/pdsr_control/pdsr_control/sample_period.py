@@ -110,3 +110,37 @@ class SamplePeriod:
         self.consecutive = (previous is not None
                             and abs((t - previous) - period) <= CONSECUTIVE_TOLERANCE * period)
         return period
+
+
+STAMP_PERIOD_TOLERANCE = 0.05
+"""A stamp period off ``1 / control_rate_hz`` by more than this share (relative) is reported."""
+
+
+def mean_stamp_period(first: tuple[int, int] | None, last: tuple[int, int] | None) -> float:
+    """The stamp period [s] between two ``(seq, stamp_ns)`` samples: stamp step per seq step;
+    NaN when either is missing or seq or stamp did not advance (a re-send, a restart)."""
+    if first is None or last is None:
+        return math.nan
+    seqs, stamps = last[0] - first[0], last[1] - first[1]
+    if seqs <= 0 or stamps <= 0:
+        return math.nan
+    return stamps / seqs * 1e-9
+
+
+def stamp_period_mismatch(stamp_period: float, control_rate_hz: float,
+                          tolerance: float = STAMP_PERIOD_TOLERANCE) -> str | None:
+    """The warning when the stamps' period [s] disagrees with ``control_rate_hz`` by more than
+    ``tolerance`` (relative), naming both; None when it agrees or is unknown (NaN).
+
+    The laws integrate with the nominal period unless the stamps are regular (this module's
+    rule), so a driver that stamps other periods than it is configured for degrades the
+    control silently without it (1 ms stamps at 250 Hz: rms 3.5e-3 rad, issue 22)."""
+    if not (math.isfinite(stamp_period) and stamp_period > 0.0):
+        return None
+    nominal = 1.0 / control_rate_hz
+    off = abs(stamp_period - nominal) / nominal
+    if off <= tolerance:
+        return None
+    return (f"stamp period {1e3 * stamp_period:.3f} ms ({1.0 / stamp_period:.4g} Hz) disagrees "
+            f"with control_rate_hz {control_rate_hz:g} Hz ({1e3 * nominal:.3f} ms) by "
+            f"{100 * off:.0f} %")

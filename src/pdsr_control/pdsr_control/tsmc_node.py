@@ -32,6 +32,7 @@ import time
 
 from pdsr_common.cdr import CONTROLLER_STATE, PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.loop_statistics import WindowStats
 from pdsr_common.node_main import run_node
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.raw_messages import unpack
@@ -41,6 +42,7 @@ from rclpy.node import Node
 from pdsr_control.controller_base import Measurement
 from pdsr_control.controllers import make_controller, update_parameters
 from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig
+from pdsr_control.sample_period import mean_stamp_period, stamp_period_mismatch
 from pdsr_control.stream_monitor import StreamEvent, StreamMonitor
 from pdsr_msgs.msg import ControllerState, PlantState, TorqueCommand
 
@@ -101,6 +103,9 @@ class TsmcNode(Node):
         self._report_rejected = 0
         self._report_resets = 0
         self._report_non_finite = 0
+        self._answer_times = WindowStats()  # state received -> command published [s]
+        self._last_stamp: tuple[int, int] | None = None  # (seq, stamp_ns) of the newest state
+        self._report_stamp: tuple[int, int] | None = None
         self.get_logger().info(
             f"{self._config.controller} controller at {self._config.control_rate_hz:g} Hz, "
             f"output limits [{self._config.limits.torque_min:g}, "
@@ -129,8 +134,9 @@ class TsmcNode(Node):
         (sec, nanosec, frame_id, seq, theta, theta_dot, alpha, alpha_dot, alpha_ddot, phi,
          phi_dot, _x, applied_torque) = unpack(PLANT_STATE, PlantState, data)
         self._states += 1
-        self._last_state_wall = time.monotonic()
+        received = self._last_state_wall = time.monotonic()
         stamp_ns = sec * NANOSECONDS + nanosec
+        self._last_stamp = (seq, stamp_ns)
         verdict = self._monitor.observe(seq, stamp_ns)
         if verdict.event is StreamEvent.RESEND and self._last_answer:
             # The same state again (a lockstep plant re-sends after a stall): answer it again
@@ -172,6 +178,7 @@ class TsmcNode(Node):
         command = TORQUE_COMMAND.pack(sec, nanosec, frame_id, seq, out.torque,
                                       out.torque_unsaturated)
         self._publish_command(command)
+        self._answer_times.add(time.monotonic() - received)
         self._commands += 1
         self._commands_in_period += 1
         if out.torque != out.torque_unsaturated:
@@ -211,6 +218,12 @@ class TsmcNode(Node):
         self._report_time, self._report_states = now, self._states
         self._report_rejected, self._report_resets = self._rejected, self._resets
         self._report_non_finite = self._non_finite_outputs
+        stamp_period = mean_stamp_period(self._report_stamp, self._last_stamp)
+        self._report_stamp = self._last_stamp
+        mismatch = stamp_period_mismatch(stamp_period, self._config.control_rate_hz)
+        answers = self._answer_times
+        answer_mean_ms, answer_max_ms = 1e3 * answers.mean, 1e3 * answers.max
+        answers.reset()
         if rejected or non_finite:
             level = ERROR
             message = (f"{rejected} states rejected"
@@ -221,6 +234,9 @@ class TsmcNode(Node):
         elif silence > STATE_SILENCE_WARN_S:
             level = WARN
             message = f"no state for {silence:.1f} s: not commanding"
+        elif mismatch is not None:
+            level = WARN
+            message = mismatch
         elif resets:
             level = WARN
             message = f"observer re-initialised after {resets} gap(s)"
@@ -245,6 +261,9 @@ class TsmcNode(Node):
             ("observer_max_abs_s_last_period", f"{observer_error:.6g}"),
             ("saturated_share_last_period", f"{share:.3f}"),
             ("last_seq", self._monitor.last_seq),
+            ("stamp_period_last_period_ms", f"{1e3 * stamp_period:.4f}"),
+            ("answer_time_mean_ms", f"{answer_mean_ms:.4f}"),
+            ("answer_time_max_ms", f"{answer_max_ms:.4f}"),
         ))
 
 

@@ -1,7 +1,15 @@
 """The period of the implicit laws: from regular stamps, else from control_rate_hz."""
 
+import math
+
 import pytest
-from pdsr_control.sample_period import PeriodRule, SamplePeriod, regular_mean
+from pdsr_control.sample_period import (
+    PeriodRule,
+    SamplePeriod,
+    mean_stamp_period,
+    regular_mean,
+    stamp_period_mismatch,
+)
 
 
 def periods(estimator, stamps):
@@ -103,3 +111,23 @@ def test_a_new_estimator_has_no_previous_sample_and_reset_empties_the_window():
     estimator.reset()
     # the window starts empty: two more regular steps are needed before 4 ms is trusted
     assert periods(estimator, [0.012, 0.016, 0.020]) == pytest.approx([1e-3, 1e-3, 0.004])
+
+
+def test_the_stamp_period_is_stamp_step_per_seq_step():
+    # 250 states 4 ms apart, one missing in between: still 4 ms per seq.
+    assert mean_stamp_period((10, 40_000_000), (260, 1_040_000_000)) == pytest.approx(0.004)
+    assert math.isnan(mean_stamp_period(None, (1, 4_000_000)))
+    assert math.isnan(mean_stamp_period((5, 20_000_000), (5, 20_000_000)))  # a re-send
+    assert math.isnan(mean_stamp_period((500, 2_000_000_000), (3, 12_000_000)))  # a restart
+
+
+def test_a_stamp_period_off_the_rate_by_more_than_5_percent_is_named_with_the_rate():
+    # A driver stamping 1 ms steps while the controller runs at 250 Hz (4 ms).
+    message = stamp_period_mismatch(0.001, 250.0)
+    assert message == ("stamp period 1.000 ms (1000 Hz) disagrees with control_rate_hz 250 Hz "
+                       "(4.000 ms) by 75 %")
+    assert stamp_period_mismatch(0.004 * 1.049, 250.0) is None  # within 5 %: agrees
+    assert stamp_period_mismatch(0.004 * 1.051, 250.0) is not None
+    assert stamp_period_mismatch(0.004 * 0.949, 250.0) is not None
+    assert stamp_period_mismatch(math.nan, 250.0) is None
+

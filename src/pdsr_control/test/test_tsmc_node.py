@@ -165,6 +165,34 @@ def test_a_gap_resets_the_observer(tester):
     assert state_for(tester, 0).observer_reset is True
 
 
+def test_stamps_at_another_period_than_the_rate_are_a_warning_naming_both(tester):
+    # tsmc.yaml runs at 1 kHz; a driver stamping 4 ms steps (250 Hz) with consecutive seq.
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    statuses = []
+    subscription = tester.node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda array: statuses.extend(s for s in array.status if "controller" in s.name), 10)
+    expected = "stamp period 4.000 ms (250 Hz) disagrees with control_rate_hz 1000 Hz (1.000 ms)"
+    seq = 1000
+    try:
+        def warned() -> bool:
+            return any(expected in status.message for status in statuses)
+
+        deadline = time.monotonic() + 3 * TIMEOUT_S
+        while not warned() and time.monotonic() < deadline:  # states until a report covers them
+            seq += 1
+            tester.publish(seq, seq * 4e-3)
+            tester.spin_until(lambda n=seq: answered(tester, n), timeout=1.0)
+        warning = next(status for status in statuses if expected in status.message)
+        assert warning.level == b"\x01"  # WARN
+        values = {item.key: item.value for item in warning.values}
+        assert float(values["stamp_period_last_period_ms"]) == pytest.approx(4.0)
+        assert float(values["answer_time_max_ms"]) > 0.0
+    finally:
+        tester.node.destroy_subscription(subscription)
+
+
 def _set_double(tester: NodeHarness, name: str, value: float):
     request = SetParameters.Request()
     request.parameters = [

@@ -13,6 +13,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from pdsr_common.loop_statistics import (
+    DEFAULT_EXECUTION_ERROR,
+    DEFAULT_EXECUTION_WARN,
+    DEFAULT_PERIOD_ERROR,
+    DEFAULT_PERIOD_WARN,
+)
 from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
 from pdsr_common.run_parameters import REALTIME_PRIORITY
 
@@ -65,6 +71,23 @@ SUMMARY_PATH_SPEC = ParameterSpec(
     "realtime mode: JSON file the driver writes its timing summary to at the end of the run "
     "(late share, watchdog trips, round trips, skipped periods: the health gate of "
     "scripts/run_scenario.sh reads it); empty: none", "", read_only=True)
+LOOP_THRESHOLD_SPECS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("plant.loop.period_warn", DEFAULT_PERIOD_WARN,
+                  "realtime /diagnostics: WARN when the mean achieved loop period of the last "
+                  "second is off control_rate_hz's period by more than this share",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("plant.loop.period_error", DEFAULT_PERIOD_ERROR,
+                  "realtime /diagnostics: ERROR above this share (>= plant.loop.period_warn)",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("plant.loop.execution_warn", DEFAULT_EXECUTION_WARN,
+                  "realtime /diagnostics: WARN when the mean execution time of the loop's "
+                  "tick in the last second exceeds this share of the period",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+    ParameterSpec("plant.loop.execution_error", DEFAULT_EXECUTION_ERROR,
+                  "realtime /diagnostics: ERROR above this share (>= plant.loop.execution_warn)",
+                  min_value=0.0, min_exclusive=True, read_only=True),
+)
+"""The WARN/ERROR bounds of the loop diagnostics (pdsr_common.loop_statistics)."""
 
 DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     ParameterSpec("control_rate_hz", DEFAULT_CONTROL_RATE_HZ,
@@ -87,6 +110,7 @@ DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
     COMMANDER_SPEC,
     REALTIME_PRIORITY,
     SUMMARY_PATH_SPEC,
+    *LOOP_THRESHOLD_SPECS,
 )
 """Every parameter of a driver built on the node base (names shared with plant_node)."""
 

@@ -28,6 +28,8 @@ from typing import Any, Protocol
 
 from pdsr_common.cdr import PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.loop_statistics import LEVEL_ERROR as LOOP_ERROR
+from pdsr_common.loop_statistics import LoopMonitor, LoopThresholds, loop_problems
 from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.qos import STREAM_QOS
@@ -105,6 +107,14 @@ class DriverNode(Node):
         except ValueError as error:
             raise ParameterError(str(error)) from None
         config = self.driver_config
+        values = self.parameter_values
+        try:
+            self._loop_thresholds = LoopThresholds(
+                values["plant.loop.period_warn"], values["plant.loop.period_error"],
+                values["plant.loop.execution_warn"], values["plant.loop.execution_error"])
+        except ValueError as error:
+            raise ParameterError(f"parameters 'plant.loop.*': {error}") from None
+        self._loop = LoopMonitor(config.period)
         self.core = DriverCore(config)
         self.realtime = self.core.realtime
         self.rate = config.control_rate_hz
@@ -380,9 +390,14 @@ class DriverNode(Node):
 
     # -- realtime ----------------------------------------------------------------------------
     def _realtime_tick(self) -> None:
+        start = time.monotonic()
+        self._realtime_steps(start)
+        if self.started:  # the loop's periodicity and execution time (/diagnostics)
+            self._loop.tick(start, time.monotonic())
+
+    def _realtime_steps(self, now: float) -> None:
         if self.exit_code is not None:
             return
-        now = time.monotonic()
         core = self.core
         if not self.started:
             if not self._ready():
@@ -457,6 +472,12 @@ class DriverNode(Node):
             problems.append(f"rate {rate:.0f} Hz below {config.control_rate_hz:g} Hz")
         if running and self.realtime and steps and late > LATE_WARN_SHARE * steps:
             problems.append(f"{late} of {steps} steps late")
+        loop = self._loop.report()
+        if running and self.realtime:
+            loop_level, loop_messages = loop_problems(loop, self.period, self._loop_thresholds)
+            problems += loop_messages
+            if loop_level == LOOP_ERROR:
+                level = ERROR
         if problems and level == OK:
             level = WARN
         locked = core.lock.commander
@@ -485,6 +506,11 @@ class DriverNode(Node):
             ("foreign_commands", core.lock.foreign_commands),
             ("foreign_commands_last_period", foreign_now),
             ("foreign_nodes", ", ".join(sorted(core.lock.foreign_nodes))),
+            ("loop_period_mean_ms", f"{1e3 * loop.period_mean:.4f}"),
+            ("loop_period_max_deviation_ms", f"{1e3 * loop.period_max_deviation:.4f}"),
+            ("step_execution_mean_ms", f"{1e3 * loop.execution_mean:.4f}"),
+            ("step_execution_max_ms", f"{1e3 * loop.execution_max:.4f}"),
+            ("overruns_last_period", loop.overruns), ("overruns", loop.overruns_total),
             *self.diagnostic_values(),
         ))
 

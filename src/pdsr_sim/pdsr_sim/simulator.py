@@ -28,7 +28,12 @@ from pdsr_common.run_parameters import (
     MODE,
     REALTIME_PRIORITY,
 )
-from pdsr_driver.config import COMMANDER_SPEC, MAX_COMMAND_AGE_SPEC, SUMMARY_PATH_SPEC
+from pdsr_driver.config import (
+    COMMANDER_SPEC,
+    LOOP_THRESHOLD_SPECS,
+    MAX_COMMAND_AGE_SPEC,
+    SUMMARY_PATH_SPEC,
+)
 
 from pdsr_sim import kernels
 from pdsr_sim.disturbances import DisturbanceConfig, sinusoid_parameters
@@ -163,7 +168,8 @@ class PlantNodeOptions:
         return from_parameters(cls, values)
 
 
-PLANT_NODE_SPECS: tuple[ParameterSpec, ...] = PARAMETER_SPECS + specs_of(PlantNodeOptions)
+PLANT_NODE_SPECS: tuple[ParameterSpec, ...] = (PARAMETER_SPECS + specs_of(PlantNodeOptions)
+                                               + LOOP_THRESHOLD_SPECS)
 """What plant_node declares (registered as the component ``plant``)."""
 
 
