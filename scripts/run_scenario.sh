@@ -170,7 +170,11 @@ check_alive() {
 }
 
 listen_hint() {
-    echo "[run] listen from another terminal: source scripts/env.sh; export ROS_DOMAIN_ID=$ROS_DOMAIN_ID; ros2 topic echo /plant_state"
+    # Beside a realtime run a watcher listens best-effort: a reliable one that lags makes the
+    # plant serve it (docs/reliability.md, "Watching a realtime run").
+    local qos=""
+    [[ "$mode" == realtime ]] && qos=" --qos-reliability best_effort"
+    echo "[run] listen from another terminal: source scripts/env.sh; export ROS_DOMAIN_ID=$ROS_DOMAIN_ID; ros2 topic echo /plant_state$qos"
 }
 wait_for_plant() {
     # Show the plant's progress lines (from LOG) while process NAME runs; then its exit code.

@@ -47,6 +47,7 @@ def add_verbs(subparsers, add_common) -> None:
                         help="Echo a selected field of a message, e.g. 'header.stamp'")
     parser.add_argument("--timeout", type=_positive, default=None, metavar="N",
                         help="Give up after N seconds without a message (exit 1)")
+    _add_reliability(parser)
     parser.set_defaults(func=echo)
 
     parser = subparsers.add_parser("hz", help="Print the average publishing rate to screen")
@@ -54,6 +55,7 @@ def add_verbs(subparsers, add_common) -> None:
     parser.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
     parser.add_argument("-w", "--window", type=int, default=DEFAULT_WINDOW,
                         help=f"window size, in # of messages (default: {DEFAULT_WINDOW})")
+    _add_reliability(parser)
     parser.set_defaults(func=hz)
 
     parser = subparsers.add_parser("info", help="Print information about a topic")
@@ -63,6 +65,17 @@ def add_verbs(subparsers, add_common) -> None:
                         help="Prints detailed information like the node name, node namespace, "
                         "topic type, GUID and QoS Profile of the publishers and subscribers")
     parser.set_defaults(func=info)
+
+
+RELIABILITY_CHOICES = ("auto", "reliable", "best_effort")
+
+
+def _add_reliability(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--qos-reliability", choices=RELIABILITY_CHOICES, default="auto",
+        help="auto (default): reliable when every publisher is; best_effort beside a realtime "
+        "run: the publisher then never retransmits to a watcher that lags "
+        "(docs/reliability.md, \"Watching a realtime run\")")
 
 
 def _positive(text: str) -> float:
@@ -92,10 +105,13 @@ def list_topics(args: argparse.Namespace) -> int:
     return 0
 
 
-def _subscription_qos(node, topic: str) -> QoSProfile:
-    """Reliable/transient-local only when every publisher offers it (as ros2 topic echo)."""
+def _subscription_qos(node, topic: str, reliability: str = "auto") -> QoSProfile:
+    """Reliable/transient-local only when every publisher offers it (as ros2 topic echo);
+    ``reliability`` "reliable" or "best_effort" overrides the first."""
     offered = [info.qos_profile for info in node.get_publishers_info_by_topic(topic)]
-    reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+    reliable = (reliability == "reliable" if reliability != "auto" else
+                bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE
+                                      for p in offered))
     transient = bool(offered) and all(
         p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
     return QoSProfile(
@@ -143,7 +159,8 @@ def echo(args: argparse.Namespace) -> int:
             if args.once:
                 state["done"] = True
 
-        node.create_subscription(cls, topic, on_message, _subscription_qos(node, topic))
+        node.create_subscription(cls, topic, on_message,
+                                 _subscription_qos(node, topic, args.qos_reliability))
         deadline = None if args.timeout is None else time.monotonic() + args.timeout
         try:
             while not state["done"]:
@@ -174,7 +191,7 @@ def hz(args: argparse.Namespace) -> int:
         cls = message_class(msgtype)
         window = RateWindow(args.window)
         node.create_subscription(cls, topic, lambda _data: window.add(time.monotonic()),
-                                 _subscription_qos(node, topic), raw=True)
+                                 _subscription_qos(node, topic, args.qos_reliability), raw=True)
         next_print = time.monotonic() + HZ_PRINT_PERIOD_S
         try:
             while True:

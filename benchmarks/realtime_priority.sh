@@ -1,0 +1,93 @@
+#!/usr/bin/env bash
+# Realtime runs with and without SCHED_FIFO under busy loops: the late share, the watchdog trips
+# after the first command, the round trip p99 and run_scenario.sh's exit code (3: degraded),
+# with the load (`uptime`) at the end of each run. docs/performance.md, "Realtime priority".
+#
+#   benchmarks/realtime_priority.sh [--scenario NAME] [--duration S] [--busy N]
+#                                   [--priorities "50 0"] [--composed] [--watch [--watch-qos Q]]
+#                                   [--out DIR]
+#
+# Default: variable_slope_implicit_250hz, 20 s, 2 busy loops `( while :; do :; done ) &`
+# (started and stopped by PID), priorities 50 then 0, separate processes, runs/rt_priority.
+# --watch: `ros2 topic echo /plant_state`, `ros2 topic hz /plant_state` and `ros2 bag record -a`
+# run beside each run (started before it, stopped by PID after it); --watch-qos: echo's and hz's
+# --qos-reliability (auto, reliable, best_effort; default auto).
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+usage() { sed -n '6,14p' "$0" | sed 's/^# \{0,1\}//'; }
+die() { echo "realtime_priority: $*" >&2; exit 2; }
+scenario=variable_slope_implicit_250hz duration=20 busy=2 priorities="50 0" layout=() watch=0 watch_qos=auto
+out="$ROOT/runs/rt_priority"
+while [[ $# -gt 0 ]]; do
+    arg="$1"; shift
+    if [[ "$arg" == --*=* ]]; then set -- "${arg#*=}" "$@"; arg="${arg%%=*}"; fi
+    case "$arg" in
+        -h|--help) usage; exit 0 ;;
+        --composed) layout=(--composed) ;;
+        --watch) watch=1 ;;
+        --scenario|--duration|--busy|--priorities|--out|--watch-qos)
+            [[ $# -ge 1 ]] || die "$arg needs a value"
+            case "$arg" in
+                --scenario) scenario="$1" ;; --duration) duration="$1" ;;
+                --busy) busy="$1" ;; --priorities) priorities="$1" ;; --out) out="$1" ;;
+                --watch-qos) watch_qos="$1" ;;
+            esac
+            shift ;;
+        *) die "unknown argument '$arg' (see --help)" ;;
+    esac
+done
+[[ "$busy" =~ ^[0-9]+$ ]] || die "--busy must be a number of loops, got '$busy'"
+
+# shellcheck disable=SC1091
+source "$ROOT/scripts/env.sh"
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 10 + $$ % 90 ))}" ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+busy_pids=() watcher_pids=()
+stop_watchers() {
+    local pid tries
+    for pid in "${watcher_pids[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
+    for (( tries = 0; tries < 100; tries++ )); do
+        local alive=0
+        for pid in "${watcher_pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+        [[ $alive == 0 ]] && break
+        sleep 0.1
+    done
+    for pid in "${watcher_pids[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
+    watcher_pids=()
+}
+stop_all() {
+    local pid
+    stop_watchers
+    for pid in "${busy_pids[@]}"; do kill "$pid" 2>/dev/null || true; done
+}
+trap stop_all EXIT
+for (( i = 0; i < busy; i++ )); do
+    ( while :; do :; done ) &
+    busy_pids+=($!)
+done
+echo "[rt_priority] $busy busy loop(s): PIDs ${busy_pids[*]:-none}; $(nproc) cores"
+mkdir -p "$out"
+for priority in $priorities; do
+    suffix=""; [[ $watch == 1 ]] && suffix="-watch-$watch_qos"
+    run_out="$out/${scenario}${layout:+-composed}-prio$priority$suffix"
+    rm -rf "$run_out" "$run_out-watch_bag"
+    if [[ $watch == 1 ]]; then
+        # echo and hz need the topic's type: they start with the plant's first state.
+        started="starting at t = 0"
+        ( until grep -qs "$started" "$run_out/logs/plant_node.log" "$run_out/logs/container.log"
+          do sleep 0.2; done; exec ros2 topic echo /plant_state --qos-reliability "$watch_qos" ) > "$run_out-echo.log" 2>&1 &
+        watcher_pids+=($!)
+        ( until grep -qs "$started" "$run_out/logs/plant_node.log" "$run_out/logs/container.log"
+          do sleep 0.2; done; exec ros2 topic hz /plant_state --qos-reliability "$watch_qos" ) > "$run_out-hz.log" 2>&1 &
+        watcher_pids+=($!)
+        ros2 bag record -a -o "$run_out-watch_bag" > "$run_out-record.log" 2>&1 & watcher_pids+=($!)
+    fi
+    code=0
+    bash "$ROOT/scripts/run_scenario.sh" "$scenario" --mode realtime --duration "$duration" \
+        --rt-priority "$priority" "${layout[@]}" --out "$run_out" > "$run_out.log" 2>&1 || code=$?
+    load="$(uptime | sed 's/.*load average: //')"
+    [[ $watch == 1 ]] && stop_watchers
+    line="$(grep -h '^\[run\] realtime:' "$run_out.log" || echo "no summary (see $run_out.log)")"
+    rms="$(python3 -c "import json,sys; print(json.load(open(sys.argv[1])).get('rms_error_after_1s'))" "$run_out/metrics.json" 2>/dev/null || echo "?")"
+    echo "[rt_priority] priority $priority: exit $code, load $load, rms_error_after_1s $rms"
+    echo "    ${line#\[run\] realtime: }"
+done
