@@ -64,10 +64,20 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         killed_at = time.monotonic()
         assert wait_until(lambda: observer.states and observer.states[-1][2] == SAFE_TORQUE
                           and observer.states[-1][0] > killed_at, START_TIMEOUT_S)
-        # The second controller (another node name) does not take over the silent lock.
+        # The second controller (another node name) does not take over the silent lock: from
+        # the first safe-torque state after the kill on, every state carries the safe torque.
+        # Judged by seq, not by receipt time: the observer runs at normal priority beside
+        # SCHED_FIFO nodes, and a backlog of states from before the trip that it reads late is
+        # not the plant obeying anyone (docs/reliability.md, "Realtime scheduling").
         time.sleep(1.0)
-        silent = [a for w, _, a in observer.states if w > killed_at + 0.5]
-        assert silent and all(a == SAFE_TORQUE for a in silent), sorted(set(silent))[:5]
+        states = list(observer.states)
+        tripped_seq = min(seq for w, seq, a in states if w > killed_at and a == SAFE_TORQUE)
+        silent = [(seq, a) for _, seq, a in states if seq > tripped_seq]
+        backlog = [seq for w, seq, a in states
+                   if w > killed_at + 0.5 and seq < tripped_seq and a != SAFE_TORQUE]
+        print(f"states of before the trip read more than 0.5 s after the kill: {len(backlog)}")
+        assert silent and all(a == SAFE_TORQUE for _, a in silent), \
+            [(seq, a) for seq, a in silent if a != SAFE_TORQUE][:5]
 
         # Rule 4 next: the same node name takes over the silent lock. The second controller
         # stops first: should the restart take longer than the DDS lease of the killed one (a
