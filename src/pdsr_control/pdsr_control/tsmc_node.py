@@ -35,6 +35,7 @@ import time
 
 from pdsr_common.cdr import CONTROLLER_STATE, PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.loop_statistics import WindowStats
 from pdsr_common.node_main import run_node
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.raw_messages import unpack
@@ -45,6 +46,7 @@ from pdsr_control.controller_base import Measurement
 from pdsr_control.controllers import make_controller, update_parameters
 from pdsr_control.delay_compensation import MEASURED
 from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig
+from pdsr_control.sample_period import mean_stamp_period, stamp_period_mismatch
 from pdsr_control.stream_monitor import StreamEvent, StreamMonitor
 from pdsr_msgs.msg import ControllerState, PlantState, TorqueCommand
 
@@ -107,6 +109,9 @@ class TsmcNode(Node):
         self._report_non_finite = 0
         self._measured_delay = -1  # delay_compensation: the last measured loop delay
         self._compensated_delay = self._config.delay_compensation.periods
+        self._answer_times = WindowStats()  # state received -> command published [s]
+        self._last_stamp: tuple[int, int] | None = None  # (seq, stamp_ns) of the newest state
+        self._report_stamp: tuple[int, int] | None = None
         self.get_logger().info(
             f"{self._config.controller} controller at {self._config.control_rate_hz:g} Hz, "
             f"output limits [{self._config.limits.torque_min:g}, "
@@ -137,8 +142,9 @@ class TsmcNode(Node):
         (sec, nanosec, frame_id, seq, theta, theta_dot, alpha, alpha_dot, alpha_ddot, phi,
          phi_dot, _x, applied_torque, applied_state_seq) = unpack(PLANT_STATE, PlantState, data)
         self._states += 1
-        self._last_state_wall = time.monotonic()
+        received = self._last_state_wall = time.monotonic()
         stamp_ns = sec * NANOSECONDS + nanosec
+        self._last_stamp = (seq, stamp_ns)
         verdict = self._monitor.observe(seq, stamp_ns)
         if verdict.event is StreamEvent.RESEND and self._last_answer:
             # The same state again (a lockstep plant re-sends after a stall): answer it again
@@ -183,6 +189,7 @@ class TsmcNode(Node):
         command = TORQUE_COMMAND.pack(sec, nanosec, frame_id, seq, out.torque,
                                       out.torque_unsaturated)
         self._publish_command(command)
+        self._answer_times.add(time.monotonic() - received)
         self._commands += 1
         self._commands_in_period += 1
         if out.torque != out.torque_unsaturated:
@@ -238,6 +245,12 @@ class TsmcNode(Node):
         self._report_time, self._report_states = now, self._states
         self._report_rejected, self._report_resets = self._rejected, self._resets
         self._report_non_finite = self._non_finite_outputs
+        stamp_period = mean_stamp_period(self._report_stamp, self._last_stamp)
+        self._report_stamp = self._last_stamp
+        mismatch = stamp_period_mismatch(stamp_period, self._config.control_rate_hz)
+        answers = self._answer_times
+        answer_mean_ms, answer_max_ms = 1e3 * answers.mean, 1e3 * answers.max
+        answers.reset()
         if rejected or non_finite:
             level = ERROR
             message = (f"{rejected} states rejected"
@@ -248,6 +261,9 @@ class TsmcNode(Node):
         elif silence > STATE_SILENCE_WARN_S:
             level = WARN
             message = f"no state for {silence:.1f} s: not commanding"
+        elif mismatch is not None:
+            level = WARN
+            message = mismatch
         elif resets:
             level = WARN
             message = f"observer re-initialised after {resets} gap(s)"
@@ -278,6 +294,9 @@ class TsmcNode(Node):
             ("last_seq", self._monitor.last_seq),
             ("loop_delay_measured_periods", self._measured_delay),
             ("loop_delay_compensated_periods", max(self._compensated_delay, 0)),
+            ("stamp_period_last_period_ms", f"{1e3 * stamp_period:.4f}"),
+            ("answer_time_mean_ms", f"{answer_mean_ms:.4f}"),
+            ("answer_time_max_ms", f"{answer_max_ms:.4f}"),
         ))
 
 

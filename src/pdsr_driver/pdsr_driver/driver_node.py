@@ -31,6 +31,8 @@ from typing import Any, Protocol
 
 from pdsr_common.cdr import PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.loop_statistics import LEVEL_ERROR as LOOP_ERROR
+from pdsr_common.loop_statistics import LoopMonitor, LoopThresholds, loop_problems
 from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.qos import STREAM_QOS
@@ -40,9 +42,11 @@ from pdsr_common.spinning import TAKE_ATTRIBUTE, spin_until_shutdown
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from pdsr_driver.config import DRIVER_PARAMETER_SPECS, DriverConfig
+from pdsr_driver.config import DRIVER_PARAMETER_SPECS, SUMMARY_PATH_SPEC, DriverConfig
 from pdsr_driver.core import DriverCore, Reception
 from pdsr_driver.publisher_gid import gid_taker
+from pdsr_driver.run_summary import RunSummary, write_summary
+from pdsr_driver.start_wait import StartWaitReporter, missing_for_start
 from pdsr_driver.timing import NANOSECONDS, step_stamp_ns
 from pdsr_msgs.msg import PlantState, TorqueCommand
 
@@ -106,6 +110,14 @@ class DriverNode(Node):
         except ValueError as error:
             raise ParameterError(str(error)) from None
         config = self.driver_config
+        values = self.parameter_values
+        try:
+            self._loop_thresholds = LoopThresholds(
+                values["plant.loop.period_warn"], values["plant.loop.period_error"],
+                values["plant.loop.execution_warn"], values["plant.loop.execution_error"])
+        except ValueError as error:
+            raise ParameterError(f"parameters 'plant.loop.*': {error}") from None
+        self._loop = LoopMonitor(config.period)
         self.core = DriverCore(config)
         self.realtime = self.core.realtime
         self.rate = config.control_rate_hz
@@ -138,6 +150,7 @@ class DriverNode(Node):
         self._names: dict[bytes, str] = {}  # publisher GID -> node name, from the graph
         self._discovering: set[bytes] = set()  # GIDs listed in the graph without a node name
         self._graph_checked = -math.inf
+        self._start_wait = StartWaitReporter()
         self._rejection_logged = False
         self._foreign_logged: set[str] = set()
         # /diagnostics: counters at the previous report
@@ -167,6 +180,11 @@ class DriverNode(Node):
         """Extra start condition of the driver (the base checks subscribers and, in lockstep,
         a torque_command publisher)."""
         return True
+
+    def waiting_for(self) -> list[str]:
+        """What the driver's own start condition still waits for, in words (empty: ready);
+        logged every few seconds while the start waits. Default: :meth:`ready_to_start`."""
+        return [] if self.ready_to_start() else ["the driver's own start condition"]
 
     def request_prerequisites(self) -> None:
         """Lockstep: ask again for what ``read_state(n)`` waits for (at start, after each step,
@@ -221,6 +239,18 @@ class DriverNode(Node):
                 f"{meter.quantile_ms(1.0):.3f} ms ({len(meter.round_trips)} answered), "
                 f"skipped periods: {core.schedule.skipped_periods}")
 
+    def run_summary(self) -> RunSummary:
+        """Realtime: the run's timing so far (what :meth:`timing_summary` logs)."""
+        core = self.core
+        meter = core.round_trips
+        return RunSummary(
+            steps=self.n, control_rate_hz=self.rate, achieved_rate_hz=self.achieved_rate_hz(),
+            late_commands=core.late_commands, watchdog_trips=core.watchdog_trips,
+            watchdog_trips_after_first_command=core.trips_after_first_command,
+            skipped_periods=core.schedule.skipped_periods, answered=len(meter.round_trips),
+            round_trip_p50_ms=meter.quantile_ms(0.5), round_trip_p99_ms=meter.quantile_ms(0.99),
+            round_trip_max_ms=meter.quantile_ms(1.0))
+
     def achieved_rate_hz(self) -> float:
         """Realtime steps per wall-clock second since the start (NaN before / in lockstep)."""
         return self.core.schedule.achieved_rate_hz(time.monotonic(), self.n)
@@ -232,14 +262,24 @@ class DriverNode(Node):
             f"{self.summary()}after {self.n} steps (rejected commands: "
             f"{core.rejected_commands}, saturated: {core.saturated_commands}, foreign commands: "
             f"{core.lock.foreign_commands}, watchdog trips: {core.watchdog_trips}{timing})")
+        summary_path = str(self.parameter_values.get(SUMMARY_PATH_SPEC.name, ""))
+        if self.realtime and summary_path:
+            try:
+                write_summary(self.run_summary(), summary_path)
+            except OSError as error:
+                self.get_logger().error(f"plant.summary_path: cannot write {summary_path}: "
+                                        f"{error}")
         self.exit_code = EXIT_OK
 
     def _ready(self) -> bool:
-        if self._state_pub.get_subscription_count() < self.driver_config.min_subscribers:
-            return False
-        if not self.realtime and self.count_publishers(self._command_sub.topic_name) == 0:
-            return False
-        return self.ready_to_start()
+        missing = missing_for_start(
+            self._state_pub.get_subscription_count(), self.driver_config.min_subscribers,
+            0 if self.realtime else self.count_publishers(self._command_sub.topic_name),
+            needs_command_publisher=not self.realtime, driver_missing=self.waiting_for())
+        line = self._start_wait.line(time.monotonic(), missing)
+        if line is not None:
+            self.get_logger().warn(line)
+        return not missing
 
     def _publish_state(self, sample: Sensors, serve: Callable[[], None] | None = None) -> None:
         # Published as serialized bytes (pdsr_common.cdr: the bytes rclpy would send, without
@@ -377,9 +417,14 @@ class DriverNode(Node):
 
     # -- realtime ----------------------------------------------------------------------------
     def _realtime_tick(self) -> None:
+        start = time.monotonic()
+        self._realtime_steps(start)
+        if self.started:  # the loop's periodicity and execution time (/diagnostics)
+            self._loop.tick(start, time.monotonic())
+
+    def _realtime_steps(self, now: float) -> None:
         if self.exit_code is not None:
             return
-        now = time.monotonic()
         core = self.core
         if not self.started:
             if not self._ready():
@@ -455,6 +500,12 @@ class DriverNode(Node):
             problems.append(f"rate {rate:.0f} Hz below {config.control_rate_hz:g} Hz")
         if running and self.realtime and steps and late > LATE_WARN_SHARE * steps:
             problems.append(f"{late} of {steps} steps late")
+        loop = self._loop.report()
+        if running and self.realtime:
+            loop_level, loop_messages = loop_problems(loop, self.period, self._loop_thresholds)
+            problems += loop_messages
+            if loop_level == LOOP_ERROR:
+                level = ERROR
         if problems and level == OK:
             level = WARN
         locked = core.lock.commander
@@ -483,6 +534,11 @@ class DriverNode(Node):
             ("foreign_commands", core.lock.foreign_commands),
             ("foreign_commands_last_period", foreign_now),
             ("foreign_nodes", ", ".join(sorted(core.lock.foreign_nodes))),
+            ("loop_period_mean_ms", f"{1e3 * loop.period_mean:.4f}"),
+            ("loop_period_max_deviation_ms", f"{1e3 * loop.period_max_deviation:.4f}"),
+            ("step_execution_mean_ms", f"{1e3 * loop.execution_mean:.4f}"),
+            ("step_execution_max_ms", f"{1e3 * loop.execution_max:.4f}"),
+            ("overruns_last_period", loop.overruns), ("overruns", loop.overruns_total),
             *self.diagnostic_values(),
         ))
 

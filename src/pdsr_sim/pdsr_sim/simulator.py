@@ -21,8 +21,19 @@ from pdsr_common.parameter_schema import (
     specs_of,
 )
 from pdsr_common.parameter_spec import ParameterSpec
-from pdsr_common.run_parameters import CONTROL_RATE_HZ, HORIZON, MIN_SUBSCRIBERS, MODE
-from pdsr_driver.config import COMMANDER_SPEC, MAX_COMMAND_AGE_SPEC
+from pdsr_common.run_parameters import (
+    CONTROL_RATE_HZ,
+    HORIZON,
+    MIN_SUBSCRIBERS,
+    MODE,
+    REALTIME_PRIORITY,
+)
+from pdsr_driver.config import (
+    COMMANDER_SPEC,
+    LOOP_THRESHOLD_SPECS,
+    MAX_COMMAND_AGE_SPEC,
+    SUMMARY_PATH_SPEC,
+)
 from pdsr_driver.core import CommandWatchdog
 
 from pdsr_sim import kernels
@@ -148,6 +159,8 @@ class PlantNodeOptions:
         DEFAULT_POSE_RATE_HZ,
         "rate of the pose topic: the pose of every round(control_rate_hz / pose_rate_hz)-th "
         "state (capped at control_rate_hz)", "Hz", **POSITIVE)
+    realtime_priority: int = shared(REALTIME_PRIORITY)
+    summary_path: str = shared(SUMMARY_PATH_SPEC)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -158,7 +171,8 @@ class PlantNodeOptions:
         return from_parameters(cls, values)
 
 
-PLANT_NODE_SPECS: tuple[ParameterSpec, ...] = PARAMETER_SPECS + specs_of(PlantNodeOptions)
+PLANT_NODE_SPECS: tuple[ParameterSpec, ...] = (PARAMETER_SPECS + specs_of(PlantNodeOptions)
+                                               + LOOP_THRESHOLD_SPECS)
 """What plant_node declares (registered as the component ``plant``)."""
 
 
