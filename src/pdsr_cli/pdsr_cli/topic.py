@@ -8,6 +8,7 @@ import time
 
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 
 from pdsr_cli.graph import (
     CliError,
@@ -23,6 +24,8 @@ SUBSCRIBE_DEPTH = 100
 """History depth of the echo/hz subscriptions."""
 HZ_PRINT_PERIOD_S = 1.0
 """ros2 topic hz prints its statistics once a second."""
+SKIP_REPORT_PERIOD_S = 1.0
+"""ros2 topic echo says at most once a second that it skipped malformed messages [s]."""
 
 
 def add_verbs(subparsers, add_common) -> None:
@@ -130,7 +133,24 @@ def echo(args: argparse.Namespace) -> int:
         cls = message_class(msgtype)
         if field:
             _check_field(cls, field)
-        state = {"done": False, "error": None}
+        state = {"done": False, "error": None, "skipped": 0, "said": -SKIP_REPORT_PERIOD_S}
+
+        def on_data(data: bytes) -> None:
+            # Raw, deserialized here: a frame that does not decode is skipped and counted
+            # (one line on stderr at most once a second), never a traceback.
+            try:
+                message = deserialize_message(data, cls)
+            except Exception as error:  # rclpy raises several types for malformed data
+                state["skipped"] += 1
+                now = time.monotonic()
+                if now - state["said"] >= SKIP_REPORT_PERIOD_S:
+                    state["said"] = now
+                    reason = (str(error).strip().splitlines() or [type(error).__name__])[0]
+                    print(f"ros2 topic echo: skipped a malformed message on {topic} "
+                          f"({len(data)} bytes; {state['skipped']} skipped so far): {reason}",
+                          file=sys.stderr, flush=True)
+                return
+            on_message(message)
 
         def on_message(message) -> None:
             try:
@@ -143,7 +163,7 @@ def echo(args: argparse.Namespace) -> int:
             if args.once:
                 state["done"] = True
 
-        node.create_subscription(cls, topic, on_message, _subscription_qos(node, topic))
+        node.create_subscription(cls, topic, on_data, _subscription_qos(node, topic), raw=True)
         deadline = None if args.timeout is None else time.monotonic() + args.timeout
         try:
             while not state["done"]:

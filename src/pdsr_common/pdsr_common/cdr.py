@@ -40,6 +40,11 @@ _HEADER_PATHS = {"sec": ("header", "stamp", "sec"), "nanosec": ("header", "stamp
                  "frame_id": ("header", "frame_id")}
 
 
+class DecodeError(ValueError):
+    """Data that is little-endian plain CDR but does not hold the codec's message (the one
+    error :meth:`MessageCodec.unpack` raises)."""
+
+
 def _align(position: int, size: int) -> int:
     return (position + size - 1) // size * size
 
@@ -130,8 +135,9 @@ class MessageCodec:
 
     def unpack(self, data: bytes | memoryview) -> tuple | None:
         """The field values of serialized ``data`` (strings as ``str``), or None when ``data``
-        is not little-endian plain CDR (deserialize it with rclpy then). ValueError if it is
-        but does not hold this message."""
+        is not little-endian plain CDR (deserialize it with rclpy then). :class:`DecodeError` if
+        it is but does not hold this message (too short, a string length past the end, a
+        string without its NUL or not UTF-8)."""
         if data[:HEADER_BYTES] != ENCAPSULATION_CDR_LE:
             return None
         indices = self._string_indices
@@ -144,15 +150,20 @@ class MessageCodec:
             else:
                 raw = self._compiled(self._lengths(data)).unpack_from(data)
         except struct.error as error:
-            raise ValueError(f"not a serialized {self.type_name}: {error}") from None
+            raise DecodeError(f"not a serialized {self.type_name}: {error}") from None
         values = []
         item = 1  # after the encapsulation marker
         for _name, kind in self.fields:
             if kind == STRING:
                 text = raw[item + 1]
                 if not text or text[-1] != 0:
-                    raise ValueError(f"not a serialized {self.type_name}: string without NUL")
-                values.append(text[:-1].decode())
+                    raise DecodeError(f"not a serialized {self.type_name}: string without NUL")
+                try:
+                    values.append(text[:-1].decode())
+                except UnicodeDecodeError as error:
+                    raise DecodeError(f"not a serialized {self.type_name}: string "
+                                      f"'{_name}' is not UTF-8 ({error.reason} at byte "
+                                      f"{error.start})") from None
                 item += 2
             else:
                 values.append(raw[item])

@@ -12,8 +12,11 @@
   complete rule: :mod:`pdsr_control.stream_monitor`), the controller is reset (observer
   re-initialised from the new state, position hold re-latched) and this is logged. Only seq and
   the message stamps are used, never the wall clock, so lockstep runs stay deterministic.
-- States with non-finite values, or a slope the controller's model cannot hold, get no command
-  (counted, logged at most once a second).
+- A frame that does not decode, or whose values are not finite/plausible
+  (:mod:`pdsr_common.frame_guard`), changes nothing: no command, no observer step; it is counted
+  per publisher, logged at most once a second and reported (ERROR) on ``/diagnostics``. A state
+  with a slope the controller's model cannot hold gets no command (counted, logged at most
+  once a second).
 - A state received again (same ``seq`` and stamp: a lockstep plant re-sends after a stall) is
   answered again with the same command, without stepping the controller.
 - ``/diagnostics`` once a second (wall clock): states, commands, resets, rejected states,
@@ -32,9 +35,10 @@ import time
 
 from pdsr_common.cdr import CONTROLLER_STATE, PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.frame_guard import PLANT_STATE_UNITS, BadFrameError, BadFrameLog, ValueCheck
 from pdsr_common.node_main import run_node
 from pdsr_common.qos import STREAM_QOS
-from pdsr_common.raw_messages import unpack
+from pdsr_common.raw_messages import decode, publishers_of
 from pdsr_common.ros_parameters import ParameterError, declare_parameters, on_parameter_change
 from rclpy.node import Node
 
@@ -54,6 +58,8 @@ SATURATION_WARN_SHARE = 0.5
 STATE_SILENCE_WARN_S = 0.5
 """Wall time without a plant_state after which the status is WARN ("no state for X s") [s]."""
 NANOSECONDS = 1_000_000_000
+GRAPH_LOOKUP_MIN_S = 0.1
+"""Least wall time between two graph look-ups of the publisher of a bad frame [s]."""
 
 
 class TsmcNode(Node):
@@ -89,7 +95,6 @@ class TsmcNode(Node):
         self._last_answer: tuple[bytes, bytes] | None = None  # serialized command, internals
         self._publish_command = self._command_publisher.publish
         self._publish_internals = self._state_publisher.publish
-        self._isfinite = math.isfinite
         self._rejected = 0
         self._saturated_in_period = 0
         self._commands_in_period = 0
@@ -101,6 +106,9 @@ class TsmcNode(Node):
         self._report_rejected = 0
         self._report_resets = 0
         self._report_non_finite = 0
+        self._bad_frames = BadFrameLog()
+        self._check_state = ValueCheck(PLANT_STATE, PLANT_STATE_UNITS)
+        self._publishers = ("", -math.inf)  # plant_state's publishers, when last looked up
         self.get_logger().info(
             f"{self._config.controller} controller at {self._config.control_rate_hz:g} Hz, "
             f"output limits [{self._config.limits.torque_min:g}, "
@@ -126,8 +134,14 @@ class TsmcNode(Node):
 
     # -- the control loop ----------------------------------------------------------------------
     def _on_plant_state(self, data: bytes) -> None:
+        try:
+            values = decode(PLANT_STATE, PlantState, data)
+            self._check_state(values)
+        except BadFrameError as error:  # changes nothing: no command, no observer step
+            self._on_bad_frame(str(error))
+            return
         (sec, nanosec, frame_id, seq, theta, theta_dot, alpha, alpha_dot, alpha_ddot, phi,
-         phi_dot, _x, applied_torque) = unpack(PLANT_STATE, PlantState, data)
+         phi_dot, _x, applied_torque) = values
         self._states += 1
         self._last_state_wall = time.monotonic()
         stamp_ns = sec * NANOSECONDS + nanosec
@@ -147,12 +161,6 @@ class TsmcNode(Node):
             self.get_logger().warn(f"state stream interrupted ({verdict.reason}): "
                                    "controller reset")
 
-        isfinite = self._isfinite
-        if not (isfinite(theta) and isfinite(theta_dot) and isfinite(alpha)
-                and isfinite(alpha_dot) and isfinite(alpha_ddot) and isfinite(phi)
-                and isfinite(phi_dot)):
-            self._reject(seq, "non-finite values in plant_state")
-            return
         measurement = Measurement(stamp_ns / NANOSECONDS, theta, theta_dot, alpha, alpha_dot,
                                   alpha_ddot, phi, phi_dot, applied_torque)
         try:
@@ -187,6 +195,15 @@ class TsmcNode(Node):
         self._last_answer = (command, internals)
         self._monitor.answered()
 
+    def _on_bad_frame(self, reason: str) -> None:
+        now = time.monotonic()
+        names, looked_up = self._publishers
+        if now - looked_up >= GRAPH_LOOKUP_MIN_S:
+            self._publishers = names, _ = publishers_of(self, "plant_state"), now
+        line = self._bad_frames.record("plant_state", names, reason, now)
+        if line is not None:
+            self.get_logger().error(line)
+
     def _reject(self, seq: int, why: str) -> None:
         self._rejected += 1
         self.get_logger().warn(
@@ -211,7 +228,11 @@ class TsmcNode(Node):
         self._report_time, self._report_states = now, self._states
         self._report_rejected, self._report_resets = self._rejected, self._resets
         self._report_non_finite = self._non_finite_outputs
-        if rejected or non_finite:
+        bad_frames, bad_sources = self._bad_frames.take_period()
+        if bad_frames:
+            level = ERROR
+            message = f"{bad_frames} bad frames ignored ({bad_sources})"
+        elif rejected or non_finite:
             level = ERROR
             message = (f"{rejected} states rejected"
                        + (f", {non_finite} non-finite outputs" if non_finite else ""))
@@ -245,6 +266,8 @@ class TsmcNode(Node):
             ("observer_max_abs_s_last_period", f"{observer_error:.6g}"),
             ("saturated_share_last_period", f"{share:.3f}"),
             ("last_seq", self._monitor.last_seq),
+            ("bad_frames_last_period", bad_frames),
+            *self._bad_frames.values(),
         ))
 
 

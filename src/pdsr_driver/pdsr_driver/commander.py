@@ -12,8 +12,12 @@ info) and named by its node's fully qualified name (from the ROS graph). The rul
    restarted controller (new GID) is then accepted.
 4. A controller restarted faster than the graph forgets the old one (a killed process stays in
    the graph for the DDS lease, ~20 s): a publisher with the *same node name* as the commander
-   takes over once the commander has been silent for ``handover_silence_s`` (the watchdog's
-   command timeout: the robot is under the safe torque by then anyway).
+   takes over once the commander has been silent for longer than ``handover_silence_s`` (the
+   watchdog's command timeout: the robot is under the safe torque by then anyway), and only
+   if that publisher *first appeared* (its first command, or its first listing in the graph:
+   :meth:`seen`) after the commander had already been silent that long. A same-name publisher
+   that was there while the commander was alive never takes over, however long the commander
+   stalls.
 """
 
 from __future__ import annotations
@@ -52,23 +56,42 @@ class CommanderLock:
     foreign_nodes: dict[str, int] = field(default_factory=dict)
     last_foreign: float = float("-inf")
     releases: int = 0
+    first_seen: dict[bytes | None, float] = field(default_factory=dict)
+    """When each publisher (GID) was first seen: its first command or graph listing [s]."""
+    takeovers: int = 0
 
     def accepts(self, gid: bytes | None, node: str, now: float) -> bool:
         """Whether a command from (``gid``, ``node``) may be used; counts a foreign one."""
+        first_seen = self.first_seen.setdefault(gid, now)
         locked = self.commander
         if locked is None:
             if not self.pinned or node_matches(self.pinned, node):
                 return True
         elif gid == locked.gid:
             return True
-        elif (node and node == locked.node
-              and now - self.last_accepted > self.handover_silence_s):
+        elif self.may_take_over(node, first_seen, now):
             return True  # rule 4: the same node, restarted
         self.foreign_commands += 1
         name = node or "(unknown node)"
         self.foreign_nodes[name] = self.foreign_nodes.get(name, 0) + 1
         self.last_foreign = now
         return False
+
+    def may_take_over(self, node: str, first_seen: float, now: float) -> bool:
+        """Rule 4: a publisher of the commander's node name, first seen at ``first_seen``, may
+        take the lock at ``now``: the commander silent for longer than the handover silence
+        now *and* already when that publisher first appeared."""
+        locked = self.commander
+        silence = self.handover_silence_s
+        return (locked is not None and bool(node) and node == locked.node
+                and now - self.last_accepted > silence
+                and first_seen - self.last_accepted > silence)
+
+    def seen(self, present: Iterable[bytes], now: float) -> None:
+        """Note the publishers listed in the graph at ``now`` (their first sighting counts for
+        rule 4)."""
+        for gid in present:
+            self.first_seen.setdefault(gid, now)
 
     def claim(self, gid: bytes | None, node: str, now: float) -> bool:
         """Record an accepted valid command; returns True if this locked (or re-locked) it."""
@@ -78,6 +101,8 @@ class CommanderLock:
             if node and not locked.node:
                 locked.node = node
             return False
+        if locked is not None:
+            self.takeovers += 1
         self.commander = Commander(gid, node)
         return True
 

@@ -19,6 +19,9 @@ driver contract (docs/driver-contract.md):
   answer state ``n`` (it answers an older state, or none is held).
 - **Lockstep**: a command steps the driver only if it answers the published state ``n``;
   other commands are stale (counted).
+- **Future or unknown states** (realtime): a command answering a state not published yet
+  (``state_seq`` beyond the newest, or any before the first state) is stale: counted
+  (``future_commands``), not applied, not held, and it does not claim the lock.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ class Reception(enum.Enum):
     ACCEPTED = "accepted"  # realtime: now held; lockstep: a valid answer to state n (step)
     REJECTED = "rejected"  # implausible (non-finite or too large); lockstep: step, safe torque
     FOREIGN = "foreign"  # not from the commander
-    STALE = "stale"  # lockstep: does not answer the published state
+    STALE = "stale"  # lockstep: not the published state; realtime: a future/unknown state
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,7 @@ class DriverCore:
         self.rejected_commands = 0
         self.saturated_commands = 0
         self.late_commands = 0
+        self.future_commands = 0  # realtime: commands answering a state not published yet
         self.watchdog_active = False
         self.watchdog_trips = 0
         self.last_trip_command_age = math.nan
@@ -116,11 +120,18 @@ class DriverCore:
             torque = self.config.safe_torque
         return self.limit(torque)
 
+    def admit(self, gid: bytes | None, node: str, now: float) -> bool:
+        """Whether the publisher (``gid``/``node``) may command (the lock; counts a foreign
+        one). The node asks before it decodes the frame."""
+        return self.lock.accepts(gid, node, now)
+
     def receive(self, torque: float, state_seq: int, gid: bytes | None, node: str,
-                now: float, n: int) -> Reception:
+                now: float, n: int, admitted: bool = False) -> Reception:
         """Judge a received command (publisher ``gid``/``node``) while the driver is at step
-        ``n``. Lockstep: ACCEPTED or REJECTED mean "step now with :meth:`actuate`"."""
-        if not self.lock.accepts(gid, node, now):
+        ``n`` (realtime: the newest published state, -1 before the first). Lockstep:
+        ACCEPTED or REJECTED mean "step now with :meth:`actuate`". ``admitted``: the
+        publisher was already checked with :meth:`admit`."""
+        if not admitted and not self.admit(gid, node, now):
             return Reception.FOREIGN
         if not self.realtime:
             if not self.lockstep.answers(state_seq, n):
@@ -130,6 +141,9 @@ class DriverCore:
             self.lock.claim(gid, node, now)
             self.accepted_commands += 1
             return Reception.ACCEPTED
+        if not 0 <= state_seq <= n:  # answers a state this driver has not published
+            self.future_commands += 1
+            return Reception.STALE
         if not self.plausible(torque):
             self.rejected_commands += 1
             self.held = None  # the safe torque until a valid command arrives

@@ -28,10 +28,11 @@ from typing import Any, Protocol
 
 from pdsr_common.cdr import PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.frame_guard import BadFrameError, BadFrameLog
 from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.qos import STREAM_QOS
-from pdsr_common.raw_messages import unpack
+from pdsr_common.raw_messages import decode, publishers_of
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
 from pdsr_common.spinning import TAKE_ATTRIBUTE, spin_until_shutdown
 from rclpy.duration import Duration
@@ -111,6 +112,7 @@ class DriverNode(Node):
         self.n = 0
         self.applied_torque = 0.0
         self.started = False
+        self.states_sent = 0  # plant_state publishes (re-sends included)
         # Set by the wait-set loop of a container (pdsr_common.spinning.SERVE_ATTRIBUTE):
         # handles what is queued for the other nodes of the process. Realtime: called right
         # after each state is published, so that a controller in the process answers it
@@ -141,6 +143,8 @@ class DriverNode(Node):
         self._report_late = 0
         self._report_rejected = 0
         self._report_foreign = 0
+        self.bad_frames = BadFrameLog()  # frames that did not decode / held unusable values
+        self._topic_publishers: dict[str, tuple[str, float]] = {}
 
         if self.realtime:
             self.create_timer(self.period, self._realtime_tick)
@@ -230,6 +234,7 @@ class DriverNode(Node):
             sec, nanosec, "", self.n, sample.theta, sample.theta_dot, sample.alpha,
             sample.alpha_dot, sample.alpha_ddot, sample.phi, sample.phi_dot, sample.x,
             self.applied_torque))
+        self.states_sent += 1
         if serve is not None:
             serve()
         self.after_state(self.n, sample)
@@ -251,7 +256,22 @@ class DriverNode(Node):
                 self._names[gid] = node_fqn(info.node_namespace, info.node_name)
             else:
                 self._discovering.add(gid)
+        self.core.lock.seen(gids, now)  # first sightings (the same-name takeover rule)
         return gids
+
+    def bad_frame(self, topic: str, reason: str, publisher: str | None = None) -> None:
+        """Count and log (throttled) a received frame of ``topic`` that does not decode or
+        holds unusable values; it changes nothing else. ``publisher``: its node, if known
+        (else the topic's publishers from the graph)."""
+        now = time.monotonic()
+        if not publisher:
+            publisher, looked_up = self._topic_publishers.get(topic, ("", -math.inf))
+            if now - looked_up >= GRAPH_REFRESH_MIN_S:
+                publisher = publishers_of(self, topic)
+                self._topic_publishers[topic] = (publisher, now)
+        line = self.bad_frames.record(topic, publisher, reason, now)
+        if line is not None:
+            self.get_logger().error(line)
 
     def _publisher_name(self, gid: bytes | None, now: float) -> str:
         if gid is None:
@@ -266,14 +286,24 @@ class DriverNode(Node):
     def _on_command(self, data: bytes, info: dict[str, Any]) -> None:
         if self.exit_code is not None:
             return
-        _sec, _nanosec, _frame_id, state_seq, torque, _unsaturated = unpack(
-            TORQUE_COMMAND, TorqueCommand, data)
         now = time.monotonic()
         gid = info.get("publisher_gid")
         node = self._publisher_name(gid, now)
         core = self.core
         before = core.lock.commander
-        reception = core.receive(torque, state_seq, gid, node, now, self.n)
+        # The publisher first: a foreign frame is rejected before its bytes are read.
+        admitted = core.admit(gid, node, now)
+        if admitted:
+            try:
+                _sec, _nanosec, _frame_id, state_seq, torque, _unsaturated = decode(
+                    TORQUE_COMMAND, TorqueCommand, data)
+            except BadFrameError as error:  # changes nothing: no command, held one kept
+                self.bad_frame(self._command_sub.topic_name, str(error), node)
+                return
+            reception = core.receive(torque, state_seq, gid, node, now, self.newest_state,
+                                     admitted=True)
+        else:
+            reception = Reception.FOREIGN
         if reception is Reception.FOREIGN:
             name = node or "(unknown node)"
             if name not in self._foreign_logged:
@@ -303,6 +333,11 @@ class DriverNode(Node):
         # The state first (the controller's answer is the critical path).
         self._try_publish_state()
         self.request_prerequisites()
+
+    @property
+    def newest_state(self) -> int:
+        """The seq of the newest published state (-1 before the first)."""
+        return self.n if self.states_sent else -1
 
     # -- lockstep ----------------------------------------------------------------------------
     def try_publish_state(self) -> None:
@@ -411,9 +446,13 @@ class DriverNode(Node):
         self._report_time, self._report_n = now, self.n
         self._report_late, self._report_rejected = core.late_commands, core.rejected_commands
         self._report_foreign = core.lock.foreign_commands
+        bad_frames, bad_sources = self.bad_frames.take_period()
         running = self.started and self.exit_code is None
         problems = []
         level = OK
+        if bad_frames:
+            level = ERROR
+            problems.append(f"{bad_frames} bad frames ignored ({bad_sources})")
         if running and core.watchdog_active:
             level = ERROR
             problems.append("watchdog: safe torque applied")
@@ -455,6 +494,8 @@ class DriverNode(Node):
             ("foreign_commands", core.lock.foreign_commands),
             ("foreign_commands_last_period", foreign_now),
             ("foreign_nodes", ", ".join(sorted(core.lock.foreign_nodes))),
+            ("future_commands", core.future_commands),
+            ("bad_frames_last_period", bad_frames), *self.bad_frames.values(),
             *self.diagnostic_values(),
         ))
 

@@ -8,7 +8,7 @@ from pdsr_driver.commander import CommanderLock, node_matches
 from pdsr_driver.config import DriverConfig
 from pdsr_driver.core import DriverCore, Reception
 
-A, B, C = b"A" * 16, b"B" * 16, b"C" * 16
+A, B, C, D, E, F = (letter * 16 for letter in (b"A", b"B", b"C", b"D", b"E", b"F"))
 
 
 def test_first_valid_commander_locks_and_others_are_foreign():
@@ -57,12 +57,67 @@ def test_same_node_name_takes_over_only_after_the_commander_fell_silent():
     lock.claim(A, "/tsmc_node", 0.0)
     # A second tsmc_node (same name, new GID) while A still commands: foreign.
     assert not lock.accepts(C, "/tsmc_node", 0.05)
-    assert not lock.accepts(C, "/tsmc_node", 0.1)  # silent exactly 0.1 s: not yet
-    # A silent for more than the command timeout (killed): the restarted node takes over.
-    assert lock.accepts(C, "/tsmc_node", 0.1 + 1e-9)
-    assert lock.claim(C, "/tsmc_node", 0.2) and lock.commander.gid == C
+    # A restarted tsmc_node (D) first appears only 0.1 s + 1 ns after A's last command.
+    assert not lock.accepts(D, "/tsmc_node", 0.1)  # first seen at exactly 0.1 s: never
+    assert lock.accepts(F, "/tsmc_node", 0.1 + 1e-9)  # first seen after 0.1 s of silence
+    assert lock.claim(F, "/tsmc_node", 0.2) and lock.commander.gid == F
+    assert lock.takeovers == 1
     assert not lock.accepts(A, "/tsmc_node", 0.25)  # the old one, if it was only stalled
     assert lock.foreign_commands == 3
+
+
+def test_a_same_name_publisher_present_during_a_stall_never_takes_over():
+    """The issue's case: C, named like the controller, publishes all along; the live
+    commander A stalls 0.5 s (five command timeouts) and then goes on: A keeps the lock."""
+    lock = CommanderLock(handover_silence_s=0.1)
+    lock.claim(A, "/tsmc_node", 0.0)
+    for step in range(1, 100):  # C every 10 ms from 0.01 s to 0.99 s, A silent 0.0-0.5 s
+        now = step * 0.01
+        assert not lock.accepts(C, "/tsmc_node", now)
+        if now > 0.5:
+            assert lock.accepts(A, "/tsmc_node", now)
+            lock.claim(A, "/tsmc_node", now)
+    assert lock.commander.gid == A and lock.takeovers == 0 and lock.foreign_commands == 99
+
+
+def test_a_graph_sighting_counts_as_first_appearance():
+    """C listed in the graph while A commands, silent until A stalls: it never takes over;
+    D listed for the first time after A's silence (a restart) does."""
+    lock = CommanderLock(handover_silence_s=0.1)
+    lock.claim(A, "/tsmc_node", 0.0)
+    lock.seen([A, C], 0.05)
+    lock.seen([A, C, D], 0.3)
+    lock.seen([A, C, D], 0.4)  # a later sighting does not move the first one
+    assert lock.first_seen[D] == 0.3 and lock.first_seen[C] == 0.05
+    assert not lock.accepts(C, "/tsmc_node", 0.5)
+    assert lock.accepts(D, "/tsmc_node", 0.5)
+
+
+def test_commands_for_future_or_unknown_states_are_stale():
+    """Realtime, newest published state n: a command answering n + 1 (or any state before the
+    first, n = -1) is stale: not held, not applied, does not lock; state n and older are used
+    (older ones as the watchdog's age rule says)."""
+    core = DriverCore(DriverConfig(mode="realtime", command_timeout=0.1))
+    assert core.receive(0.5, 0, A, "/tsmc_node", 0.0, -1) is Reception.STALE  # no state yet
+    assert core.lock.commander is None and core.held is None
+    assert core.receive(0.5, 0, A, "/tsmc_node", 0.001, 0) is Reception.ACCEPTED
+    assert core.receive(0.9, 6, A, "/tsmc_node", 0.002, 5) is Reception.STALE  # future
+    assert core.receive(0.9, 2**64 - 1, A, "/tsmc_node", 0.002, 5) is Reception.STALE
+    assert core.held.torque == 0.5 and core.future_commands == 3
+    assert core.receive(0.7, 5, A, "/tsmc_node", 0.003, 5) is Reception.ACCEPTED
+    assert core.step_torque(5, 0.004) == (0.7, None)
+    # An implausible command for a future state is stale too: the held command stays.
+    assert core.receive(math.nan, 9, A, "/tsmc_node", 0.005, 5) is Reception.STALE
+    assert core.held.torque == 0.7 and core.rejected_commands == 0
+
+
+def test_admit_checks_the_publisher_before_anything_is_read():
+    core = DriverCore(DriverConfig(mode="realtime"))
+    assert core.receive(0.5, 0, A, "/tsmc_node", 0.0, 0) is Reception.ACCEPTED
+    assert not core.admit(B, "/intruder", 0.001) and core.lock.foreign_commands == 1
+    assert core.admit(A, "/tsmc_node", 0.002)
+    assert core.receive(0.6, 0, A, "/tsmc_node", 0.002, 0, admitted=True) is Reception.ACCEPTED
+    assert core.lock.foreign_commands == 1
 
 
 def test_pinned_commander():

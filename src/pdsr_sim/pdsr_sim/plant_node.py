@@ -45,7 +45,10 @@ only what a simulator has beyond a robot: the slope input, ``/clock``, ``pose`` 
   rejected in the last second; else OK. Values: rates, late/rejected/saturated commands (totals and
   last second), watchdog trips and the age of the newest command at the last trip, the commander and
   the foreign commands and nodes.
-- A slope sample beyond the robot's climb limit stops the node with an error (exit code 1).
+- A ``slope_state`` or ``torque_command`` frame that does not decode, and a slope sample that is
+  not finite/plausible or beyond the robot's climb limit, changes nothing: it is counted per
+  publisher, logged at most once a second and reported (ERROR) on ``/diagnostics``
+  (:mod:`pdsr_common.frame_guard`; the driver base for ``torque_command``).
 - Stops by itself at ``horizon`` after publishing the state at the horizon (seq ``round(horizon *
   rate)``: a run has that many periods plus one samples; log, exit 0). A bad parameter: error naming
   it, exit code 2.
@@ -53,13 +56,13 @@ only what a simulator has beyond a robot: the slope input, ``/clock``, ``pose`` 
 
 from __future__ import annotations
 
-import math
 import sys
 
 from geometry_msgs.msg import PoseStamped
 from pdsr_common.cdr import CLOCK, SLOPE_STATE
+from pdsr_common.frame_guard import SLOPE_STATE_UNITS, ValueCheck
 from pdsr_common.qos import STREAM_QOS
-from pdsr_common.raw_messages import unpack
+from pdsr_common.raw_messages import decode
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_driver.driver_node import DELIVERY_TIMEOUT_S, DriverNode, run
 from pdsr_driver.timing import stamp_step as _stamp_step
@@ -81,6 +84,8 @@ from pdsr_sim.slope_profiles import SlopeSample, carry_slope, check_slope
 
 NODE_NAME = "plant_node"
 WORLD_FRAME = "world"
+SLOPE_STAMP_TOLERANCE_S = 1.0
+"""Realtime: a slope sample stamped further than this from the plant's time is refused [s]."""
 PROGRESS_REPORTS = 10
 """How many progress lines ("t = ... s of ... s") a run logs; scripts/run_scenario.sh shows them."""
 
@@ -118,8 +123,9 @@ class PlantNode(DriverNode):
         self._clock_pub = self.create_publisher(Clock, "/clock", STREAM_QOS)
         # Raw, read with pdsr_common.cdr (no rclpy message conversion per step); the state and
         # /clock are published as serialized bytes likewise.
-        self.create_subscription(SlopeState, "slope_state", self._on_slope, STREAM_QOS,
-                                 raw=True)
+        self._slope_sub = self.create_subscription(SlopeState, "slope_state", self._on_slope,
+                                                   STREAM_QOS, raw=True)
+        self._check_slope = ValueCheck(SLOPE_STATE, SLOPE_STATE_UNITS)
         self._pose_msg = PoseStamped()
         self._pose_msg.header.frame_id = WORLD_FRAME
 
@@ -212,18 +218,22 @@ class PlantNode(DriverNode):
                                                    NANOSECONDS)))
 
     def _on_slope(self, data: bytes) -> None:
-        sec, nanosec, _frame_id, alpha, alpha_dot, alpha_ddot = unpack(SLOPE_STATE, SlopeState,
-                                                                       data)
+        try:
+            values = decode(SLOPE_STATE, SlopeState, data)
+            self._check_slope(values)
+            sec, nanosec, _frame_id, alpha, alpha_dot, alpha_ddot = values
+            check_slope(alpha, self._robot)
+        except ValueError as error:  # BadFrameError, or beyond the climb limit: ignored
+            self.bad_frame(self._slope_sub.topic_name, str(error))
+            return
         k = stamp_step(sec, nanosec, self.rate)
         sample = SlopeSample(k * self.config.period, alpha, alpha_dot, alpha_ddot)
-        if not (math.isfinite(sample.alpha) and math.isfinite(sample.alpha_dot)
-                and math.isfinite(sample.alpha_ddot)):
-            self.fail(f"non-finite slope sample for step {k}: {sample}")
-            return
-        try:
-            check_slope(sample.alpha, self._robot)
-        except ValueError as error:
-            self.fail(f"slope_state for t = {sample.t:.6f} s refused: {error}")
+        if self.realtime and abs(sample.t - self.sim.t) > SLOPE_STAMP_TOLERANCE_S:
+            # Carried from so far away, its derivatives would make up any slope.
+            self.bad_frame(self._slope_sub.topic_name,
+                           f"stamp t = {sample.t:.6f} s is more than "
+                           f"{SLOPE_STAMP_TOLERANCE_S:g} s from the plant's t = "
+                           f"{self.sim.t:.6f} s")
             return
         if self.realtime:
             self._latest_slope = sample

@@ -19,6 +19,11 @@ config/slope.yaml``
   clock (formerly the scheduler's own start, seconds before the plant's, ran ahead of it and
   kept publishing after the run). The plant extrapolates the latest sample to each of its steps
   with the sample's derivatives (plant_node), so the slope need not come at the control rate.
+- A ``/clock`` frame that does not decode, with nanoseconds not below 1e9 or a time outside
+  ``[0, horizon]`` changes nothing: counted per publisher, logged at most once a second,
+  reported (ERROR) on ``/diagnostics`` (once a second: ``bad_frames``; OK otherwise).
+  Lockstep: a ``/clock`` earlier than the last one (a plant restarted, or another node's)
+  sends from its step again.
 - At start the profile is checked over ``[0, horizon]`` against the robot's climb limit
   (``robot.*``): an impossible profile is refused (error naming the slope and the limit, exit
   code 2); a holding torque outside ``actuator.*`` is warned about.
@@ -31,9 +36,11 @@ import sys
 import time
 
 from pdsr_common.cdr import CLOCK, SLOPE_STATE
+from pdsr_common.diagnostics import ERROR, OK, DiagnosticsReporter
+from pdsr_common.frame_guard import BadFrameError, BadFrameLog, ValueCheck
 from pdsr_common.node_main import run_node
 from pdsr_common.qos import STREAM_QOS
-from pdsr_common.raw_messages import unpack
+from pdsr_common.raw_messages import decode, publishers_of
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -53,6 +60,10 @@ NANOSECONDS = 1_000_000_000
 
 STARTUP_REPUBLISH_PERIOD_S = 0.1
 """Realtime, before the plant's first /clock: period of the t = 0 sample's re-publication [s]."""
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Wall-clock period of the /diagnostics report [s]."""
+GRAPH_LOOKUP_MIN_S = 0.1
+"""Least wall time between two graph look-ups of the publisher of a bad frame [s]."""
 
 
 class SlopeSchedulerNode(Node):
@@ -76,9 +87,15 @@ class SlopeSchedulerNode(Node):
             self.get_logger().warn(warning)
         self._rate = values["control_rate_hz"]
         self._period = 1.0 / self._rate
+        self._horizon = float(horizon)
         self._mode = values["mode"]
         self._publisher = self.create_publisher(SlopeState, "slope_state", STREAM_QOS)
         self._last_sent = -1
+        self._bad_frames = BadFrameLog()
+        self._check_clock = ValueCheck(CLOCK, {})
+        self._clock_publishers = ("", -math.inf)
+        self._diagnostics = DiagnosticsReporter(self, "slope", "pdsr_sim")
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self._last_clock_step: int | None = None
         publish_rate = self._rate
         if self._mode == "lockstep":
@@ -106,21 +123,57 @@ class SlopeSchedulerNode(Node):
         self._publisher.publish(SLOPE_STATE.pack(sec, nanosec, "", sample.alpha,
                                                  sample.alpha_dot, sample.alpha_ddot))
 
+    def _decode_clock(self, data: bytes) -> tuple[int, int] | None:
+        """(sec, nanosec) of a /clock frame, or None for a bad frame (counted, logged)."""
+        try:
+            values = decode(CLOCK, Clock, data)
+            self._check_clock(values)
+            t = values[0] + values[1] / NANOSECONDS
+            if not 0.0 <= t <= self._horizon + self._period:
+                raise BadFrameError(f"/clock t = {t:.9f} s is outside the run [0, "
+                                    f"{self._horizon:g}] s")
+            return values
+        except BadFrameError as error:
+            now = time.monotonic()
+            names, looked_up = self._clock_publishers
+            if now - looked_up >= GRAPH_LOOKUP_MIN_S:
+                self._clock_publishers = names, _ = publishers_of(self, "/clock"), now
+            line = self._bad_frames.record("/clock", names, str(error), now)
+            if line is not None:
+                self.get_logger().error(line)
+            return None
+
+    def _publish_diagnostics(self) -> None:
+        count, sources = self._bad_frames.take_period()
+        level, message = (ERROR, f"{count} bad frames ignored ({sources})") if count else (
+            OK, "running")
+        self._diagnostics.publish(level, message, (
+            ("mode", self._mode), ("last_sent_step", self._last_sent),
+            ("bad_frames_last_period", count), *self._bad_frames.values()))
+
     def _on_clock(self, data: bytes) -> None:
-        sec, nanosec = unpack(CLOCK, Clock, data)
+        values = self._decode_clock(data)
+        if values is None:
+            return
+        sec, nanosec = values
         ns = sec * NANOSECONDS + nanosec
         k = round(ns * self._rate / NANOSECONDS)
         if k == self._last_clock_step:  # the plant asks again: re-send
             self._publish_step(k)
             self._publish_step(k + 1)
             return
+        if self._last_clock_step is not None and k < self._last_clock_step:
+            self._last_sent = k - 1  # the clock went back: send from its step again
         self._last_clock_step = k
         for step in range(max(self._last_sent + 1, k), k + 2):
             self._publish_step(step)
         self._last_sent = max(self._last_sent, k + 1)
 
     def _on_realtime_clock(self, data: bytes) -> None:
-        sec, nanosec = unpack(CLOCK, Clock, data)
+        values = self._decode_clock(data)
+        if values is None:
+            return
+        sec, nanosec = values
         self._clock_ns = sec * NANOSECONDS + nanosec
         self._clock_wall = time.monotonic()
 
