@@ -100,6 +100,10 @@ while read -r layer; do
     param_files+=("$ROOT/config/$layer")
 done < "$ROOT/config/layers.txt"
 param_files+=("$scenario_file" "$overrides")
+# Checked before anything starts, with the loader pdsr_offline uses (pdsr_common.config_files):
+# a YAML error (file and line), an unknown key or a refused value (e.g. a string for a number)
+# is one line and exit 2; an empty file is a warning.
+python3 -m pdsr_common.config_files "${param_files[@]}" || exit 2
 ros_params=()
 for file in "${param_files[@]}"; do ros_params+=(--params-file "$file"); done
 printf '%s\n' "${param_files[@]}" > "$out/parameter_files.txt"

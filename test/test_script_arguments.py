@@ -106,3 +106,29 @@ def test_reproduce_and_run_all_refuse_unknown_arguments():
     assert "exported ROS_DOMAIN_ID must be 0..232" in one_line_error(
         run("run_all", domain="abc"), "run_all:")
     assert "unknown argument '--bogus'" in one_line_error(run("setup", "--bogus"), "setup:")
+
+
+def scenario_with(tmp_path, extra: str, name: str = "bad.yaml"):
+    """A copy of the variable_slope scenario with ``extra`` lines appended."""
+    path = tmp_path / name
+    path.write_text((REPO_ROOT / "config/scenarios/variable_slope.yaml").read_text() + extra)
+    return path
+
+
+def test_run_scenario_refuses_a_yaml_error_naming_file_and_line(tmp_path):
+    path = scenario_with(tmp_path, "    horizon: [2\n    mode: lockstep\n")
+    lines = path.read_text().splitlines()
+    line = one_line_error(run("run_scenario", str(path), "--out", str(tmp_path / "out")),
+                          "parameter files: error:")
+    # The parser stops at the line after the unclosed "[": the last line of the file.
+    assert f"{path}:{len(lines)}: not valid YAML" in line
+    assert not (tmp_path / "out" / "bag").exists()
+
+
+def test_run_scenario_refuses_a_value_of_the_wrong_type_naming_the_key(tmp_path):
+    """The issue's case: the string was ignored by the nodes and the run took 80 s, exit 0."""
+    path = scenario_with(tmp_path, '    horizon: "two seconds"\n')
+    line = one_line_error(run("run_scenario", str(path), "--out", str(tmp_path / "out")),
+                          "parameter files: error:")
+    assert line.endswith(f"{path}: parameter 'horizon' must be a number, got 'two seconds'")
+    assert not (tmp_path / "out" / "bag").exists()

@@ -19,6 +19,8 @@
   (the recorder closes its bag) and exits with that code. Without such a node it runs until
   SIGINT/SIGTERM.
 - SIGINT/SIGTERM stop every node cleanly (the bag is closed with complete metadata); exit 0.
+- The ``--params-file`` files are checked first (pdsr_common.config_files, as every node
+  does): a YAML error, an unknown key or a refused value is one line naming the file, exit 2.
 - A node that fails to construct stops the container with one error line naming it: exit 2
   for a refused parameter, 1 otherwise (pdsr_common.node_main's policy); a bad command line
   exits 2 with usage.
@@ -34,6 +36,7 @@ from pdsr_common.node_main import (
     EXIT_BAD_PARAMETER,
     EXIT_FAILURE,
     EXIT_OK,
+    check_params_files,
     frozen_heap,
 )
 from pdsr_common.ros_parameters import ParameterError
@@ -156,6 +159,8 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
 
 def main(args: list[str] | None = None) -> int:
     args = sys.argv[1:] if args is None else list(args)
+    if not check_params_files(args, LOGGER_NAME):  # before rcl or any node reads them
+        return EXIT_BAD_PARAMETER
     try:
         if any(arg in ("-h", "--help") for arg in remove_ros_args(["container", *args])[1:]):
             print(USAGE)

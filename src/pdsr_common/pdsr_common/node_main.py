@@ -46,6 +46,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
 
+from pdsr_common.config_files import check_parameter_files
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_common.spinning import release_sigint_guards, spin_until_shutdown
 
@@ -62,6 +63,37 @@ TEARDOWN_HARD_DEADLINE_S = 1.5
 """Past this [s], faulthandler's watchdog (no GIL needed) prints every thread's stack and ends
 the process with exit code 1: a teardown stuck in a GIL-holding call. Within run_scenario.sh's
 2 s after SIGINT, with the spin's own wake-up."""
+
+
+def params_files(argv: Sequence[str]) -> list[str]:
+    """The ``--params-file`` arguments after ``--ros-args``, in order."""
+    files = []
+    in_ros_args = False
+    items = list(argv)
+    for index, item in enumerate(items):
+        if item == "--ros-args":
+            in_ros_args = True
+        elif item == "--":
+            in_ros_args = False
+        elif in_ros_args and item == "--params-file" and index + 1 < len(items):
+            files.append(items[index + 1])
+    return files
+
+
+def check_params_files(argv: Sequence[str], name: str) -> bool:
+    """Check the ``--params-file`` files of ``argv`` with the loader pdsr_offline uses
+    (:func:`pdsr_common.config_files.check_parameter_files`) before rcl reads them: False after
+    one FATAL line naming the file (YAML error with its line, unknown key, refused value);
+    an empty file is a WARN line."""
+    logger = get_logger(name)
+    try:
+        _merged, warnings = check_parameter_files(params_files(argv))
+    except (ValueError, OSError) as error:
+        logger.fatal(f"refusing to start: {error}")
+        return False
+    for warning in warnings:
+        logger.warn(warning)
+    return True
 
 
 def missing_params_files(argv: Sequence[str], cwd: str | os.PathLike[str] = ".") -> list[str]:
@@ -118,11 +150,14 @@ def run_node(
     one FATAL line and :data:`EXIT_FAILURE` instead of a traceback. ``cleanup(node)`` runs
     before ``destroy_node`` whenever the node was constructed, also after an error.
     """
-    missing = missing_params_files(sys.argv if args is None else args)
+    argv = sys.argv if args is None else args
+    missing = missing_params_files(argv)
     if missing:
         # rcl would fail inside rclpy.init with a traceback; say it in one line instead.
         print(f"{name}: --params-file {missing[0]}: no such file (a relative path is taken from "
               f"the current folder, {os.getcwd()})", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
+    if not check_params_files(argv, name):
         return EXIT_BAD_PARAMETER
     node: NodeT | None = None
     code = EXIT_OK

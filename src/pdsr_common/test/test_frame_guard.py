@@ -6,8 +6,6 @@ import math
 import struct
 
 import pytest
-
-from pdsr_common import cdr
 from pdsr_common.frame_guard import (
     PLANT_STATE_UNITS,
     PLAUSIBLE_MAGNITUDE,
@@ -19,6 +17,8 @@ from pdsr_common.frame_guard import (
     decode_frame,
     implausible,
 )
+
+from pdsr_common import cdr
 
 STATE_VALUES = (1, 2, "", 3, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 """sec, nanosec, frame_id, seq, theta ... x, applied_torque of a valid PlantState."""
@@ -107,19 +107,19 @@ def test_limits_and_the_exceptions_to_them():
     check(state(theta=PLAUSIBLE_MAGNITUDE, phi=-PLAUSIBLE_MAGNITUDE))  # the bound is allowed
     check(state(x=1e300))  # x is not used by the controller
     check(state(applied_torque=math.nan))  # NaN: "not known" (docs/driver-contract.md)
-    with pytest.raises(BadFrameError, match="^applied_torque = inf is not finite"):
+    with pytest.raises(BadFrameError, match=r"^applied_torque = inf is not finite"):
         check(state(applied_torque=math.inf))
     check(state(nanosec=999_999_999))
-    with pytest.raises(BadFrameError, match="^stamp nanosec = 1000000000 is not below 1e9"):
+    with pytest.raises(BadFrameError, match=r"^stamp nanosec = 1000000000 is not below 1e9"):
         check(state(nanosec=1_000_000_000))
-    with pytest.raises(BadFrameError, match="^theta = 'a'"):
+    with pytest.raises(BadFrameError, match=r"^theta = 'a'"):
         check(state(theta="a"))
 
 
 def test_slope_and_clock_checks():
     slope = ValueCheck(cdr.SLOPE_STATE, SLOPE_STATE_UNITS)
     slope((0, 0, "", 0.1, 0.0, 0.0))
-    with pytest.raises(BadFrameError, match="^alpha_ddot = nan rad/s\\^2"):
+    with pytest.raises(BadFrameError, match=r"^alpha_ddot = nan rad/s\^2"):
         slope((0, 0, "", 0.1, 0.0, math.nan))
     clock = ValueCheck(cdr.CLOCK, {})
     clock((5, 0))

@@ -113,6 +113,35 @@ def test_missing_params_files_are_named(tmp_path):
     assert missing_params_files(["node", "--params-file", "nothing.yaml"], cwd=tmp_path) == []
 
 
+@pytest.mark.parametrize("text, expected", [
+    ('/**:\n  ros__parameters:\n    horizon: "two seconds"\n',
+     "bad.yaml: parameter 'horizon' must be a number, got 'two seconds'"),
+    ("/**:\n  ros__parameters:\n    horizon: [2\n", "bad.yaml:4: not valid YAML: "),
+])
+def test_a_refused_params_file_stops_before_rclpy_init_with_one_fatal_line(
+        tmp_path, capfd, text, expected):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    built = []
+    argv = ["node", "--ros-args", "--params-file", str(bad)]
+    assert run_node(lambda: built.append(1), "some_node", argv) == EXIT_BAD_PARAMETER
+    assert built == []  # nothing was constructed
+    lines = [line for line in capfd.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "FATAL" in lines[0] and "some_node" in lines[0], lines
+    assert f"refusing to start: {tmp_path}/{expected}" in lines[0]
+
+
+def test_an_empty_params_file_is_one_warning(tmp_path, capfd):
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    node = StandInNode()
+    argv = ["node", "--ros-args", "--params-file", str(empty)]
+    assert run_node(lambda: node, "some_node", argv, spin=lambda n: EXIT_OK) == EXIT_OK
+    lines = [line for line in capfd.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "WARN" in lines[0], lines
+    assert f"{empty}: empty parameter file" in lines[0]
+
+
 def test_relative_params_file_from_another_folder_is_one_line(tmp_path):
     from ament_index_python.packages import get_package_prefix
 

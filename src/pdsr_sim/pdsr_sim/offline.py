@@ -45,7 +45,7 @@ import yaml
 from pdsr_bag.bag_io import BagError
 from pdsr_common.parameter_registry import check_known
 
-from pdsr_sim.config_files import base_config_files, load_parameter_files
+from pdsr_sim.config_files import base_config_files, check_parameter_files
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile, validate_profile
 
@@ -338,8 +338,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         scenario = resolve_scenario(args.scenario, config_dir) if args.scenario else None
         files = parameter_files(config_dir, scenario, args.params_file)
-        parameters = load_parameter_files(files)
-        check_known(parameters)
+        parameters, warnings = check_parameter_files(files)  # the check every start runs
+        for warning in warnings:
+            print(f"pdsr_offline: warning: {warning}", file=sys.stderr)
         if args.duration is not None:
             parameters["horizon"] = args.duration
         if args.controller is not None:

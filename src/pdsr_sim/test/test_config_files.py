@@ -30,7 +30,7 @@ def test_missing_and_malformed_files(tmp_path):
         load_parameter_files([tmp_path / "nope.yaml"])
     bad = tmp_path / "bad.yaml"
     bad.write_text("/**:\n  ros__parameters: [1, 2\n")
-    with pytest.raises(ValueError, match=r"bad\.yaml: not valid YAML") as info:
+    with pytest.raises(ValueError, match=r"bad\.yaml:3: not valid YAML") as info:
         load_parameter_files([bad])
     assert "\n" not in str(info.value)
     flat = tmp_path / "flat.yaml"
@@ -77,3 +77,51 @@ def test_run_wide_keys_are_set_in_one_file_only():
 def test_every_key_of_every_config_and_scenario_file_is_known():
     for path in [*base_config_files(CONFIG_DIR), *sorted((CONFIG_DIR / "scenarios").glob("*"))]:
         check_known(load_parameter_file(path))  # raises naming the key
+
+
+def test_check_refuses_a_wrong_type_in_any_file_naming_file_and_key(tmp_path):
+    from pdsr_common.config_files import check_parameter_files
+    good = tmp_path / "good.yaml"
+    good.write_text("/**:\n  ros__parameters:\n    horizon: 2.0\n")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text('/**:\n  ros__parameters:\n    horizon: "two seconds"\n')
+    merged, warnings = check_parameter_files([good])
+    assert merged == {"horizon": 2.0} and warnings == []
+    # Later or earlier in the layering: refused, never replaced by the other file's value.
+    for files in ([good, bad], [bad, good]):
+        with pytest.raises(ValueError) as info:
+            check_parameter_files(files)
+        assert str(info.value) == (f"{bad}: parameter 'horizon' must be a number, got "
+                                   "'two seconds'")
+    bad.write_text("/**:\n  ros__parameters:\n    plant:\n      substeps: 2.5\n")
+    with pytest.raises(ValueError, match=r"bad\.yaml: parameter 'plant\.substeps' must be an "
+                                         r"integer, got 2\.5"):
+        check_parameter_files([good, bad])
+    bad.write_text("/**:\n  ros__parameters:\n    tsmc.gama: 1.0\n")
+    with pytest.raises(ValueError, match=r"bad\.yaml: unknown parameter 'tsmc\.gama'"):
+        check_parameter_files([bad])
+
+
+def test_check_warns_about_an_empty_file_and_names_a_yaml_error_s_line(tmp_path):
+    from pdsr_common.config_files import check_parameter_files
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("# nothing here\n")
+    merged, warnings = check_parameter_files([empty])
+    assert merged == {} and warnings == [f"{empty}: empty parameter file (no parameters in it)"]
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("/**:\n  ros__parameters:\n    a: 1\n   b: 2\n")  # line 4 mis-indented
+    with pytest.raises(ValueError) as info:
+        check_parameter_files([broken])
+    assert str(info.value).startswith(f"{broken}:4: not valid YAML: ")
+    assert "\n" not in str(info.value)
+
+
+def test_the_check_command_exits_2_or_warns(tmp_path, capsys):
+    from pdsr_common.config_files import main
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert main([str(CONFIG_DIR / "run.yaml"), str(empty)]) == 0
+    assert capsys.readouterr().err == (f"parameter files: warning: {empty}: empty parameter "
+                                       "file (no parameters in it)\n")
+    assert main([str(tmp_path / "missing.yaml")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
