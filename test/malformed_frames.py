@@ -18,6 +18,8 @@ import random
 import struct
 from collections.abc import Iterable, Sequence
 
+from pdsr_common.frame_guard import PLANT_STATE_UNITS, SLOPE_STATE_UNITS
+
 from pdsr_common import cdr
 
 SENTINEL_SEQ = 424_242
@@ -77,11 +79,27 @@ def _string_offset(codec: cdr.MessageCodec) -> int | None:
     return codec._first_length_offset
 
 
-def _truncations(data: bytes) -> Iterable[Frame]:
-    cuts = sorted({4, 5, 7, 8, 11, len(data) // 2, len(data) - 8, len(data) - 1})
+def padded(data: bytes) -> bytes:
+    """``data`` as a subscriber receives it: DDS pads a serialized payload with zeros to a
+    multiple of 4 bytes (measured with Fast DDS: 14 bytes sent, 16 received)."""
+    return data + bytes(-len(data) % 4)
+
+
+def _decodes(codec: cdr.MessageCodec, data: bytes) -> bool:
+    try:
+        return codec.unpack(data) is not None
+    except cdr.DecodeError:
+        return False
+
+
+def _truncations(codec: cdr.MessageCodec, data: bytes) -> Iterable[Frame]:
+    """Cut copies of a valid frame (``OTHER_SEQ``): must-refuse unless the padding a
+    subscriber adds makes them whole again (a cut inside the last 4-byte word)."""
+    cuts = sorted({4, 5, 7, 8, 11, len(data) // 2, len(data) - 8, len(data) - 4,
+                   len(data) - 1})
     for cut in cuts:
         if 4 <= cut < len(data):
-            yield f"truncated_to_{cut}", data[:cut], True
+            yield f"truncated_to_{cut}", data[:cut], not _decodes(codec, padded(data[:cut]))
 
 
 def _strings(codec: cdr.MessageCodec) -> Iterable[Frame]:
@@ -129,12 +147,12 @@ def corpus(codec: cdr.MessageCodec, checked: Sequence[str] = (),
     frames: list[Frame] = [("empty", b"", True), ("one_byte", b"\x00", True),
                            ("two_bytes", b"\x00\x01", True), ("three_bytes", b"\x00\x01\x00", True),
                            ("header_only", cdr.ENCAPSULATION_CDR_LE, True)]
-    frames += _truncations(valid)
+    frames += _truncations(codec, other)
     frames += _strings(codec)
     frames += _values(codec, checked, check_stamp)
     for name, header in ENCAPSULATIONS.items():
         frames.append((f"encapsulation_{name}", header + other[4:], False))
-        frames.append((f"encapsulation_{name}_truncated", header + valid[4:9], True))
+        frames.append((f"encapsulation_{name}_truncated", header + valid[4:6], True))
     for size in RANDOM_SIZES:
         frames.append((f"random_{size}_bytes", rng.randbytes(size), False))
         frames.append((f"cdr_le_random_{size}_bytes",
@@ -148,3 +166,20 @@ def corpus(codec: cdr.MessageCodec, checked: Sequence[str] = (),
     names = [name for name, _data, _refuse in frames]
     assert len(names) == len(set(names)), "corpus class names must be unique"
     return frames
+
+
+RECEIVER_CHECKS: dict[str, tuple[cdr.MessageCodec, tuple[str, ...], bool]] = {
+    "plant_state": (cdr.PLANT_STATE, (*PLANT_STATE_UNITS, "applied_torque"), True),
+    "torque_command": (cdr.TORQUE_COMMAND, (), False),
+    "slope_state": (cdr.SLOPE_STATE, tuple(SLOPE_STATE_UNITS), True),
+    "/clock": (cdr.CLOCK, (), True),
+}
+"""Per topic: its codec, the float fields its receiver's guard checks and whether it checks
+stamps (tsmc_node; the driver base, which leaves a command's values to the driver core; the
+plant; the slope scheduler)."""
+
+
+def topic_corpus(topic: str) -> list[Frame]:
+    """The corpus of the message type of ``topic`` (a key of :data:`RECEIVER_CHECKS`)."""
+    codec, fields, check_stamp = RECEIVER_CHECKS[topic]
+    return corpus(codec, fields, check_stamp)

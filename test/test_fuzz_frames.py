@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from malformed_frames import SENTINEL_SEQ, corpus, valid_values
+from malformed_frames import SENTINEL_SEQ, padded, topic_corpus, valid_values
 from pdsr_common.frame_guard import (
     PLANT_STATE_UNITS,
     SLOPE_STATE_UNITS,
@@ -35,27 +35,20 @@ FRAMES_PER_EXAMPLE = 10
 """Frames per hypothesis example: its per-example overhead, not the codec, was most of the
 time with one frame each (100 s for the five types here, 2-core machine under load)."""
 RECEIVERS = {
-    # topic: (codec, message class, checked units, checks stamps, corpus float fields)
-    "plant_state": (cdr.PLANT_STATE, PlantState, PLANT_STATE_UNITS, True,
-                    (*PLANT_STATE_UNITS, "applied_torque")),
-    "torque_command": (cdr.TORQUE_COMMAND, TorqueCommand, {}, False, ()),
-    "slope_state": (cdr.SLOPE_STATE, SlopeState, SLOPE_STATE_UNITS, True,
-                    tuple(SLOPE_STATE_UNITS)),
-    "/clock": (cdr.CLOCK, Clock, {}, True, ()),
+    # topic: (codec, message class, the units its receiver checks, checks stamps)
+    "plant_state": (cdr.PLANT_STATE, PlantState, PLANT_STATE_UNITS, True),
+    "torque_command": (cdr.TORQUE_COMMAND, TorqueCommand, {}, False),
+    "slope_state": (cdr.SLOPE_STATE, SlopeState, SLOPE_STATE_UNITS, True),
+    "/clock": (cdr.CLOCK, Clock, {}, True),
 }
 CODECS = [(cdr.PLANT_STATE, PlantState), (cdr.TORQUE_COMMAND, TorqueCommand),
           (cdr.SLOPE_STATE, SlopeState), (cdr.CONTROLLER_STATE, ControllerState),
           (cdr.CLOCK, Clock)]
 
 
-def topic_corpus(topic: str):
-    codec, _cls, _units, check_stamp, fields = RECEIVERS[topic]
-    return corpus(codec, fields, check_stamp)
-
-
 def guard(topic: str, data: bytes, fallback: bool) -> tuple:
     """What the receiving node does with a frame of ``topic`` before using it."""
-    codec, cls, units, check_stamp, _fields = RECEIVERS[topic]
+    codec, cls, units, check_stamp = RECEIVERS[topic]
     decoder = None
     if fallback:
         def decoder(raw: bytes) -> tuple:
@@ -74,9 +67,11 @@ def test_the_corpus_has_50_classes_and_every_must_refuse_frame_is_refused(topic)
     assert len(refused) >= 15  # the deterministic malformations, not only random bytes
     for name, data in refused:
         for fallback in (False, True):
-            with pytest.raises(BadFrameError):
-                guard(topic, data, fallback)
-                pytest.fail(f"{topic}: class {name} was not refused (fallback {fallback})")
+            for received in (data, padded(data)):  # as sent, and as DDS delivers it
+                with pytest.raises(BadFrameError):
+                    guard(topic, received, fallback)
+                    pytest.fail(f"{topic}: class {name} was not refused (fallback "
+                                f"{fallback}, {len(received)} bytes)")
     # The corpus is fixed: generated twice, the same bytes.
     assert topic_corpus(topic) == frames
 
@@ -89,11 +84,12 @@ def test_a_frame_that_may_decode_never_carries_the_sentinel_seq(topic):
     for name, data, must in topic_corpus(topic):
         if must or not seq_fields:
             continue
-        try:
-            values = guard(topic, data, fallback=True)
-        except BadFrameError:
-            continue
-        assert all(values[i] != SENTINEL_SEQ for i in seq_fields), name
+        for received in (data, padded(data)):
+            try:
+                values = guard(topic, received, fallback=True)
+            except BadFrameError:
+                continue
+            assert all(values[i] != SENTINEL_SEQ for i in seq_fields), name
 
 
 def frames_for(codec: cdr.MessageCodec):

@@ -108,7 +108,7 @@ class TsmcNode(Node):
         self._report_non_finite = 0
         self._bad_frames = BadFrameLog()
         self._check_state = ValueCheck(PLANT_STATE, PLANT_STATE_UNITS)
-        self._publishers = ("", -math.inf)  # plant_state's publishers, when last looked up
+        self._state_sources = ("", -math.inf)  # plant_state's publishers, when last looked up
         self.get_logger().info(
             f"{self._config.controller} controller at {self._config.control_rate_hz:g} Hz, "
             f"output limits [{self._config.limits.torque_min:g}, "
@@ -197,9 +197,9 @@ class TsmcNode(Node):
 
     def _on_bad_frame(self, reason: str) -> None:
         now = time.monotonic()
-        names, looked_up = self._publishers
+        names, looked_up = self._state_sources
         if now - looked_up >= GRAPH_LOOKUP_MIN_S:
-            self._publishers = names, _ = publishers_of(self, "plant_state"), now
+            self._state_sources = names, _ = publishers_of(self, "plant_state"), now
         line = self._bad_frames.record("plant_state", names, reason, now)
         if line is not None:
             self.get_logger().error(line)

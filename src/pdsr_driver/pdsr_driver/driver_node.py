@@ -298,7 +298,9 @@ class DriverNode(Node):
                 _sec, _nanosec, _frame_id, state_seq, torque, _unsaturated = decode(
                     TORQUE_COMMAND, TorqueCommand, data)
             except BadFrameError as error:  # changes nothing: no command, held one kept
-                self.bad_frame(self._command_sub.topic_name, str(error), node)
+                locked = core.lock.commander
+                commander = locked.node if locked is not None and locked.gid == gid else ""
+                self.bad_frame(self._command_sub.topic_name, str(error), node or commander)
                 return
             reception = core.receive(torque, state_seq, gid, node, now, self.newest_state,
                                      admitted=True)
