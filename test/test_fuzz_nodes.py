@@ -16,7 +16,7 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from malformed_frames import SENTINEL_SEQ, topic_corpus
+from malformed_frames import SENTINEL_SEQ, padded, topic_corpus
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.testing import executable_path, wait_until
 from test_faults import processes, ros_args  # noqa: F401  (processes: the fixture)
@@ -27,6 +27,7 @@ from pdsr_msgs.msg import PlantState, SlopeState, TorqueCommand
 rclpy = pytest.importorskip("rclpy")
 from rclpy._rclpy_pybind11 import RCLError  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -122,6 +123,15 @@ def plant_state(seq: int, alpha: float = 0.1) -> bytes:
     sec, nanosec = divmod(seq * 1_000_000, 1_000_000_000)  # 1 kHz stamps
     return cdr.PLANT_STATE.pack(sec, nanosec, "", seq, 0.0, 0.0, alpha, 0.0, 0.0, 0.0, 0.0, 0.0,
                                 0.0)
+
+
+def deserializes(data: bytes, cls: type) -> bool:
+    """Whether rclpy's deserializer (what ``ros2 topic echo`` uses) reads ``data``."""
+    try:
+        deserialize_message(data, cls)
+    except Exception:  # rclpy raises several types for malformed data
+        return False
+    return True
 
 
 def alive(*processes_) -> bool:
@@ -324,3 +334,29 @@ def test_container_with_every_node_survives_every_corpus(processes, tmp_path):  
     container.send(signal.SIGINT)
     assert container.wait(START_TIMEOUT_S) == 0, container.output()[-3000:]
     assert "Traceback" not in container.output()
+
+
+def test_ros2_topic_echo_skips_malformed_messages_with_one_line(processes):  # noqa: F811
+    group = processes
+    command = [str(executable_path("pdsr_cli", "ros2")), "topic", "echo", "/plant_state",
+               "pdsr_msgs/msg/PlantState", "--once"]
+    echo = group._start("echo", command)
+    with Peer(group.domain_id, ("fuzz_plant",)) as peer:
+        publisher = peer.nodes["fuzz_plant"].create_publisher(PlantState, "plant_state",
+                                                              STREAM_QOS)
+        frames = [data for _name, data, _must in topic_corpus("plant_state")
+                  if data and not deserializes(padded(data), PlantState)][:20]
+
+        def burst() -> None:
+            for data in frames:
+                publisher.publish(data)
+            publisher.publish(plant_state(7))
+
+        assert wait_until(lambda: burst() or echo.process.poll() is not None,
+                          START_TIMEOUT_S, interval=0.5), echo.output()
+    assert echo.wait(START_TIMEOUT_S) == 0, echo.output()
+    output = echo.output()
+    assert "seq: 7" in output and "Traceback" not in output, output
+    skipped = [line for line in output.splitlines() if "skipped a malformed message" in line]
+    assert skipped and skipped[0].startswith(
+        "ros2 topic echo: skipped a malformed message on /plant_state"), output

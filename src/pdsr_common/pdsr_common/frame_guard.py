@@ -1,8 +1,8 @@
 """Received frames decoded under a guard, and the bad ones counted (ROS-free).
 
 A node's message callback decodes with :func:`decode_frame` and checks the values it will use
-with :func:`check_values`; both raise :class:`BadFrameError` with a reason a user can read. The node
-then records the frame in its :class:`BadFrameLog` (counted per topic and publisher, one log
+with a :class:`ValueCheck`; both raise :class:`BadFrameError` with a reason a user can read. The
+node then records the frame in its :class:`BadFrameLog` (counted per topic and publisher, one log
 line at most every ``throttle_s`` per topic, a summary for its /diagnostics report) and changes
 nothing else. The rules and their reasons: docs/reliability.md, "Bad frames".
 """
