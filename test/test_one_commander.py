@@ -84,3 +84,54 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
               f"{back.values['foreign_commands']} from {back.values['foreign_nodes']}")
         assert back.values["commander"] == "/tsmc_node"
         assert f"/{SECOND}" in back.values["foreign_nodes"]
+
+
+IMPOSTOR_TORQUE = 0.777
+"""The same-name impostor's plausible torque [N m] (test/intruder_node.py)."""
+STALL_S = 0.5
+"""How long the live controller is stopped (SIGSTOP ... SIGCONT): five command timeouts."""
+
+
+def test_a_same_name_publisher_beside_a_live_controller_stalled_never_commands(processes):  # noqa: F811
+    """The issue's case: a node named like the controller publishes all along; the live
+    controller stalls 0.5 s. The plant applies the safe torque during the stall (the watchdog)
+    and never the impostor's torque; the controller keeps its lock and commands again."""
+    import signal
+    import sys
+    from pathlib import Path
+
+    group = processes
+    with Observer(group.domain_id, commands=False) as observer:
+        group.start("slope", "pdsr_sim", "slope_scheduler_node", *ros_args(*REALTIME, SLOW_SLOPE))
+        controller = group.start("tsmc", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
+        plant = group.start("plant", "pdsr_sim", "plant_node",
+                            *ros_args(*REALTIME, "min_subscribers:=2"))
+        latest(observer, "plant", 0.0, START_TIMEOUT_S,
+               lambda d: d.values["commander"] == "/tsmc_node")
+        impostor = group._start("impostor", [
+            sys.executable, str(Path(__file__).with_name("intruder_node.py")),
+            str(IMPOSTOR_TORQUE), "--ros-args", "-r", "__node:=tsmc_node"])
+        assert impostor.wait_for_output("first plant_state received", START_TIMEOUT_S), \
+            impostor.output()
+        seen = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S,
+                      lambda d: int(d.values["foreign_commands"]) > 0)
+        assert "/tsmc_node" in seen.values["foreign_nodes"], seen.values  # same name, refused
+        controller.send(signal.SIGSTOP)
+        stalled_at = time.monotonic()
+        time.sleep(STALL_S)
+        controller.send(signal.SIGCONT)
+        resumed_at = time.monotonic()
+        # The controller commands again (a state after the stall with a non-safe torque that
+        # is not the impostor's), and keeps the lock.
+        assert wait_until(lambda: any(w > resumed_at and a not in (SAFE_TORQUE, IMPOSTOR_TORQUE)
+                                      for w, _s, a in observer.states[-200:]),
+                          START_TIMEOUT_S), plant.output()[-3000:]
+        after = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S)
+        applied = {a for w, _s, a in observer.states if w > stalled_at}
+        print(f"\nstall: {STALL_S} s; plant applied {len(applied)} distinct torques after it, "
+              f"foreign_commands {after.values['foreign_commands']}, commander "
+              f"{after.values['commander']}")
+        assert IMPOSTOR_TORQUE not in {a for _w, _s, a in observer.states}
+        assert SAFE_TORQUE in applied  # the watchdog held the robot during the stall
+        assert after.values["commander"] == "/tsmc_node"
+        assert plant.output().count("torque commands locked to") == 1  # never re-locked
