@@ -10,6 +10,7 @@ nothing else. The rules and their reasons: docs/reliability.md, "Bad frames".
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -88,6 +89,17 @@ def implausible(value: object, allow_nan: bool = False) -> bool:
     return not abs(value) <= PLAUSIBLE_MAGNITUDE
 
 
+def _picker(indices: tuple[int, ...]) -> Callable[[Sequence[object]], tuple]:
+    """``values -> tuple of values[i] for i in indices`` (``operator.itemgetter``, always a
+    tuple; ``(0.0,)`` for no index)."""
+    if not indices:
+        return lambda _values: (0.0,)
+    getter = operator.itemgetter(*indices)
+    if len(indices) == 1:
+        return lambda values: (getter(values),)
+    return getter
+
+
 @dataclass(frozen=True)
 class ValueCheck:
     """The plausibility check of one message type's decoded values: the fields of ``units``
@@ -102,6 +114,7 @@ class ValueCheck:
         checked = tuple(i for i, name in enumerate(names)
                         if name in self.units or name in NAN_ALLOWED)
         object.__setattr__(self, "_checked", checked)
+        object.__setattr__(self, "_pick", _picker(checked))
         object.__setattr__(self, "_nanosec", names.index("nanosec") if "nanosec" in names
                            else None)
 
@@ -110,17 +123,15 @@ class ValueCheck:
         per checked field when all are fine)."""
         limit = PLAUSIBLE_MAGNITUDE
         try:
-            for index in self._checked:
-                if not abs(values[index]) <= limit:
+            for value in self._pick(values):
+                if not -limit <= value <= limit:  # False for NaN too
                     break
             else:
-                index = None
+                nanosec = self._nanosec
+                if nanosec is None or 0 <= values[nanosec] < NANOSECONDS:
+                    return
         except TypeError:  # not a number at all
             pass
-        else:
-            if index is None and (self._nanosec is None
-                                  or 0 <= values[self._nanosec] < NANOSECONDS):
-                return
         self._explain(values)
 
     def _explain(self, values: Sequence[object]) -> None:

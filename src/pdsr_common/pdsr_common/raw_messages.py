@@ -5,8 +5,8 @@ from __future__ import annotations
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from pdsr_common.cdr import MessageCodec
-from pdsr_common.frame_guard import UNKNOWN_PUBLISHER, decode_frame
+from pdsr_common.cdr import HEADER_BYTES, DecodeError, MessageCodec
+from pdsr_common.frame_guard import UNKNOWN_PUBLISHER, BadFrameError, decode_frame
 
 UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
 """What the graph reports as the node of an endpoint whose node info is not discovered yet."""
@@ -24,6 +24,13 @@ def unpack(codec: MessageCodec, msg_class: type, data: bytes) -> tuple:
 def decode(codec: MessageCodec, msg_class: type, data: bytes) -> tuple:
     """:func:`unpack` under the guard: the values, or
     :class:`pdsr_common.frame_guard.BadFrameError` with the reason (never another exception)."""
+    if len(data) >= HEADER_BYTES:  # the hot path: little-endian plain CDR, no closure built
+        try:
+            values = codec.unpack(data)
+        except DecodeError as error:
+            raise BadFrameError(str(error)) from None
+        if values is not None:
+            return values
     return decode_frame(codec, data,
                         lambda raw: codec.values_of(deserialize_message(raw, msg_class)))
 

@@ -121,6 +121,10 @@ def test_slope_and_clock_checks():
     slope((0, 0, "", 0.1, 0.0, 0.0))
     with pytest.raises(BadFrameError, match=r"^alpha_ddot = nan rad/s\^2"):
         slope((0, 0, "", 0.1, 0.0, math.nan))
+    alpha_only = ValueCheck(cdr.SLOPE_STATE, {"alpha": "rad"})  # one checked field
+    alpha_only((0, 0, "", 0.1, math.nan, math.inf))
+    with pytest.raises(BadFrameError, match="^alpha = inf rad"):
+        alpha_only((0, 0, "", math.inf, 0.0, 0.0))
     clock = ValueCheck(cdr.CLOCK, {})
     clock((5, 0))
     with pytest.raises(BadFrameError, match="nanosec"):
