@@ -123,7 +123,7 @@ def test_slope_and_clock_checks():
         slope((0, 0, "", 0.1, 0.0, math.nan))
     alpha_only = ValueCheck(cdr.SLOPE_STATE, {"alpha": "rad"})  # one checked field
     alpha_only((0, 0, "", 0.1, math.nan, math.inf))
-    with pytest.raises(BadFrameError, match="^alpha = inf rad"):
+    with pytest.raises(BadFrameError, match=r"^alpha = inf rad"):
         alpha_only((0, 0, "", math.inf, 0.0, 0.0))
     clock = ValueCheck(cdr.CLOCK, {})
     clock((5, 0))
