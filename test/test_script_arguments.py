@@ -20,15 +20,18 @@ SCRIPTS = {
     "soak": "benchmarks/soak_run_scenario.sh",
 }
 TIMEOUT_S = 60
+SETUP_TIMEOUT_S = 300
+"""For a run that gets past scripts/setup.sh (which rebuilds a changed workspace first)."""
 
 
-def run(script: str, *args: str, domain: str | None = None) -> subprocess.CompletedProcess:
+def run(script: str, *args: str, domain: str | None = None,
+        timeout: float = TIMEOUT_S) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env.pop("ROS_DOMAIN_ID", None)
     if domain is not None:
         env["ROS_DOMAIN_ID"] = domain
     return subprocess.run(["bash", str(REPO_ROOT / SCRIPTS[script]), *args], env=env,
-                          capture_output=True, text=True, timeout=TIMEOUT_S,
+                          capture_output=True, text=True, timeout=timeout,
                           stdin=subprocess.DEVNULL)
 
 
@@ -115,20 +118,22 @@ def scenario_with(tmp_path, extra: str, name: str = "bad.yaml"):
     return path
 
 
+@pytest.mark.slow  # past setup.sh and env.sh: seconds, more when the workspace is rebuilt
 def test_run_scenario_refuses_a_yaml_error_naming_file_and_line(tmp_path):
     path = scenario_with(tmp_path, "    horizon: [2\n    mode: lockstep\n")
     lines = path.read_text().splitlines()
-    line = one_line_error(run("run_scenario", str(path), "--out", str(tmp_path / "out")),
-                          "parameter files: error:")
+    line = one_line_error(run("run_scenario", str(path), "--out", str(tmp_path / "out"),
+                              timeout=SETUP_TIMEOUT_S), "parameter files: error:")
     # The parser stops at the line after the unclosed "[": the last line of the file.
     assert f"{path}:{len(lines)}: not valid YAML" in line
     assert not (tmp_path / "out" / "bag").exists()
 
 
+@pytest.mark.slow
 def test_run_scenario_refuses_a_value_of_the_wrong_type_naming_the_key(tmp_path):
     """The issue's case: the string was ignored by the nodes and the run took 80 s, exit 0."""
     path = scenario_with(tmp_path, '    horizon: "two seconds"\n')
-    line = one_line_error(run("run_scenario", str(path), "--out", str(tmp_path / "out")),
-                          "parameter files: error:")
+    line = one_line_error(run("run_scenario", str(path), "--out", str(tmp_path / "out"),
+                              timeout=SETUP_TIMEOUT_S), "parameter files: error:")
     assert line.endswith(f"{path}: parameter 'horizon' must be a number, got 'two seconds'")
     assert not (tmp_path / "out" / "bag").exists()
