@@ -11,9 +11,11 @@ A driver subclasses :class:`DriverNode` and writes two methods:
 The base does the rest, exactly as docs/driver-contract.md states: parameters
 (:data:`pdsr_driver.config.DRIVER_PARAMETER_SPECS`, plus the subclass's), ``plant_state``
 with ``seq = n``, stamp ``n Ts`` (the scheduled sample time) and ``applied_torque``;
-``torque_command`` with the publisher GID of every command (the one-commander lock), the
-rejection of bad commands, the actuator limits and, in realtime, the watchdog, late counting,
-catch-up and round trips (:class:`pdsr_driver.core.DriverCore`); the lockstep start and re-send
+``torque_command`` with the publisher GID of every command (the one-commander lock, checked
+before a frame is decoded; a frame that does not decode is a counted bad frame that changes
+nothing: :meth:`DriverNode.bad_frame`), the rejection of bad commands, the actuator limits
+and, in realtime, the watchdog, late counting, catch-up and round trips
+(:class:`pdsr_driver.core.DriverCore`); the lockstep start and re-send
 rules; ``/diagnostics`` once a second. Optional hooks: :meth:`ready_to_start`,
 :meth:`request_prerequisites`, :meth:`after_state`, :meth:`finished`,
 :meth:`on_realtime_start`, :meth:`summary`. Relative topic names, ``STREAM_QOS``.
