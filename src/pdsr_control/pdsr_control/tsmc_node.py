@@ -12,8 +12,11 @@
   complete rule: :mod:`pdsr_control.stream_monitor`), the controller is reset (observer
   re-initialised from the new state, position hold re-latched) and this is logged. Only seq and
   the message stamps are used, never the wall clock, so lockstep runs stay deterministic.
-- States with non-finite values, or a slope the controller's model cannot hold, get no command
-  (counted, logged at most once a second).
+- A frame that does not decode, or whose values are not finite/plausible
+  (:mod:`pdsr_common.frame_guard`), changes nothing: no command, no observer step; it is counted
+  per publisher, logged at most once a second and reported (ERROR) on ``/diagnostics``. A state
+  with a slope the controller's model cannot hold gets no command (counted, logged at most
+  once a second).
 - A state received again (same ``seq`` and stamp: a lockstep plant re-sends after a stall) is
   answered again with the same command, without stepping the controller.
 - ``/diagnostics`` once a second (wall clock): states, commands, resets, rejected states,
@@ -35,10 +38,11 @@ import time
 
 from pdsr_common.cdr import CONTROLLER_STATE, PLANT_STATE, TORQUE_COMMAND
 from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
+from pdsr_common.frame_guard import PLANT_STATE_UNITS, BadFrameError, BadFrameLog, ValueCheck
 from pdsr_common.loop_statistics import WindowStats
 from pdsr_common.node_main import run_node
 from pdsr_common.qos import STREAM_QOS
-from pdsr_common.raw_messages import unpack
+from pdsr_common.raw_messages import decode, publishers_of
 from pdsr_common.ros_parameters import ParameterError, declare_parameters, on_parameter_change
 from rclpy.node import Node
 
@@ -60,6 +64,8 @@ SATURATION_WARN_SHARE = 0.5
 STATE_SILENCE_WARN_S = 0.5
 """Wall time without a plant_state after which the status is WARN ("no state for X s") [s]."""
 NANOSECONDS = 1_000_000_000
+GRAPH_LOOKUP_MIN_S = 0.1
+"""Least wall time between two graph look-ups of the publisher of a bad frame [s]."""
 
 
 class TsmcNode(Node):
@@ -95,7 +101,6 @@ class TsmcNode(Node):
         self._last_answer: tuple[bytes, bytes] | None = None  # serialized command, internals
         self._publish_command = self._command_publisher.publish
         self._publish_internals = self._state_publisher.publish
-        self._isfinite = math.isfinite
         self._rejected = 0
         self._saturated_in_period = 0
         self._commands_in_period = 0
@@ -112,6 +117,9 @@ class TsmcNode(Node):
         self._answer_times = WindowStats()  # state received -> command published [s]
         self._last_stamp: tuple[int, int] | None = None  # (seq, stamp_ns) of the newest state
         self._report_stamp: tuple[int, int] | None = None
+        self._bad_frames = BadFrameLog()
+        self._check_state = ValueCheck(PLANT_STATE, PLANT_STATE_UNITS)
+        self._state_sources = ("", -math.inf)  # plant_state's publishers, when last looked up
         self.get_logger().info(
             f"{self._config.controller} controller at {self._config.control_rate_hz:g} Hz, "
             f"output limits [{self._config.limits.torque_min:g}, "
@@ -139,8 +147,14 @@ class TsmcNode(Node):
 
     # -- the control loop ----------------------------------------------------------------------
     def _on_plant_state(self, data: bytes) -> None:
+        try:
+            values = decode(PLANT_STATE, PlantState, data)
+            self._check_state(values)
+        except BadFrameError as error:  # changes nothing: no command, no observer step
+            self._on_bad_frame(str(error))
+            return
         (sec, nanosec, frame_id, seq, theta, theta_dot, alpha, alpha_dot, alpha_ddot, phi,
-         phi_dot, _x, applied_torque, applied_state_seq) = unpack(PLANT_STATE, PlantState, data)
+         phi_dot, _x, applied_torque, applied_state_seq) = values
         self._states += 1
         received = self._last_state_wall = time.monotonic()
         stamp_ns = sec * NANOSECONDS + nanosec
@@ -161,12 +175,6 @@ class TsmcNode(Node):
             self.get_logger().warn(f"state stream interrupted ({verdict.reason}): "
                                    "controller reset")
 
-        isfinite = self._isfinite
-        if not (isfinite(theta) and isfinite(theta_dot) and isfinite(alpha)
-                and isfinite(alpha_dot) and isfinite(alpha_ddot) and isfinite(phi)
-                and isfinite(phi_dot)):
-            self._reject(seq, "non-finite values in plant_state")
-            return
         measurement = Measurement(stamp_ns / NANOSECONDS, theta, theta_dot, alpha, alpha_dot,
                                   alpha_ddot, phi, phi_dot, applied_torque, applied_state_seq,
                                   seq)
@@ -174,6 +182,11 @@ class TsmcNode(Node):
             out = self._controller.update(measurement)
         except ValueError as error:  # slope beyond the model's climb limit
             self._reject(seq, str(error))
+            return
+        except ArithmeticError as error:  # the law's numbers left the floats (a lost loop)
+            self._controller.reset()
+            self._non_finite_outputs += 1
+            self._reject(seq, f"the law overflowed ({error}): controller reset")
             return
         if not math.isfinite(out.torque):
             self._controller.reset()
@@ -221,6 +234,15 @@ class TsmcNode(Node):
         self._measured_delay = measured
         self._compensated_delay = compensated
 
+    def _on_bad_frame(self, reason: str) -> None:
+        now = time.monotonic()
+        names, looked_up = self._state_sources
+        if now - looked_up >= GRAPH_LOOKUP_MIN_S:
+            self._state_sources = names, _ = publishers_of(self, "plant_state"), now
+        line = self._bad_frames.record("plant_state", names, reason, now)
+        if line is not None:
+            self.get_logger().error(line)
+
     def _reject(self, seq: int, why: str) -> None:
         self._rejected += 1
         self.get_logger().warn(
@@ -251,7 +273,11 @@ class TsmcNode(Node):
         answers = self._answer_times
         answer_mean_ms, answer_max_ms = 1e3 * answers.mean, 1e3 * answers.max
         answers.reset()
-        if rejected or non_finite:
+        bad_frames, bad_sources = self._bad_frames.take_period()
+        if bad_frames:
+            level = ERROR
+            message = f"{bad_frames} bad frames ignored ({bad_sources})"
+        elif rejected or non_finite:
             level = ERROR
             message = (f"{rejected} states rejected"
                        + (f", {non_finite} non-finite outputs" if non_finite else ""))
@@ -297,6 +323,8 @@ class TsmcNode(Node):
             ("stamp_period_last_period_ms", f"{1e3 * stamp_period:.4f}"),
             ("answer_time_mean_ms", f"{answer_mean_ms:.4f}"),
             ("answer_time_max_ms", f"{answer_max_ms:.4f}"),
+            ("bad_frames_last_period", bad_frames),
+            *self._bad_frames.values(),
         ))
 
 
