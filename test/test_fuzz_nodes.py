@@ -122,7 +122,7 @@ def send_corpus(publisher, topic: str, empty_publisher=None) -> tuple[int, int]:
 def plant_state(seq: int, alpha: float = 0.1) -> bytes:
     sec, nanosec = divmod(seq * 1_000_000, 1_000_000_000)  # 1 kHz stamps
     return cdr.PLANT_STATE.pack(sec, nanosec, "", seq, 0.0, 0.0, alpha, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                0.0)
+                                0.0, seq - 1)
 
 
 def deserializes(data: bytes, cls: type) -> bool:

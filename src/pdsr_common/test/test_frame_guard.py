@@ -20,8 +20,9 @@ from pdsr_common.frame_guard import (
 
 from pdsr_common import cdr
 
-STATE_VALUES = (1, 2, "", 3, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
-"""sec, nanosec, frame_id, seq, theta ... x, applied_torque of a valid PlantState."""
+STATE_VALUES = (1, 2, "", 3, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 2)
+"""sec, nanosec, frame_id, seq, theta ... x, applied_torque, applied_state_seq of a valid
+PlantState."""
 
 
 def state(**changes: object) -> tuple:
