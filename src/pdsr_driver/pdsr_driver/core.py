@@ -15,8 +15,9 @@ driver contract (docs/driver-contract.md):
 - **Watchdog** (realtime; :class:`CommandWatchdog`): the held command is stale when it was
   received more than ``command_timeout`` ago *or* the state it answers is more than
   ``max_command_age`` periods older than the current one; then the safe torque is applied.
-- **Late commands** (realtime): the step from ``t_n`` is late when the held command does not
-  answer state ``n`` (it answers an older state, or none is held).
+- **Late commands** (realtime): the step from ``t_n`` is late when the held command answers a
+  state older than ``n - late_allowance`` (or none is held); ``late_allowance`` [periods] is 0
+  unless the setup delays every command by design (a simulated link: plant_node sets it).
 - **Lockstep**: a command steps the driver only if it answers the published state ``n``;
   other commands are stale (counted).
 - **Future or unknown states** (realtime): a command answering a state not published yet
@@ -92,6 +93,7 @@ class DriverCore:
         self.rejected_commands = 0
         self.saturated_commands = 0
         self.late_commands = 0
+        self.late_allowance = 0  # periods of loop delay that are by design, not late
         self.future_commands = 0  # realtime: commands answering a state not published yet
         self.watchdog_active = False
         self.watchdog_trips = 0
@@ -162,7 +164,7 @@ class DriverCore:
         (``"tripped: <reason>"``, ``"released"`` or None); counts a late step. Sets
         :attr:`applied_state_seq`: the held command's ``state_seq``, -1 for the safe torque."""
         held = self.held
-        if held is None or held.state_seq != n:
+        if held is None or held.state_seq < n - self.late_allowance:
             self.late_commands += 1
         reason = self.watchdog.stale_reason(held, n, now)
         self.stale_reason = reason or ""

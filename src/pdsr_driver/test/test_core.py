@@ -162,6 +162,19 @@ def test_late_count_is_exact():
     assert core.late_commands == 10 - len(on_time)  # 3, 4, 7, 8
 
 
+def test_a_designed_loop_delay_is_not_late_but_more_is():
+    core = realtime_core()
+    core.late_allowance = 2
+    # every answer acts two steps after its state (a radio of two periods), then one step of
+    # three periods (state 5's answer lost: the held one answers 4 at step 8)
+    for n in range(10):
+        if 2 <= n and n - 2 != 5:
+            send(core, 0.1, n - 2, now=n * 1e-3 - 1e-4, n=n)
+        core.step_torque(n, n * 1e-3)
+    # late: steps 0 and 1 (nothing held yet) and step 7 (holds 4 < 7 - 2)
+    assert core.late_commands == 3
+
+
 def test_no_command_at_all_is_late_every_step():
     core = realtime_core()
     for n in range(7):

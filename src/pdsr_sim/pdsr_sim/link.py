@@ -25,6 +25,7 @@ each received command in its own process).
 from __future__ import annotations
 
 import heapq
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -88,6 +89,14 @@ class LinkConfig:
     def fixed_delay(self) -> float:
         """``state_delay + command_delay`` [s]: the loop delay without jitter."""
         return self.state_delay + self.command_delay
+
+    def designed_delay_periods(self, control_rate_hz: float) -> int:
+        """Periods by which the link makes every command act later than the next one, at most:
+        ``floor((state_delay + command_delay + jitter) rate) + 1`` when any delay is set (a
+        command delayed by ``D`` acts from the first tick after ``t_k + D`` plus its transport),
+        else 0. A realtime plant does not count these as late steps."""
+        delay = self.fixed_delay + self.jitter
+        return math.floor(delay * control_rate_hz) + 1 if delay > 0.0 else 0
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> LinkConfig:

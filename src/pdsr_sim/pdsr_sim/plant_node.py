@@ -121,6 +121,8 @@ class PlantNode(DriverNode):
         # simulator steps on what the driver base holds; lockstep: the simulator's link model.
         self._radio = (DelayLine(config.link) if self.realtime and config.link.enabled
                        else None)
+        if self._radio is not None:  # the link's delay is by design: not a late step
+            self.core.late_allowance = config.link.designed_delay_periods(self.rate)
         self.sim = PlantSimulator(replace(config, link=LinkConfig()) if self.realtime
                                   else config)
         self._rho = config.robot.shell_radius

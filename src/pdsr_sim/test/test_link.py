@@ -204,3 +204,12 @@ def test_batch_studies_refuse_the_link_naming_the_parameter(tmp_path, capsys):
     assert "parameter 'link.jitter' = 0.002 is not supported by batch studies" in error
     assert "\n" not in error
     assert not (tmp_path / "out" / "batch.json").exists()
+
+
+def test_the_designed_delay_is_the_whole_periods_a_command_acts_later():
+    # 8 ms at 250 Hz: a command delayed by exactly 2 periods plus its transport acts from the
+    # third tick after its state; 0 without a delay; jitter widens it
+    assert LinkConfig(command_delay=0.008).designed_delay_periods(250.0) == 3
+    assert LinkConfig().designed_delay_periods(250.0) == 0
+    assert LinkConfig(command_delay=0.020, jitter=0.004).designed_delay_periods(50.0) == 2
+    assert LinkConfig(state_delay=0.001, command_delay=0.002).designed_delay_periods(1000.0) == 4
