@@ -4,10 +4,12 @@ Writing uses ``rosbags`` (``Writer(path, version=9, storage_plugin=StoragePlugin
 the pdsr_msgs types registered from their ``.msg`` files in the ament index, so the RIHS01 type
 hashes are the ones rosidl generated. ``rosbags``' MCAP writer only closes a chunk when it
 reaches 1 MiB and writes the summary and footer at close; :meth:`BagWriter.flush` closes the
-pending chunk and flushes the file, so a killed recorder leaves complete chunks on disk.
+pending chunk and flushes the file, so a killed recorder leaves complete chunks on disk. Every
+chunk carries its CRC, and a closed file its data-section and summary CRCs.
 
-Reading uses ``mcap``'s record stream and ``rosbags``' CDR deserializer with the types taken from
-the file's own schemas. It reads bags written here, bags without a footer (recorder killed) and
+Reading uses :mod:`pdsr_bag.mcap_scan` (the checking record walk: CRCs, lengths, resync after
+damage) and ``rosbags``' CDR deserializer with the types taken from the file's own schemas.
+It reads bags written here, bags without a footer (recorder killed) and
 bare ``.mcap`` files written by other tools (``ros2msg``/``ros2idl`` schemas, ``cdr`` encoding).
 Every failure is a :class:`BagError` with a one-line message.
 """
@@ -15,19 +17,18 @@ Every failure is a :class:`BagError` with a one-line message.
 from __future__ import annotations
 
 import io
+import mmap
 import os
 import struct
 import time
+import zlib
+from collections import defaultdict
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import EndOfFile, McapError
-from mcap.records import Channel as McapChannel
-from mcap.records import Footer, Header, Message
 from mcap.records import Schema as McapSchema
-from mcap.stream_reader import StreamReader
 from rosbags.interfaces import (
     Nodetype,
     Qos,
@@ -39,8 +40,11 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9
+from rosbags.rosbag2.storage_mcap import PendingChunk
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from ruamel.yaml import YAML
+
+from pdsr_bag.mcap_scan import OP_CHANNEL, OP_MESSAGE, OP_SCHEMA, McapScan, Problem
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 PROJECT_MSG_PACKAGES = ("pdsr_msgs",)
@@ -61,6 +65,20 @@ _MESSAGE_FIXED_BYTES = 2 + 4 + 8 + 8
 """Bytes of a Message record before its data (channel id, sequence, two times)."""
 _CHUNK_BYTES = 2**20
 """rosbags closes a chunk once its uncompressed size exceeds this [bytes]."""
+_RECORD_PREFIX = struct.Struct("<BQ")
+_CHUNK_OPCODE = 0x06
+_MESSAGE_INDEX_OPCODE = 0x07
+_CHUNK_HEAD = struct.Struct("<QQQII")
+"""A Chunk's start and end time, uncompressed size, uncompressed CRC, compression name length."""
+_FOOTER_RECORD = struct.Struct("<BQQQI")
+"""The Footer record: opcode, length, summary start, summary offset start, summary CRC."""
+_FOOTER_CRC_AT = 1 + 8 + 8 + 8
+"""Offset of the summary CRC in the Footer record; the CRC covers the bytes before it."""
+_DATA_END_RECORD = struct.Struct("<BQI")
+"""The DataEnd record: opcode, length, data-section CRC."""
+_DATA_END_OPCODE = 0x0F
+_CRC_READ_BYTES = 1 << 20
+"""Block size of the CRC read-back at close [bytes]."""
 
 INFINITE_DURATION = QosTime(9223372036, 854775807)
 """rosbag2's "infinite" QoS duration (what ``ros2 bag`` stores for unset deadlines etc.)."""
@@ -220,13 +238,95 @@ def qos_from_profile(profile: Any) -> Qos:
 # --------------------------------------------------------------------------- writing
 
 
+class _DataCrc:
+    """The running CRC-32 of an MCAP file's bytes from its start up to ``end`` [bytes]."""
+
+    def __init__(self, head: bytes) -> None:
+        self.value = zlib.crc32(head)
+        self.end = len(head)
+        self.valid = True
+
+    def add(self, offset: int, data: bytes | memoryview) -> None:
+        if offset != self.end:  # something else wrote to the file: recompute at close
+            self.valid = False
+        self.value = zlib.crc32(data, self.value)
+        self.end = offset + len(data)
+
+
+def close_chunk_with_crc(storage: Any, crc: _DataCrc) -> None:
+    """rosbags' ``McapWriter.close_chunk`` (pinned 0.11.x: the same records, chunk index and
+    bookkeeping) with the chunk's ``uncompressed_crc`` written, and the bytes added to ``crc``."""
+    chunk = storage.chunk
+    raw = chunk.bio.getbuffer()
+    compressed = storage.compressor(raw.tobytes()) if storage.compression else raw
+    name = storage.compression.encode()
+    head = (_CHUNK_HEAD.pack(chunk.message_start_time, chunk.message_end_time, len(raw),
+                             zlib.crc32(raw), len(name))
+            + name + len(compressed).to_bytes(8, "little"))
+    record = _RECORD_PREFIX.pack(_CHUNK_OPCODE, len(head) + len(compressed)) + head
+    bio = storage.bio
+    chunk_start = bio.tell()
+    bio.write(record)
+    bio.write(compressed)
+    crc.add(chunk_start, record)
+    crc.add(chunk_start + len(record), compressed)
+    chunk_end = bio.tell()
+    offsets: list[tuple[int, int]] = []
+    for cid, msgs in chunk.msgs.items():
+        offsets.append((cid, bio.tell()))
+        index = struct.pack(f"<HI{2 * len(msgs)}Q", cid, 16 * len(msgs),
+                            *(value for pair in msgs for value in pair))
+        index_record = _RECORD_PREFIX.pack(_MESSAGE_INDEX_OPCODE, len(index)) + index
+        crc.add(bio.tell(), index_record)
+        bio.write(index_record)
+    entry = io.BytesIO()
+    entry.write(struct.pack("<QQQQI", chunk.message_start_time, chunk.message_end_time,
+                            chunk_start, chunk_end - chunk_start, 10 * len(offsets)))
+    for cid, offset in offsets:
+        entry.write(struct.pack("<HQ", cid, offset))
+    entry.write(struct.pack("<QI", bio.tell() - chunk_end, len(name)) + name)
+    entry.write(struct.pack("<QQ", len(compressed), len(raw)))
+    storage.chunks.append(entry)
+    storage.chunk = PendingChunk(2**63 - 1, 0, io.BytesIO(), defaultdict(list))
+
+
+def write_closing_crcs(path: Path, crc: _DataCrc) -> None:
+    """Write the data-section CRC (DataEnd) and the summary CRC (Footer) into the MCAP file
+    rosbags has just closed at ``path`` (it writes both as 0, "not computed")."""
+    with path.open("r+b") as stream:
+        size = stream.seek(0, os.SEEK_END)
+        footer_at = size - len(MCAP_MAGIC) - _FOOTER_RECORD.size
+        stream.seek(footer_at)
+        footer = stream.read(_FOOTER_RECORD.size)
+        opcode, _length, summary_start, _offsets, _crc = _FOOTER_RECORD.unpack(footer)
+        data_end_at = summary_start - _DATA_END_RECORD.size
+        stream.seek(data_end_at)
+        opcode, length, _stored = _DATA_END_RECORD.unpack(stream.read(_DATA_END_RECORD.size))
+        if (opcode, length) != (_DATA_END_OPCODE, 4):
+            raise BagError(f"{path}: no DataEnd record before the summary; CRCs not written")
+        value, start = (crc.value, crc.end) if crc.valid else (0, 0)
+        stream.seek(start)
+        while start < data_end_at:
+            block = stream.read(min(_CRC_READ_BYTES, data_end_at - start))
+            value = zlib.crc32(block, value)
+            start += len(block)
+        stream.seek(data_end_at + _DATA_END_RECORD.size - 4)
+        stream.write(value.to_bytes(4, "little"))
+        stream.seek(summary_start)
+        summary = stream.read(footer_at + _FOOTER_CRC_AT - summary_start)
+        stream.seek(footer_at + _FOOTER_CRC_AT)
+        stream.write(zlib.crc32(summary).to_bytes(4, "little"))
+
+
 class BagWriter:
     """A rosbag2 v9 MCAP bag written with rosbags, flushed in complete chunks.
 
     ``open()`` refuses an existing path. ``write()`` is the hot path (one call per message).
     Call ``flush()`` at least once a second: it closes the pending chunk (a complete MCAP chunk
     with its message index) and hands it to the OS, so a SIGKILL loses only what came after.
-    ``close()`` writes the MCAP summary, the footer and the final ``metadata.yaml``.
+    ``close()`` writes the MCAP summary, the footer and the final ``metadata.yaml``. Every
+    chunk carries its CRC; at close the data-section and summary CRCs are written too
+    (docs/reliability.md, "Bag integrity").
     """
 
     def __init__(self, path: str | os.PathLike[str], typestore: Any | None = None,
@@ -239,6 +339,7 @@ class BagWriter:
         self.typestore = typestore if typestore is not None else make_typestore()
         self._writer: Writer | None = None
         self._connections: dict[str, Any] = {}
+        self._crc: _DataCrc | None = None
         self.counts: dict[str, int] = {}
         self.custom_data: dict[str, str] = {}
         self._last_flush = time.monotonic()
@@ -270,6 +371,11 @@ class BagWriter:
         storage = writer.storage
         if not (hasattr(storage, "close_chunk") and hasattr(storage, "bio")):
             raise BagError("this rosbags version has no chunk flush; pin rosbags 0.11.x")
+        storage.bio.flush()
+        with self.mcap_path.open("rb") as head:  # the magic and the Header rosbags wrote
+            crc = _DataCrc(head.read(storage.bio.tell()))
+        self._crc = crc
+        storage.close_chunk = lambda: close_chunk_with_crc(storage, crc)
         self._writer = writer
         self._write_provisional_metadata()
 
@@ -390,6 +496,8 @@ class BagWriter:
         for key, value in self.custom_data.items():
             writer.set_custom_data(key, value)
         writer.close()
+        if self._crc is not None:
+            write_closing_crcs(self.mcap_path, self._crc)
         set_ros_distro(self.path / "metadata.yaml")
 
     def _write_provisional_metadata(self) -> None:
@@ -531,6 +639,9 @@ class BagReader:
         self.allow_truncated = allow_truncated
         self.truncated = False
         self.topics: dict[str, TopicInfo] = {}
+        self.problems: list[tuple[Path, Problem]] = []
+        self.undecodable: dict[str, int] = {}
+        self.corrupted_chunks = 0
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self._registered: set[str] = set()
         for mcap_path in self.info.mcap_paths:
@@ -569,79 +680,97 @@ class BagReader:
         return name
 
     def messages(
-        self, topics: Iterable[str] | None = None, *, raw: bool = False
+        self, topics: Iterable[str] | None = None, *, raw: bool = False, validate: bool = False
     ) -> Iterator[BagMessage]:
+        """Every message (of ``topics``) in file order; ``raw``: the CDR bytes. A message that
+        does not decode is skipped and counted in ``undecodable`` (with ``raw``, only checked
+        with ``validate``); damaged chunks and records are skipped and listed in ``problems``
+        (:meth:`warnings`)."""
         wanted = set(topics) if topics is not None else None
         self.topics = {}
         self.truncated = False
+        self.problems = []
+        self.undecodable = {}
+        self.corrupted_chunks = 0
         for mcap_path in self.info.mcap_paths:
-            yield from self._messages_of(mcap_path, wanted, raw)
+            yield from self._messages_of(mcap_path, wanted, raw, validate)
 
-    def _messages_of(self, path: Path, wanted: set[str] | None, raw: bool) -> Iterator[BagMessage]:
-        schemas: dict[int, McapSchema] = {}
+    def warnings(self) -> list[str]:
+        """One line per integrity problem and per topic with undecodable messages."""
+        lines = [f"{path}: {problem.text}" for path, problem in self.problems]
+        lines += [f"{self.path}: {count} message{'s' if count != 1 else ''} on {topic} do not "
+                  f"decode as {self.topics[topic].msgtype}: skipped"
+                  for topic, count in sorted(self.undecodable.items())]
+        return lines
+
+    def _messages_of(self, path: Path, wanted: set[str] | None, raw: bool,
+                     validate: bool) -> Iterator[BagMessage]:
         channels: dict[int, tuple[str, str]] = {}  # id -> (topic, msgtype)
+        schemas: dict[int, McapSchema] = {}
+        unknown: dict[int, int] = {}  # messages on a channel id never defined
         deserialize = self.typestore.deserialize_cdr
-        saw_footer = False
-        saw_header = False
+        decode = validate or not raw
+        buf, closer = _map_file(path)
+        scan = McapScan(buf)
         try:
-            with path.open("rb") as stream:
-                reader = StreamReader(stream, record_size_limit=1 << 30)
-                records = reader.records
-                for record in records:
-                    if isinstance(record, Message):
-                        channel = channels.get(record.channel_id)
-                        if channel is None:
-                            raise BagError(
-                                f"{path}: message on unknown channel {record.channel_id}"
-                            )
-                        topic, msgtype = channel
-                        self.topics[topic].count += 1
-                        if wanted is not None and topic not in wanted:
+            for _opcode, record in scan.summary_records():  # closed files: defined up front
+                self._define(path, record, schemas, channels)
+            for opcode, record in scan.records():
+                if opcode == OP_MESSAGE:
+                    channel = channels.get(record.channel_id)
+                    if channel is None:
+                        unknown[record.channel_id] = unknown.get(record.channel_id, 0) + 1
+                        continue
+                    topic, msgtype = channel
+                    info = self.topics[topic]
+                    info.count += 1
+                    if wanted is not None and topic not in wanted:
+                        continue
+                    data = record.data
+                    message: Any = data
+                    if decode:
+                        try:
+                            decoded = deserialize(data, msgtype)
+                        except Exception:  # rosbags raises many types on garbage
+                            self.undecodable[topic] = self.undecodable.get(topic, 0) + 1
                             continue
-                        data = record.data
-                        message = data if raw else deserialize(data, msgtype)
-                        yield BagMessage(topic, msgtype, record.log_time, message)
-                    elif isinstance(record, McapSchema):
-                        schemas[record.id] = record
-                    elif isinstance(record, McapChannel):
-                        if record.id in channels:
-                            continue
-                        schema = schemas.get(record.schema_id)
-                        if schema is None:
-                            raise BagError(
-                                f"{path}: topic {record.topic} has no schema (not a ROS 2 bag)"
-                            )
-                        if record.message_encoding != "cdr":
-                            raise BagError(
-                                f"{path}: topic {record.topic} is encoded as "
-                                f"'{record.message_encoding}', not ROS 2 cdr"
-                            )
-                        msgtype = self._register_schema(schema, path)
-                        channels[record.id] = (record.topic, msgtype)
-                        qos = record.metadata.get("offered_qos_profiles", "")
-                        self.topics.setdefault(
-                            record.topic, TopicInfo(record.topic, msgtype, 0, qos)
-                        )
-                    elif isinstance(record, Header):
-                        # Any profile is accepted: the channels' encodings are checked above.
-                        saw_header = True
-                    elif isinstance(record, Footer):
-                        saw_footer = True
-                if not saw_footer:
-                    self._truncated(path, "no footer")
-        except BagError:
-            raise
-        except (EndOfFile, struct.error):  # struct.error: a length field cut short
-            if not saw_header:
-                raise BagError(f"{path}: truncated inside the MCAP header") from None
-            self._truncated(path, "file ends inside a record")
-        except McapError as error:
-            raise BagError(f"{path}: corrupt MCAP file ({error})") from None
-        except OSError as error:
-            raise BagError(f"{path}: cannot read ({error.strerror or error})") from None
-        except (KeyError, ValueError, TypeError, AssertionError, IndexError) as error:
-            what = f"{type(error).__name__}: {error}"
-            raise BagError(f"{path}: cannot decode a message ({what})") from None
+                        if not raw:
+                            message = decoded
+                    yield BagMessage(topic, msgtype, record.log_time, message)
+                elif opcode in (OP_SCHEMA, OP_CHANNEL):
+                    self._define(path, record, schemas, channels)
+        except ValueError as error:  # bad magic
+            raise BagError(f"{path}: {error}") from None
+        finally:
+            closer()
+        if scan.truncated and not scan.saw_header:
+            raise BagError(f"{path}: truncated inside the MCAP header")
+        for channel_id, count in sorted(unknown.items()):
+            scan.problems.append(Problem(0, f"{count} messages on channel {channel_id}, which "
+                                         "the file never defines: skipped", messages=count))
+        self.problems.extend((path, problem) for problem in scan.problems)
+        self.corrupted_chunks += scan.corrupted_chunks
+        if scan.truncated:
+            self._truncated(path, "no footer")
+
+    def _define(self, path: Path, record: Any, schemas: dict[int, McapSchema],
+                channels: dict[int, tuple[str, str]]) -> None:
+        """Take a Schema or Channel record (the first definition of an id counts)."""
+        if isinstance(record, McapSchema):
+            schemas.setdefault(record.id, record)
+            return
+        if record.id in channels:
+            return
+        schema = schemas.get(record.schema_id)
+        if schema is None:
+            raise BagError(f"{path}: topic {record.topic} has no schema (not a ROS 2 bag)")
+        if record.message_encoding != "cdr":
+            raise BagError(f"{path}: topic {record.topic} is encoded as "
+                           f"'{record.message_encoding}', not ROS 2 cdr")
+        msgtype = self._register_schema(schema, path)
+        channels[record.id] = (record.topic, msgtype)
+        qos = record.metadata.get("offered_qos_profiles", "")
+        self.topics.setdefault(record.topic, TopicInfo(record.topic, msgtype, 0, qos))
 
     def _truncated(self, path: Path, why: str) -> None:
         self.truncated = True
@@ -654,6 +783,25 @@ class BagReader:
         for item in self.messages(topics):
             grouped.setdefault(item.topic, []).append(item)
         return grouped
+
+
+def _map_file(path: Path) -> tuple[Any, Any]:
+    """``(buffer, close)``: the file mapped read-only (``b""`` when empty)."""
+    try:
+        with path.open("rb") as stream:
+            if os.fstat(stream.fileno()).st_size == 0:
+                return b"", lambda: None
+            mapped = mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ)
+    except OSError as error:
+        raise BagError(f"{path}: cannot read ({error.strerror or error})") from None
+
+    def close() -> None:
+        try:
+            mapped.close()
+        except BufferError:  # a view of it is still alive: the collector closes it
+            pass
+
+    return mapped, close
 
 
 def _check_magic(path: Path) -> None:

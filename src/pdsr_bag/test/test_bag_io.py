@@ -151,7 +151,8 @@ def test_writer_refuses_an_existing_bag(tmp_path):
 
 def test_flushed_chunks_survive_a_missing_footer(tmp_path):
     """A copy of the file taken while recording (no summary, no footer, half a chunk at the
-    end) still yields every flushed message, with our reader and with mcap's."""
+    end) still yields every flushed message, with our reader and with mcap's; ours also reads
+    the complete records of the half chunk."""
     ts = make_typestore()
     bag = tmp_path / "bag"
     writer = BagWriter(bag, ts)
@@ -177,7 +178,13 @@ def test_flushed_chunks_survive_a_missing_footer(tmp_path):
     reader = BagReader(killed / "bag.mcap")
     seqs = [m.message.seq for m in reader.messages()]
     assert reader.truncated
-    assert seqs == list(range(200))
+    # The last chunk (uncompressed, messages 200-249 only) has a 49-byte head (prefix 9, times
+    # and size 24, CRC 4, empty compression name 4, records length 8); every Message record is
+    # 9 + 22 + len(payload) bytes (all payloads here have the same length).
+    record_bytes = 9 + 22 + len(plant_bytes(ts, 200))
+    complete = (cut - flushed_size - 49) // record_bytes
+    assert 0 < complete < 50
+    assert seqs == list(range(200 + complete))
     with pytest.raises(BagError, match="truncated"):
         list(BagReader(killed / "bag.mcap", allow_truncated=False).messages())
 
