@@ -4,9 +4,13 @@
 
 The counts, start, end and rates come from the messages in the file (read in full), not from
 metadata.yaml, so a bag whose recorder was killed is summarised as it is on disk; the output
-then says so and names ``ros2 bag reindex``. The layout is rosbag2's (fields padded to 19
-columns, one ``Topic: ... | Type: ... | Count: ... | Serialization Format: ...`` line per topic,
-sorted by name), with the topic's mean rate added after its count.
+then says so and names ``ros2 bag reindex``. Integrity problems (corrupted chunks, CRC
+mismatches, broken records: :mod:`pdsr_bag.mcap_scan`) are listed one line each on stderr,
+counted in a ``Corrupted:`` line, and make the exit code 1; messages that do not decode are
+counted in an ``Undecodable:`` line (exit code unchanged: the file holds what was received).
+The layout is rosbag2's (fields padded to 19 columns, one ``Topic: ... | Type: ... | Count: ...
+| Serialization Format: ...`` line per topic, sorted by name), with the topic's mean rate added
+after its count.
 """
 
 from __future__ import annotations
@@ -55,6 +59,13 @@ class BagSummary:
     end_ns: int
     closed: bool
     topics: list[TopicSummary] = field(default_factory=list)
+    corrupted_chunks: int = 0
+    problems: int = 0
+    """Integrity problems found (damaged chunks, CRC mismatches, broken records)."""
+    skipped_messages: int = 0
+    undecodable: dict[str, int] = field(default_factory=dict)
+    cut_chunk_messages: int = 0
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def message_count(self) -> int:
@@ -66,11 +77,12 @@ class BagSummary:
 
 
 def summarize(path: str | os.PathLike[str]) -> BagSummary:
-    """Read the whole bag at ``path`` and summarise it (BagError if it cannot be read)."""
+    """Read the whole bag at ``path`` and summarise it (BagError if it cannot be read); every
+    message is decoded once to count those that do not decode."""
     reader = BagReader(path)
     firsts: dict[str, int] = {}
     lasts: dict[str, int] = {}
-    for item in reader.messages(raw=True):
+    for item in reader.messages(raw=True, validate=True):
         firsts.setdefault(item.topic, item.log_time_ns)
         lasts[item.topic] = item.log_time_ns
     topics = []
@@ -91,6 +103,12 @@ def summarize(path: str | os.PathLike[str]) -> BagSummary:
         end_ns=max(ends) if ends else 0,
         closed=not reader.truncated,
         topics=topics,
+        corrupted_chunks=reader.corrupted_chunks,
+        problems=len(reader.problems),
+        skipped_messages=reader.skipped_messages,
+        undecodable=dict(reader.undecodable),
+        cut_chunk_messages=reader.cut_chunk_messages,
+        warnings=reader.warnings(),
     )
 
 
@@ -137,9 +155,27 @@ def format_summary(summary: BagSummary) -> str:
     lines.append("Service:           0")
     lines.append("Service information: ")
     if not summary.closed:
+        cut = (f"; {summary.cut_chunk_messages} messages read from its last chunk, cut short"
+               if summary.cut_chunk_messages else "")
         lines.append("Status:            not closed (recording killed: no MCAP summary or "
-                     "index); repair with `ros2 bag reindex " + str(summary.path) + "`")
+                     f"index{cut}); repair with `ros2 bag reindex {summary.path}`")
+    if summary.problems:
+        lines.append(f"Corrupted:         {plural(summary.corrupted_chunks, 'corrupted chunk')}"
+                     f", {plural(summary.skipped_messages, 'message')} skipped, "
+                     f"{plural(summary.problems, 'integrity problem')} (listed on stderr); "
+                     f"repair a copy with `ros2 bag reindex {summary.path}`")
+    if summary.undecodable:
+        per_topic = ", ".join(f"{topic}: {count}" for topic, count in
+                              sorted(summary.undecodable.items()))
+        lines.append(f"Undecodable:       "
+                     f"{plural(sum(summary.undecodable.values()), 'message')} ({per_topic}), "
+                     "counted above, skipped by the readers")
     return "\n".join(lines)
+
+
+def plural(count: int, noun: str) -> str:
+    """``1 chunk``, ``2 chunks``."""
+    return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -158,8 +194,10 @@ def run(argv: Sequence[str] | None, prog: str = "bag_info") -> int:
     except BagError as error:
         print(f"{prog}: error: {error}", file=sys.stderr)
         return 1
+    for line in summary.warnings:
+        print(f"{prog}: warning: {line}", file=sys.stderr)
     print(format_summary(summary))
-    return 0
+    return 1 if summary.problems else 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -20,6 +20,7 @@ import io
 import mmap
 import os
 import struct
+import sys
 import time
 import zlib
 from collections import defaultdict
@@ -631,6 +632,9 @@ class BagReader:
     ``messages()`` yields :class:`BagMessage` in file order (rosbag2 writes in arrival order).
     A file without its footer (recording killed) is read up to its last complete record and
     ``truncated`` becomes true; with ``allow_truncated=False`` that is a :class:`BagError`.
+    After a read, ``problems`` lists what the integrity checks found (damaged chunks are left
+    out, ``corrupted_chunks`` counts them) and ``undecodable`` the messages per topic that did
+    not decode (skipped); :meth:`warnings` words them, one line each.
     """
 
     def __init__(self, path: str | os.PathLike[str], *, allow_truncated: bool = True) -> None:
@@ -642,6 +646,8 @@ class BagReader:
         self.problems: list[tuple[Path, Problem]] = []
         self.undecodable: dict[str, int] = {}
         self.corrupted_chunks = 0
+        self.cut_chunk_messages = 0
+        """Complete messages read from the chunk a killed recorder left cut short."""
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self._registered: set[str] = set()
         for mcap_path in self.info.mcap_paths:
@@ -650,6 +656,11 @@ class BagReader:
     @property
     def custom_data(self) -> dict[str, str]:
         return self.info.custom_data
+
+    @property
+    def skipped_messages(self) -> int:
+        """Messages left out by damaged chunks and records (those whose records parse)."""
+        return sum(problem.messages for _path, problem in self.problems)
 
     def _register_schema(self, schema: McapSchema, source: Path) -> str:
         name = normalize_msgtype(schema.name)
@@ -692,6 +703,7 @@ class BagReader:
         self.problems = []
         self.undecodable = {}
         self.corrupted_chunks = 0
+        self.cut_chunk_messages = 0
         for mcap_path in self.info.mcap_paths:
             yield from self._messages_of(mcap_path, wanted, raw, validate)
 
@@ -750,6 +762,7 @@ class BagReader:
                                          "the file never defines: skipped", messages=count))
         self.problems.extend((path, problem) for problem in scan.problems)
         self.corrupted_chunks += scan.corrupted_chunks
+        self.cut_chunk_messages += scan.cut_chunk_messages
         if scan.truncated:
             self._truncated(path, "no footer")
 
@@ -816,6 +829,12 @@ def _check_magic(path: Path) -> None:
         raise BagError(f"{path}: truncated inside the MCAP magic")
     if head != MCAP_MAGIC:
         raise BagError(f"{path}: not an MCAP file (bad magic)")
+
+
+def print_warnings(reader: BagReader, prog: str) -> None:
+    """Each of the reader's warnings as one ``PROG: warning: ...`` line on stderr."""
+    for line in reader.warnings():
+        print(f"{prog}: warning: {line}", file=sys.stderr)
 
 
 def read_messages(

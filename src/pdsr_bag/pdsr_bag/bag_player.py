@@ -11,10 +11,12 @@ Publishers use the QoS offered by the recording (reliable/best effort, durabilit
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 
-from pdsr_bag.bag_io import BagError, BagReader
+from pdsr_bag.bag_io import BagError, BagReader, print_warnings
 
 SUBSCRIBER_POLL_PERIOD_S = 0.02
 """How often ``--wait-for-subscribers`` looks at the subscriber counts [s]."""
@@ -94,8 +96,11 @@ def _qos_from_text(text: str, depth_default: int = 1000):
 
 
 def load_messages(path: str, topics: list[str] | None) -> tuple[BagReader, list]:
+    """The bag's messages (of ``topics``) in log-time order, raw; each is decoded once so that a
+    frame that does not decode is skipped and counted (one warning line), not replayed."""
     reader = BagReader(path)
-    items = list(reader.messages(topics, raw=True))
+    items = list(reader.messages(topics, raw=True, validate=True))
+    print_warnings(reader, "bag_player")
     if reader.truncated:
         print(f"bag_player: warning: {path} is truncated (recording did not close); "
               f"replaying its {len(items)} complete messages", file=sys.stderr)
@@ -104,6 +109,15 @@ def load_messages(path: str, topics: list[str] | None) -> tuple[BagReader, list]
 
 
 def main(args=None) -> int:
+    """Replay; exit code 0 also after Ctrl-C or SIGTERM (one line, no traceback)."""
+    try:
+        return _main(args)
+    except KeyboardInterrupt:  # before the player's own handler is in place
+        print("bag_player: interrupted", file=sys.stderr, flush=True)
+        return 0
+
+
+def _main(args) -> int:
     options = build_parser().parse_args(args if args is not None else sys.argv[1:])
     try:
         reader, items = load_messages(options.bag, options.topics)
@@ -123,12 +137,17 @@ def main(args=None) -> int:
         return 1
 
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
     from pdsr_bag.bag_recorder import message_class
 
     ros_args = ["--ros-args", *options.ros_args] if options.ros_args else None
-    rclpy.init(args=ros_args)
+    # rclpy's handlers would shut the context down under a publish in flight (RCLError
+    # "publisher's context is invalid"); the player's own only ask the loop to stop.
+    stop = threading.Event()
+    rclpy.init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, lambda _sig, _frame: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0
     try:
@@ -157,33 +176,38 @@ def main(args=None) -> int:
                     missing = [p.topic_name for p in waiting
                                if p.get_subscription_count() < options.wait_for_subscribers]
                     raise BagError(f"timed out waiting for subscribers on {' '.join(missing)}")
-                # Matching needs no spin (rmw counts the subscribers), and without an
-                # executor no SIGINT guard condition can outlive its use (pdsr_common.spinning).
-                time.sleep(SUBSCRIBER_POLL_PERIOD_S)
+                # Matching needs no spin (rmw counts the subscribers).
+                if stop.wait(SUBSCRIBER_POLL_PERIOD_S):
+                    break
         if options.start_delay > 0:
-            time.sleep(options.start_delay)
-        print(f"bag_player: replaying {len(items)} messages", flush=True)
-        while True:
-            _play_once(items, publishers, clock_publisher, clock_class, options)
-            if not options.loop or not rclpy.ok():
+            stop.wait(options.start_delay)
+        if not stop.is_set():
+            print(f"bag_player: replaying {len(items)} messages", flush=True)
+        while not stop.is_set():
+            _play_once(items, publishers, clock_publisher, clock_class, options, stop)
+            if not options.loop:
                 break
-        for publisher in publishers.values():
-            publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
-        print("bag_player: done", flush=True)
+        if stop.is_set():
+            print("bag_player: interrupted", file=sys.stderr, flush=True)
+        else:
+            for publisher in publishers.values():
+                publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
+            print("bag_player: done", flush=True)
     except BagError as error:
         print(f"bag_player: error: {error}", file=sys.stderr)
         code = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
 
 
-def _play_once(items, publishers, clock_publisher, clock_class, options) -> None:
-    """Publish ``items`` at their recorded spacing divided by ``--rate``."""
+def _play_once(items, publishers, clock_publisher, clock_class, options,
+               stop: threading.Event) -> None:
+    """Publish ``items`` at their recorded spacing divided by ``--rate``, until ``stop``."""
     from builtin_interfaces.msg import Time
 
     first_ns = items[0].log_time_ns
@@ -200,19 +224,23 @@ def _play_once(items, publishers, clock_publisher, clock_class, options) -> None
         bag_ns = item.log_time_ns
         if clock_publisher is not None:
             while next_clock_ns <= bag_ns:
-                _sleep_until(start + (next_clock_ns - first_ns) / 1e9 / rate)
+                if _sleep_until(start + (next_clock_ns - first_ns) / 1e9 / rate, stop):
+                    return
                 publish_clock(next_clock_ns)
                 next_clock_ns += clock_period_ns
-        _sleep_until(start + (bag_ns - first_ns) / 1e9 / rate)
+        if _sleep_until(start + (bag_ns - first_ns) / 1e9 / rate, stop):
+            return
         publishers[item.topic].publish(bytes(item.message))
     if clock_publisher is not None:
         publish_clock(items[-1].log_time_ns)
 
 
-def _sleep_until(target: float) -> None:
+def _sleep_until(target: float, stop: threading.Event) -> bool:
+    """Sleep until the monotonic time ``target``; True if ``stop`` was set (at once or during)."""
     delay = target - time.monotonic()
     if delay > 0:
-        time.sleep(delay)
+        return stop.wait(delay)
+    return stop.is_set()
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
 from mcap.records import (
     Attachment,
     AttachmentIndex,
@@ -120,7 +121,7 @@ def parse_body(opcode: int, body: bytes | memoryview) -> Any:
     stream = _StrictStream(io.BytesIO(body))
     try:
         record = kind.read(stream)
-    except (_ShortFieldError, UnicodeDecodeError, struct.error) as error:
+    except (_ShortFieldError, McapError, UnicodeDecodeError, struct.error, ValueError) as error:
         raise ValueError(f"{kind.__name__} record does not parse ({type(error).__name__})") \
             from None
     if stream.count > len(body):  # pragma: no cover - the strict stream stops before
@@ -233,7 +234,12 @@ class McapScan:
         self.chunks_with_crc = 0
         self.recovered_messages = 0
         """Messages read from chunks the walk could not verify (cut short or damaged)."""
+        self.cut_chunk_messages = 0
+        """Complete messages read from a last chunk that the end of the file cuts short."""
         self.has_trailer = self._trailer_ok()
+        self.looks_closed = self.has_trailer or (
+            self.size >= 2 * len(MAGIC) and bytes(buf[self.size - len(MAGIC):]) == MAGIC)
+        """Ends with the magic: a walk that stops short is damage, not a killed recorder."""
 
     # ------------------------------------------------------------------ helpers
     def _problem(self, offset: int, text: str, *, chunk: bool = False, messages: int = 0) -> None:
@@ -356,14 +362,14 @@ class McapScan:
                 return
             yield opcode, record
             pos = end
-        if self.has_trailer:
+        if self.looks_closed:
             self._problem(size, "the walk did not reach the footer of a closed file")
         self.truncated = True
 
     def _cut(self, pos: int, why: str) -> Iterator[tuple[int, Any]]:
         """The end of a file that stops inside a record; returns the file size."""
-        if self.has_trailer:
-            self._problem(pos, f"offset {pos}: {why}")
+        if self.looks_closed:
+            self._problem(pos, f"offset {pos}: {why}, but the file ends with the MCAP magic")
         self.truncated = True
         return self.size
         yield  # pragma: no cover - a generator for ``yield from``
@@ -381,8 +387,8 @@ class McapScan:
             actual = zlib.crc32(memoryview(self.buf)[:pos])
             if actual != record.data_section_crc:
                 self._problem(pos, f"offset {pos}: data section CRC mismatch (stored "
-                              f"{record.data_section_crc:08x}, computed {actual:08x}): bytes "
-                              "outside the chunks' records changed")
+                              f"{record.data_section_crc:08x}, computed {actual:08x}): the file "
+                              "changed after it was written")
 
     def _check_footer(self, pos: int, footer: Footer, end: int) -> None:
         self.saw_footer = True
@@ -468,8 +474,10 @@ class McapScan:
         records = self._partial_records(head)
         messages = count_messages(records)
         self.recovered_messages += messages
-        self._problem(head.offset, f"{name}: cut short by the end of the file; read its "
-                      f"{messages} complete messages")
+        self.cut_chunk_messages += messages
+        if self.looks_closed:
+            self._problem(head.offset, f"{name}: cut short by the end of a file that ends with "
+                          f"the MCAP magic; read its {messages} complete messages", chunk=True)
         self.truncated = True
         yield from records
         return self.size

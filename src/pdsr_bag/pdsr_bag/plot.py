@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pdsr_bag.bag_io import BagError, BagReader
+from pdsr_bag.bag_io import BagError, BagReader, print_warnings
 
 DEFAULT_LIMITS = (-1.0, 1.5)
 PLANT = "pdsr_msgs/msg/PlantState"
@@ -159,6 +159,10 @@ def load_run(path: str, label: str, limits: tuple[float, float] | None, strict: 
             commands[int(item.message.state_seq)] = item.message
         elif item.msgtype == CONTROLLER:
             controls[int(item.message.state_seq)] = item.message
+    print_warnings(reader, "pdsr_plot")  # damaged chunks, undecodable messages: skipped
+    if strict and (reader.problems or reader.undecodable):
+        raise BagError(f"{path}: {len(reader.problems)} integrity problems and "
+                       f"{sum(reader.undecodable.values())} undecodable messages (--strict)")
     if reader.truncated:
         print(f"pdsr_plot: warning: {path} is truncated (recording did not close); "
               "using its complete part", file=sys.stderr)
@@ -490,7 +494,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--zoom-width", type=float, default=0.2, metavar="S")
     parser.add_argument("--strict", action="store_true",
-                        help="refuse truncated bags instead of using their complete part")
+                        help="refuse truncated or damaged bags and undecodable messages "
+                        "instead of skipping them")
     return parser
 
 

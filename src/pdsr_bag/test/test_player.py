@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import time
 
@@ -47,3 +48,22 @@ def test_topic_filter_and_unknown_topic(tmp_path):
                             env=tool_env(), capture_output=True, text=True, timeout=30)
     assert result.returncode == 1
     assert result.stderr.strip() == "bag_player: error: topics not in the bag: /nope"
+
+
+SIGINT_TRIES = 4
+"""Ctrl-C sent to this many playing players, one after the other (issue 21: 4 of 4 failed)."""
+
+
+def test_ctrl_c_while_playing_exits_0_with_one_line(tmp_path, processes):
+    bag = tmp_path / "bag"
+    write_bag(bag, count=3000)  # 30 s of recording: still playing when interrupted
+    for attempt in range(SIGINT_TRIES):
+        player = processes(f"player{attempt}", [executable("bag_player"), str(bag)])
+        assert player.wait_for_output("replaying", timeout=30), player.output()
+        time.sleep(0.1 * attempt)  # interrupt at different points of the replay
+        player.send(signal.SIGINT)  # by PID
+        assert player.wait(timeout=20) == 0, player.output()
+        lines = [line for line in player.output().splitlines() if line.strip()]
+        assert "Traceback" not in player.output()
+        assert lines[-1] == "bag_player: interrupted", lines
+        assert not any("error" in line.lower() for line in lines), lines

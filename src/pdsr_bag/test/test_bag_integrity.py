@@ -1,0 +1,162 @@
+"""Bag integrity: the CRCs BagWriter writes, read by mcap, rosbags and our reader, and a byte
+flipped anywhere in a closed bag detected by our reader (no ROS processes).
+
+Independent facts: mcap's own reader (``validate_crcs=True``) checks the CRCs we write; the
+chunk layout (which messages a chunk holds, where its records are) comes from mcap's summary
+and message indexes of the intact file, not from pdsr_bag's walk."""
+
+from __future__ import annotations
+
+import random
+import shutil
+import subprocess
+import zlib
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from pdsr_bag.bag_io import BagError, BagReader, BagWriter, make_qos, make_typestore
+from pdsr_bag_testing import executable, tool_env
+from rosbags.rosbag2 import Reader
+from test_bag_io import COMMAND, PLANT, command_bytes, plant_bytes
+
+FLIP_SEED = 24
+UNIFORM_FLIPS = 200
+"""Flips at uniformly drawn offsets of the whole file (the chunks' bytes dominate)."""
+OUTSIDE_CHUNK_FLIPS = 200
+"""Further flips drawn among the bytes outside the chunks' records (header, message indexes,
+metadata, DataEnd, summary, footer, magic)."""
+
+
+def small_bag(path: Path, count: int = 120, flush_every: int = 30,
+              compression: str = "none") -> Path:
+    """Two topics, ``count`` messages each, a chunk every ``flush_every`` steps."""
+    ts = make_typestore()
+    with BagWriter(path, ts, compression=compression) as writer:
+        plant = writer.add_topic("/plant_state", PLANT, [make_qos()])
+        command = writer.add_topic("/torque_command", COMMAND, [make_qos()])
+        for i in range(count):
+            writer.write(plant, 10**6 * i, plant_bytes(ts, i))
+            writer.write(command, 10**6 * i + 1, command_bytes(ts, i))
+            if i % flush_every == flush_every - 1:
+                writer.flush()
+    return path / f"{path.name}.mcap"
+
+
+def chunk_layout(mcap: Path) -> list[tuple[int, int, int]]:
+    """``(record start, record end, message count)`` of every chunk: offsets from mcap's chunk
+    indexes, counts from the message index records mcap parses after each chunk."""
+    with mcap.open("rb") as stream:
+        indexes = make_reader(stream).get_summary().chunk_indexes
+    with mcap.open("rb") as stream:
+        counts: list[int] = []
+        for record in StreamReader(stream, emit_chunks=True).records:
+            if type(record).__name__ == "Chunk":
+                counts.append(0)
+            elif type(record).__name__ == "MessageIndex":
+                counts[-1] += len(record.records)
+    return [(index.chunk_start_offset, index.chunk_start_offset + index.chunk_length, count)
+            for index, count in zip(indexes, counts, strict=True)]
+
+
+def detected(mcap: Path) -> bool:
+    """Whether our reader refuses the file or reports a problem with it."""
+    try:
+        reader = BagReader(mcap)
+        for _ in reader.messages(raw=True):
+            pass
+    except BagError:
+        return True
+    return bool(reader.problems)
+
+
+def test_every_crc_is_written_and_checked_by_mcap_and_rosbags(tmp_path):
+    for compression in ("none", "zstd"):
+        mcap = small_bag(tmp_path / f"bag_{compression}", compression=compression)
+        with mcap.open("rb") as stream:  # raises on any chunk or data-section CRC mismatch
+            records = list(StreamReader(stream, emit_chunks=True, validate_crcs=True).records)
+        chunks = [r for r in records if type(r).__name__ == "Chunk"]
+        assert len(chunks) == 4 and all(c.uncompressed_crc for c in chunks)
+        data_end = next(r for r in records if type(r).__name__ == "DataEnd")
+        data = mcap.read_bytes()
+        footer_at = len(data) - 8 - 29
+        summary_start = int.from_bytes(data[footer_at + 9:footer_at + 17], "little")
+        # DataEnd's CRC covers the file up to the DataEnd record (13 bytes before the summary).
+        assert data_end.data_section_crc == zlib.crc32(data[:summary_start - 13])
+        stored = int.from_bytes(data[footer_at + 25:footer_at + 29], "little")
+        assert stored == zlib.crc32(data[summary_start:footer_at + 25])
+        with mcap.open("rb") as stream:
+            assert sum(1 for _ in make_reader(stream, validate_crcs=True).iter_messages()) == 240
+        with Reader(mcap.parent) as bag:  # rosbags checks the chunk CRCs it reads
+            assert sum(1 for _ in bag.messages()) == 240
+        reader = BagReader(mcap)
+        assert sum(1 for _ in reader.messages()) == 240 and not reader.problems
+
+
+def test_a_payload_flip_skips_exactly_its_chunk_and_names_it(tmp_path):
+    mcap = small_bag(tmp_path / "bag")
+    layout = chunk_layout(mcap)
+    start, end, messages = layout[1]  # the second chunk
+    assert messages == 60  # 30 steps of two topics
+    data = bytearray(mcap.read_bytes())
+    data[(start + end) // 2] ^= 0x10
+    mcap.write_bytes(bytes(data))
+    reader = BagReader(mcap)
+    seqs = [m.message.seq for m in reader.messages() if m.topic == "/plant_state"]
+    assert seqs == list(range(30)) + list(range(60, 120))
+    lines = reader.warnings()
+    chunk_lines = [line for line in lines if "CRC mismatch" in line and " chunk " in line]
+    assert len(chunk_lines) == 1
+    assert f"chunk 2 at offset {start}" in chunk_lines[0]
+    assert "its 60 messages skipped" in chunk_lines[0]
+    assert reader.corrupted_chunks == 1
+    assert any("data section CRC mismatch" in line for line in lines)
+
+
+def flip_offsets(size: int, outside: list[int], rng: random.Random) -> list[int]:
+    offsets = [rng.randrange(size) for _ in range(UNIFORM_FLIPS)]
+    offsets += rng.sample(outside, min(OUTSIDE_CHUNK_FLIPS, len(outside)))
+    return offsets
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd"])
+def test_any_flipped_byte_is_detected(tmp_path, compression):
+    mcap = small_bag(tmp_path / "bag", compression=compression)
+    original = mcap.read_bytes()
+    assert not detected(mcap)  # the control: the intact file has no problem
+    inside = set()
+    for start, end, _ in chunk_layout(mcap):
+        inside.update(range(start, end))
+    outside = [i for i in range(len(original)) if i not in inside]
+    rng = random.Random(FLIP_SEED)
+    offsets = flip_offsets(len(original), outside, rng)
+    assert len(offsets) >= 400
+    missed = []
+    for offset in offsets:
+        flipped = bytearray(original)
+        flipped[offset] ^= rng.randrange(1, 256)
+        mcap.write_bytes(bytes(flipped))
+        if not detected(mcap):
+            missed.append(offset)
+    assert missed == []
+
+
+def test_the_tools_exit_non_zero_or_warn_on_a_flipped_bag(tmp_path):
+    mcap = small_bag(tmp_path / "bag")
+    layout = chunk_layout(mcap)
+    data = bytearray(mcap.read_bytes())
+    data[(layout[0][0] + layout[0][1]) // 2] ^= 0x01
+    mcap.write_bytes(bytes(data))
+    result = subprocess.run([executable("bag_info"), str(mcap.parent)], env=tool_env(),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "Traceback" not in result.stderr
+    assert "Corrupted:         1 corrupted chunk" in result.stdout
+    plots = tmp_path / "plots"
+    copy = tmp_path / "copy"
+    shutil.copytree(mcap.parent, copy)
+    result = subprocess.run([executable("pdsr_plot"), str(copy), "--out", str(plots)],
+                            env=tool_env(), capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in result.stderr
+    assert "CRC mismatch" in result.stderr
