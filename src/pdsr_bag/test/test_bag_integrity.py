@@ -160,3 +160,69 @@ def test_the_tools_exit_non_zero_or_warn_on_a_flipped_bag(tmp_path):
                             env=tool_env(), capture_output=True, text=True, timeout=120)
     assert "Traceback" not in result.stderr
     assert "CRC mismatch" in result.stderr
+
+
+def garbage_frames(good: bytes) -> list[bytes]:
+    """Frames on /plant_state that do not decode as a PlantState (each class of issue 24)."""
+    huge_string = good[:12] + (0xFFFFFFF0).to_bytes(4, "little") + good[16:]
+    bad_utf8 = good[:16] + b"\xff\xfe\xfd\xfc\xfb" + good[21:]
+    return [b"", b"\x00\x01\x00\x00", good[:20], huge_string, bad_utf8, good + bytes(64),
+            bytes(random.Random(FLIP_SEED).randrange(256) for _ in range(len(good)))]
+
+
+def run_with_garbage(tmp_path: Path) -> tuple[Path, int, int]:
+    """A pdsr run (test_plot's synthetic one) copied with garbage frames between its
+    /plant_state messages; returns (bag, good messages, garbage frames)."""
+    from test_plot import write_run
+
+    source = tmp_path / "clean"
+    write_run(source)
+    ts = make_typestore()
+    reader = BagReader(source)
+    items = list(reader.messages(raw=True))
+    good_plant = next(item.message for item in items if item.topic == "/plant_state")
+    garbage = garbage_frames(good_plant)
+    bag = tmp_path / "garbage"
+    inserted = 0
+    with BagWriter(bag, ts) as writer:
+        connections = {name: writer.add_topic(name, info.msgtype, [make_qos()])
+                       for name, info in reader.topics.items()}
+        for index, item in enumerate(items):
+            writer.write(connections[item.topic], item.log_time_ns, item.message)
+            if index % 500 == 250 and inserted < len(garbage):
+                writer.write(connections["/plant_state"], item.log_time_ns, garbage[inserted])
+                inserted += 1
+    return bag, len(items), inserted
+
+
+def test_undecodable_frames_are_skipped_and_counted_by_every_reader(tmp_path):
+    from pdsr_bag.bag_player import load_messages
+
+    bag, good, garbage = run_with_garbage(tmp_path)
+    assert garbage == 7
+    reader = BagReader(bag)
+    assert sum(1 for _ in reader.messages()) == good
+    assert reader.undecodable == {"/plant_state": garbage} and not reader.problems
+    assert reader.warnings() == [f"{bag}: 7 messages on /plant_state do not decode as "
+                                 "pdsr_msgs/msg/PlantState: skipped"]
+
+    _reader, items = load_messages(str(bag), None)  # the player replays only what decodes
+    assert len(items) == good
+
+    result = subprocess.run([executable("bag_info"), str(bag)], env=tool_env(),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and "Traceback" not in result.stderr
+    assert "Undecodable:       7 messages (/plant_state: 7)" in result.stdout
+    assert result.stderr.count("\n") == 1 and "7 messages on /plant_state" in result.stderr
+
+    out = tmp_path / "plots"
+    result = subprocess.run([executable("pdsr_plot"), str(bag), "--out", str(out)],
+                            env=tool_env(), capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr.strip() == (f"pdsr_plot: warning: {bag}: 7 messages on /plant_state "
+                                     "do not decode as pdsr_msgs/msg/PlantState: skipped")
+    assert (out / "metrics.json").is_file()
+    strict = subprocess.run([executable("pdsr_plot"), str(bag), "--out", str(out / "s"),
+                             "--strict"], env=tool_env(), capture_output=True, text=True,
+                            timeout=300)
+    assert strict.returncode == 1 and "Traceback" not in strict.stderr
