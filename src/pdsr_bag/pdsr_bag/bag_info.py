@@ -163,7 +163,8 @@ def format_summary(summary: BagSummary) -> str:
         lines.append(f"Corrupted:         {plural(summary.corrupted_chunks, 'corrupted chunk')}"
                      f", {plural(summary.skipped_messages, 'message')} skipped, "
                      f"{plural(summary.problems, 'integrity problem')} (listed on stderr); "
-                     f"repair a copy with `ros2 bag reindex {summary.path}`")
+                     f"repair with `ros2 bag reindex {summary.path}` (writes the repaired "
+                     "file beside the original)")
     if summary.undecodable:
         per_topic = ", ".join(f"{topic}: {count}" for topic, count in
                               sorted(summary.undecodable.items()))

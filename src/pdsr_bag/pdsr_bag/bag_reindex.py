@@ -1,24 +1,31 @@
-"""bag_reindex: repair a bag whose recorder was killed, like ``ros2 bag reindex``.
+"""bag_reindex: repair a bag whose recorder was killed or whose file is damaged, like
+``ros2 bag reindex``, without touching the recorded file.
 
-    bag_reindex BAG [--compression keep|none|zstd]
+    bag_reindex BAG [--compression keep|none|zstd] [--keep-corrupt]
 
 A recorder that is SIGKILLed leaves an MCAP file without summary, index and footer (indexed
 readers such as Foxglove's and ``mcap``'s ``make_reader(...).iter_messages()`` refuse it) and a
-provisional metadata.yaml with no message counts. bag_reindex reads every complete record of the
-file in order (the chunks the recorder flushed), writes them into a new MCAP file with chunk
-indexes, message indexes, statistics, summary, footer and CRCs, replaces the old file with it
-(atomic rename) and writes a complete metadata.yaml (counts, start, duration, per-file entry,
-``ros_distro: jazzy``). Nothing that was complete on disk is dropped; a chunk cut short by the
-kill was never readable and stays lost. A bag that already has a footer is rewritten the same
-way (idempotent). ``custom_data`` keeps what the recording wrote and gains
-``pdsr_bag.reindexed: "true"``.
+provisional metadata.yaml with no message counts. bag_reindex walks the file with the checking
+walk of :mod:`pdsr_bag.mcap_scan` (recovery mode: past damaged records to the next one that
+checks out, and record by record into a chunk cut short or whose end cannot be found) and
+writes what it read into a new file **beside the original**, ``NAME.reindexed.mcap`` (chunk
+indexes, message indexes, statistics, summary, footer, chunk, data and summary CRCs), then a
+complete metadata.yaml that names the new file (counts, start, duration, per-file entry,
+``ros_distro: jazzy``; ``custom_data`` keeps what the recording wrote and gains
+``pdsr_bag.reindexed: "true"`` and ``pdsr_bag.reindexed_from``). The original file is never
+written; a repaired file of that name already there (and not the input) is a refusal. A file
+that is intact (footer, summary, no integrity problem) is not copied: only metadata.yaml is
+rebuilt, unless ``--compression`` asks for another chunk compression.
+
+Every message the readers read from the damaged file is in the repaired one; messages of a chunk
+whose CRC does not match are left out (their bytes changed: the readers skip them too) unless
+``--keep-corrupt``. What was recovered and what was not is printed, one line each.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import struct
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -26,43 +33,89 @@ from io import StringIO
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import EndOfFile, McapError
-from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
+from mcap.records import Channel, Header, Schema
 from mcap.records import Metadata as McapMetadata
-from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, IndexType
 from mcap.writer import Writer as McapWriter
 from ruamel.yaml import YAML
 
 from pdsr_bag.bag_io import (
     CHUNK_COMPRESSIONS,
-    MCAP_MAGIC,
     ROS_DISTRO,
     BagError,
     _load_metadata,
+    _map_file,
     write_metadata,
+)
+from pdsr_bag.mcap_scan import (
+    OP_CHANNEL,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_SCHEMA,
+    McapScan,
+    RawMessage,
 )
 
 CHUNK_SIZE_BYTES = 1 << 20
 """Uncompressed size at which the rewritten file starts a new chunk (rosbags' size) [bytes]."""
-RECORD_SIZE_LIMIT_BYTES = 1 << 30
-"""Largest record the reader accepts (a corrupt length field must not allocate more) [bytes]."""
 ROSBAG2_METADATA_NAME = "rosbag2"
 """Name of the MCAP metadata record in which rosbag2 keeps its serialized metadata."""
+REPAIRED_SUFFIX = ".reindexed"
+"""The repaired file of ``NAME.mcap`` is ``NAME.reindexed.mcap``, in the same folder."""
 _COMPRESSION_TYPES = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD}
 
 
 @dataclass
-class ReindexResult:
-    """What bag_reindex found and wrote."""
+class FileResult:
+    """What bag_reindex found in one MCAP file and what it wrote."""
 
-    mcap_path: Path
+    source: Path
+    output: Path
+    """The file metadata.yaml names now: the repaired file, or ``source`` if it was intact."""
     had_footer: bool
+    repaired: bool
     message_count: int = 0
     counts: dict[str, int] = field(default_factory=dict)
     start_ns: int = 0
     end_ns: int = 0
     compression: str = "none"
+    recovered: int = 0
+    """Messages read from chunks that could not be verified (cut short or damaged)."""
+    left_out: int = 0
+    """Messages found but not written (corrupt chunks, unknown channels)."""
+    problems: list[str] = field(default_factory=list)
+
+
+@dataclass
+class ReindexResult:
+    """What bag_reindex did to a bag (one or more MCAP files)."""
+
+    files: list[FileResult]
+
+    @property
+    def mcap_path(self) -> Path:
+        """The (first) file the bag now reads from."""
+        return self.files[0].output
+
+    @property
+    def had_footer(self) -> bool:
+        return all(f.had_footer for f in self.files)
+
+    @property
+    def message_count(self) -> int:
+        return sum(f.message_count for f in self.files)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        total: dict[str, int] = {}
+        for result in self.files:
+            for topic, count in result.counts.items():
+                total[topic] = total.get(topic, 0) + count
+        return total
+
+    @property
+    def compression(self) -> str:
+        return ",".join(sorted({f.compression for f in self.files}))
 
 
 @dataclass
@@ -70,68 +123,191 @@ class _Recovered:
     header: Header | None = None
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
-    messages: list[Message] = field(default_factory=list)
+    messages: list[RawMessage] = field(default_factory=list)
     metadata: list[McapMetadata] = field(default_factory=list)
     chunk_compressions: set[str] = field(default_factory=set)
-    had_footer: bool = False
+    unknown_channel: int = 0
 
 
-def _recover(path: Path) -> _Recovered:
-    """Every complete record of ``path`` in file order; stops quietly at a cut-off record."""
-    found = _Recovered()
-    with path.open("rb") as stream:
-        if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-            raise BagError(f"{path}: not an MCAP file (bad magic)")
-        stream.seek(0)
-        reader = StreamReader(stream, emit_chunks=True, record_size_limit=RECORD_SIZE_LIMIT_BYTES)
-        try:
-            for record in reader.records:
-                if isinstance(record, Chunk):
-                    found.chunk_compressions.add(record.compression or "none")
-                    try:
-                        inner = breakup_chunk(record, validate_crc=True)
-                    except (McapError, ValueError) as error:
-                        raise BagError(f"{path}: corrupt chunk ({error})") from None
-                    for item in inner:
-                        _take(found, item)
-                elif isinstance(record, Footer):
-                    found.had_footer = True
-                else:
-                    _take(found, record)
-        except (EndOfFile, struct.error):
-            pass  # the kill cut this record short: everything before it is kept
-        except McapError as error:
-            if found.header is None:
-                raise BagError(f"{path}: corrupt MCAP file ({error})") from None
-    if found.header is None:
-        raise BagError(f"{path}: truncated inside the MCAP header, nothing to recover")
-    return found
-
-
-def _take(found: _Recovered, record: Any) -> None:
-    if isinstance(record, Message):
-        found.messages.append(record)
-    elif isinstance(record, Schema):
+def _take(found: _Recovered, opcode: int, record: Any) -> None:
+    if opcode == OP_MESSAGE:
+        if record.channel_id in found.channels:
+            found.messages.append(record)
+        else:
+            found.unknown_channel += 1
+    elif opcode == OP_SCHEMA:
         found.schemas.setdefault(record.id, record)
-    elif isinstance(record, Channel):
+    elif opcode == OP_CHANNEL:
         found.channels.setdefault(record.id, record)
-    elif isinstance(record, Header):
+    elif opcode == OP_HEADER:
         found.header = record
     elif isinstance(record, McapMetadata):
         found.metadata.append(record)
 
 
-def _mcap_file(bag: Path) -> tuple[Path, Path | None]:
-    """``(mcap file, metadata.yaml or None)`` of a bag directory or a bare ``.mcap``."""
+def _recover(path: Path, keep_corrupt: bool) -> tuple[_Recovered, McapScan]:
+    """Every record of ``path`` that the recovery walk reads, in file order."""
+    found = _Recovered()
+    buf, close = _map_file(path)
+    try:
+        scan = McapScan(buf, recover=True, keep_corrupt=keep_corrupt)
+        try:
+            for opcode, record in scan.summary_records():
+                _take(found, opcode, record)
+            for opcode, record in scan.records():
+                _take(found, opcode, record)
+        except ValueError as error:  # bad magic
+            raise BagError(f"{path}: {error}") from None
+        found.chunk_compressions = set(scan.compressions)
+    finally:
+        close()
+    if found.header is None:
+        raise BagError(f"{path}: no readable MCAP header, nothing to recover")
+    return found, scan
+
+
+def _bag_files(bag: Path) -> tuple[list[Path], Path | None]:
+    """``(mcap files, metadata.yaml or None)`` of a bag directory or a bare ``.mcap``."""
     if not bag.exists():
         raise BagError(f"{bag}: no such bag")
     if bag.is_file():
-        return bag, None
+        return [bag], None
+    meta = bag / "metadata.yaml"
+    if meta.is_file():
+        names = _load_metadata(meta).get("relative_file_paths") or []
+        files = [bag / str(name) for name in names]
+        missing = [f for f in files if not f.is_file()]
+        if missing:
+            raise BagError(f"{bag}: bag file {missing[0].name} is missing")
+        if files:
+            return files, meta
     files = sorted(bag.glob("*.mcap"))
     if len(files) != 1:
-        raise BagError(f"{bag}: expected one .mcap file, found {len(files)}")
-    meta = bag / "metadata.yaml"
-    return files[0], meta if meta.is_file() else None
+        raise BagError(f"{bag}: expected one .mcap file, found {len(files)} (and no "
+                       "metadata.yaml naming them)")
+    return files, meta if meta.is_file() else None
+
+
+def repaired_path(source: Path) -> Path:
+    """``DIR/NAME.reindexed.mcap`` for ``DIR/NAME.mcap`` (and for itself)."""
+    stem = source.stem
+    if stem.endswith(REPAIRED_SUFFIX):
+        stem = stem[:-len(REPAIRED_SUFFIX)]
+    return source.with_name(f"{stem}{REPAIRED_SUFFIX}.mcap")
+
+
+def _repair_file(source: Path, compression: str, keep_corrupt: bool,
+                 info_for: Any) -> tuple[FileResult, _Recovered]:
+    found, scan = _recover(source, keep_corrupt)
+    kept = "zstd" if "zstd" in found.chunk_compressions else "none"
+    wanted = kept if compression == "keep" else compression
+    intact = (scan.has_trailer and scan.saw_footer and not scan.problems
+              and not scan.truncated and not found.unknown_channel and wanted == kept)
+    result = FileResult(source, source, scan.saw_footer, repaired=not intact,
+                        compression=wanted, recovered=scan.recovered_messages,
+                        left_out=scan.skipped_messages + found.unknown_channel,
+                        problems=[problem.text for problem in scan.problems])
+    if found.unknown_channel:
+        result.problems.append(f"{found.unknown_channel} messages on channels the file never "
+                               "defines: left out")
+    topics = {cid: channel.topic for cid, channel in found.channels.items()}
+    result.counts = {channel.topic: 0 for channel in found.channels.values()}
+    for message in found.messages:
+        result.counts[topics[message.channel_id]] += 1
+    times = [message.log_time for message in found.messages]
+    result.message_count = len(found.messages)
+    result.start_ns = min(times) if times else 0
+    result.end_ns = max(times) if times else 0
+    if not intact:
+        target = repaired_path(source)
+        if target.exists() and target != source:
+            raise BagError(f"{source}: {target.name} exists already (an earlier repair); "
+                           "remove it to repair again, the original is left as it is")
+        result.output = target
+        tmp = target.with_name(target.name + ".tmp")
+        try:
+            _write_mcap(tmp, found, info_for(result, found), wanted)
+            os.replace(tmp, target)
+        except OSError as error:
+            tmp.unlink(missing_ok=True)
+            raise BagError(f"{target}: cannot write the repaired file ({error})") from None
+    return result, found
+
+
+def reindex(bag: str | os.PathLike[str], compression: str = "keep",
+            keep_corrupt: bool = False) -> ReindexResult:
+    """Repair ``bag`` beside its file(s) and rebuild its metadata.yaml (module docstring)."""
+    if compression != "keep" and compression not in CHUNK_COMPRESSIONS:
+        raise BagError(f"compression must be keep, {', '.join(CHUNK_COMPRESSIONS)}; "
+                       f"got {compression!r}")
+    bag = Path(bag)
+    files, meta_path = _bag_files(bag)
+    old_info = _load_metadata(meta_path) if meta_path is not None else {}
+    results: list[FileResult] = []
+    recovered: list[_Recovered] = []
+
+    def info_for(result: FileResult, found: _Recovered) -> dict[str, Any]:
+        return _complete_metadata(old_info, [*results, result], [*recovered, found])
+
+    for source in files:
+        result, found = _repair_file(source, compression, keep_corrupt, info_for)
+        results.append(result)
+        recovered.append(found)
+    if bag.is_dir():
+        write_metadata(bag / "metadata.yaml", _complete_metadata(old_info, results, recovered))
+    return ReindexResult(results)
+
+
+def _complete_metadata(old: dict[str, Any], results: list[FileResult],
+                       found: list[_Recovered]) -> dict[str, Any]:
+    """A complete rosbag2 v9 metadata.yaml body; topic metadata from the old file if it has it."""
+    old_topics = {}
+    for entry in old.get("topics_with_message_count") or []:
+        meta = entry.get("topic_metadata", {}) if isinstance(entry, dict) else {}
+        if "name" in meta:
+            old_topics[meta["name"]] = meta
+    topics: dict[str, dict[str, Any]] = {}
+    for result, recovered in zip(results, found, strict=True):
+        for channel in recovered.channels.values():
+            if channel.topic in topics:
+                topics[channel.topic]["message_count"] += result.counts[channel.topic]
+                continue
+            schema = recovered.schemas.get(channel.schema_id)
+            meta = dict(old_topics.get(channel.topic, {}))
+            meta.setdefault("name", channel.topic)
+            meta.setdefault("type", schema.name if schema is not None else "")
+            meta.setdefault("serialization_format", channel.message_encoding)
+            meta.setdefault("offered_qos_profiles", _qos_list(channel))
+            meta.setdefault("type_description_hash", "")
+            topics[channel.topic] = {"topic_metadata": meta,
+                                     "message_count": result.counts[channel.topic]}
+    counted = [r for r in results if r.message_count]
+    start = min((r.start_ns for r in counted), default=0)
+    end = max((r.end_ns for r in counted), default=0)
+    custom = dict(old.get("custom_data") or {})
+    custom["pdsr_bag.reindexed"] = "true"
+    repaired = [r.source.name for r in results if r.repaired]
+    if repaired:
+        custom["pdsr_bag.reindexed_from"] = ",".join(repaired)
+    return {
+        "version": 9,
+        "storage_identifier": "mcap",
+        "relative_file_paths": [r.output.name for r in results],
+        "duration": {"nanoseconds": max(0, end - start)},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": sum(r.message_count for r in results),
+        "topics_with_message_count": list(topics.values()),
+        "compression_format": "",
+        "compression_mode": "",
+        "files": [{
+            "path": r.output.name,
+            "starting_time": {"nanoseconds_since_epoch": r.start_ns},
+            "duration": {"nanoseconds": max(0, r.end_ns - r.start_ns)},
+            "message_count": r.message_count,
+        } for r in results],
+        "custom_data": custom,
+        "ros_distro": ROS_DISTRO,
+    }
 
 
 def _qos_list(channel: Channel) -> list[Any]:
@@ -145,94 +321,13 @@ def _qos_list(channel: Channel) -> list[Any]:
     return loaded if isinstance(loaded, list) else []
 
 
-def reindex(bag: str | os.PathLike[str], compression: str = "keep") -> ReindexResult:
-    """Rebuild index, summary and metadata.yaml of ``bag`` (see the module docstring)."""
-    if compression != "keep" and compression not in CHUNK_COMPRESSIONS:
-        raise BagError(f"compression must be keep, {', '.join(CHUNK_COMPRESSIONS)}; "
-                       f"got {compression!r}")
-    bag = Path(bag)
-    mcap_path, meta_path = _mcap_file(bag)
-    old_info = _load_metadata(meta_path) if meta_path is not None else {}
-    found = _recover(mcap_path)
-    if compression == "keep":
-        compression = "zstd" if "zstd" in found.chunk_compressions else "none"
-    result = ReindexResult(mcap_path, found.had_footer, compression=compression)
-
-    topics = {cid: ch.topic for cid, ch in found.channels.items()}
-    counts = {ch.topic: 0 for ch in found.channels.values()}
-    for message in found.messages:
-        if message.channel_id not in topics:
-            raise BagError(f"{mcap_path}: message on unknown channel {message.channel_id}")
-        counts[topics[message.channel_id]] += 1
-    times = [m.log_time for m in found.messages]
-    result.counts = counts
-    result.message_count = len(found.messages)
-    result.start_ns = min(times) if times else 0
-    result.end_ns = max(times) if times else 0
-
-    info = _complete_metadata(old_info, mcap_path.name, found, result)
-    tmp = mcap_path.with_name(mcap_path.name + ".reindex.tmp")
-    try:
-        _write_mcap(tmp, found, info, compression)
-        os.replace(tmp, mcap_path)
-    except OSError as error:
-        tmp.unlink(missing_ok=True)
-        raise BagError(f"{mcap_path}: cannot write the reindexed file ({error})") from None
-    if mcap_path.parent == bag:  # a bag directory: its metadata.yaml too
-        write_metadata(bag / "metadata.yaml", info)
-    return result
-
-
-def _complete_metadata(old: dict[str, Any], file_name: str, found: _Recovered,
-                       result: ReindexResult) -> dict[str, Any]:
-    """A complete rosbag2 v9 metadata.yaml body; topic metadata from the old file if it has it."""
-    old_topics = {}
-    for entry in old.get("topics_with_message_count") or []:
-        meta = entry.get("topic_metadata", {}) if isinstance(entry, dict) else {}
-        if "name" in meta:
-            old_topics[meta["name"]] = meta
-    schemas = found.schemas
-    topics = []
-    for channel in found.channels.values():
-        schema = schemas.get(channel.schema_id)
-        meta = dict(old_topics.get(channel.topic, {}))
-        meta.setdefault("name", channel.topic)
-        meta.setdefault("type", schema.name if schema is not None else "")
-        meta.setdefault("serialization_format", channel.message_encoding)
-        meta.setdefault("offered_qos_profiles", _qos_list(channel))
-        meta.setdefault("type_description_hash", "")
-        topics.append({"topic_metadata": meta, "message_count": result.counts[channel.topic]})
-    duration = max(0, result.end_ns - result.start_ns)
-    custom = dict(old.get("custom_data") or {})
-    custom["pdsr_bag.reindexed"] = "true"
-    return {
-        "version": 9,
-        "storage_identifier": "mcap",
-        "relative_file_paths": [file_name],
-        "duration": {"nanoseconds": duration},
-        "starting_time": {"nanoseconds_since_epoch": result.start_ns},
-        "message_count": result.message_count,
-        "topics_with_message_count": topics,
-        "compression_format": "",
-        "compression_mode": "",
-        "files": [{
-            "path": file_name,
-            "starting_time": {"nanoseconds_since_epoch": result.start_ns},
-            "duration": {"nanoseconds": duration},
-            "message_count": result.message_count,
-        }],
-        "custom_data": custom,
-        "ros_distro": ROS_DISTRO,
-    }
-
-
 def _write_mcap(path: Path, found: _Recovered, info: dict[str, Any], compression: str) -> None:
     header = found.header
     assert header is not None
     with path.open("wb") as stream:
         writer = McapWriter(stream, chunk_size=CHUNK_SIZE_BYTES,
                             compression=_COMPRESSION_TYPES[compression],
-                            index_types=IndexType.ALL, enable_crcs=True)
+                            index_types=IndexType.ALL, enable_crcs=True, enable_data_crcs=True)
         writer.start(profile=header.profile or "ros2", library=header.library or "pdsr_bag")
         schema_ids: dict[int, int] = {}
         for old_id, schema in found.schemas.items():
@@ -266,24 +361,49 @@ class _ArgumentParser(argparse.ArgumentParser):
 
 def build_parser(prog: str = "bag_reindex") -> argparse.ArgumentParser:
     parser = _ArgumentParser(
-        prog=prog, description="Rebuild the index, summary and metadata.yaml of a bag whose "
-        "recording did not close (recorder killed).")
+        prog=prog, description="Repair a bag whose recording did not close (recorder killed) "
+        "or whose file is damaged: the repaired file is written beside the original "
+        f"(NAME{REPAIRED_SUFFIX}.mcap) and metadata.yaml names it; the original is not touched.")
     parser.add_argument("bag", help="rosbag2 directory or .mcap file")
     parser.add_argument("--compression", choices=("keep", *CHUNK_COMPRESSIONS), default="keep",
                         help="chunk compression of the rewritten file (default: as recorded)")
+    parser.add_argument("--keep-corrupt", action="store_true",
+                        help="also keep the messages of chunks whose CRC does not match "
+                        "(their bytes changed; left out by default, as the readers do)")
     return parser
+
+
+def describe(result: FileResult) -> list[str]:
+    """What happened to one file, one line each: problems first, then the outcome."""
+    lines = [f"{result.source}: {text}" for text in result.problems]
+    state = "closed" if result.had_footer else "had no footer (recording killed)"
+    counts = (f"{result.message_count} messages on {len(result.counts)} topics, chunk "
+              f"compression {result.compression}")
+    if not result.repaired:
+        lines.append(f"{result.source}: {state}, intact; reindexed {counts}; metadata.yaml "
+                     "rebuilt, the file is unchanged")
+        return lines
+    extra = []
+    if result.recovered:
+        extra.append(f"{result.recovered} recovered from chunks cut short or damaged")
+    if result.left_out:
+        extra.append(f"{result.left_out} could not be recovered")
+    detail = f" ({'; '.join(extra)})" if extra else ""
+    lines.append(f"{result.source}: {state}; reindexed {counts}{detail} into "
+                 f"{result.output}; the original is unchanged")
+    return lines
 
 
 def run(argv: Sequence[str] | None, prog: str = "bag_reindex") -> int:
     args = build_parser(prog).parse_args(argv)
     try:
-        result = reindex(args.bag, args.compression)
+        result = reindex(args.bag, args.compression, args.keep_corrupt)
     except BagError as error:
         print(f"{prog}: error: {error}", file=sys.stderr)
         return 1
-    state = "closed" if result.had_footer else "had no footer (recording killed)"
-    print(f"{result.mcap_path}: {state}; reindexed {result.message_count} messages on "
-          f"{len(result.counts)} topics, chunk compression {result.compression}")
+    for file_result in result.files:
+        for line in describe(file_result):
+            print(line)
     return 0
 
 

@@ -232,6 +232,8 @@ class McapScan:
         self.saw_data_end = False
         self.chunks = 0
         self.chunks_with_crc = 0
+        self.compressions: set[str] = set()
+        """Compressions of the chunks whose fields parse ("none" for uncompressed)."""
         self.recovered_messages = 0
         """Messages read from chunks the walk could not verify (cut short or damaged)."""
         self.cut_chunk_messages = 0
@@ -418,6 +420,7 @@ class McapScan:
             if pos + PREFIX.size + length > self.size and not self.has_trailer:
                 return (yield from self._cut(pos, f"{name}: cut short"))
             return self._skip(pos, f"{name}: its fields do not parse", chunk=True)
+        self.compressions.add(head.compression or "none")
         if head.crc:
             self.chunks_with_crc += 1
         from_fields = head.length_from_fields

@@ -1,15 +1,19 @@
 """bag_reindex, bag_info and chunk compression on bags written here (no ROS processes).
 
 A killed recording is simulated exactly: the bag directory is copied while the writer is still
-open (after a flush), as a SIGKILL would leave it, optionally with a record cut short."""
+open (after a flush), as a SIGKILL would leave it, optionally with a record cut short. Damaged
+files are made from intact ones; what was readable is taken from the intact file's own layout
+(mcap's chunk and message indexes), not from pdsr_bag's walk."""
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
 from pdsr_bag.bag_info import format_seconds, format_size, format_summary, summarize
 from pdsr_bag.bag_io import BagError, BagReader, BagWriter, make_qos, make_typestore
 from pdsr_bag.bag_reindex import reindex
@@ -73,16 +77,23 @@ def test_killed_bag_is_unindexed_before_reindex(killed):
         list(make_reader(stream).iter_messages())  # no footer/summary: the indexed read fails
 
 
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 def test_reindex_keeps_every_flushed_message_and_indexes_the_file(killed):
+    original = digest(killed / "recording.mcap")
     result = reindex(killed)
+    assert digest(killed / "recording.mcap") == original  # written beside, never in place
+    assert result.mcap_path == killed / "recording.reindexed.mcap"
     assert not result.had_footer
     assert result.message_count == 500 and result.counts == {"/plant_state": 500}
     seqs, times = seqs_and_times(killed)  # now closed: allow_truncated=False passes
     assert seqs == list(range(500))  # nothing lost, nothing duplicated, in order
     assert times == [PERIOD_NS * i for i in range(500)]
 
-    with (killed / "recording.mcap").open("rb") as stream:
-        reader = make_reader(stream)
+    with (killed / "recording.reindexed.mcap").open("rb") as stream:
+        reader = make_reader(stream, validate_crcs=True)
         summary = reader.get_summary()
         assert summary is not None and summary.statistics.message_count == 500
         assert summary.chunk_indexes  # indexed
@@ -96,6 +107,7 @@ def test_reindex_keeps_every_flushed_message_and_indexes_the_file(killed):
 
     info = YAML(typ="safe").load((killed / "metadata.yaml").read_text())
     info = info["rosbag2_bagfile_information"]
+    assert info["relative_file_paths"] == ["recording.reindexed.mcap"]
     assert info["message_count"] == 500 and info["ros_distro"] == "jazzy"
     assert info["duration"] == {"nanoseconds": 499 * PERIOD_NS}
     assert info["files"][0]["message_count"] == 500
@@ -104,6 +116,7 @@ def test_reindex_keeps_every_flushed_message_and_indexes_the_file(killed):
     assert topic["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
     assert info["custom_data"]["pdsr_bag.complete"] == "false"  # the recording did not close
     assert info["custom_data"]["pdsr_bag.reindexed"] == "true"
+    assert info["custom_data"]["pdsr_bag.reindexed_from"] == "recording.mcap"
 
 
 def test_reindex_stops_at_a_chunk_cut_short(tmp_path):
@@ -114,8 +127,13 @@ def test_reindex_stops_at_a_chunk_cut_short(tmp_path):
 
 def test_reindex_twice_changes_nothing(killed):
     reindex(killed)
+    repaired = digest(killed / "recording.reindexed.mcap")
     again = reindex(killed)
     assert again.had_footer and again.message_count == 500
+    assert not again.files[0].repaired  # intact: only metadata.yaml is rebuilt
+    assert digest(killed / "recording.reindexed.mcap") == repaired
+    assert sorted(p.name for p in killed.glob("*.mcap")) == ["recording.mcap",
+                                                             "recording.reindexed.mcap"]
     assert seqs_and_times(killed)[0] == list(range(500))
 
 
@@ -142,7 +160,7 @@ def test_zstd_chunks_are_read_by_every_reader(tmp_path):
 def test_reindex_keeps_or_changes_compression(tmp_path):
     bag = killed_copy(tmp_path, flushed=200, unflushed=0, compression="zstd")
     assert reindex(bag).compression == "zstd"
-    with (bag / "recording.mcap").open("rb") as stream:
+    with (bag / "recording.reindexed.mcap").open("rb") as stream:
         assert {c.compression for c in make_reader(stream).get_summary().chunk_indexes} == \
             {"zstd"}
     assert reindex(bag, compression="none").compression == "none"
@@ -177,3 +195,167 @@ def test_info_formatting_by_hand():
     assert format_size(1536) == "1.5 KiB"  # 1536 / 1024
     assert format_size(3 * 1024 * 1024) == "3.0 MiB"
     assert format_seconds(3_000_000_001) == "3.000000001"
+
+
+# ------------------------------------------------------------------ damaged and truncated files
+
+CHUNK_HEAD_BYTES = 9 + 8 + 8 + 8 + 4 + 4 + 8
+"""An uncompressed Chunk's bytes before its records: prefix, times, size, CRC, empty compression
+name, records length (MCAP spec)."""
+
+
+def intact_bag(tmp_path: Path) -> Path:
+    """300 messages on two topics in 6 uncompressed chunks, closed."""
+    from test_bag_integrity import small_bag
+
+    return small_bag(tmp_path / "intact", count=150, flush_every=25).parent
+
+
+def message_ends(mcap: Path) -> list[tuple[tuple[str, int, bytes], int]]:
+    """Every message of an intact uncompressed file, in file order, with the file offset where
+    its record ends, from mcap's parse: the chunk offsets of its chunk indexes, the message
+    offsets of its message indexes, the record lengths from the chunk data itself."""
+    with mcap.open("rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        indexes = summary.chunk_indexes
+        topics = {cid: channel.topic for cid, channel in summary.channels.items()}
+    with mcap.open("rb") as stream:
+        records = list(StreamReader(stream, emit_chunks=True).records)
+    chunks = [r for r in records if type(r).__name__ == "Chunk"]
+    assert len(chunks) == len(indexes) and all(c.compression == "" for c in chunks)
+    found = []
+    chunk_no = -1
+    for record in records:
+        if type(record).__name__ == "Chunk":
+            chunk_no += 1
+        elif type(record).__name__ == "MessageIndex":
+            data = chunks[chunk_no].data
+            start = indexes[chunk_no].chunk_start_offset + CHUNK_HEAD_BYTES
+            for log_time, offset in record.records:
+                length = int.from_bytes(data[offset + 1:offset + 9], "little")
+                payload = data[offset + 9 + 22:offset + 9 + length]
+                found.append(((topics[record.channel_id], log_time, payload),
+                              start + offset + 9 + length))
+    return sorted(found, key=lambda item: item[1])  # file order
+
+
+def readable(bag: Path) -> list[tuple[str, int, bytes]]:
+    """What our reader reads from ``bag``: (topic, log time, payload) in file order."""
+    return [(m.topic, m.log_time_ns, bytes(m.message))
+            for m in BagReader(bag).messages(raw=True)]
+
+
+def damaged_copy(intact: Path, name: str, change) -> Path:
+    copy = intact.parent / name
+    shutil.copytree(intact, copy)
+    source = copy / f"{intact.name}.mcap"
+    source.write_bytes(change(source.read_bytes()))
+    return copy
+
+
+def check_repair(bag: Path, expected: list[tuple[str, int, bytes]]) -> None:
+    """Reindex ``bag``: the original file untouched, everything readable before kept, the
+    repaired bag reads ``expected`` (and rosbags and mcap read it too)."""
+    source = next(bag.glob("*.mcap"))
+    before_digest = digest(source)
+    before = readable(bag)
+    result = reindex(bag)
+    assert digest(source) == before_digest
+    after = readable(bag)
+    assert not set(before) - set(after)
+    assert after == expected
+    assert result.mcap_path != source and result.mcap_path.parent == bag
+    with result.mcap_path.open("rb") as stream:
+        assert sum(1 for _ in make_reader(stream, validate_crcs=True).iter_messages()) == \
+            len(expected)
+    with Reader(bag) as rosbag:
+        assert rosbag.message_count == len(expected)
+
+
+def test_reindex_of_a_truncated_file_keeps_every_complete_message(tmp_path):
+    intact = intact_bag(tmp_path)
+    mcap = intact / "intact.mcap"
+    ends = message_ends(mcap)
+    size = mcap.stat().st_size
+    third = next(index for index, (_m, end) in enumerate(ends) if index == 100)
+    cuts = sorted({
+        ends[5][1] + 1,                 # one byte into the record after the fifth message
+        ends[third][1],                 # exactly at the end of a message record
+        ends[third][1] + 20,            # inside the next record's fixed fields
+        ends[49][1] + 15,               # inside the message index after the first chunk
+        ends[50][1] - 30,               # inside the head of the next chunk's first record
+        size // 4, size // 2, (3 * size) // 4, size - 100, size - 5,
+    })
+    assert len(cuts) >= 8
+    for cut in cuts:
+        bag = damaged_copy(intact, f"cut_{cut}", lambda data, cut=cut: data[:cut])
+        expected = [message for message, end in ends if end <= cut]
+        check_repair(bag, expected)
+
+
+def test_reindex_of_a_flipped_chunk_length_recovers_every_message(tmp_path):
+    intact = intact_bag(tmp_path)
+    mcap = intact / "intact.mcap"
+    everything = [message for message, _end in message_ends(mcap)]
+    with mcap.open("rb") as stream:
+        third_chunk = make_reader(stream).get_summary().chunk_indexes[2].chunk_start_offset
+    # the record length (8 bytes after the opcode) and the records length field, flipped
+    targets = [(third_chunk + 1, 0x01), (third_chunk + 2, 0x40), (third_chunk + 8, 0x80),
+               (third_chunk + 1 + 8 + 28 + 4, 0x02)]
+    for offset, mask in targets:
+        def flip(data: bytes, offset=offset, mask=mask) -> bytes:
+            changed = bytearray(data)
+            changed[offset] ^= mask
+            return bytes(changed)
+
+        bag = damaged_copy(intact, f"flip_{offset}_{mask}", flip)
+        summary = summarize(bag)
+        assert summary.corrupted_chunks >= 1 and summary.problems
+        check_repair(bag, everything)
+
+
+def test_a_crc_mismatch_chunk_is_left_out_unless_keep_corrupt(tmp_path, capsys):
+    intact = intact_bag(tmp_path)
+    mcap = intact / "intact.mcap"
+    ends = message_ends(mcap)
+    payload_byte = ends[60][1] - 3  # inside a payload of the second chunk
+
+    def flip(data: bytes) -> bytes:
+        changed = bytearray(data)
+        changed[payload_byte] ^= 0x04
+        return bytes(changed)
+
+    bag = damaged_copy(intact, "payload", flip)
+    second_chunk = [m for index, (m, _e) in enumerate(ends) if 50 <= index < 100]
+    others = [m for index, (m, _e) in enumerate(ends) if not 50 <= index < 100]
+    assert readable(bag) == others
+    assert reindex_cli([str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "CRC mismatch" in out and "its 50 messages skipped" in out
+    assert "50 could not be recovered" in out
+    assert readable(bag) == others
+    kept = damaged_copy(intact, "kept", flip)
+    assert reindex_cli([str(kept), "--keep-corrupt"]) == 0
+    assert len(readable(kept)) == len(ends)
+    assert sum(1 for m in readable(kept) if m in second_chunk) == 49  # one payload changed
+
+
+def test_reindex_refuses_to_overwrite_an_earlier_repair(tmp_path, capsys):
+    intact = intact_bag(tmp_path)
+    bag = damaged_copy(intact, "cut", lambda data: data[:len(data) // 2])
+    (bag / "intact.reindexed.mcap").write_bytes(b"an earlier repair")
+    assert reindex_cli([str(bag)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "exists already" in err
+    assert (bag / "intact.reindexed.mcap").read_bytes() == b"an earlier repair"
+
+
+def test_reindex_of_an_intact_bag_writes_no_file(tmp_path, capsys):
+    intact = intact_bag(tmp_path)
+    before = digest(intact / "intact.mcap")
+    assert reindex_cli([str(intact)]) == 0
+    assert "intact" in capsys.readouterr().out
+    assert [p.name for p in intact.glob("*.mcap")] == ["intact.mcap"]
+    assert digest(intact / "intact.mcap") == before
+    assert len(readable(intact)) == 300

@@ -123,7 +123,8 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, processes):
                     mcap_seqs.append(message.sequence)
         except EndOfFile:
             pass
-    assert len(mcap_seqs) == len(seqs)
+    # mcap's reader stops at a chunk the kill cut short; ours also reads its complete records
+    assert len(mcap_seqs) == len(seqs) - reader.cut_chunk_messages
 
 
 def test_sigterm_closes_the_bag(tmp_path, processes):

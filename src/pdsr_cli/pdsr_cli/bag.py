@@ -19,10 +19,14 @@ def add_verbs(subparsers, add_common) -> None:
     parser.set_defaults(func=info)
 
     parser = subparsers.add_parser("reindex", help="Reconstruct the index, summary and "
-                                   "metadata.yaml of a bag whose recording did not close")
+                                   "metadata.yaml of a bag whose recording did not close or "
+                                   "whose file is damaged (into NAME.reindexed.mcap beside the "
+                                   "original, which is not touched)")
     parser.add_argument("bag_path", help="Bag to reindex")
     parser.add_argument("--compression", choices=("keep", "none", "zstd"), default="keep",
                         help="chunk compression of the rewritten file (default: as recorded)")
+    parser.add_argument("--keep-corrupt", action="store_true",
+                        help="also keep the messages of chunks whose CRC does not match")
     parser.set_defaults(func=reindex)
 
     parser = subparsers.add_parser("play", help="Play back ROS data from a bag")
@@ -57,7 +61,8 @@ def info(args: argparse.Namespace) -> int:
 def reindex(args: argparse.Namespace) -> int:
     from pdsr_bag import bag_reindex
 
-    return bag_reindex.run([args.bag_path, "--compression", args.compression],
+    return bag_reindex.run([args.bag_path, "--compression", args.compression,
+                            *(["--keep-corrupt"] if args.keep_corrupt else [])],
                            prog="ros2 bag reindex")
 
 

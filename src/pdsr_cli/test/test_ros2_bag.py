@@ -61,10 +61,12 @@ def test_record_kill_reindex_info_play(tmp_path):
     info = ros2(DOMAIN_ID, "bag", "info", str(bag)).stdout
     assert "Status:            not closed" in info
 
+    recorded = (bag / "bag.mcap").read_bytes()
     out = ros2(DOMAIN_ID, "bag", "reindex", str(bag)).stdout
     assert f"reindexed {len(before)} messages" in out and "chunk compression zstd" in out
+    assert (bag / "bag.mcap").read_bytes() == recorded  # the repair is written beside it
     assert flushed_seqs(bag) == before  # nothing lost, nothing added
-    with (bag / "bag.mcap").open("rb") as stream:
+    with (bag / "bag.reindexed.mcap").open("rb") as stream:
         indexed = [m for _s, _c, m in make_reader(stream).iter_messages(topics=["/plant_state"])]
     assert len(indexed) == len(before)
     with Reader(bag) as rosbag:
