@@ -41,12 +41,14 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("pdsr_common", "pdsr_control", "pdsr_driver", "pdsr_sim")
+PACKAGES = ("pdsr_common", "pdsr_control", "pdsr_driver", "pdsr_sim", "pdsr_bag")
 """Packages whose copy comes first on PYTHONPATH (it shadows the built packages)."""
 
 _SIM = "src/pdsr_sim/test/"
 _CTL = "src/pdsr_control/test/"
 _DRV = "src/pdsr_driver/test/"
+_BAG = "src/pdsr_bag/test/"
+_BAG_TESTS = (_BAG + "test_bag_io.py", _BAG + "test_bag_repair.py", _BAG + "test_bag_integrity.py")
 _FILTERS = "test_filters_and_limits.py"
 _DOCS = "test/test_parameter_docs.py"  # the documented defaults (of the modules' schemas)
 MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -90,6 +92,14 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "commander": ("src/pdsr_driver/pdsr_driver/commander.py",
                   (_DRV + "test_commander.py", _DRV + "test_core.py")),
     "timing": ("src/pdsr_driver/pdsr_driver/timing.py", (_DRV + "test_core.py",)),
+    # the I/O code: the CDR codecs and the bag writer, reader, integrity walk and repair
+    "cdr": ("src/pdsr_common/pdsr_common/cdr.py", ("src/pdsr_common/test/test_cdr.py",)),
+    "bag_io": ("src/pdsr_bag/pdsr_bag/bag_io.py", _BAG_TESTS),
+    "mcap_scan": ("src/pdsr_bag/pdsr_bag/mcap_scan.py",
+                  (_BAG + "test_bag_integrity.py", _BAG + "test_bag_repair.py",
+                   _BAG + "test_mcap_scan.py")),
+    "bag_reindex": ("src/pdsr_bag/pdsr_bag/bag_reindex.py",
+                    (_BAG + "test_bag_repair.py", _BAG + "test_bag_integrity.py")),
 }
 
 DEFAULT_MARKERS = "not ros and not slow"

@@ -432,7 +432,9 @@ class McapScan:
                 return (yield from self._cut_chunk(head, name))
             return (yield from self._damaged_chunk(head, name,
                                                    "its length runs past the end of the file"))
-        outcome: tuple[int, bytes, bool] | None = None  # (length, data, crc ok)
+        # The length to read it by: the one whose data matches its CRC, else one after which a
+        # record starts (the walk must not go on from inside the next record).
+        best: tuple[tuple[bool, bool, bool], int, bytes] | None = None
         for candidate in fitting:
             records_length = candidate - (from_fields - head.records_length)
             raw = memoryview(self.buf)[head.records_start:head.records_start + records_length]
@@ -441,14 +443,18 @@ class McapScan:
             except ValueError:
                 continue
             crc_ok = not head.crc or zlib.crc32(data) == head.crc
-            if outcome is None or (crc_ok and not outcome[2]):
-                outcome = (candidate, data, crc_ok)
-            if crc_ok:
-                break
-        if outcome is None:
+            follows = self._starts_record(pos + PREFIX.size + candidate)
+            score = (crc_ok and head.crc != 0, crc_ok and follows, follows)
+            if best is None or score > best[0]:
+                best = (score, candidate, data)
+        if best is None:
             return (yield from self._damaged_chunk(
                 head, name, f"its records do not decompress ({head.compression or 'none'})"))
-        used, data, crc_ok = outcome
+        (verified, _, follows), used, data = best
+        if not (verified or follows):
+            return (yield from self._damaged_chunk(head, name, "no record follows it under "
+                                                   "any of its lengths"))
+        crc_ok = not head.crc or zlib.crc32(data) == head.crc
         end = pos + PREFIX.size + used
         records, stop, why = split_records(data)
         messages = count_messages(records)
