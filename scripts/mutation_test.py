@@ -96,8 +96,8 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "cdr": ("src/pdsr_common/pdsr_common/cdr.py", ("src/pdsr_common/test/test_cdr.py",)),
     "bag_io": ("src/pdsr_bag/pdsr_bag/bag_io.py", _BAG_TESTS),
     "mcap_scan": ("src/pdsr_bag/pdsr_bag/mcap_scan.py",
-                  (_BAG + "test_bag_integrity.py", _BAG + "test_bag_repair.py",
-                   _BAG + "test_mcap_scan.py")),
+                  (_BAG + "test_mcap_scan.py", _BAG + "test_bag_repair.py",
+                   _BAG + "test_bag_integrity.py")),
     "bag_reindex": ("src/pdsr_bag/pdsr_bag/bag_reindex.py",
                     (_BAG + "test_bag_repair.py", _BAG + "test_bag_integrity.py")),
 }

@@ -247,7 +247,8 @@ if [[ $composed == 1 ]]; then run_composed; else run_separate; fi
 for warning in "${warnings[@]}"; do echo "run_scenario: warning: $warning" >&2; done
 if [[ "${stop_signal[bag_recorder]:-INT}" == KILL || $recorder_code != 0 ]]; then
     # The recorder did not close the bag (killed, or it crashed): rebuild the summary and the
-    # metadata from what it flushed.
+    # metadata from what it flushed. The repaired file goes beside the recorded one
+    # ($out/bag/bag.reindexed.mcap) and metadata.yaml names it, so $out/bag reads it below.
     echo "[run] the recorder did not close its bag (exit $recorder_code): reindexing it" >&2
     bag_reindex "$out/bag"
 fi
