@@ -226,3 +226,16 @@ def test_undecodable_frames_are_skipped_and_counted_by_every_reader(tmp_path):
                              "--strict"], env=tool_env(), capture_output=True, text=True,
                             timeout=300)
     assert strict.returncode == 1 and "Traceback" not in strict.stderr
+
+
+def test_a_corrupted_first_chunk_does_not_orphan_the_later_ones(tmp_path):
+    """The first chunk holds the Schema and Channel records; the summary repeats them."""
+    mcap = small_bag(tmp_path / "bag")
+    _start, end, messages = chunk_layout(mcap)[0]
+    data = bytearray(mcap.read_bytes())
+    data[end - 10] ^= 0x08  # in the last message of the first chunk
+    mcap.write_bytes(bytes(data))
+    reader = BagReader(mcap)
+    seqs = [m.message.seq for m in reader.messages() if m.topic == "/plant_state"]
+    assert seqs == list(range(30, 120)) and messages == 60
+    assert reader.corrupted_chunks == 1

@@ -359,3 +359,21 @@ def test_reindex_of_an_intact_bag_writes_no_file(tmp_path, capsys):
     assert [p.name for p in intact.glob("*.mcap")] == ["intact.mcap"]
     assert digest(intact / "intact.mcap") == before
     assert len(readable(intact)) == 300
+
+
+def test_messages_on_an_undefined_channel_are_named_and_left_out(tmp_path):
+    from test_mcap_scan import CHANNEL, SCHEMA, chunk, message, unclosed
+
+    path = tmp_path / "orphans.mcap"  # a bare file: channel 1 defined, channel 2 never
+    path.write_bytes(unclosed(chunk(SCHEMA + CHANNEL + message(1, 0, 5, b"\x00\x01\x00\x00"
+                                                               + bytes(4))
+                                    + message(2, 0, 6, b"x") + message(2, 1, 7, b"y"))))
+    result = reindex(path)
+    (file_result,) = result.files
+    assert file_result.output == tmp_path / "orphans.reindexed.mcap"
+    assert file_result.message_count == 1 and file_result.left_out == 2
+    assert file_result.problems == ["2 messages on channels the file never defines: left out"]
+    clean = tmp_path / "clean.mcap"
+    clean.write_bytes(unclosed(chunk(SCHEMA + CHANNEL + message(1, 0, 5, b"z"))))
+    (file_result,) = reindex(clean).files
+    assert file_result.problems == [] and file_result.left_out == 0

@@ -220,3 +220,22 @@ def test_a_file_that_ends_with_the_magic_but_stops_short_is_damaged_not_killed()
     broken[-len(MAGIC) - 29 + 8] ^= 0x80  # the Footer's length, high byte
     scan, _ = walk(bytes(broken))
     assert scan.problems and scan.looks_closed and not scan.has_trailer
+
+
+def test_summary_records_are_the_schemas_and_channels_of_a_closed_file():
+    data = closed_file()
+    found = McapScan(data).summary_records()
+    assert [(opcode, getattr(r, "name", getattr(r, "topic", None))) for opcode, r in found] == \
+        [(0x03, "pkg/msg/T"), (0x04, "/t")]
+    assert McapScan(data[:-1]).summary_records() == []  # no trailer: no summary
+    changed = bytearray(data)
+    footer_at = len(data) - len(MAGIC) - 29
+    summary_start = struct.unpack_from("<Q", data, footer_at + 9)[0]
+    changed[summary_start + 12] ^= 0x01  # inside the summary's Schema record
+    assert McapScan(bytes(changed)).summary_records() == []  # its CRC fails: not trusted
+
+
+def test_a_file_without_the_magic_is_refused():
+    for data in (b"", b"\x89MCAP0\r", b"\x89MCAP1\r\n" + HEADER, b"x" * 100):
+        with pytest.raises(ValueError, match="bad magic"):
+            list(McapScan(data).records())
