@@ -48,7 +48,8 @@ _SIM = "src/pdsr_sim/test/"
 _CTL = "src/pdsr_control/test/"
 _DRV = "src/pdsr_driver/test/"
 _BAG = "src/pdsr_bag/test/"
-_BAG_TESTS = (_BAG + "test_bag_io.py", _BAG + "test_bag_repair.py", _BAG + "test_bag_integrity.py")
+_BAG_TESTS = (_BAG + "test_bag_units.py", _BAG + "test_bag_io.py", _BAG + "test_bag_repair.py",
+              _BAG + "test_bag_integrity.py")
 _FILTERS = "test_filters_and_limits.py"
 _DOCS = "test/test_parameter_docs.py"  # the documented defaults (of the modules' schemas)
 MODULES: dict[str, tuple[str, tuple[str, ...]]] = {

@@ -61,9 +61,10 @@ FOOTER_CRC_OFFSET = PREFIX.size + 16
 FOOTER_RECORD_BYTES = PREFIX.size + FOOTER_BODY.size
 DATA_END_BODY = struct.Struct("<I")
 DATA_END_RECORD_START = PREFIX.pack(OP_DATA_END, DATA_END_BODY.size)
-MAX_COMPRESSION_NAME = 16
-"""Longest chunk compression name taken for one (the known ones are 0-4 bytes)."""
 DECOMPRESSORS = ("", "zstd", "lz4")
+"""Chunk compressions read here (MCAP's well-known ones; "" is uncompressed)."""
+MAX_COMPRESSION_NAME = max(map(len, DECOMPRESSORS))
+"""Longest chunk compression name a chunk head may have (longer: not a chunk) [bytes]."""
 _OTHER_RECORDS = {
     OP_HEADER: Header, OP_FOOTER: Footer, OP_SCHEMA: Schema, OP_CHANNEL: Channel,
     0x07: MessageIndex, 0x08: ChunkIndex, 0x09: Attachment, 0x0A: AttachmentIndex,

@@ -377,3 +377,16 @@ def test_messages_on_an_undefined_channel_are_named_and_left_out(tmp_path):
     clean.write_bytes(unclosed(chunk(SCHEMA + CHANNEL + message(1, 0, 5, b"z"))))
     (file_result,) = reindex(clean).files
     assert file_result.problems == [] and file_result.left_out == 0
+
+
+def test_reindex_says_how_many_messages_it_recovered_from_a_cut_chunk(tmp_path, capsys):
+    ts = make_typestore()
+    record_bytes = 9 + 22 + len(plant_bytes(ts, 0))  # every payload here has this length
+    # 300 flushed messages, then a chunk of 50 of which the head (49 bytes, uncompressed) and
+    # three complete records and 10 bytes of a fourth are on disk
+    bag = killed_copy(tmp_path, flushed=300, unflushed=50, cut_bytes=49 + 3 * record_bytes + 10)
+    assert reindex_cli([str(bag)]) == 0
+    out = capsys.readouterr().out
+    assert "reindexed 303 messages on 1 topics" in out
+    assert "(3 recovered from chunks cut short or damaged)" in out
+    assert seqs_and_times(bag)[0] == list(range(303))

@@ -128,3 +128,20 @@ def test_bad_data_and_arguments_are_errors():
         cdr.PLANT_STATE.pack(1, 2, "", 3, *range(8))
     with pytest.raises(ValueError, match="unknown field kind"):
         cdr.MessageCodec("x/msg/Y", (("a", "float32"),))
+
+
+def test_a_string_without_its_nul_is_an_error():
+    data = bytearray(cdr.TORQUE_COMMAND.pack(1, 2, "ab", 3, 0.5, 0.25))
+    # encapsulation (4), sec and nanosec (8), then frame_id: uint32 length 3, b"ab\0"
+    assert data[12:16] == struct.pack("<I", 3) and data[16:19] == b"ab\0"
+    data[18] = ord("c")
+    with pytest.raises(ValueError, match="string without NUL"):
+        cdr.TORQUE_COMMAND.unpack(bytes(data))
+
+
+def test_the_layout_cache_is_bounded():
+    codec = cdr.MessageCodec("x/msg/Y", (("a", cdr.STRING), ("b", "float64")))
+    for length in range(200):  # 200 string lengths: 200 layouts
+        text = "x" * length
+        assert codec.unpack(codec.pack(text, 1.5)) == (text, 1.5)
+    assert len(codec._cache) == 64  # the documented bound, MAX_CACHED_LAYOUTS

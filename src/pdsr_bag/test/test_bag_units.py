@@ -1,0 +1,59 @@
+"""Small parts of bag_io checked by hand: the QoS conversion, the message search path and the
+closing CRCs' fallback (no ROS processes)."""
+
+from __future__ import annotations
+
+import zlib
+from pathlib import Path
+
+from pdsr_bag.bag_io import (
+    INFINITE_DURATION,
+    _DataCrc,
+    _share_directories,
+    qos_from_profile,
+    write_closing_crcs,
+)
+from rosbags.interfaces import QosDurability, QosHistory, QosReliability, QosTime
+from test_bag_integrity import small_bag
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+
+
+def test_qos_from_profile_converts_durations_and_policies():
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=7,
+                         reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         deadline=Duration(seconds=2, nanoseconds=250_000_000))
+    qos = qos_from_profile(profile)
+    assert qos.depth == 7 and qos.history == QosHistory.KEEP_LAST
+    assert qos.reliability == QosReliability.BEST_EFFORT
+    assert qos.durability == QosDurability.TRANSIENT_LOCAL
+    assert qos.deadline == QosTime(2, 250_000_000)  # 2.25 s
+    assert qos.lifespan == INFINITE_DURATION  # unset (0) is rosbag2's infinite
+
+
+def test_message_definitions_are_also_found_in_this_source_tree():
+    assert _share_directories("pdsr_msgs")[-1] == REPO_ROOT / "src" / "pdsr_msgs"
+    assert _share_directories("no_such_package_here") == []
+
+
+def test_closing_crcs_are_recomputed_from_the_file_when_the_running_crc_is_off(tmp_path):
+    mcap = small_bag(tmp_path / "bag")
+    data = mcap.read_bytes()
+    footer_at = len(data) - 8 - 29
+    summary_start = int.from_bytes(data[footer_at + 9:footer_at + 17], "little")
+    zeroed = bytearray(data)  # both closing CRCs 0, as rosbags writes them
+    zeroed[summary_start - 4:summary_start] = bytes(4)
+    zeroed[footer_at + 25:footer_at + 29] = bytes(4)
+    Path(mcap).write_bytes(bytes(zeroed))
+    stale = _DataCrc(b"not this file")
+    stale.add(1000, b"a write the running CRC did not see")
+    assert not stale.valid
+    write_closing_crcs(mcap, stale)
+    fixed = mcap.read_bytes()
+    assert fixed[summary_start - 4:summary_start] == \
+        zlib.crc32(data[:summary_start - 13]).to_bytes(4, "little")
+    assert fixed == data
