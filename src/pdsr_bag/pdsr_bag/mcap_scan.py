@@ -373,8 +373,7 @@ class McapScan:
         """The end of a file that stops inside a record; returns the file size."""
         if self.looks_closed:
             self._problem(pos, f"offset {pos}: {why}, but the file ends with the MCAP magic")
-        self.truncated = True
-        return self.size
+        return self.size  # the walk ends: ``records`` marks the file truncated
         yield  # pragma: no cover - a generator for ``yield from``
 
     def _skip(self, pos: int, why: str, messages: int = 0, chunk: bool = False) -> int:
@@ -488,7 +487,6 @@ class McapScan:
         if self.looks_closed:
             self._problem(head.offset, f"{name}: cut short by the end of a file that ends with "
                           f"the MCAP magic; read its {messages} complete messages", chunk=True)
-        self.truncated = True
         yield from records
         return self.size
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import shutil
+import zlib
 from pathlib import Path
 
 import pytest
@@ -269,6 +270,10 @@ def check_repair(bag: Path, expected: list[tuple[str, int, bytes]]) -> None:
     with result.mcap_path.open("rb") as stream:
         assert sum(1 for _ in make_reader(stream, validate_crcs=True).iter_messages()) == \
             len(expected)
+    with result.mcap_path.open("rb") as stream:  # the repaired file has its chunk CRCs
+        chunks = [r for r in StreamReader(stream, emit_chunks=True).records
+                  if type(r).__name__ == "Chunk"]
+    assert chunks and all(c.uncompressed_crc == zlib.crc32(c.data) for c in chunks)
     with Reader(bag) as rosbag:
         assert rosbag.message_count == len(expected)
 
@@ -390,3 +395,36 @@ def test_reindex_says_how_many_messages_it_recovered_from_a_cut_chunk(tmp_path, 
     assert "reindexed 303 messages on 1 topics" in out
     assert "(3 recovered from chunks cut short or damaged)" in out
     assert seqs_and_times(bag)[0] == list(range(303))
+
+
+def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch, capsys):
+    from pdsr_bag import bag_reindex
+
+    intact = intact_bag(tmp_path)
+    bag = damaged_copy(intact, "cut", lambda data: data[:len(data) // 2])
+
+    def full_disk(path, *_args) -> None:
+        path.write_bytes(b"half a file")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(bag_reindex, "_write_mcap", full_disk)
+    assert reindex_cli([str(bag)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err
+    assert sorted(p.name for p in bag.iterdir()) == ["intact.mcap", "metadata.yaml"]
+
+
+def test_a_bag_directory_without_metadata_gets_a_complete_one(tmp_path):
+    from test_mcap_scan import CHANNEL, SCHEMA, chunk, message, unclosed
+
+    bag = tmp_path / "bare"
+    bag.mkdir()
+    (bag / "bare.mcap").write_bytes(unclosed(chunk(SCHEMA + CHANNEL + message(1, 0, 5, b"z"))))
+    reindex(bag)
+    info = YAML(typ="safe").load((bag / "metadata.yaml").read_text())
+    info = info["rosbag2_bagfile_information"]
+    assert info["relative_file_paths"] == ["bare.reindexed.mcap"]
+    (topic,) = info["topics_with_message_count"]
+    assert topic["message_count"] == 1
+    assert topic["topic_metadata"]["offered_qos_profiles"] == []  # the channel has none
+    assert topic["topic_metadata"]["type"] == "pkg/msg/T"

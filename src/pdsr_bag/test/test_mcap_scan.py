@@ -239,3 +239,15 @@ def test_a_file_without_the_magic_is_refused():
     for data in (b"", b"\x89MCAP0\r", b"\x89MCAP1\r\n" + HEADER, b"x" * 100):
         with pytest.raises(ValueError, match="bad magic"):
             list(McapScan(data).records())
+
+
+def test_a_cut_anywhere_in_a_chunk_head_is_a_truncation_not_a_crash():
+    first = chunk(SCHEMA + CHANNEL + message(1, 0, 0, b"a"))
+    second = chunk(message(1, 1, 1, b"b"))
+    whole = unclosed(first, second)
+    start = len(whole) - len(second)
+    head = 9 + 8 + 8 + 8 + 4 + 4 + 8  # prefix, times, size, CRC, name length, records length
+    for cut in range(start, start + head + 1):
+        scan, records = walk(whole[:cut])
+        assert scan.truncated and scan.problems == [], cut
+        assert [r.log_time for op, r in records if op == OP_MESSAGE] == [0], cut
