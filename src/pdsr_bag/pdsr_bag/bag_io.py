@@ -49,7 +49,6 @@ from pdsr_bag.mcap_scan import OP_CHANNEL, OP_MESSAGE, OP_SCHEMA, McapScan, Prob
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 PROJECT_MSG_PACKAGES = ("pdsr_msgs",)
-DEFAULT_FLUSH_PERIOD_S = 0.5
 ROS_DISTRO = "jazzy"
 """The ``ros_distro`` written into metadata.yaml: the distribution whose messages and type hashes
 the bags carry (rosbags itself writes "rosbags" there)."""

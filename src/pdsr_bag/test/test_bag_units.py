@@ -57,3 +57,20 @@ def test_closing_crcs_are_recomputed_from_the_file_when_the_running_crc_is_off(t
     assert fixed[summary_start - 4:summary_start] == \
         zlib.crc32(data[:summary_start - 13]).to_bytes(4, "little")
     assert fixed == data
+
+
+def test_read_messages_yields_topic_type_time_and_message(tmp_path):
+    from pdsr_bag.bag_io import read_messages
+
+    mcap = small_bag(tmp_path / "bag", count=3, flush_every=2)
+    items = list(read_messages(mcap.parent))
+    # small_bag: step i writes /plant_state at i ms and /torque_command 1 ns later
+    assert [(topic, time) for topic, _type, time, _m in items] == [
+        ("/plant_state", 0), ("/torque_command", 1), ("/plant_state", 10**6),
+        ("/torque_command", 10**6 + 1), ("/plant_state", 2 * 10**6),
+        ("/torque_command", 2 * 10**6 + 1)]
+    assert [m.seq for topic, _t, _time, m in items if topic == "/plant_state"] == [0, 1, 2]
+    assert {kind for _topic, kind, _t, _m in items} == {"pdsr_msgs/msg/PlantState",
+                                                        "pdsr_msgs/msg/TorqueCommand"}
+    commands = list(read_messages(mcap.parent, ["/torque_command"]))
+    assert [m.state_seq for _topic, _type, _time, m in commands] == [0, 1, 2]

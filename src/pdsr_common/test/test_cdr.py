@@ -145,3 +145,12 @@ def test_the_layout_cache_is_bounded():
         text = "x" * length
         assert codec.unpack(codec.pack(text, 1.5)) == (text, 1.5)
     assert len(codec._cache) == 64  # the documented bound, MAX_CACHED_LAYOUTS
+
+
+def test_a_string_after_a_string_is_aligned_to_4():
+    codec = cdr.MessageCodec("x/msg/Y", (("a", cdr.STRING), ("b", cdr.STRING)))
+    # CDR: uint32 length 3, b"ab\0" (7 bytes so far), 1 byte of padding, uint32 length 2, b"c\0"
+    data = codec.pack("ab", "c")
+    assert data == b"\x00\x01\x00\x00" + struct.pack("<I", 3) + b"ab\0" + b"\0" \
+        + struct.pack("<I", 2) + b"c\0"
+    assert codec.unpack(data) == ("ab", "c")
