@@ -122,7 +122,13 @@ def parse_body(opcode: int, body: bytes | memoryview) -> Any:
     stream = _StrictStream(io.BytesIO(body))
     try:
         record = kind.read(stream)
-    except (_ShortFieldError, McapError, UnicodeDecodeError, struct.error, ValueError) as error:
+    except _ShortFieldError:
+        raise ValueError(f"{kind.__name__} record does not parse (a field runs past its "
+                         "end)") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{kind.__name__} record does not parse (a string is not UTF-8)") \
+            from None
+    except (McapError, struct.error, ValueError) as error:
         raise ValueError(f"{kind.__name__} record does not parse ({type(error).__name__})") \
             from None
     if stream.count > len(body):  # pragma: no cover - the strict stream stops before

@@ -251,3 +251,16 @@ def test_a_cut_anywhere_in_a_chunk_head_is_a_truncation_not_a_crash():
         scan, records = walk(whole[:cut])
         assert scan.truncated and scan.problems == [], cut
         assert [r.log_time for op, r in records if op == OP_MESSAGE] == [0], cut
+
+
+def test_a_record_that_does_not_parse_is_skipped_by_its_length_and_reported():
+    bad_schema = record(0x03, struct.pack("<H", 2) + struct.pack("<I", 99) + b"short")
+    data = unclosed(chunk(SCHEMA + CHANNEL + message(1, 0, 0, b"a")), bad_schema,
+                    chunk(message(1, 1, 1, b"b")))
+    scan, records = walk(data)
+    assert [r.log_time for op, r in records if op == OP_MESSAGE] == [0, 1]
+    (problem,) = scan.problems
+    offset = len(MAGIC) + len(HEADER) + len(chunk(SCHEMA + CHANNEL + message(1, 0, 0, b"a")))
+    assert problem.offset == offset
+    assert problem.text == (f"offset {offset}: Schema record does not parse "
+                            f"(a field runs past its end) ({len(bad_schema) - 9} bytes skipped)")
