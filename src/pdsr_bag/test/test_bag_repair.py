@@ -427,4 +427,18 @@ def test_a_bag_directory_without_metadata_gets_a_complete_one(tmp_path):
     (topic,) = info["topics_with_message_count"]
     assert topic["message_count"] == 1
     assert topic["topic_metadata"]["offered_qos_profiles"] == []  # the channel has none
+    assert topic["topic_metadata"]["serialization_format"] == "cdr"
     assert topic["topic_metadata"]["type"] == "pkg/msg/T"
+
+
+def test_a_directory_of_several_files_without_metadata_is_refused(tmp_path, capsys):
+    from test_mcap_scan import CHANNEL, SCHEMA, chunk, message, unclosed
+
+    bag = tmp_path / "two"
+    bag.mkdir()
+    for name in ("a.mcap", "b.mcap"):
+        (bag / name).write_bytes(unclosed(chunk(SCHEMA + CHANNEL + message(1, 0, 5, b"z"))))
+    assert reindex_cli([str(bag)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "expected one .mcap file, found 2" in err
+    assert sorted(p.name for p in bag.iterdir()) == ["a.mcap", "b.mcap"]

@@ -74,3 +74,21 @@ def test_read_messages_yields_topic_type_time_and_message(tmp_path):
                                                         "pdsr_msgs/msg/TorqueCommand"}
     commands = list(read_messages(mcap.parent, ["/torque_command"]))
     assert [m.state_seq for _topic, _type, _time, m in commands] == [0, 1, 2]
+
+
+def test_ensure_type_takes_the_short_type_name():
+    from pdsr_bag.bag_io import ensure_type
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    assert ensure_type(typestore, "pdsr_msgs/TorqueCommand")
+    assert "pdsr_msgs/msg/TorqueCommand" in typestore.fielddefs
+    assert "pdsr_msgs/TorqueCommand" not in typestore.fielddefs
+    assert not ensure_type(typestore, "pdsr_msgs/NoSuchType")
+
+
+def test_metadata_yaml_is_written_in_block_style_as_rosbag2_writes_it(tmp_path):
+    mcap = small_bag(tmp_path / "bag", count=3)
+    text = (mcap.parent / "metadata.yaml").read_text()
+    assert "duration:\n" in text and "nanoseconds:" in text
+    assert "{" not in text.split("offered_qos_profiles")[0]  # no flow mappings
