@@ -274,6 +274,11 @@ def check_repair(bag: Path, expected: list[tuple[str, int, bytes]]) -> None:
         chunks = [r for r in StreamReader(stream, emit_chunks=True).records
                   if type(r).__name__ == "Chunk"]
     assert chunks and all(c.uncompressed_crc == zlib.crc32(c.data) for c in chunks)
+    data = result.mcap_path.read_bytes()  # and its data-section CRC (DataEnd before summary)
+    summary_start = int.from_bytes(data[-8 - 29 + 9:-8 - 29 + 17], "little")
+    assert data[summary_start - 13] == 0x0F
+    assert data[summary_start - 4:summary_start] == \
+        zlib.crc32(data[:summary_start - 13]).to_bytes(4, "little")
     with Reader(bag) as rosbag:
         assert rosbag.message_count == len(expected)
 
@@ -442,3 +447,20 @@ def test_a_directory_of_several_files_without_metadata_is_refused(tmp_path, caps
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "expected one .mcap file, found 2" in err
     assert sorted(p.name for p in bag.iterdir()) == ["a.mcap", "b.mcap"]
+
+
+def test_an_unreadable_qos_profile_becomes_an_empty_list(tmp_path):
+    import struct
+
+    from test_mcap_scan import SCHEMA, chunk, message, record, string, unclosed
+
+    entry = string("offered_qos_profiles") + string("[unclosed")
+    channel = record(0x04, struct.pack("<HH", 1, 1) + string("/t") + string("cdr")
+                     + struct.pack("<I", len(entry)) + entry)
+    bag = tmp_path / "qos"
+    bag.mkdir()
+    (bag / "qos.mcap").write_bytes(unclosed(chunk(SCHEMA + channel + message(1, 0, 5, b"z"))))
+    reindex(bag)
+    info = YAML(typ="safe").load((bag / "metadata.yaml").read_text())
+    (topic,) = info["rosbag2_bagfile_information"]["topics_with_message_count"]
+    assert topic["topic_metadata"]["offered_qos_profiles"] == []

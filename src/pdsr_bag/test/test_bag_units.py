@@ -92,3 +92,13 @@ def test_metadata_yaml_is_written_in_block_style_as_rosbag2_writes_it(tmp_path):
     text = (mcap.parent / "metadata.yaml").read_text()
     assert "duration:\n" in text and "nanoseconds:" in text
     assert "{" not in text.split("offered_qos_profiles")[0]  # no flow mappings
+
+
+def test_read_all_groups_by_topic(tmp_path):
+    from pdsr_bag.bag_io import BagReader
+
+    mcap = small_bag(tmp_path / "bag", count=4, flush_every=3)
+    grouped = BagReader(mcap).read_all()
+    assert sorted(grouped) == ["/plant_state", "/torque_command"]
+    assert [m.message.seq for m in grouped["/plant_state"]] == [0, 1, 2, 3]
+    assert [m.message.state_seq for m in grouped["/torque_command"]] == [0, 1, 2, 3]

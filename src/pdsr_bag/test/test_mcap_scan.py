@@ -264,3 +264,14 @@ def test_a_record_that_does_not_parse_is_skipped_by_its_length_and_reported():
     assert problem.offset == offset
     assert problem.text == (f"offset {offset}: Schema record does not parse "
                             f"(a field runs past its end) ({len(bad_schema) - 9} bytes skipped)")
+
+
+def test_resync_finds_a_last_chunk_that_ends_at_the_end_of_the_file():
+    garbage = b"\x30" + struct.pack("<Q", 3) + b"abc" + b"\xff"  # no record follows it
+    data = unclosed(chunk(SCHEMA + CHANNEL + message(1, 0, 0, b"a")), garbage,
+                    chunk(message(1, 1, 1, b"b")))
+    scan, records = walk(data)
+    assert [r.log_time for op, r in records if op == OP_MESSAGE] == [0, 1]
+    (problem,) = scan.problems
+    assert problem.text.endswith(f"{len(garbage)} bytes skipped to the next record that "
+                                 "checks out")
