@@ -120,6 +120,7 @@ def flip_offsets(size: int, outside: list[int], rng: random.Random) -> list[int]
     return offsets
 
 
+@pytest.mark.slow  # 400 reads of a bag per compression, seconds
 @pytest.mark.parametrize("compression", ["none", "zstd"])
 def test_any_flipped_byte_is_detected(tmp_path, compression):
     mcap = small_bag(tmp_path / "bag", compression=compression)
@@ -142,6 +143,7 @@ def test_any_flipped_byte_is_detected(tmp_path, compression):
     assert missed == []
 
 
+@pytest.mark.slow  # two tool processes
 def test_the_tools_exit_non_zero_or_warn_on_a_flipped_bag(tmp_path):
     mcap = small_bag(tmp_path / "bag")
     layout = chunk_layout(mcap)
@@ -195,6 +197,7 @@ def run_with_garbage(tmp_path: Path) -> tuple[Path, int, int]:
     return bag, len(items), inserted
 
 
+@pytest.mark.slow  # three tool processes
 def test_undecodable_frames_are_skipped_and_counted_by_every_reader(tmp_path):
     from pdsr_bag.bag_player import load_messages
 
