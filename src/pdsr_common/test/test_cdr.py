@@ -132,3 +132,29 @@ def test_bad_data_and_arguments_are_errors():
         cdr.PLANT_STATE.pack(1, 2, "", 3, *range(9))
     with pytest.raises(ValueError, match="unknown field kind"):
         cdr.MessageCodec("x/msg/Y", (("a", "float32"),))
+
+
+def test_a_string_without_its_nul_is_an_error():
+    data = bytearray(cdr.TORQUE_COMMAND.pack(1, 2, "ab", 3, 0.5, 0.25))
+    # encapsulation (4), sec and nanosec (8), then frame_id: uint32 length 3, b"ab\0"
+    assert data[12:16] == struct.pack("<I", 3) and data[16:19] == b"ab\0"
+    data[18] = ord("c")
+    with pytest.raises(ValueError, match="string without NUL"):
+        cdr.TORQUE_COMMAND.unpack(bytes(data))
+
+
+def test_the_layout_cache_is_bounded():
+    codec = cdr.MessageCodec("x/msg/Y", (("a", cdr.STRING), ("b", "float64")))
+    for length in range(200):  # 200 string lengths: 200 layouts
+        text = "x" * length
+        assert codec.unpack(codec.pack(text, 1.5)) == (text, 1.5)
+    assert len(codec._cache) == 64  # the documented bound, MAX_CACHED_LAYOUTS
+
+
+def test_a_string_after_a_string_is_aligned_to_4():
+    codec = cdr.MessageCodec("x/msg/Y", (("a", cdr.STRING), ("b", cdr.STRING)))
+    # CDR: uint32 length 3, b"ab\0" (7 bytes so far), 1 byte of padding, uint32 length 2, b"c\0"
+    data = codec.pack("ab", "c")
+    assert data == b"\x00\x01\x00\x00" + struct.pack("<I", 3) + b"ab\0" + b"\0" \
+        + struct.pack("<I", 2) + b"c\0"
+    assert codec.unpack(data) == ("ab", "c")

@@ -1,0 +1,104 @@
+"""Small parts of bag_io checked by hand: the QoS conversion, the message search path and the
+closing CRCs' fallback (no ROS processes)."""
+
+from __future__ import annotations
+
+import zlib
+from pathlib import Path
+
+from pdsr_bag.bag_io import (
+    INFINITE_DURATION,
+    _DataCrc,
+    _share_directories,
+    qos_from_profile,
+    write_closing_crcs,
+)
+from rosbags.interfaces import QosDurability, QosHistory, QosReliability, QosTime
+from test_bag_integrity import small_bag
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+
+
+def test_qos_from_profile_converts_durations_and_policies():
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    profile = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=7,
+                         reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         deadline=Duration(seconds=2, nanoseconds=250_000_000))
+    qos = qos_from_profile(profile)
+    assert qos.depth == 7 and qos.history == QosHistory.KEEP_LAST
+    assert qos.reliability == QosReliability.BEST_EFFORT
+    assert qos.durability == QosDurability.TRANSIENT_LOCAL
+    assert qos.deadline == QosTime(2, 250_000_000)  # 2.25 s
+    assert qos.lifespan == INFINITE_DURATION  # unset (0) is rosbag2's infinite
+
+
+def test_message_definitions_are_also_found_in_this_source_tree():
+    assert _share_directories("pdsr_msgs")[-1] == REPO_ROOT / "src" / "pdsr_msgs"
+    assert _share_directories("no_such_package_here") == []
+
+
+def test_closing_crcs_are_recomputed_from_the_file_when_the_running_crc_is_off(tmp_path):
+    mcap = small_bag(tmp_path / "bag")
+    data = mcap.read_bytes()
+    footer_at = len(data) - 8 - 29
+    summary_start = int.from_bytes(data[footer_at + 9:footer_at + 17], "little")
+    zeroed = bytearray(data)  # both closing CRCs 0, as rosbags writes them
+    zeroed[summary_start - 4:summary_start] = bytes(4)
+    zeroed[footer_at + 25:footer_at + 29] = bytes(4)
+    Path(mcap).write_bytes(bytes(zeroed))
+    stale = _DataCrc(b"not this file")
+    stale.add(1000, b"a write the running CRC did not see")
+    assert not stale.valid
+    write_closing_crcs(mcap, stale)
+    fixed = mcap.read_bytes()
+    assert fixed[summary_start - 4:summary_start] == \
+        zlib.crc32(data[:summary_start - 13]).to_bytes(4, "little")
+    assert fixed == data
+
+
+def test_read_messages_yields_topic_type_time_and_message(tmp_path):
+    from pdsr_bag.bag_io import read_messages
+
+    mcap = small_bag(tmp_path / "bag", count=3, flush_every=2)
+    items = list(read_messages(mcap.parent))
+    # small_bag: step i writes /plant_state at i ms and /torque_command 1 ns later
+    assert [(topic, time) for topic, _type, time, _m in items] == [
+        ("/plant_state", 0), ("/torque_command", 1), ("/plant_state", 10**6),
+        ("/torque_command", 10**6 + 1), ("/plant_state", 2 * 10**6),
+        ("/torque_command", 2 * 10**6 + 1)]
+    assert [m.seq for topic, _t, _time, m in items if topic == "/plant_state"] == [0, 1, 2]
+    assert {kind for _topic, kind, _t, _m in items} == {"pdsr_msgs/msg/PlantState",
+                                                        "pdsr_msgs/msg/TorqueCommand"}
+    commands = list(read_messages(mcap.parent, ["/torque_command"]))
+    assert [m.state_seq for _topic, _type, _time, m in commands] == [0, 1, 2]
+
+
+def test_ensure_type_takes_the_short_type_name():
+    from pdsr_bag.bag_io import ensure_type
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    assert ensure_type(typestore, "pdsr_msgs/TorqueCommand")
+    assert "pdsr_msgs/msg/TorqueCommand" in typestore.fielddefs
+    assert "pdsr_msgs/TorqueCommand" not in typestore.fielddefs
+    assert not ensure_type(typestore, "pdsr_msgs/NoSuchType")
+
+
+def test_metadata_yaml_is_written_in_block_style_as_rosbag2_writes_it(tmp_path):
+    mcap = small_bag(tmp_path / "bag", count=3)
+    text = (mcap.parent / "metadata.yaml").read_text()
+    assert "duration:\n" in text and "nanoseconds:" in text
+    assert "{" not in text.split("offered_qos_profiles")[0]  # no flow mappings
+
+
+def test_read_all_groups_by_topic(tmp_path):
+    from pdsr_bag.bag_io import BagReader
+
+    mcap = small_bag(tmp_path / "bag", count=4, flush_every=3)
+    grouped = BagReader(mcap).read_all()
+    assert sorted(grouped) == ["/plant_state", "/torque_command"]
+    assert [m.message.seq for m in grouped["/plant_state"]] == [0, 1, 2, 3]
+    assert [m.message.state_seq for m in grouped["/torque_command"]] == [0, 1, 2, 3]
