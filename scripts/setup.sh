@@ -113,8 +113,10 @@ PYEOF
 fi
 
 # 4. colcon build ---------------------------------------------------------------------------------
+# src/ and the example packages of examples/ (a controller plug-in, a driver template:
+# docs/controllers.md, docs/driver-contract.md), in one build.
 build_stamp="$WS/install/.pdsr-source.sha256"
-src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc' \
+src_hash="$(cd "$ROOT" && find src examples -type f -not -path '*/__pycache__/*' -not -name '*.pyc' \
             | LC_ALL=C sort | xargs sha256sum | sha256sum | cut -d' ' -f1)-$want"
 # rosidl turns .msg files into .idl at CMake configure time: a changed message needs a
 # re-configure, or the generated Python classes keep the old fields.
@@ -136,7 +138,7 @@ if [[ "$(cat "$build_stamp" 2>/dev/null)" != "$src_hash" || ${#configure[@]} -gt
             export CMAKE_PREFIX_PATH="$VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
         fi
         cd "$WS"
-        colcon --log-base log build --base-paths ../src --symlink-install "${configure[@]}" \
+        colcon --log-base log build --base-paths ../src ../examples --symlink-install "${configure[@]}" \
             --event-handlers console_cohesion- status- \
             --cmake-args -DPython3_EXECUTABLE="$PY" -DBUILD_TESTING=OFF > "$WS/log/last_setup_build.txt" 2>&1 \
             || { tail -n 40 "$WS/log/last_setup_build.txt" >&2; exit 1; }

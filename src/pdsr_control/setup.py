@@ -25,6 +25,12 @@ setup(
         "pdsr.parameters": [
             "controller = pdsr_control.parameters:PARAMETER_SPECS",
         ],
+        # The control laws that `controller:` selects (pdsr_control.plugins,
+        # docs/controllers.md); other packages add theirs to the same group.
+        "pdsr_control.controllers": [
+            "tsmc = pdsr_control.plugins:TSMC",
+            "smc = pdsr_control.plugins:SMC",
+        ],
         "console_scripts": [
             "tsmc_node = pdsr_control.tsmc_node:main",
         ],

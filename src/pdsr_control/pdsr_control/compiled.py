@@ -330,8 +330,8 @@ def available() -> bool:
 def supports(config: Any) -> bool:
     """True if the compiled law runs ``config`` (a :class:`pdsr_control.parameters.
     ControllerConfig`): every law and discretization, without position hold (that runs in
-    the numpy vector form)."""
-    return not config.position_hold.enabled
+    the numpy vector form); the TSMC and the SMC only (a plug-in runs its own vector form)."""
+    return config.controller in ("tsmc", "smc") and not config.position_hold.enabled
 
 
 def law_key(config: Any) -> str:

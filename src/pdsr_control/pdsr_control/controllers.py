@@ -7,36 +7,15 @@ from typing import Any
 
 from pdsr_control.controller_base import Controller
 from pdsr_control.parameters import ControllerConfig
-from pdsr_control.smc import SmcController
-from pdsr_control.tsmc import TsmcController
+from pdsr_control.plugins import ignored_parameters, load_plugin
 
 __all__ = ["ControllerConfig", "apply_config", "make_controller", "update_parameters"]
 
 
 def make_controller(config: ControllerConfig) -> Controller:
-    """The controller selected by ``config.controller`` (``"tsmc"`` or ``"smc"``)."""
-    if config.controller == "tsmc":
-        return TsmcController(
-            config.model,
-            config.tsmc,
-            config.limits,
-            config.control_period,
-            config.boundary_width,
-            config.position_hold,
-            config.discretization,
-            config.delay_compensation,
-        )
-    if config.controller == "smc":
-        return SmcController(
-            config.model,
-            config.smc,
-            config.limits,
-            config.control_period,
-            config.boundary_width,
-            config.position_hold,
-            config.discretization,
-        )
-    raise ValueError(f"unknown controller {config.controller!r}")
+    """The controller selected by ``config.controller`` (a registered name:
+    :mod:`pdsr_control.plugins`)."""
+    return load_plugin(config.controller).make(config, config.gains)
 
 
 def apply_config(controller: Controller, config: ControllerConfig) -> None:
@@ -49,13 +28,14 @@ def apply_config(controller: Controller, config: ControllerConfig) -> None:
         raise ValueError(
             f"parameter 'controller' cannot change at run time ({controller.name!r} running)"
         )
-    if config.discretization != controller.discretization:  # type: ignore[attr-defined]
-        raise ValueError("parameters 'discretization' and 'implicit.*' cannot change at run "
+    plugin = load_plugin(config.controller)
+    if plugin.configure is not None:
+        plugin.configure(controller, config, config.gains)
+    elif hasattr(controller, "configure"):
+        controller.configure(config, config.gains)
+    else:
+        raise ValueError(f"controller {controller.name!r} takes no parameter changes at run "
                          "time")
-    gains = config.tsmc if config.controller == "tsmc" else config.smc
-    controller.configure(  # type: ignore[attr-defined]
-        config.model, gains, config.limits, config.boundary_width, config.position_hold
-    )
 
 
 def update_parameters(
@@ -64,8 +44,14 @@ def update_parameters(
     """Validate ``changes`` against ``config``, apply them to ``controller``, return the new config.
 
     Raises ``ValueError`` (naming the parameter) and leaves the controller untouched when any
-    change is refused, e.g. a negative gain.
+    change is refused, e.g. a negative gain, or a gain of a law that is not running (which
+    would be stored and never read: ``tsmc.k`` on an SMC node).
     """
+    ignored = ignored_parameters(config, changes)
+    if ignored:
+        names = ", ".join(f"'{name}'" for name in ignored)
+        raise ValueError(f"parameter {names} is not read by the running {config.controller!r} "
+                         "controller (the law is fixed at start: set its own gains)")
     new_config = config.with_parameters(changes)
     if new_config.control_rate_hz != config.control_rate_hz:
         raise ValueError("parameter 'control_rate_hz' cannot change at run time")

@@ -11,7 +11,7 @@ then the cross-field checks) and raises ``ValueError`` naming the parameter.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
 from pdsr_common.parameter_schema import (
@@ -29,11 +29,13 @@ from pdsr_common.run_parameters import CONTROL_RATE_HZ
 from pdsr_control.controller_base import Discretization, OutputLimits
 from pdsr_control.controller_model import ControllerModel
 from pdsr_control.delay_compensation import DelayCompensation
+from pdsr_control.plugins import BUILT_IN, controller_names, load_plugin, refuse_options
 from pdsr_control.position_hold import PositionHoldConfig
 from pdsr_control.smc import SmcGains
 from pdsr_control.tsmc import TsmcGains
 
-CONTROLLER_CHOICES = ("tsmc", "smc")
+CONTROLLER_CHOICES = controller_names()
+"""``tsmc``, ``smc`` and every plug-in of the ``pdsr_control.controllers`` entry points."""
 DEFAULT_GAP_THRESHOLD = 10
 """Missing samples tolerated before the node treats the stream as interrupted."""
 
@@ -43,7 +45,8 @@ class ControllerConfig:
     """Everything a controller and the controller node need (see :data:`PARAMETER_SPECS`).
 
     Attributes:
-        controller: ``"tsmc"`` (paper) or ``"smc"`` (baseline).
+        controller: ``"tsmc"`` (paper), ``"smc"`` (baseline) or a registered plug-in
+            (:mod:`pdsr_control.plugins`).
         control_rate_hz: control rate [Hz] (run-wide); the observer and the position-hold
             filter integrate with ``1 / control_rate_hz``.
         model: the controller's robot model (``model.*``).
@@ -58,11 +61,14 @@ class ControllerConfig:
             ``implicit.velocity_filter_hz`` and ``implicit.sampled_surface``; fixed at start.
         delay_compensation: ``delay_compensation.*`` (implicit TSMC; off by default); fixed
             at start.
+        plugin_gains: a plug-in's own parameters (its ``config_class``); None for the TSMC
+            and the SMC (their gains are ``tsmc``/``smc``).
     """
 
     PARAMETER_PREFIX: ClassVar[str] = ""
 
-    controller: str = parameter("tsmc", "control law: 'tsmc' (paper) or 'smc' (baseline)",
+    controller: str = parameter("tsmc", "control law: 'tsmc' (paper), 'smc' (baseline) or a "
+                                "registered plug-in (docs/controllers.md)",
                                 choices=CONTROLLER_CHOICES)
     control_rate_hz: float = shared(CONTROL_RATE_HZ)
     model: ControllerModel = group(ControllerModel)
@@ -78,6 +84,7 @@ class ControllerConfig:
                                    "samples", min_value=0, read_only=False)
     discretization: Discretization = group(Discretization)
     delay_compensation: DelayCompensation = group(DelayCompensation)
+    plugin_gains: Any = field(default=None)
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -116,15 +123,33 @@ class ControllerConfig:
         """``Ts = 1 / control_rate_hz`` [s]."""
         return 1.0 / self.control_rate_hz
 
+    @property
+    def gains(self) -> Any:
+        """The running law's gains: ``tsmc``, ``smc`` or ``plugin_gains``."""
+        if self.controller == "tsmc":
+            return self.tsmc
+        if self.controller == "smc":
+            return self.smc
+        return self.plugin_gains
+
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> ControllerConfig:
         """Build from a flat mapping (keys of other components ignored, missing keys take
-        defaults)."""
-        return from_parameters(cls, values)
+        defaults); a plug-in's own parameters are read too."""
+        config = from_parameters(cls, values)
+        if config.controller in BUILT_IN:
+            return config
+        plugin = load_plugin(config.controller)
+        config = replace(config, plugin_gains=from_parameters(plugin.config_class, values))
+        refuse_options(config, plugin, cls())
+        return config
 
     def to_parameters(self) -> dict[str, ParameterValue]:
         """The flat ``{name: value}`` mapping of this configuration (inverse of from_parameters)."""
-        return to_parameters(self)
+        values = to_parameters(self)
+        if self.plugin_gains is not None:
+            values.update(to_parameters(self.plugin_gains))
+        return values
 
     def with_parameters(self, changes: Mapping[str, Any]) -> ControllerConfig:
         """A copy with some parameters changed, validated like at start (ValueError if refused)."""
@@ -136,13 +161,25 @@ class ControllerConfig:
 
 
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = specs_of(ControllerConfig)
-"""Every controller parameter with default, unit and range (declared by ``tsmc_node``)."""
+"""Every controller parameter with default, unit and range (declared by ``tsmc_node``; a
+plug-in's own: :func:`plugin_parameter_specs`)."""
 
 RUNTIME_PARAMETERS = frozenset(spec.name for spec in PARAMETER_SPECS if not spec.read_only)
 """Parameters that may change while the controller runs."""
 
+
+
+def plugin_parameter_specs(controller: str) -> tuple[ParameterSpec, ...]:
+    """The parameters of plug-in ``controller`` (none for the TSMC and the SMC: theirs are in
+    :data:`PARAMETER_SPECS`); ValueError for an unregistered name."""
+    if controller in BUILT_IN:
+        return ()
+    return specs_of(load_plugin(controller).config_class)
+
+
 __all__ = [
     "PARAMETER_SPECS",
+    "plugin_parameter_specs",
     "RUNTIME_PARAMETERS",
     "ControllerConfig",
 ]

@@ -7,7 +7,9 @@
   a ``controller_state`` (ControllerState). Relative names, ``pdsr_common.qos.STREAM_QOS``.
 - Parameters: :data:`pdsr_control.parameters.PARAMETER_SPECS` (``controller``,
   ``control_rate_hz`` fixed at start; the rest may change at run time, validated: a refused
-  change keeps the old value). A bad value at start: error naming it, exit code 2.
+  change keeps the old value), and a plug-in controller's own (``controller: NAME``,
+  docs/controllers.md). A bad value at start: error naming it, exit code 2. A change of the
+  other law's gains (``tsmc.k`` on an SMC node) is refused: it would never be read.
 - Stale data: the node only acts on arriving states. When the stream resumes after a gap (the
   complete rule: :mod:`pdsr_control.stream_monitor`), the controller is reset (observer
   re-initialised from the new state, position hold re-latched) and this is logged. Only seq and
@@ -43,7 +45,7 @@ from rclpy.node import Node
 from pdsr_control.controller_base import Measurement
 from pdsr_control.controllers import make_controller, update_parameters
 from pdsr_control.delay_compensation import MEASURED
-from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig
+from pdsr_control.parameters import PARAMETER_SPECS, ControllerConfig, plugin_parameter_specs
 from pdsr_control.stream_monitor import StreamEvent, StreamMonitor
 from pdsr_msgs.msg import ControllerState, PlantState, TorqueCommand
 
@@ -66,12 +68,15 @@ class TsmcNode(Node):
         super().__init__(NODE_NAME)
         values = declare_parameters(self, PARAMETER_SPECS)
         try:
+            # a plug-in controller's own parameters (its prefix), declared like the others
+            plugin_specs = plugin_parameter_specs(values["controller"])
+            values.update(declare_parameters(self, plugin_specs))
             self._config = ControllerConfig.from_parameters(values)
         except ValueError as error:
             raise ParameterError(str(error)) from None
         self._controller = make_controller(self._config)
         self.add_on_set_parameters_callback(
-            on_parameter_change(PARAMETER_SPECS, self._apply_parameters)
+            on_parameter_change(PARAMETER_SPECS + plugin_specs, self._apply_parameters)
         )
         self._command_publisher = self.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
         self._state_publisher = self.create_publisher(

@@ -35,7 +35,10 @@ Same source as ``pdsr_offline``: the plant is :func:`pdsr_sim.kernels.rk4` (nump
 runs, or the numba form run by run in parallel when numba is installed), the controller is
 :mod:`pdsr_control.compiled` with numba (the scalar law functions compiled, one call per step
 for all runs; not with position hold) or else :mod:`pdsr_control.vector` (the scalar
-controllers' update code on arrays), the slope is
+controllers' update code on arrays); a plug-in controller (``controller: NAME``,
+docs/controllers.md) runs its own vector form, or one scalar controller per run when it has
+none (:class:`pdsr_control.plugins.ScalarPerRun`: the same numbers as ``pdsr_offline``, slower).
+The slope is
 ``SineProfile.__call__``'s code on arrays. The protocol is the offline runner's: sample at
 ``t_n``, controller, actuator, integrate. The metrics are accumulated while stepping
 (:class:`pdsr_control.metrics.MetricsAccumulator`): a run in flight holds a few numbers, not
@@ -262,7 +265,7 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     """
     from pdsr_control.metrics import MetricsAccumulator
     from pdsr_control.parameters import ControllerConfig
-    from pdsr_control.vector import make_vector_controller
+    from pdsr_control.plugins import make_vector_controller
 
     if not variants:
         raise ValueError("a batch needs at least one variant")
@@ -327,7 +330,7 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
 
         controller = CompiledController(controller_config, runs)
     elif law == "numpy":
-        controller = make_vector_controller(controller_config)
+        controller = make_vector_controller(controller_config, runs)
     else:
         raise ValueError(f"unknown batch law {law!r} (one of {', '.join(LAWS)})")
     forms = kernels.forms(backend)

@@ -1,6 +1,6 @@
 """pdsr_offline: one run of plant + slope + controller in one process, no ROS (deterministic).
 
-``pdsr_offline --scenario NAME|PATH [--controller tsmc|smc] [--duration S] --out DIR
+``pdsr_offline --scenario NAME|PATH [--controller NAME] [--duration S] --out DIR
 [--params-file FILE ...] [--config-dir DIR]``
 
 Executes exactly the lockstep protocol of docs/architecture.md with the same core objects as
@@ -159,7 +159,9 @@ class _ArgumentParser(argparse.ArgumentParser):
 def _parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="pdsr_offline", description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", help="config/scenarios/NAME.yaml or a path")
-    parser.add_argument("--controller", choices=("tsmc", "smc"))
+    parser.add_argument("--controller", metavar="NAME",
+                        help="a registered controller: tsmc (default), smc or a plug-in "
+                             "(docs/controllers.md)")
     parser.add_argument("--duration", type=float, help="horizon [s] (overrides the files)")
     parser.add_argument("--out", required=True, help="output directory (created)")
     parser.add_argument("--params-file", action="append", default=[],
@@ -337,6 +339,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.duration is not None and not (0.0 < args.duration < float("inf")):
         parser.error(f"--duration must be a positive finite number, got {args.duration}")
+    if args.controller is not None:
+        from pdsr_control.plugins import controller_names
+
+        if args.controller not in controller_names():
+            parser.error(f"--controller: no controller {args.controller!r} is registered "
+                         f"(registered: {', '.join(controller_names())})")
     config_dir = args.config_dir or default_config_dir()
     try:
         scenario = resolve_scenario(args.scenario, config_dir) if args.scenario else None

@@ -1,0 +1,1 @@
+"""Template of a pdsr robot driver package (docs/driver-contract.md)."""
