@@ -69,9 +69,9 @@ def test_registered_and_changed_at_run_time():
     controller = make_controller(config)
     new = update_parameters(controller, config, {"pd_example.kd": 5.0})
     assert new.gains.kd == 5.0 and controller.gains.kd == 5.0
-    with pytest.raises(ValueError, match="'tsmc.k' is not read by the running 'pd_example'"):
+    with pytest.raises(ValueError, match=r"'tsmc\.k' is not read by the running 'pd_example'"):
         update_parameters(controller, new, {"tsmc.k": 900.0})
-    with pytest.raises(ValueError, match="position_hold.enabled"):
+    with pytest.raises(ValueError, match=r"position_hold\.enabled"):
         ControllerConfig.from_parameters({"controller": "pd_example",
                                           "position_hold.enabled": True})
 

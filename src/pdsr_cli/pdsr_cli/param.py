@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import sys
 
 import yaml
@@ -13,6 +14,9 @@ from rclpy.parameter import get_parameter_value, parameter_value_to_python
 from pdsr_cli.graph import CliError, absolute_name, cli_node, node_names, wait_for_discovery
 
 SERVICE_TIMEOUT_S = 5.0
+UNDECLARED_REASON = "Invalid access to undeclared parameter(s)"
+"""How rclpy's parameter service starts its reason for a name the node did not declare (in
+Jazzy followed by an empty list: its generator is consumed before the message is built)."""
 """Longest wait for a parameter service and its answer [s]."""
 
 VALUE_LABELS = {
@@ -164,13 +168,23 @@ def set_parameter(args: argparse.Namespace) -> int:
         client = _target(node, executor, args.node_name, args.spin_time)
         response = client.call(SetParameters, "set_parameters",
                                SetParameters.Request(parameters=[parameter]))
-    result = response.results[0]
+        result = response.results[0]
+        reason = result.reason
+        if not result.successful and reason.startswith(UNDECLARED_REASON):
+            reason = undeclared_reason(args.parameter_name, client.target, client.names())
     if result.successful:
         print("Set parameter successful" + (f": {result.reason}" if result.reason else ""))
         return 0
-    print("Setting parameter failed" + (f": {result.reason}" if result.reason else ""),
-          file=sys.stderr)
+    print("Setting parameter failed" + (f": {reason}" if reason else ""), file=sys.stderr)
     return 1
+
+
+def undeclared_reason(name: str, node: str, declared: list[str]) -> str:
+    """The reason for a set of ``name`` that ``node`` does not declare: names it, and the
+    closest declared name."""
+    close = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
+    hint = f" (closest declared: '{close[0]}')" if close else ""
+    return f"parameter '{name}' is not declared by {node}{hint}"
 
 
 def _insert(tree: dict, dotted: str, value) -> None:

@@ -179,7 +179,7 @@ def plugin_parameter_specs(controller: str) -> tuple[ParameterSpec, ...]:
 
 __all__ = [
     "PARAMETER_SPECS",
-    "plugin_parameter_specs",
     "RUNTIME_PARAMETERS",
     "ControllerConfig",
+    "plugin_parameter_specs",
 ]
