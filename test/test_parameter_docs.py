@@ -10,8 +10,9 @@ DOCS = REPO_ROOT / "docs" / "parameters.md"
 
 
 def test_every_package_registers_its_schema():
+    # src/ and the example packages of examples/ (setup.sh builds both)
     assert set(registered_schemas()) == {"run", "controller", "plant", "slope_scheduler",
-                                         "recorder"}
+                                         "recorder", "pd_example", "my_driver"}
 
 
 def test_the_committed_parameter_page_is_current():
