@@ -230,6 +230,12 @@ def run_batch_command(args: argparse.Namespace, parameters: dict[str, Any], out:
             raise ValueError(f"--batch must be >= 1, got {args.batch}")
         if args.chunk_runs is not None and args.chunk_runs < 1:
             raise ValueError(f"--chunk-runs must be >= 1, got {args.chunk_runs}")
+        # a plug-in's own parameters are not in the config files: their defaults make them
+        # sweepable (--sweep pd_example.kp=...)
+        from pdsr_control.parameters import plugin_parameter_specs
+
+        plugin = plugin_parameter_specs(str(parameters.get("controller", "tsmc")))
+        parameters = {**{spec.name: spec.default for spec in plugin}, **parameters}
         sweeps = [batch.parse_sweep(text, parameters) for text in args.sweep]
         points = batch.sweep_points(sweeps) if sweeps else []
         if sweeps:
