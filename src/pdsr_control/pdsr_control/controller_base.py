@@ -187,10 +187,12 @@ class Discretization:
 
 @runtime_checkable
 class Controller(Protocol):
-    """What the node and the offline runner need from a controller."""
+    """What the node and the offline runner need from a controller (a plug-in's too:
+    :mod:`pdsr_control.plugins`, docs/controllers.md)."""
 
     name: str
-    """``"tsmc"`` or ``"smc"`` (the ``controller`` field of ``ControllerState``)."""
+    """``"tsmc"``, ``"smc"`` or a plug-in's name (the ``controller`` field of
+    ``ControllerState``)."""
 
     def update(self, measurement: Measurement) -> ControlOutput:
         """Compute the command for one sample and advance the internal state by one period."""
