@@ -5,7 +5,7 @@
 # measured with pdsr_plot.
 #
 #   scripts/run_scenario.sh NAME|PATH [--duration S] [--mode lockstep|realtime]
-#                           [--controller tsmc|smc] [--out DIR] [--domain ID] [--composed]
+#                           [--controller NAME] [--out DIR] [--domain ID] [--composed]
 #                           [-h|--help]
 #
 # NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file; options go
@@ -60,7 +60,7 @@ else
 fi
 [[ -z "$duration" || "$duration" =~ ^[0-9]+([.][0-9]+)?$ ]] || die "--duration must be a positive number of seconds, got '$duration'"
 [[ -z "$mode" || "$mode" == lockstep || "$mode" == realtime ]] || die "--mode must be lockstep or realtime, got '$mode'"
-[[ -z "$controller" || "$controller" == tsmc || "$controller" == smc ]] || die "--controller must be tsmc or smc, got '$controller'"
+[[ -z "$controller" || "$controller" =~ ^[A-Za-z_][A-Za-z0-9_]*$ ]] || die "--controller must be a controller name (tsmc, smc or a plug-in), got '$controller'"
 [[ -z "$domain" || ( "$domain" =~ ^[0-9]+$ && "$domain" -le 232 ) ]] || die "--domain must be 0..232, got '$domain'"
 if [[ -z "$domain" && -n "$exported_domain" ]]; then
     [[ "$exported_domain" =~ ^[0-9]+$ && "$exported_domain" -le 232 ]] \
@@ -73,6 +73,10 @@ out="${out:-$ROOT/runs/$name${controller:+-$controller}}"
 bash "$ROOT/scripts/setup.sh" >/dev/null
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
+if [[ -n "$controller" ]]; then  # the registered laws (docs/controllers.md)
+    registered="$(python3 -c 'from pdsr_control.plugins import controller_names; print(" ".join(controller_names()))')"
+    [[ " $registered " == *" $controller "* ]] || die "--controller must be a registered controller (${registered// /, }), got '$controller'"
+fi
 # The exported or given domain, else one of the run's own so that parallel runs don't hear each
 # other.
 export ROS_DOMAIN_ID="${domain:-$(( 10 + $$ % 90 ))}"
