@@ -507,7 +507,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="pdsr_plot", description=__doc__.split("\n\n")[0])
     parser.add_argument("bags", nargs="+", help="rosbag2 directories or .mcap files")
     parser.add_argument("--labels", nargs="+", default=None, help="one label per bag")
-    parser.add_argument("--out", required=True, help="output directory (created)")
+    parser.add_argument("--out", default=None,
+                        help="output directory (created); required except with --animate")
     parser.add_argument("--limits", nargs=2, type=float, default=None, metavar=("LOW", "HIGH"),
                         help="torque limits [N m]; default: from the bag's recorded "
                         "parameters, else -1 1.5")
@@ -520,6 +521,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--zoom-width", type=float, default=0.2, metavar="S")
     parser.add_argument("--strict", action="store_true",
                         help="refuse truncated bags instead of using their complete part")
+    parser.add_argument("--animate", action="store_true",
+                        help="write robot.gif (and robot.mp4 with ffmpeg) of the first bag into "
+                        "--out (default: the current folder) instead of the figures")
+    parser.add_argument("--fps", type=float, default=None,
+                        help="--animate: frames per second (default 15)")
+    parser.add_argument("--animate-duration", type=float, default=None, metavar="S",
+                        help="--animate: length of the animation [s] (default: the run's)")
     return parser
 
 
@@ -529,7 +537,17 @@ def main(args=None) -> int:
         from pdsr_bag import study_plot
 
         return study_plot.main(args)
-    options = build_parser().parse_args(args)
+    parser = build_parser()
+    options = parser.parse_args(args)
+    if options.animate:
+        from pdsr_bag import animation
+
+        return animation.main_from_options(
+            options.bags[0], Path(options.out or "."),
+            animation.DEFAULT_FPS if options.fps is None else options.fps,
+            options.animate_duration)
+    if options.out is None:
+        parser.error("the following arguments are required: --out")
     labels = options.labels or [default_label(bag) for bag in options.bags]
     if len(labels) != len(options.bags):
         print(f"pdsr_plot: error: {len(options.bags)} bags but {len(labels)} labels",
