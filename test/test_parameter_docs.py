@@ -11,7 +11,7 @@ DOCS = REPO_ROOT / "docs" / "parameters.md"
 
 def test_every_package_registers_its_schema():
     assert set(registered_schemas()) == {"run", "controller", "plant", "slope_scheduler",
-                                         "recorder"}
+                                         "recorder", "viz"}
 
 
 def test_the_committed_parameter_page_is_current():

@@ -86,6 +86,13 @@ class FoxgloveClient:
     def channel_of(self, topic: str) -> dict:
         return next(c for c in self.channels.values() if c["topic"] == topic)
 
+    def subscribe_all(self) -> None:
+        """Subscribe to every advertised channel not subscribed yet."""
+        taken = set(self.subscriptions.values())
+        topics = [c["topic"] for i, c in self.channels.items() if i not in taken]
+        if topics:
+            self.subscribe(topics)
+
     def subscribe(self, topics: list[str]) -> None:
         subscriptions = []
         for topic in topics:
