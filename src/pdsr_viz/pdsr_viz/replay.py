@@ -41,6 +41,22 @@ def _sleep_until(deadline: float, stop: threading.Event) -> None:
         stop.wait(min(remaining, LONGEST_SLEEP_S))
 
 
+def advertise_all(reader: BagReader, server: VizServer) -> int:
+    """Advertise every topic of the bag before playing (so a client can subscribe first);
+    reads until each topic of the metadata was met (no metadata: the whole bag). Returns the
+    number of topics advertised."""
+    metadata = reader.info.metadata or {}
+    expected = len(metadata.get("topics_with_message_count") or []) or None
+    for item in reader.messages(raw=True):
+        if not server.has_topic(item.topic):
+            schema = ros2msg_schema(item.msgtype, reader.typestore)
+            if schema is not None:
+                server.add_topic(item.topic, item.msgtype, schema)
+        if expected is not None and len(reader.topics) >= expected:
+            break
+    return sum(server.has_topic(topic) for topic in reader.topics)
+
+
 def play(reader: BagReader, server: VizServer, *, rate: float = 1.0, loop: bool = False,
          stop: threading.Event | None = None) -> int:
     """Relay the bag's messages to ``server`` in time; returns how many were sent.

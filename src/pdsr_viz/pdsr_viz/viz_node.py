@@ -172,7 +172,7 @@ def replay_main(options: argparse.Namespace) -> int:
     """``--bag``: serve the bag (ROS-free); the exit code."""
     from pdsr_bag.bag_io import BagError, BagReader
 
-    from pdsr_viz.replay import play, pose_decoder
+    from pdsr_viz.replay import advertise_all, play, pose_decoder
 
     defaults = VizConfig()
     if not (options.rate > 0):
@@ -210,6 +210,8 @@ def replay_main(options: argparse.Namespace) -> int:
     print(f"pdsr_viz: serving {options.bag} on ws://{config.host}:{server.port}", flush=True)
     try:
         if options.wait_for_client:
+            advertise_all(reader, server)
+            print("pdsr_viz: waiting for a client to subscribe", flush=True)
             while not subscribed.wait(0.1):
                 pass
         sent = play(reader, server, rate=options.rate, loop=options.loop, stop=stop)

@@ -1,0 +1,58 @@
+"""``pdsr_viz --bag``'s player (ROS-free): a written bag reaches a real WebSocket client byte
+for byte, in order, with the scene."""
+
+from __future__ import annotations
+
+import threading
+
+from foxglove_client import FoxgloveClient
+from pdsr_bag.bag_io import BagReader, BagWriter, make_qos
+from pdsr_common.cdr import PLANT_STATE
+from pdsr_viz.replay import advertise_all, play, pose_decoder
+from pdsr_viz.server import SCENE_TOPIC, VizServer
+
+COUNT = 30
+PERIOD_NS = 10_000_000
+
+
+def sample(i: int) -> bytes:
+    ns = i * PERIOD_NS
+    return PLANT_STATE.pack(ns // 10**9, ns % 10**9, "", i, 0.01 * i, 0.0, 0.1, 0.0, 0.0,
+                            0.02 * i, 0.0, 1.0 + 0.002 * i, 0.3, i - 1)
+
+
+def write(path) -> list[bytes]:
+    frames = [sample(i) for i in range(COUNT)]
+    with BagWriter(path) as writer:
+        connection = writer.add_topic("/plant_state", "pdsr_msgs/msg/PlantState", [make_qos()])
+        for i, data in enumerate(frames):
+            writer.write(connection, 10**18 + i * PERIOD_NS, data)
+    return frames
+
+
+def test_a_bag_reaches_the_client_in_order(tmp_path):
+    frames = write(tmp_path / "bag")
+    reader = BagReader(tmp_path / "bag")
+    server = VizServer("127.0.0.1", 0, scene_rate_hz=1000.0, fallback_pose=pose_decoder(reader))
+    client = None
+    try:
+        assert advertise_all(reader, server) == 1
+        client = FoxgloveClient(f"ws://127.0.0.1:{server.port}")
+        assert client.wait_for_topics({"/plant_state", SCENE_TOPIC}, 10)
+        client.subscribe(["/plant_state"])
+        client.receive(0.5)  # the subscription reaches the server
+        player = threading.Thread(target=play, args=(reader, server), kwargs={"rate": 4.0})
+        player.start()
+        got = []
+        while len(got) < COUNT:
+            item = client.receive(10.0)
+            assert item is not None, f"{len(got)} of {COUNT}"
+            got.append(item)
+        player.join(timeout=30)
+        assert [data for _c, _t, data in got] == frames
+        assert [t for _c, t, _d in got] == [10**18 + i * PERIOD_NS for i in range(COUNT)]
+        assert server.scene_updates >= 1
+    finally:
+        if client is not None:
+            client.close()
+        server.stop()
