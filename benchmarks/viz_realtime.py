@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "pdsr_viz" / "test"))
-from _common import print_table, write_result
+from _common import cpu_seconds, print_table, write_result
 from foxglove_client import FoxgloveClient
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -103,7 +103,9 @@ def with_viewer(seconds: float, domain: int, port: int, out: Path) -> dict[str, 
     try:
         client.start()
         time.sleep(2.0)  # the server is up and the client connected before the run starts
+        cpu_before = cpu_seconds(viz.pid)
         result = scenario(seconds, domain, out)
+        result["viewer_cpu_s"] = round(cpu_seconds(viz.pid) - cpu_before, 2)
     finally:
         client.stop_event.set()
         client.join(timeout=10)

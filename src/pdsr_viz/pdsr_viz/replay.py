@@ -47,14 +47,16 @@ def advertise_all(reader: BagReader, server: VizServer) -> int:
     number of topics advertised."""
     metadata = reader.info.metadata or {}
     expected = len(metadata.get("topics_with_message_count") or []) or None
+    met: set[str] = set()
     for item in reader.messages(raw=True):
+        met.add(item.topic)
         if not server.has_topic(item.topic):
             schema = ros2msg_schema(item.msgtype, reader.typestore)
             if schema is not None:
                 server.add_topic(item.topic, item.msgtype, schema)
-        if expected is not None and len(reader.topics) >= expected:
+        if expected is not None and len(met) >= expected:
             break
-    return sum(server.has_topic(topic) for topic in reader.topics)
+    return sum(server.has_topic(topic) for topic in met)
 
 
 def play(reader: BagReader, server: VizServer, *, rate: float = 1.0, loop: bool = False,

@@ -188,9 +188,11 @@ def replay_main(options: argparse.Namespace) -> int:
     except (ValueError, BagError) as error:
         print(f"pdsr_viz: error: {error}", file=sys.stderr)
         return EXIT_BAD_PARAMETER if isinstance(error, ValueError) else EXIT_FAILURE
+    from foxglove.websocket import ServerListener
+
     subscribed = threading.Event()
 
-    class Listener:
+    class Listener(ServerListener):
         def on_subscribe(self, client, channel) -> None:
             subscribed.set()
 
