@@ -32,6 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = "variable_slope_implicit_250hz"
 LATE = re.compile(r"achieved rate: ([\d.]+) Hz, late commands: (\d+) \(([\d.]+) ?%\)")
 SAMPLES = re.compile(r"\((\d+) answered\)")
+RELAYED = re.compile(r"/plant_state (\d+)")
+"""The viewer's final line: messages relayed per topic."""
 
 
 def load() -> str:
@@ -95,10 +97,12 @@ class Client(threading.Thread):
 
 def with_viewer(seconds: float, domain: int, port: int, out: Path) -> dict[str, object]:
     env = run_env(domain)
-    viz = subprocess.Popen([str(ROOT / "ros2_ws" / "install" / "pdsr_viz" / "lib" / "pdsr_viz"
-                                / "pdsr_viz"), "--port", str(port), "--ros-args", "-p",
-                            "viz.discovery_period:=0.2"],
-                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = out.parent / f"{out.name}-viz.log"
+    with log.open("w") as stream:
+        viz = subprocess.Popen([str(ROOT / "ros2_ws" / "install" / "pdsr_viz" / "lib"
+                                    / "pdsr_viz" / "pdsr_viz"), "--port", str(port),
+                                "--ros-args", "-p", "viz.discovery_period:=0.2"],
+                               env=env, stdout=stream, stderr=subprocess.STDOUT)
     client = Client(f"ws://127.0.0.1:{port}")
     try:
         client.start()
@@ -114,6 +118,8 @@ def with_viewer(seconds: float, domain: int, port: int, out: Path) -> dict[str, 
             viz.wait(timeout=10)
         except subprocess.TimeoutExpired:
             viz.kill()
+    relayed = RELAYED.findall(log.read_text(errors="replace"))
+    result["plant_state_relayed"] = int(relayed[-1]) if relayed else None
     received = client.counts.get("/plant_state", 0)
     result.update(client_error=client.error, client_counts=dict(client.counts),
                   plant_state_received=received)

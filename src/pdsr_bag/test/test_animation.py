@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from pdsr_bag.animation import frame_count, frame_indices, robot_points
 from pdsr_bag_testing import executable, tool_env
+from pdsr_common.testing import executable_path
 
 RHO = 0.1
 R = 0.08
@@ -56,7 +57,7 @@ def test_gif_of_a_short_offline_run(tmp_path):
     from PIL import Image
 
     offline = subprocess.run(
-        [executable("pdsr_offline").replace("pdsr_bag", "pdsr_sim"), "--scenario",
+        [str(executable_path("pdsr_sim", "pdsr_offline")), "--scenario",
          "variable_slope", "--duration", "2", "--bag", "--out", str(tmp_path / "run")],
         capture_output=True, text=True, timeout=300, env=tool_env())
     assert offline.returncode == 0, offline.stderr

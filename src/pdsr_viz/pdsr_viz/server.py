@@ -119,7 +119,8 @@ class VizServer:
         self._throttle = SceneThrottle(scene_rate_hz)
         self._fallback_pose = fallback_pose
         self._plant_topics: set[str] = set()
-        self.relayed = 0
+        self.counts: dict[str, int] = {}
+        """Messages relayed per topic."""
         self.scene_updates = 0
 
     @property
@@ -144,6 +145,7 @@ class VizServer:
                                  data=schema_text.encode("utf-8"))
         self._channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr",
                                                  context=self._context)
+        self.counts[topic] = 0
         if msgtype == PLANT_STATE_TYPE and topic.rsplit("/", 1)[-1] == "plant_state":
             self._plant_topics.add(topic)
 
@@ -153,7 +155,7 @@ class VizServer:
         if channel is None:
             return
         channel.log(data, log_time=log_time_ns)
-        self.relayed += 1
+        self.counts[topic] += 1
         if topic in self._plant_topics and self._throttle.due():
             self._scene(data, log_time_ns)
 
@@ -171,6 +173,17 @@ class VizServer:
         self._tf_channel.log(transforms, log_time=stamp)
         self._scene_channel.log(scene, log_time=stamp)
         self.scene_updates += 1
+
+    @property
+    def relayed(self) -> int:
+        """Messages relayed in all."""
+        return sum(self.counts.values())
+
+    def summary(self) -> str:
+        """One line: what was relayed (per topic) and the scene updates."""
+        topics = ", ".join(f"{topic} {count}" for topic, count in sorted(self.counts.items()))
+        return (f"relayed {self.relayed} messages ({topics}), "
+                f"{self.scene_updates} scene updates")
 
     def broadcast_time(self, stamp_ns: int) -> None:
         self._server.broadcast_time(int(stamp_ns))

@@ -116,6 +116,9 @@ def _make_node_class():
             server = getattr(self, "server", None)
             if server is not None:
                 server.stop()
+                # after Ctrl-C the context is shut down and /rosout is gone: stderr
+                print(f"[{NODE_NAME}] {server.summary()}", file=sys.stderr, flush=True)
+                self.server = None
             super().destroy_node()
 
     return VizNode
@@ -217,8 +220,7 @@ def replay_main(options: argparse.Namespace) -> int:
             while not subscribed.wait(0.1):
                 pass
         sent = play(reader, server, rate=options.rate, loop=options.loop, stop=stop)
-        print(f"pdsr_viz: sent {sent} messages, {server.scene_updates} scene updates",
-              flush=True)
+        print(f"pdsr_viz: sent {sent} messages; {server.summary()}", flush=True)
     except KeyboardInterrupt:
         stop.set()
         print("pdsr_viz: stopped", file=sys.stderr, flush=True)
