@@ -7,9 +7,9 @@ Live: every topic of the graph (found every ``viz.discovery_period``, hidden one
 taken raw by a best-effort subscription and relayed as it came (CDR, ros2msg schema); the scene
 is :data:`pdsr_viz.server.SCENE_TOPIC` and :data:`pdsr_viz.server.TRANSFORMS_TOPIC`. The node
 is composable: ``container ... pdsr_viz.viz_node:VizNode`` (it stops its server in
-``destroy_node``). ``--bag``: no ROS graph, the bag's messages paced by their log times
-(:mod:`pdsr_viz.replay`). A non-loopback ``--host`` is refused (exit 2, one line) without
-``--allow-remote``.
+``destroy_node``). ``--bag``: no ROS graph (the ROS-free :mod:`pdsr_viz.replay`), the bag's
+messages paced by their log times. A non-loopback ``--host`` is refused (exit 2, one line)
+without ``--allow-remote``.
 """
 
 from __future__ import annotations
@@ -18,8 +18,14 @@ import argparse
 import sys
 import threading
 
+from pdsr_bag.bag_io import make_typestore
+from pdsr_bag.bag_recorder import message_class
 from pdsr_common.node_main import EXIT_BAD_PARAMETER, EXIT_FAILURE, EXIT_OK, run_node
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
 
 from pdsr_viz.config import PARAMETER_SPECS, VizConfig
 from pdsr_viz.scene import RobotPose
@@ -43,95 +49,76 @@ def _rclpy_pose(data: bytes) -> RobotPose | None:
     return RobotPose(message.alpha, message.phi, message.theta, message.x)
 
 
-def _make_node_class():
-    from pdsr_bag.bag_io import make_typestore
-    from pdsr_bag.bag_recorder import message_class
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+class VizNode(Node):
+    """Relays the graph's topics raw to a Foxglove WebSocket server, with the scene."""
 
-    class VizNode(Node):
-        """Relays the graph's topics raw to a Foxglove WebSocket server, with the scene."""
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        params = declare_parameters(self, PARAMETER_SPECS)
+        rho = float(params["robot.shell_radius"])
+        r = float(params["robot.pendulum_length"])
+        try:
+            self.server = VizServer(
+                str(params["viz.host"]), int(params["viz.port"]),
+                allow_remote=bool(params["viz.allow_remote"]),
+                scene_rate_hz=float(params["viz.scene_rate_hz"]), shell_radius=rho,
+                pendulum_length=r, trail_length=int(params["viz.trail_length"]),
+                fallback_pose=_rclpy_pose)
+        except HostRefusedError as error:
+            raise ParameterError(str(error)) from None
+        except Exception as error:  # the port is taken, the address not ours, ...
+            raise RuntimeError(f"cannot serve on {params['viz.host']}:"
+                               f"{params['viz.port']}: {error}") from None
+        self._typestore = make_typestore()
+        self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                               depth=int(params["viz.queue_depth"]),
+                               reliability=ReliabilityPolicy.BEST_EFFORT)
+        self._subscribed: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(params["viz.discovery_period"]), self._discover,
+                          clock=steady)
+        self.get_logger().info(f"serving ws://{params['viz.host']}:{self.server.port} "
+                               f"(scene on /pdsr_viz/scene)")
+        self._discover()
 
-        def __init__(self) -> None:
-            super().__init__(NODE_NAME)
-            params = declare_parameters(self, PARAMETER_SPECS)
-            rho = float(params["robot.shell_radius"])
-            r = float(params["robot.pendulum_length"])
-            try:
-                self.server = VizServer(
-                    str(params["viz.host"]), int(params["viz.port"]),
-                    allow_remote=bool(params["viz.allow_remote"]),
-                    scene_rate_hz=float(params["viz.scene_rate_hz"]), shell_radius=rho,
-                    pendulum_length=r, trail_length=int(params["viz.trail_length"]),
-                    fallback_pose=_rclpy_pose)
-            except HostRefusedError as error:
-                raise ParameterError(str(error)) from None
-            except Exception as error:  # the port is taken, the address not ours, ...
-                raise RuntimeError(f"cannot serve on {params['viz.host']}:"
-                                   f"{params['viz.port']}: {error}") from None
-            self._typestore = make_typestore()
-            self._qos = QoSProfile(history=HistoryPolicy.KEEP_LAST,
-                                   depth=int(params["viz.queue_depth"]),
-                                   reliability=ReliabilityPolicy.BEST_EFFORT)
-            self._subscribed: dict[str, object] = {}
-            self._skipped: set[str] = set()
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self.create_timer(float(params["viz.discovery_period"]), self._discover,
-                              clock=steady)
-            self.get_logger().info(f"serving ws://{params['viz.host']}:{self.server.port} "
-                                   f"(scene on /pdsr_viz/scene)")
-            self._discover()
-
-        def _discover(self) -> None:
-            for topic, types in self.get_topic_names_and_types():
-                if topic in self._subscribed or topic in self._skipped or _is_hidden(topic):
-                    continue
-                if len(types) != 1:
-                    self.get_logger().warn(f"not relaying {topic}: several types {types}")
-                    self._skipped.add(topic)
-                    continue
-                if not self.get_publishers_info_by_topic(topic):
-                    continue  # subscribers only so far: look again later
-                self._subscribe(topic, types[0])
-
-        def _subscribe(self, topic: str, msgtype: str) -> None:
-            cls = message_class(msgtype)
-            schema = ros2msg_schema(msgtype, self._typestore) if cls is not None else None
-            if schema is None:
-                self.get_logger().warn(f"not relaying {topic}: unknown type {msgtype}")
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subscribed or topic in self._skipped or _is_hidden(topic):
+                continue
+            if len(types) != 1:
+                self.get_logger().warn(f"not relaying {topic}: several types {types}")
                 self._skipped.add(topic)
-                return
-            self.server.add_topic(topic, msgtype, schema)
-            relay = self.server.relay
+                continue
+            if not self.get_publishers_info_by_topic(topic):
+                continue  # subscribers only so far: look again later
+            self._subscribe(topic, types[0])
 
-            def on_message(data: bytes) -> None:  # hot path: the bytes as they came
-                relay(topic, data)
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        cls = message_class(msgtype)
+        schema = ros2msg_schema(msgtype, self._typestore) if cls is not None else None
+        if schema is None:
+            self.get_logger().warn(f"not relaying {topic}: unknown type {msgtype}")
+            self._skipped.add(topic)
+            return
+        self.server.add_topic(topic, msgtype, schema)
+        relay = self.server.relay
 
-            self._subscribed[topic] = self.create_subscription(cls, topic, on_message,
-                                                               self._qos, raw=True)
-            self.get_logger().info(f"relaying {topic} [{msgtype}]")
+        def on_message(data: bytes) -> None:  # hot path: the bytes as they came
+            relay(topic, data)
 
-        def destroy_node(self) -> None:
-            server = getattr(self, "server", None)
-            if server is not None:
-                server.stop()
-                # after Ctrl-C the context is shut down and /rosout is gone: stderr
-                print(f"[{NODE_NAME}] {server.summary()}", file=sys.stderr, flush=True)
-                self.server = None
-            super().destroy_node()
+        self._subscribed[topic] = self.create_subscription(cls, topic, on_message,
+                                                           self._qos, raw=True)
+        self.get_logger().info(f"relaying {topic} [{msgtype}]")
 
-    return VizNode
-
-
-def __getattr__(name: str):
-    """``VizNode`` on first use (the container's ``pdsr_viz.viz_node:VizNode``): rclpy is
-    imported only by the live view, not by ``--bag``."""
-    if name == "VizNode":
-        cls = _make_node_class()
-        globals()["VizNode"] = cls
-        return cls
-    raise AttributeError(name)
+    def destroy_node(self) -> None:
+        server = getattr(self, "server", None)
+        if server is not None:
+            server.stop()
+            # after Ctrl-C the context is shut down and /rosout is gone: stderr
+            print(f"[{NODE_NAME}] {server.summary()}", file=sys.stderr, flush=True)
+            self.server = None
+        super().destroy_node()
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -234,14 +221,12 @@ def replay_main(options: argparse.Namespace) -> int:
 
 def main(args: list[str] | None = None) -> int:
     args = sys.argv[1:] if args is None else list(args)
-    from rclpy.utilities import remove_ros_args
-
     own = remove_ros_args(["pdsr_viz", *args])[1:]
     options = build_parser().parse_args(own)
     if options.bag is not None:
         return replay_main(options)
     ros_args = args[args.index("--ros-args"):] if "--ros-args" in args else []
-    return run_node(lambda: __getattr__("VizNode")(), NODE_NAME,
+    return run_node(VizNode, NODE_NAME,
                     ["pdsr_viz", *ros_args, *_override_args(options)],
                     failures=(RuntimeError,))
 
