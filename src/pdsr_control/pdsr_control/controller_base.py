@@ -14,7 +14,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 from pdsr_common.parameter_schema import check_fields, parameter
 
 from pdsr_control.controller_model import equilibrium_reference
-from pdsr_control.delay_compensation import DelayCompensation
+from pdsr_control.delay_compensation import DelayCompensation, DelayEstimator
 from pdsr_control.position_hold import PositionHold, PositionHoldConfig
 from pdsr_control.sample_period import PeriodRule, SamplePeriod
 
@@ -252,6 +252,7 @@ class SlidingModeController:
         self._period = control_period
         self.discretization = discretization or Discretization()
         self.delay_compensation = delay_compensation or DelayCompensation()
+        self._delay_estimator = DelayEstimator(self.delay_compensation.window)
         self._sample_period = SamplePeriod(PeriodRule(control_period))
         self._hold = PositionHold(position_hold or PositionHoldConfig(), control_period)
         self.configure(model, gains, limits, boundary_width, position_hold)

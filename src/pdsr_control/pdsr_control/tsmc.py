@@ -92,7 +92,6 @@ from pdsr_control.controller_model import (
 from pdsr_control.delay_compensation import (
     MEASURED,
     CommandsInFlight,
-    DelayEstimator,
     finite_or,
     predict_state,
 )
@@ -192,11 +191,8 @@ class TsmcController(SlidingModeController):
         self._sent = math.nan  # implicit: the torque commanded for sample n-1 [N m]
         self._filtered_disturbance = math.nan  # low-pass state of d_hat (NaN: none yet)
         self._seq = -1  # the last sample's seq (counted when the measurements carry none)
-        compensation = self.delay_compensation
-        if not hasattr(self, "_delay_estimator"):  # the measured delay survives a reset
-            self._delay_estimator = DelayEstimator(compensation.window)
-        self._delay_estimator.reset()
-        self._in_flight = CommandsInFlight(compensation.history)
+        self._delay_estimator.reset()  # forgets the reports, keeps the measured delay
+        self._in_flight = CommandsInFlight(self.delay_compensation.history)
         super().reset()
 
     @property
