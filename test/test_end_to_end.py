@@ -271,8 +271,10 @@ def test_composed_bag_holds_every_topic_with_none_lost(composed_lockstep_run) ->
     assert len(slope_stamps) >= samples
     stride = round(CONTROL_RATE_HZ / POSE_RATE_HZ)
     assert counts["/pose"] == (samples - 1) // stride + 1
-    for topic in ("/diagnostics", "/rosout"):
-        assert counts[topic] > 0, topic
+    # /diagnostics is recorded (its topic is in the bag); its reports come once a second of wall
+    # time, so a composed run faster than that may hold none: not a count to assert
+    assert "/diagnostics" in counts
+    assert counts["/rosout"] > 0
 
 
 @pytest.mark.realtime
