@@ -10,19 +10,17 @@ show the delay and the losses that the documented draws give.
 
 from __future__ import annotations
 
-import subprocess
 from dataclasses import astuple
 
 import numpy as np
 import pytest
+from graph_and_offline import run_graph_and_offline
 from pdsr_bag.bag_io import read_messages
-from pdsr_common.testing import claim_domain
 from repo_paths import REPO_ROOT
 
 SCENARIO = "variable_slope_implicit_250hz"
 DURATION_S = 1.0
 CONTROL_RATE_HZ = 250.0
-RUN_TIMEOUT_S = 240.0
 LINK = {"command_delay": 0.008, "jitter": 0.003, "loss": 0.02, "seed": 3}
 CONTROL = {"implicit.sampled_surface": "true", "delay_compensation.periods": -1}
 """The controller measures the delay from applied_state_seq and compensates it: the graph must
@@ -41,19 +39,7 @@ def runs(tmp_path_factory):
         (REPO_ROOT / "config" / "scenarios" / f"{SCENARIO}.yaml").read_text()
         + "".join(f"    {k}: {v}\n" for k, v in CONTROL.items())
         + "    link:\n" + "".join(f"      {k}: {v!r}\n" for k, v in LINK.items()))
-    graph = tmp / "graph"
-    with claim_domain() as domain:
-        result = subprocess.run(
-            ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), str(scenario), "--duration",
-             str(DURATION_S), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph)],
-            capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
-    assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
-    offline = tmp / "offline"
-    result = subprocess.run(
-        ["pdsr_offline", "--scenario", str(scenario), "--duration", str(DURATION_S), "--bag",
-         "--out", str(offline)], capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-    assert result.returncode == 0, result.stderr
-    return graph, offline
+    return run_graph_and_offline(scenario, DURATION_S, tmp)
 
 
 def _by_topic(bag) -> dict[str, list]:

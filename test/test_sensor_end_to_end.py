@@ -10,17 +10,15 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 from dataclasses import astuple
 
 import pytest
+from graph_and_offline import run_graph_and_offline
 from pdsr_bag.bag_io import read_messages
-from pdsr_common.testing import claim_domain
 from repo_paths import REPO_ROOT
 
 DURATION_S = 0.5
 CONTROL_RATE_HZ = 1000.0
-RUN_TIMEOUT_S = 240.0
 METRICS_TOLERANCE = 1e-9
 SENSOR = {"seed": 3, "theta_noise_std": 2e-4, "theta_dot_noise_std": 5e-3,
           "phi_noise_std": 1e-3, "phi_dot_noise_std": 1e-2,
@@ -39,19 +37,7 @@ def runs(tmp_path_factory):
     scenario.write_text(
         (REPO_ROOT / "config" / "scenarios" / "variable_slope.yaml").read_text()
         + "    sensor:\n" + "".join(f"      {k}: {v!r}\n" for k, v in SENSOR.items()))
-    graph = tmp / "graph"
-    with claim_domain() as domain:
-        result = subprocess.run(
-            ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), str(scenario), "--duration",
-             str(DURATION_S), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph)],
-            capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
-    assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
-    offline = tmp / "offline"
-    result = subprocess.run(
-        ["pdsr_offline", "--scenario", str(scenario), "--duration", str(DURATION_S), "--bag",
-         "--out", str(offline)], capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-    assert result.returncode == 0, result.stderr
-    return graph, offline
+    return run_graph_and_offline(scenario, DURATION_S, tmp)
 
 
 def _by_topic(bag) -> dict[str, list]:
