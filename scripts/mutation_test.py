@@ -41,13 +41,16 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("pdsr_common", "pdsr_control", "pdsr_driver", "pdsr_sim", "pdsr_bag")
+PACKAGES = ("pdsr_common", "pdsr_control", "pdsr_driver", "pdsr_sim", "pdsr_bag", "pdsr_cli")
 """Packages whose copy comes first on PYTHONPATH (it shadows the built packages)."""
 
 _SIM = "src/pdsr_sim/test/"
 _CTL = "src/pdsr_control/test/"
 _DRV = "src/pdsr_driver/test/"
 _BAG = "src/pdsr_bag/test/"
+_COM = "src/pdsr_common/test/"
+_CLI = "src/pdsr_cli/test/"
+_FUZZ = "test/test_fuzz_frames.py"  # the malformed-frame corpus through the codecs and guard
 _BAG_TESTS = (_BAG + "test_bag_units.py", _BAG + "test_bag_io.py", _BAG + "test_bag_repair.py",
               _BAG + "test_bag_integrity.py")
 _FILTERS = "test_filters_and_limits.py"
@@ -94,14 +97,30 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                   (_DRV + "test_commander.py", _DRV + "test_core.py")),
     "timing": ("src/pdsr_driver/pdsr_driver/timing.py", (_DRV + "test_core.py",)),
     # the I/O code: the CDR codecs and the bag writer, reader, integrity walk and repair
-    "cdr": ("src/pdsr_common/pdsr_common/cdr.py", ("src/pdsr_common/test/test_cdr.py",)),
+    "cdr": ("src/pdsr_common/pdsr_common/cdr.py",
+            (_COM + "test_cdr.py", _COM + "test_frame_guard.py", _FUZZ)),
+    "frame_guard": ("src/pdsr_common/pdsr_common/frame_guard.py",
+                    (_COM + "test_frame_guard.py", _FUZZ)),
     "bag_io": ("src/pdsr_bag/pdsr_bag/bag_io.py", _BAG_TESTS),
     "mcap_scan": ("src/pdsr_bag/pdsr_bag/mcap_scan.py",
                   (_BAG + "test_mcap_scan.py", _BAG + "test_bag_repair.py",
                    _BAG + "test_bag_integrity.py")),
     "bag_reindex": ("src/pdsr_bag/pdsr_bag/bag_reindex.py",
                     (_BAG + "test_bag_repair.py", _BAG + "test_bag_integrity.py")),
+    # the CLI's decoders: echo's YAML and ros2 topic echo's path from a frame to its text
+    "message_yaml": ("src/pdsr_cli/pdsr_cli/message_yaml.py",
+                     (_CLI + "test_message_yaml.py",)),
+    "cli_topic": ("src/pdsr_cli/pdsr_cli/topic.py", (_CLI + "test_topic_qos.py",)),
 }
+FUNCTIONS: dict[str, frozenset[str]] = {
+    "cli_topic": frozenset({"echo", "_check_field", "_topic_type", "_subscription_qos"}),
+}
+"""Modules mutated only in these functions (with the functions nested in them and the numeric
+module constants they read); the rest of topic.py (list, hz, info) is graph queries that only
+the DDS tests reach."""
+PROTOCOL_AND_IO = ("driver_core", "commander", "timing", "stream_monitor", "frame_guard", "cdr",
+                   "bag_io", "mcap_scan", "bag_reindex", "message_yaml", "cli_topic")
+"""The modules of issue 24's target (``--io``): the protocol code and the I/O code."""
 
 DEFAULT_MARKERS = "not ros and not slow"
 """The tests run against a mutant: the fast tier's (scripts/test.sh --fast)."""
@@ -214,14 +233,22 @@ def _walk_function(node: ast.AST) -> Iterator[ast.AST]:
                 yield from _walk_function(child)
 
 
-def _mutable_nodes(tree: ast.Module) -> Iterator[ast.AST]:
-    for node in ast.walk(tree):
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
-                node.name not in ("__repr__", "__str__"):
-            yield from _walk_function(node)
+def _mutable_nodes(tree: ast.Module, functions: frozenset[str] | None = None) -> Iterator[ast.AST]:
+    """Every function's mutable nodes and the numeric module constants; with ``functions``,
+    only those functions' (nested ones included) and the constants they read by name."""
+    chosen = [node for node in ast.walk(tree)
+              if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and
+              node.name not in ("__repr__", "__str__") and
+              (functions is None or node.name in functions)]
+    for node in chosen:
+        yield from _walk_function(node)
+    read = None if functions is None else {
+        name.id for node in chosen for name in ast.walk(node) if isinstance(name, ast.Name)}
     for statement in tree.body:  # module constants: NAME = number
         if isinstance(statement, ast.Assign) and isinstance(statement.value, ast.Constant) and \
-                type(statement.value.value) in (int, float):
+                type(statement.value.value) in (int, float) and (
+                    read is None or any(isinstance(target, ast.Name) and target.id in read
+                                        for target in statement.targets)):
             yield statement.value
 
 
@@ -235,8 +262,9 @@ def _dedup(nodes: Iterator[ast.AST]) -> list[ast.AST]:
     return result
 
 
-def _site_list(tree: ast.Module) -> list[tuple[ast.AST, str, str]]:
-    return [site for node in _dedup(_mutable_nodes(tree)) for site in _sites(node)]
+def _site_list(tree: ast.Module, functions: frozenset[str] | None = None
+               ) -> list[tuple[ast.AST, str, str]]:
+    return [site for node in _dedup(_mutable_nodes(tree, functions)) for site in _sites(node)]
 
 
 def _first_line(text: str | None, width: int = 70) -> str:
@@ -252,13 +280,15 @@ def _segment(lines: list[bytes], node: ast.AST) -> str:
     return line[node.col_offset:end].decode("utf-8", errors="replace")
 
 
-def generate(module: str, source: str) -> list[Mutant]:
-    """Every mutant of ``source`` (the module ``module``), in a fixed order."""
+def generate(module: str, source: str, functions: frozenset[str] | None = None) -> list[Mutant]:
+    """Every mutant of ``source`` (the module ``module``; only in ``functions`` if given), in a
+    fixed order."""
     tree = ast.parse(source)
     lines = source.encode("utf-8").splitlines()
     return [Mutant(module, index, node.lineno, operator.split(":")[0],
                    f"{description}: {_first_line(_segment(lines, node))}")
-            for index, (node, operator, description) in enumerate(_site_list(tree))]
+            for index, (node, operator, description)
+            in enumerate(_site_list(tree, functions))]
 
 
 def _apply_site(node: ast.AST, operator: str) -> ast.AST | None:
@@ -296,10 +326,11 @@ class _Replace(ast.NodeTransformer):
         return super().generic_visit(node)
 
 
-def mutate(source: str, index: int) -> str:
-    """``source`` with mutant number ``index`` applied (as unparsed Python)."""
+def mutate(source: str, index: int, functions: frozenset[str] | None = None) -> str:
+    """``source`` with mutant number ``index`` (of :func:`generate` with the same
+    ``functions``) applied (as unparsed Python)."""
     tree = ast.parse(source)
-    node, operator, _ = _site_list(tree)[index]
+    node, operator, _ = _site_list(tree, functions)[index]
     replacement = _apply_site(node, operator)
     if replacement is not None:
         tree = _Replace(node, replacement).visit(tree)
@@ -352,10 +383,47 @@ def _prepare_scratch(scratch: Path) -> None:
             shutil.copy2(ROOT / name, scratch / name)
 
 
-def run(modules: list[str], per_module: int, seed: int, timeout_factor: float, jobs: int = 1,
+def module_mutants(module: str) -> list[Mutant]:
+    """Every mutant of ``module`` (a key of :data:`MODULES`) as the tool mutates it."""
+    return generate(module, (ROOT / MODULES[module][0]).read_text(), FUNCTIONS.get(module))
+
+
+def mutant_key(mutant: Mutant | dict) -> tuple[str, str, str]:
+    """What identifies a mutant across runs and line shifts: module, operator, description
+    (the description holds the mutated source line)."""
+    if isinstance(mutant, dict):
+        return mutant["module"], mutant["operator"], mutant["description"]
+    return mutant.module, mutant.operator, mutant.description
+
+
+def select(modules: list[str], per_module: int, seed: int, sample: int = 0,
+           exclude: frozenset[tuple[str, str, str]] = frozenset()) -> dict[str, list[Mutant]]:
+    """The mutants to run, per module in index order: ``per_module`` of each module (a shuffle
+    seeded by ``seed`` and the module's name; 0: all), or with ``sample`` > 0 that many drawn
+    from all of ``modules``' mutants pooled (a shuffle seeded by ``seed``), leaving out the
+    mutants whose :func:`mutant_key` is in ``exclude`` (an earlier sample's)."""
+    everything = {module: [m for m in module_mutants(module) if mutant_key(m) not in exclude]
+                  for module in modules}
+    if sample > 0:
+        pool = [m for module in modules for m in everything[module]]
+        random.Random(f"{seed}:pooled").shuffle(pool)
+        drawn = pool[:sample]
+        return {module: sorted((m for m in drawn if m.module == module), key=lambda m: m.index)
+                for module in modules if any(m.module == module for m in drawn)}
+    chosen = {}
+    for module in modules:
+        mutants = list(everything[module])
+        random.Random(f"{seed}:{module}").shuffle(mutants)
+        if per_module > 0:
+            mutants = sorted(mutants[:per_module], key=lambda m: m.index)
+        chosen[module] = mutants
+    return chosen
+
+
+def run(selection: dict[str, list[Mutant]], timeout_factor: float, jobs: int = 1,
         markers: str = DEFAULT_MARKERS, log=print) -> list[Result]:
-    """Mutate ``modules`` one mutant at a time; ``jobs`` mutants at once, each in a scratch copy
-    of its own."""
+    """Run the mutants of ``selection`` (module -> mutants) one at a time; ``jobs`` mutants at
+    once, each in a scratch copy of its own."""
     results: list[Result] = []
     with tempfile.TemporaryDirectory(prefix="pdsr-mutation-") as tmp, \
             ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -365,14 +433,11 @@ def run(modules: list[str], per_module: int, seed: int, timeout_factor: float, j
         free: queue.SimpleQueue[Path] = queue.SimpleQueue()
         for worker in workers:
             free.put(worker)
-        for module in modules:
+        for module, chosen in selection.items():
             path, tests = MODULES[module]
             original = (ROOT / path).read_text()
-            mutants = generate(module, original)
-            chosen = list(mutants)
-            random.Random(f"{seed}:{module}").shuffle(chosen)
-            if per_module > 0:
-                chosen = sorted(chosen[:per_module], key=lambda m: m.index)
+            functions = FUNCTIONS.get(module)
+            count = len(generate(module, original, functions))
             # numba caches a compiled function by its source file's stamp only, so a mutant of
             # a module with jitted code gets an empty cache (and its baseline times compiling);
             # the others share a warm cache per worker, which the baseline fills
@@ -404,17 +469,18 @@ def run(modules: list[str], per_module: int, seed: int, timeout_factor: float, j
                 continue
             slowest = max(seconds for _, seconds in outcomes)
             timeout = max(timeout_factor * slowest, slowest + 30.0)
-            log(f"[{module}] {len(chosen)} of {len(mutants)} mutants, tests {slowest:.1f} s, "
+            log(f"[{module}] {len(chosen)} of {count} mutants, tests {slowest:.1f} s, "
                 f"timeout {timeout:.0f} s")
 
             def one(mutant: Mutant, path=path, tests=tests, original=original,
-                    cache_of=cache_of, jitted=jitted, timeout=timeout) -> Result:
+                    cache_of=cache_of, jitted=jitted, timeout=timeout,
+                    functions=functions) -> Result:
                 worker = free.get()
                 target = worker / "repo" / path
                 try:
                     if jitted:
                         shutil.rmtree(cache_of(worker), ignore_errors=True)
-                    target.write_text(mutate(original, mutant.index))
+                    target.write_text(mutate(original, mutant.index, functions))
                     status, seconds = _pytest(worker / "repo", tests, timeout,
                                               cache_of(worker), markers)
                 finally:
@@ -465,15 +531,30 @@ def main(argv: list[str] | None = None) -> int:
                         help="mutants tested at once, each in a scratch copy (default 1)")
     parser.add_argument("--markers", default=DEFAULT_MARKERS,
                         help=f"pytest -m expression of the tests run (default {DEFAULT_MARKERS!r})")
-    parser.add_argument("--list", action="store_true", help="print the mutants, run nothing")
+    parser.add_argument("--sample", type=int, default=0,
+                        help="draw this many mutants from the chosen modules pooled (seeded "
+                             "by --seed) instead of --per-module of each")
+    parser.add_argument("--io", action="store_true",
+                        help="the protocol and I/O modules of issue 24 (added to --module)")
+    parser.add_argument("--exclude", type=Path, action="append", default=[],
+                        help="a --json file of an earlier run: its mutants are not drawn "
+                             "(repeat)")
+    parser.add_argument("--list", action="store_true",
+                        help="print the mutants (with --sample: the sample), run nothing")
     parser.add_argument("--json", type=Path, help="also write the results to this file")
     args = parser.parse_args(argv)
-    modules = args.module or list(MODULES)
+    modules = list(dict.fromkeys([*(args.module or []), *(PROTOCOL_AND_IO if args.io else ())]))
+    modules = modules or list(MODULES)
+    exclude = frozenset(mutant_key(entry) for path in args.exclude
+                        for entry in json.loads(path.read_text()))
     if args.list:
-        for module in modules:
-            for mutant in generate(module, (ROOT / MODULES[module][0]).read_text()):
-                print(f"{module}#{mutant.index} line {mutant.line} [{mutant.operator}] "
-                      f"{mutant.description}")
+        selection = (select(modules, args.per_module, args.seed, args.sample, exclude)
+                     if args.sample > 0 else {module: module_mutants(module)
+                                              for module in modules})
+        for module, mutants in selection.items():
+            for mutant in mutants:
+                print(f"{module}#{mutant.index} {Path(MODULES[module][0]).name}:{mutant.line} "
+                      f"[{mutant.operator}] {mutant.description}")
         return 0
     # SIGTERM as Ctrl-C: subprocess.run then kills the running pytest, the scratch copy goes
     signal.signal(signal.SIGTERM, signal.default_int_handler)
@@ -485,8 +566,8 @@ def main(argv: list[str] | None = None) -> int:
         with lock:
             print(line, flush=True)
 
-    results = run(modules, args.per_module, args.seed, args.timeout_factor, args.jobs,
-                  args.markers, log=log)
+    selection = select(modules, args.per_module, args.seed, args.sample, exclude)
+    results = run(selection, args.timeout_factor, args.jobs, args.markers, log=log)
     print(summary(results))
     if args.json:
         args.json.write_text(json.dumps([dict(asdict(r.mutant), status=r.status,
