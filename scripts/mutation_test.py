@@ -109,8 +109,9 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                     (_BAG + "test_bag_repair.py", _BAG + "test_bag_integrity.py")),
     # the CLI's decoders: echo's YAML and ros2 topic echo's path from a frame to its text
     "message_yaml": ("src/pdsr_cli/pdsr_cli/message_yaml.py",
-                     (_CLI + "test_message_yaml.py",)),
-    "cli_topic": ("src/pdsr_cli/pdsr_cli/topic.py", (_CLI + "test_topic_qos.py",)),
+                     (_CLI + "test_message_yaml.py", _CLI + "test_topic_echo.py")),
+    "cli_topic": ("src/pdsr_cli/pdsr_cli/topic.py",
+                  (_CLI + "test_topic_echo.py", _CLI + "test_topic_qos.py")),
 }
 FUNCTIONS: dict[str, frozenset[str]] = {
     "cli_topic": frozenset({"echo", "_check_field", "_topic_type", "_subscription_qos"}),
@@ -539,6 +540,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--exclude", type=Path, action="append", default=[],
                         help="a --json file of an earlier run: its mutants are not drawn "
                              "(repeat)")
+    parser.add_argument("--mutant", action="append", default=[], metavar="MODULE#INDEX",
+                        help="run just this mutant (as --list names it; repeat), e.g. to "
+                             "re-check a sample's survivors")
     parser.add_argument("--list", action="store_true",
                         help="print the mutants (with --sample: the sample), run nothing")
     parser.add_argument("--json", type=Path, help="also write the results to this file")
@@ -566,7 +570,15 @@ def main(argv: list[str] | None = None) -> int:
         with lock:
             print(line, flush=True)
 
-    selection = select(modules, args.per_module, args.seed, args.sample, exclude)
+    if args.mutant:
+        selection = {}
+        for name in args.mutant:
+            module, _, index = name.partition("#")
+            if module not in MODULES or not index.isdigit():
+                parser.error(f"--mutant {name!r}: MODULE#INDEX expected, as --list prints")
+            selection.setdefault(module, []).append(module_mutants(module)[int(index)])
+    else:
+        selection = select(modules, args.per_module, args.seed, args.sample, exclude)
     results = run(selection, args.timeout_factor, args.jobs, args.markers, log=log)
     print(summary(results))
     if args.json:
