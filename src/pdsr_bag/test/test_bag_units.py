@@ -10,10 +10,17 @@ from pdsr_bag.bag_io import (
     INFINITE_DURATION,
     _DataCrc,
     _share_directories,
+    make_qos,
     qos_from_profile,
     write_closing_crcs,
 )
-from rosbags.interfaces import QosDurability, QosHistory, QosReliability, QosTime
+from rosbags.interfaces import (
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from test_bag_integrity import small_bag
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
@@ -33,6 +40,27 @@ def test_qos_from_profile_converts_durations_and_policies():
     assert qos.durability == QosDurability.TRANSIENT_LOCAL
     assert qos.deadline == QosTime(2, 250_000_000)  # 2.25 s
     assert qos.lifespan == INFINITE_DURATION  # unset (0) is rosbag2's infinite
+
+
+def test_make_qos_is_an_ordinary_ros_publisher_s_offer():
+    from rclpy.qos import QoSProfile
+
+    # rclpy's default: a ROS publisher follows the ROS naming conventions (the DDS topic
+    # "rt/<name>"); rosbag2 replays a topic with True under its bare DDS name
+    assert QoSProfile(depth=1).avoid_ros_namespace_conventions is False
+    qos = make_qos(reliable=False, transient_local=True, depth=3)
+    assert qos.avoid_ros_namespace_conventions is False
+    assert qos.reliability == QosReliability.BEST_EFFORT
+    assert qos.durability == QosDurability.TRANSIENT_LOCAL
+    assert qos.depth == 3 and qos.history == QosHistory.KEEP_LAST
+    assert make_qos(keep_all=True).history == QosHistory.KEEP_ALL
+    # what Fast DDS resolves the system default liveliness to, with no deadline, lifespan or
+    # lease (infinite)
+    assert qos.liveliness == QosLiveliness.AUTOMATIC
+    assert qos.deadline == qos.lifespan == qos.liveliness_lease_duration == INFINITE_DURATION
+    defaults = make_qos()
+    assert defaults.reliability == QosReliability.RELIABLE
+    assert defaults.durability == QosDurability.VOLATILE
 
 
 def test_message_definitions_are_also_found_in_this_source_tree():

@@ -275,3 +275,25 @@ def test_resync_finds_a_last_chunk_that_ends_at_the_end_of_the_file():
     (problem,) = scan.problems
     assert problem.text.endswith(f"{len(garbage)} bytes skipped to the next record that "
                                  "checks out")
+
+
+def test_resync_passes_over_bytes_that_only_look_like_a_chunk():
+    # A Chunk record's length is the size of its fields (spec): 8 + 8 + 8 + 4 + (4 + name) +
+    # 8 + records. The decoy's fields parse (no compression, 4 records bytes, inside the file)
+    # but its length says 1000: not a chunk, so the resync after the unreadable record must not
+    # stop there, and no record is read from it.
+    decoy_records = b"\x00" * 4
+    decoy_fields = (struct.pack("<QQQI", 0, 0, 4, 1) + string("")
+                    + struct.pack("<Q", len(decoy_records)) + decoy_records)
+    assert len(decoy_fields) == 8 + 8 + 8 + 4 + 4 + 8 + 4
+    decoy = struct.pack("<BQ", 0x06, 1000) + decoy_fields
+    garbage = b"\x30" + struct.pack("<Q", 3) + b"abc" + b"\xff" + decoy
+    first = chunk(SCHEMA + CHANNEL + message(1, 0, 0, b"a"))
+    data = unclosed(first, garbage, chunk(message(1, 1, 1, b"b")))
+    scan, records = walk(data)
+    assert [r.log_time for op, r in records if op == OP_MESSAGE] == [0, 1]
+    (problem,) = scan.problems
+    assert problem.offset == len(MAGIC) + len(HEADER) + len(first)
+    assert problem.text.endswith(f"{len(garbage)} bytes skipped to the next record that "
+                                 "checks out")
+    assert scan.chunks == 2

@@ -134,6 +134,17 @@ def test_bad_data_and_arguments_are_errors():
         cdr.MessageCodec("x/msg/Y", (("a", "float32"),))
 
 
+def test_a_codec_needs_one_attribute_path_per_field():
+    fields = (("a", "int32"), ("b", "float64"))
+    with pytest.raises(ValueError, match="one path per field"):
+        cdr.MessageCodec("x/msg/Y", fields, (("a",),))
+    with pytest.raises(ValueError, match="one path per field"):
+        cdr.MessageCodec("x/msg/Y", fields, (("a",), ("b",), ("c",)))
+    codec = cdr.MessageCodec("x/msg/Y", fields, (("inner", "a"), ("b",)))
+    message = type("M", (), {"inner": type("I", (), {"a": 4})(), "b": 0.5})()
+    assert codec.values_of(message) == (4, 0.5)
+
+
 def test_a_string_without_its_nul_is_an_error():
     data = bytearray(cdr.TORQUE_COMMAND.pack(1, 2, "ab", 3, 0.5, 0.25))
     # encapsulation (4), sec and nanosec (8), then frame_id: uint32 length 3, b"ab\0"
