@@ -21,8 +21,9 @@
 # Output: DIR/bag/, DIR/plots/*.png, DIR/metrics.json, DIR/logs/*.log, DIR/parameters.yaml.
 # Each node is resolved through the ament index as `ros2 run` does (scripts/ros2_run.sh) and
 # gets the same --params-file layering as pdsr_offline (docs/architecture.md). After the plant's
-# horizon every node gets SIGINT; one that has not stopped 2 s later (the recorder: 10 s, it
-# closes the bag) gets SIGTERM, then SIGKILL. A node killed after a finished run is reported and
+# horizon every node gets SIGINT; one that has not stopped 6 s later (it first waits up to 3.5 s
+# for the recorder to acknowledge its last samples; the recorder: 10 s, it closes the bag) gets
+# SIGTERM, then SIGKILL. A node killed after a finished run is reported and
 # the run still closes (the bag of a recorder killed or crashed is reindexed), plots and
 # measures its bag.
 set -euo pipefail
@@ -125,7 +126,8 @@ for file in "${param_files[@]}"; do ros_params+=(--params-file "$file"); done
 printf '%s\n' "${param_files[@]}" > "$out/parameter_files.txt"
 
 declare -A pids=()
-STOP_GRACE_S=2          # a node has this long after SIGINT (then SIGTERM), then SIGKILL
+STOP_GRACE_S=6          # a node has this long after SIGINT (then SIGTERM), then SIGKILL: the
+                        # flush of its last samples (node_main.FLUSH_TIMEOUT_S) and teardown
 RECORDER_GRACE_S=10     # the recorder closes the bag (summary, metadata) after SIGINT
 declare -A stop_signal=()   # the last signal stop_all had to send to each node
 stop_all() {

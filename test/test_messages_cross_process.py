@@ -21,27 +21,24 @@ ROUND_TRIP_TIMEOUT_S = 20.0
 # A second process that subscribes to echo_in/<Type> and republishes each message unchanged on
 # echo_out/<Type>: the message crosses the process boundary both ways.
 ECHO_NODE = """
-import rclpy
+import sys
 from rclpy.node import Node
 from pdsr_msgs.msg import ControllerState, PlantState, SlopeState, TorqueCommand
+from pdsr_common.node_main import run_node
 from pdsr_common.qos import STREAM_QOS
-from pdsr_common.spinning import spin_until_shutdown
 
-rclpy.init()
-node = Node("echo")
-keep = []
-for msg_type in (PlantState, SlopeState, TorqueCommand, ControllerState):
-    name = msg_type.__name__
-    publisher = node.create_publisher(msg_type, "echo_out/" + name, STREAM_QOS)
-    keep.append(node.create_subscription(
-        msg_type, "echo_in/" + name, lambda msg, p=publisher: p.publish(msg), STREAM_QOS))
-try:
-    spin_until_shutdown(node)
-except KeyboardInterrupt:
-    pass
-finally:
-    node.destroy_node()
-    rclpy.try_shutdown()
+
+def make_node():
+    node = Node("echo")
+    for msg_type in (PlantState, SlopeState, TorqueCommand, ControllerState):
+        name = msg_type.__name__
+        publisher = node.create_publisher(msg_type, "echo_out/" + name, STREAM_QOS)
+        node.create_subscription(msg_type, "echo_in/" + name,
+                                 lambda msg, p=publisher: p.publish(msg), STREAM_QOS)
+    return node
+
+
+sys.exit(run_node(make_node, "echo", []))
 """
 
 
@@ -129,7 +126,8 @@ def test_every_message_round_trips_between_processes(tmp_path, ros_domain) -> No
                 executor.spin_once(timeout_sec=0.1)
             missing = sorted({type(m).__name__ for m in messages} - set(received))
             assert not missing, f"no round trip for {missing}:\n{echo.output()}"
-            assert echo.interrupt() == 0
+            code = echo.interrupt()
+            assert code == 0, f"echo process exited {code} at Ctrl-C:\n{echo.output()}"
     finally:
         executor.shutdown()
         node.destroy_node()

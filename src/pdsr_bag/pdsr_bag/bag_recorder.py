@@ -276,8 +276,8 @@ def main(args: list[str] | None = None) -> int:
         stop["requested"] = True
 
     def make_recorder() -> BagRecorder:
-        # After rclpy.init (which installs its own SIGTERM handler): SIGTERM ends the spin loop
-        # while the context is still valid, so the bag is closed and logged normally.
+        # After run_node's SIGTERM handler (which raises KeyboardInterrupt wherever the main
+        # thread is): SIGTERM only ends the spin loop, so the bag is closed and logged normally.
         signal.signal(signal.SIGTERM, on_sigterm)
         return BagRecorder()
 

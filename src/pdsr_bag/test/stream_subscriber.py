@@ -16,7 +16,8 @@ def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--expect", type=int, required=True)
     parser.add_argument("--out", required=True)
-    parser.add_argument("--timeout", type=float, default=30.0)
+    parser.add_argument("--timeout", type=float, default=90.0,
+                        help="liveness bound [s]: exit 1 if not all arrived by then")
     parser.add_argument("--plant-field", default="x",
                         help="the PlantState field recorded as the value (default x)")
     args = parser.parse_args()

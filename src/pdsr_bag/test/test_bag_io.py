@@ -49,13 +49,14 @@ def command_bytes(ts, i: int) -> bytes:
 
 def write_bag(
     path: Path, count: int = 200, flush_every: int = 0, command_reliable: bool = False,
-    old_layout: bool = False,
+    old_layout: bool = False, command_depth: int = 5,
 ) -> None:
-    """``old_layout``: PlantState as recorded before applied_state_seq existed."""
+    """``old_layout``: PlantState as recorded before applied_state_seq existed;
+    ``command_depth``: the history depth offered for /torque_command."""
     ts = old_layout_typestore() if old_layout else make_typestore()
     with BagWriter(path, ts) as writer:
         plant = writer.add_topic("/plant_state", PLANT, [make_qos(depth=1000)])
-        offered = [make_qos(reliable=command_reliable, depth=5)]
+        offered = [make_qos(reliable=command_reliable, depth=command_depth)]
         command = writer.add_topic("/torque_command", COMMAND, offered)
         for i in range(count):
             writer.write(plant, 10**7 * i, plant_bytes(ts, i, old_layout))

@@ -14,7 +14,10 @@ from test_bag_io import write_bag
 def test_replay_into_a_fresh_subscriber(tmp_path, processes):
     count = 400  # 2 topics, 10 ms apart: 4 s of recording, replayed at --rate 2
     bag = tmp_path / "bag"
-    write_bag(bag, count=count, command_reliable=True)  # the subscriber is reliable
+    # Reliable and as deep as the replay: a sample published before the subscriber has matched
+    # the player's writer is repaired from the writer's history, not lost, however loaded the
+    # machine (the player waits for the acknowledgements before it exits).
+    write_bag(bag, count=count, command_reliable=True, command_depth=count)
     received_path = tmp_path / "received.json"
     subscriber = processes("subscriber", [
         sys.executable, str(TEST_DIR / "stream_subscriber.py"), "--expect", str(2 * count),
@@ -41,7 +44,7 @@ def test_a_bag_recorded_before_applied_state_seq_replays_in_today_s_layout(tmp_p
                                                                            processes):
     count = 50
     bag = tmp_path / "old"
-    write_bag(bag, count=count, command_reliable=True, old_layout=True)
+    write_bag(bag, count=count, command_reliable=True, command_depth=count, old_layout=True)
     received_path = tmp_path / "received.json"
     subscriber = processes("subscriber", [
         sys.executable, str(TEST_DIR / "stream_subscriber.py"), "--expect", str(2 * count),

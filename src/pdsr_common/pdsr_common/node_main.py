@@ -16,15 +16,18 @@ During the spin, :func:`frozen_heap` keeps every object made before it (imports,
 of the cyclic garbage collector's view, so that its collections during the run scan only what
 the run makes (docs/performance.md).
 
-Stopping (docs/reliability.md, "Stopping a node"): once the node's own work is over (the spin
-ended and ``cleanup`` ran), rclpy's SIGINT/SIGTERM handlers are uninstalled and both signals get
-their default action, so a further SIGINT or SIGTERM ends the process at once; rclpy's handler
-never lets SIGTERM terminate a process by itself, it only shuts the context down, which does
-nothing to a process stuck past its spin. The middleware teardown (``destroy_node``, which
-deletes the DDS participant, and ``rclpy.try_shutdown``) then gets ``TEARDOWN_DEADLINE_S``
-(a timer thread: exit with the run's code) and at most ``TEARDOWN_HARD_DEADLINE_S``, enforced
-by :mod:`faulthandler`'s watchdog thread, which needs no GIL (rclpy's calls into rcl hold it, so
-a Python timer cannot run while one hangs): it prints every thread's stack and exits with 1.
+Stopping (docs/reliability.md, "Stopping a node"): rclpy's own signal handlers are not
+installed; SIGINT and SIGTERM raise ``KeyboardInterrupt`` (and set the event the default spin
+stops on), so the context stays valid after a stop. Then every reliable publisher of the node is
+flushed: :func:`flush_publishers` waits up to ``FLUSH_TIMEOUT_S`` for its subscribers (a
+recorder) to acknowledge the last samples, which a writer deleted at once would take with it.
+Once the node's own work is over (the flush and ``cleanup``), both signals get their default
+action, so a further SIGINT or SIGTERM ends the process at once. The middleware teardown
+(``destroy_node``, which deletes the DDS participant, and ``rclpy.try_shutdown``) then gets
+``TEARDOWN_DEADLINE_S`` (a timer thread: exit with the run's code) and at most
+``TEARDOWN_HARD_DEADLINE_S``, enforced by :mod:`faulthandler`'s watchdog thread, which needs
+no GIL (rclpy's calls into rcl hold it, so a Python timer cannot run while one hangs): it
+prints every thread's stack and exits with 1.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -42,9 +46,12 @@ from typing import TypeVar
 
 import rclpy
 from rclpy.context import Context
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.node import Node
+from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from pdsr_common.config_files import check_parameter_files
 from pdsr_common.realtime_scheduling import (
@@ -69,13 +76,19 @@ REALTIME_PRIORITY_ATTRIBUTE = "realtime_priority"
 """A node attribute that overrides the SCHED_FIFO priority :func:`requested_priority` finds in
 its parameters (the recorder's lower one; 0 in a container)."""
 
+FLUSH_TIMEOUT_S = 3.5
+"""Longest wait at a stop for the reliable subscribers to acknowledge the node's last samples
+[s]: a repair of samples a loaded subscriber dropped waits for the writer's next heartbeat
+(docs/reliability.md, "Stopping a node"). Within run_scenario.sh's grace for the nodes."""
+FLUSH_SLICE_S = 0.1
+"""Longest single wait of the flush [s]: how soon a second Ctrl-C ends it."""
 TEARDOWN_DEADLINE_S = 1.2
 """Longest ``destroy_node`` + ``rclpy.try_shutdown`` after the node's work has ended [s]; past
 it a timer thread ends the process with the run's own exit code (when it can get the GIL)."""
 TEARDOWN_HARD_DEADLINE_S = 1.5
 """Past this [s], faulthandler's watchdog (no GIL needed) prints every thread's stack and ends
 the process with exit code 1: a teardown stuck in a GIL-holding call. Within run_scenario.sh's
-2 s after SIGINT, with the spin's own wake-up."""
+grace after SIGINT, with the spin's wake-up and the flush."""
 
 
 def params_files(argv: Sequence[str]) -> list[str]:
@@ -200,17 +213,19 @@ def run_node(
         return EXIT_BAD_PARAMETER
     node: NodeT | None = None
     code = EXIT_OK
-    sigint_received, restore_sigint = _record_sigint()
+    stop_received, restore_stop_signals = _record_stop_signals()
     try:
-        rclpy.init(args=args)  # in the try: Ctrl-C while it runs is a clean stop too
+        # In the try: Ctrl-C while it runs is a clean stop too. rclpy's handlers would shut the
+        # context down, and with it the publishers a stop flushes.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = make_node()
         # After construction: the DDS threads exist and get the priority too.
         apply_realtime_priority(requested_priority(node), get_logger(name))
         with frozen_heap():
-            if sigint_received.is_set():
+            if stop_received.is_set():
                 pass  # Ctrl-C came during start-up and its KeyboardInterrupt was lost
             elif spin is None:
-                spin_until_shutdown(node, done=sigint_received.is_set)
+                spin_until_shutdown(node, done=stop_received.is_set)
             else:
                 result = spin(node)
                 if result is not None:
@@ -225,6 +240,8 @@ def run_node(
         code = EXIT_FAILURE
     finally:
         try:
+            if node is not None:
+                _flush_at_stop(node, get_logger(name))
             if node is not None and cleanup is not None:
                 cleanup(node)
         finally:
@@ -241,8 +258,40 @@ def run_node(
                 timer.cancel()
                 faulthandler.cancel_dump_traceback_later()
                 restore_signals()
-                restore_sigint()
+                restore_stop_signals()
     return code
+
+
+def flush_publishers(node: Node, timeout_s: float) -> list[str]:
+    """Wait until the subscribers of every reliable publisher of ``node`` acknowledged all its
+    samples, ``timeout_s`` [s] in all; returns the topics still unacknowledged then."""
+    deadline = time.monotonic() + timeout_s
+    unacknowledged = []
+    for publisher in list(getattr(node, "publishers", ())):
+        if publisher.qos_profile.reliability != ReliabilityPolicy.RELIABLE:
+            continue
+        # In slices: a signal's handler runs between two of them, not during a wait in C.
+        while not publisher.wait_for_all_acked(Duration(seconds=min(
+                FLUSH_SLICE_S, max(deadline - time.monotonic(), 0.0)))):
+            if time.monotonic() >= deadline:
+                unacknowledged.append(publisher.topic_name)
+                break
+    return unacknowledged
+
+
+def _flush_at_stop(node: Node, logger) -> None:
+    """:func:`flush_publishers` with ``FLUSH_TIMEOUT_S`` while the context is valid; one warning
+    names what was not acknowledged; a second Ctrl-C ends the wait."""
+    context = getattr(node, "context", None)
+    if context is None or not context.ok():
+        return
+    try:
+        unacknowledged = flush_publishers(node, FLUSH_TIMEOUT_S)
+    except KeyboardInterrupt:
+        return
+    if unacknowledged:
+        logger.warn(f"subscribers did not acknowledge the last samples of "
+                    f"{', '.join(unacknowledged)} within {FLUSH_TIMEOUT_S:g} s")
 
 
 def _exit_after(seconds: float, name: str, code: int) -> threading.Timer:
@@ -260,25 +309,30 @@ def _exit_after(seconds: float, name: str, code: int) -> threading.Timer:
     return timer
 
 
-def _record_sigint() -> tuple[threading.Event, Callable[[], None]]:
-    """Make SIGINT also set the returned event; returns it and the function that puts the
-    previous SIGINT handler back.
+def _record_stop_signals() -> tuple[threading.Event, Callable[[], None]]:
+    """Make SIGINT and SIGTERM set the returned event and raise ``KeyboardInterrupt``; returns
+    the event and the function that puts the previous handlers back.
 
-    The handler raises KeyboardInterrupt as Python's default one does, also in a process that
-    inherited SIGINT ignored (a background command of a shell without job control), and the
-    default spin stops on the event too, so the stop holds where library code swallows the
-    exception (docs/reliability.md, "Stopping a node"). rclpy's handler, installed by
-    ``rclpy.init`` after this, calls this one first. Off the main thread nothing changes."""
+    As Python's default SIGINT handler, also in a process that inherited SIGINT ignored (a
+    background command of a shell without job control); the default spin stops on the event
+    too, so the stop holds where library code swallows the exception (docs/reliability.md,
+    "Stopping a node"). Off the main thread nothing changes."""
     received = threading.Event()
     if threading.current_thread() is not threading.main_thread():
         return received, lambda: None
 
-    def on_sigint(_signum: int, _frame: object) -> None:
+    def on_stop(_signum: int, _frame: object) -> None:
         received.set()
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    return received, lambda: signal.signal(signal.SIGINT, previous)
+    previous = {number: signal.signal(number, on_stop)
+                for number in (signal.SIGINT, signal.SIGTERM)}
+
+    def restore() -> None:
+        for number, handler in previous.items():
+            signal.signal(number, handler if handler is not None else signal.SIG_DFL)
+
+    return received, restore
 
 
 def _signals_stop_the_process(context: Context | None) -> Callable[[], None]:

@@ -362,3 +362,80 @@ def test_one_info_line_when_granted_one_warning_when_refused_none_for_zero():
     logger = Logger()
     node_main.apply_realtime_priority(0, logger, fake_calls(refuse=False))
     assert logger.lines == []
+
+
+class FakePublisher:
+    """A publisher whose subscribers acknowledge after ``unacked_waits`` waits (never: -1)."""
+
+    def __init__(self, topic: str, reliability, unacked_waits: int) -> None:
+        from types import SimpleNamespace
+
+        self.topic_name = topic
+        self.qos_profile = SimpleNamespace(reliability=reliability)
+        self.unacked_waits = unacked_waits
+        self.waits: list[float] = []
+
+    def wait_for_all_acked(self, timeout) -> bool:
+        self.waits.append(timeout.nanoseconds / 1e9)
+        if self.unacked_waits < 0:
+            time.sleep(timeout.nanoseconds / 1e9)
+            return False
+        if len(self.waits) > self.unacked_waits:
+            return True
+        return False
+
+
+def test_flush_waits_for_reliable_publishers_only_and_names_the_unacknowledged():
+    from rclpy.qos import ReliabilityPolicy
+
+    late = FakePublisher("/torque_command", ReliabilityPolicy.RELIABLE, unacked_waits=3)
+    never = FakePublisher("/controller_state", ReliabilityPolicy.RELIABLE, unacked_waits=-1)
+    lossy = FakePublisher("/pose", ReliabilityPolicy.BEST_EFFORT, unacked_waits=-1)
+    node = StandInNode()
+    node.publishers = [late, lossy, never]
+    assert node_main.flush_publishers(node, timeout_s=0.5) == ["/controller_state"]
+    assert len(late.waits) == 4  # three unacknowledged slices, then acknowledged
+    assert lossy.waits == []  # best effort: nothing to wait for
+    # every wait is one slice at most, and the whole flush keeps to its budget
+    assert max(late.waits + never.waits) <= node_main.FLUSH_SLICE_S
+    assert sum(never.waits) <= 0.5 + 1e-9
+
+
+class ContextStandIn:
+    def __init__(self, ok: bool) -> None:
+        self._ok = ok
+
+    def ok(self) -> bool:
+        return self._ok
+
+
+def test_a_stopped_node_is_flushed_before_cleanup_while_its_context_is_valid(monkeypatch):
+    """SIGTERM (as SIGINT) ends the spin as a clean stop with rclpy's context still valid:
+    the node's reliable publishers are flushed, then cleanup, then destroy."""
+    node = StandInNode()
+    node.context = ContextStandIn(ok=True)
+    monkeypatch.setattr(node_main, "flush_publishers",
+                        lambda n, timeout_s: n.calls.append(f"flush {timeout_s:g}") or [])
+
+    def spin(n: StandInNode) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises KeyboardInterrupt here
+        n.calls.append("spin went on")
+
+    code = run_node(lambda: node, "some_node", [], spin=spin,
+                    cleanup=lambda n: n.calls.append("cleanup"))
+    assert code == EXIT_OK
+    assert node.calls == [f"flush {node_main.FLUSH_TIMEOUT_S:g}", "cleanup", "destroy"]
+
+
+def test_rclpy_installs_no_signal_handler_of_its_own_in_a_node_process():
+    """rclpy's handler would shut the context down at SIGINT, before the flush."""
+    from rclpy.signals import SignalHandlerOptions, get_current_signal_handlers_options
+
+    seen = []
+
+    def spin(_node: StandInNode) -> None:
+        seen.append(get_current_signal_handlers_options())
+
+    assert run_node(StandInNode, "some_node", [], spin=spin) == EXIT_OK
+    assert seen == [SignalHandlerOptions.NO]
