@@ -13,11 +13,16 @@ list of survivors. docs/testing.md describes the method and keeps the latest res
     nice python scripts/mutation_test.py --per-module 0       # every mutant (slow)
     python scripts/mutation_test.py --list --module stream_monitor   # show mutants, run nothing
     python scripts/mutation_test.py --module timing --json out.json
+    nice -n 10 python scripts/mutation_test.py --io --sample 30 --seed 4103 \
+        --exclude earlier.json --json out.json      # issue 24's pooled sample of 30
+    python scripts/mutation_test.py --mutant mcap_scan#168     # re-run one mutant
 
 Mutants are generated in function and method bodies and for numeric module constants (never in
 docstrings, f-strings, exception messages, annotations, dataclass field declarations or
 decorators); each mutant changes one AST node on one source line. The sample is a seeded shuffle
-(``--seed``), so a run is reproducible and a new seed gives a fresh set.
+(``--seed``), so a run is reproducible and a new seed gives a fresh set: ``--per-module`` of each
+module, or ``--sample N`` drawn from the chosen modules' mutants pooled (``--exclude`` leaves out
+an earlier run's).
 """
 
 from __future__ import annotations

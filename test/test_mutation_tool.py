@@ -7,7 +7,7 @@ from collections import Counter
 
 import mutation_test  # scripts/ is on sys.path (the repository's conftest.py)
 import pytest
-from mutation_test import MODULES, ROOT, generate, mutate
+from mutation_test import FUNCTIONS, MODULES, ROOT, generate, mutant_key, mutate, select
 
 SOURCE = '''"""Module docstring: never mutated."""
 LIMIT = 3
@@ -92,15 +92,61 @@ def test_a_mutant_differs_from_the_original_in_one_place_only():
 def test_every_core_module_yields_mutants_of_several_kinds_and_each_compiles():
     for name, (path, tests) in MODULES.items():
         source = (ROOT / path).read_text()
-        mutants = generate(name, source)
+        mutants = generate(name, source, FUNCTIONS.get(name))
         kinds = Counter(m.operator for m in mutants)
         assert len(kinds) >= 4, (name, kinds)
         assert all((ROOT / test).is_file() for test in tests), name
         for mutant in mutants[:: max(1, len(mutants) // 5)]:
-            compile(mutate(source, mutant.index), path, "exec")
+            compile(mutate(source, mutant.index, FUNCTIONS.get(name)), path, "exec")
 
 
 def test_operators_are_documented():
     kinds = {m.operator for name, (path, _tests) in MODULES.items()
              for m in generate(name, (ROOT / path).read_text())}
     assert kinds <= set(mutation_test.OPERATORS)
+
+
+TWO_FUNCTIONS = '''LIMIT = 3
+STEP = 2
+
+
+def f(a):
+    return a + STEP
+
+
+def g(a):
+    def inner():
+        return a * LIMIT
+    return inner
+'''
+# with functions={"g"}: g's statements in order: first the nested inner (its return -> None,
+# binop *), then `return inner` -> None; then LIMIT (read by inner); f and STEP are left alone
+
+
+def test_a_module_restricted_to_functions_is_mutated_only_there():
+    everything = generate("two", TWO_FUNCTIONS)
+    only_g = generate("two", TWO_FUNCTIONS, frozenset({"g"}))
+    assert [(m.line, m.operator) for m in only_g] == [(11, "return"), (11, "binop"),
+                                                      (12, "return"), (1, "constant")]
+    assert len(everything) == len(only_g) + 3  # f's return and binop, STEP
+    binop = next(m for m in only_g if m.operator == "binop")
+    namespace: dict = {}
+    exec(compile(mutate(TWO_FUNCTIONS, binop.index, frozenset({"g"})), "<mutant>", "exec"),
+         namespace)
+    assert namespace["g"](6)() == 2.0 and namespace["f"](1) == 3  # 6 / 3; f untouched
+
+
+def test_a_pooled_sample_is_seeded_and_leaves_out_the_excluded():
+    modules = ["timing", "stream_monitor", "cdr"]
+    first = select(modules, 0, seed=5, sample=12)
+    assert first == select(modules, 0, seed=5, sample=12)  # reproducible
+    drawn = [m for mutants in first.values() for m in mutants]
+    assert len(drawn) == 12 and set(first) <= set(modules)
+    assert all(mutants == sorted(mutants, key=lambda m: m.index) for mutants in first.values())
+    again = select(modules, 0, seed=5, sample=12,
+                   exclude=frozenset(mutant_key(m) for m in drawn))
+    redrawn = [m for mutants in again.values() for m in mutants]
+    assert len(redrawn) == 12 and not {mutant_key(m) for m in redrawn} & \
+        {mutant_key(m) for m in drawn}
+    per_module = select(["timing", "cdr"], 3, seed=5)
+    assert [len(v) for v in per_module.values()] == [3, 3]
