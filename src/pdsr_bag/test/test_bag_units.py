@@ -1,16 +1,21 @@
-"""Small parts of bag_io checked by hand: the QoS conversion, the message search path and the
-closing CRCs' fallback (no ROS processes)."""
+"""Small parts of bag_io checked by hand: the QoS conversion, the message search path, the
+closing CRCs' fallback, the writer's and reader's counts (no ROS processes)."""
 
 from __future__ import annotations
 
 import zlib
 from pathlib import Path
 
+import pytest
 from pdsr_bag.bag_io import (
     INFINITE_DURATION,
+    BagError,
+    BagReader,
+    BagWriter,
     _DataCrc,
     _share_directories,
     make_qos,
+    make_typestore,
     qos_from_profile,
     write_closing_crcs,
 )
@@ -22,6 +27,7 @@ from rosbags.interfaces import (
     QosTime,
 )
 from test_bag_integrity import small_bag
+from test_bag_io import COMMAND, PLANT, command_bytes, plant_bytes
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 
@@ -130,3 +136,50 @@ def test_read_all_groups_by_topic(tmp_path):
     assert sorted(grouped) == ["/plant_state", "/torque_command"]
     assert [m.message.seq for m in grouped["/plant_state"]] == [0, 1, 2, 3]
     assert [m.message.state_seq for m in grouped["/torque_command"]] == [0, 1, 2, 3]
+
+
+def test_a_writer_that_was_never_opened_is_not_open_and_refuses_topics(tmp_path):
+    writer = BagWriter(tmp_path / "bag", make_typestore())
+    assert writer.is_open is False
+    with pytest.raises(BagError, match="not open"):
+        writer.add_topic("/plant_state", PLANT, [make_qos()])
+    assert not (tmp_path / "bag").exists()  # nothing written before open()
+
+
+def test_the_writer_counts_each_topic_s_messages_while_open_and_after_close(tmp_path):
+    ts = make_typestore()
+    writer = BagWriter(tmp_path / "bag", ts)
+    assert writer.message_counts() == {}
+    with writer:
+        plant = writer.add_topic("/plant_state", PLANT, [make_qos()])
+        command = writer.add_topic("/torque_command", COMMAND, [make_qos()])
+        assert writer.message_counts() == {"/plant_state": 0, "/torque_command": 0}
+        for i in range(3):
+            writer.write(plant, 10**6 * i, plant_bytes(ts, i))
+        writer.write(command, 1, command_bytes(ts, 0))
+        assert writer.message_counts() == {"/plant_state": 3, "/torque_command": 1}
+    assert not writer.is_open
+    assert writer.message_counts() == {"/plant_state": 3, "/torque_command": 1}
+
+
+def test_undecodable_messages_are_counted_per_topic(tmp_path):
+    # 4 good PlantStates, then the 3 shortest frames that cannot hold one (no header, a bare
+    # encapsulation header, 20 bytes cutting the frame_id string), and 2 good TorqueCommands
+    ts = make_typestore()
+    good = plant_bytes(ts, 1)
+    with BagWriter(tmp_path / "bag", ts) as writer:
+        plant = writer.add_topic("/plant_state", PLANT, [make_qos()])
+        command = writer.add_topic("/torque_command", COMMAND, [make_qos()])
+        for i in range(4):
+            writer.write(plant, 10**6 * i, plant_bytes(ts, i))
+        for j, frame in enumerate((b"", b"\x00\x01\x00\x00", good[:20])):
+            writer.write(plant, 10**7 + j, frame)
+        for i in range(2):
+            writer.write(command, 2 * 10**7 + i, command_bytes(ts, i))
+    reader = BagReader(tmp_path / "bag")
+    topics = [message.topic for message in reader.messages()]
+    assert topics == ["/plant_state"] * 4 + ["/torque_command"] * 2
+    assert reader.undecodable == {"/plant_state": 3}
+    assert reader.warnings() == [f"{tmp_path / 'bag'}: 3 messages on /plant_state do not decode "
+                                 "as pdsr_msgs/msg/PlantState: skipped"]
+    assert reader.topics["/plant_state"].count == 7  # every record on the topic was read
