@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from pdsr_bag.bag_info import format_seconds, format_size, format_summary, summarize
 from pdsr_bag.bag_io import BagError, BagReader, BagWriter, make_qos, make_typestore
+from pdsr_bag.bag_reindex import main as reindex_main
 from pdsr_bag.bag_reindex import reindex
 from pdsr_bag.bag_reindex import run as reindex_cli
 from rosbags.rosbag2 import Reader
@@ -174,6 +175,9 @@ def test_bad_compression_and_missing_bag_are_one_line_errors(tmp_path, capsys):
     assert reindex_cli([str(tmp_path / "nothing")]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no such bag" in err
+    # the console script's entry point passes the exit code on (sys.exit(None) would be 0)
+    assert reindex_main([str(tmp_path / "nothing")]) == 1
+    assert "no such bag" in capsys.readouterr().err
 
 
 def test_info_of_a_killed_and_a_reindexed_bag(killed):
