@@ -43,15 +43,15 @@ def test_no_numbered_model_notes_items_and_no_machine_paths():
     assert not offenders, offenders
 
 
-def test_the_readme_departures_are_the_errata_of_the_notes_in_order():
-    readme = (REPO_ROOT / "README.md").read_text()
-    section = readme.split("## Where this project departs from the paper", 1)[1].split("\n## ")[0]
-    readme_anchors = re.findall(r"^\d\. \*\*.*?\]\(docs/model-notes\.md#([a-z0-9-]+)\)", section,
-                                flags=re.MULTILINE)
+def test_the_departures_of_paper_reproduction_are_the_errata_of_the_notes_in_order():
+    summary = (REPO_ROOT / "docs" / "paper-reproduction.md").read_text()
+    section = summary.split("## Where this project departs from the paper", 1)[1].split("\n## ")[0]
+    summary_anchors = re.findall(r"^\d\. \*\*.*?\]\(model-notes\.md#([a-z0-9-]+)\)", section,
+                                 flags=re.MULTILINE)
     notes = NOTES.read_text()
     errata = notes.split('<a id="errata"></a>', 1)[1].split('<a id="limits"></a>')[0]
     notes_anchors = re.findall(r'<a id="([a-z0-9-]+)"></a>\n### \d\.', errata)
-    assert readme_anchors == notes_anchors and len(notes_anchors) == 7
+    assert summary_anchors == notes_anchors and len(notes_anchors) == 7
 
 
 def test_architecture_core_interfaces_name_what_their_modules_define():
