@@ -183,3 +183,28 @@ def test_undecodable_messages_are_counted_per_topic(tmp_path):
     assert reader.warnings() == [f"{tmp_path / 'bag'}: 3 messages on /plant_state do not decode "
                                  "as pdsr_msgs/msg/PlantState: skipped"]
     assert reader.topics["/plant_state"].count == 7  # every record on the topic was read
+
+
+def test_has_topic_and_flush_if_due_on_a_fresh_writer(tmp_path):
+    ts = make_typestore()
+    with BagWriter(tmp_path / "bag", ts) as writer:
+        assert writer.has_topic("/plant_state") is False
+        plant = writer.add_topic("/plant_state", PLANT, [make_qos()])
+        assert writer.has_topic("/plant_state") is True
+        assert writer.has_topic("/torque_command") is False
+        for i in range(3):
+            writer.write(plant, 10**6 * i, plant_bytes(ts, i))
+        # not due an hour after the writer was made (it never flushed): the messages are still
+        # in the open chunk, so a reader of the file (a killed recording) finds none
+        writer.flush_if_due(3600.0)
+        assert list(BagReader(tmp_path / "bag").messages()) == []
+        writer.flush_if_due(0.0)  # due: the chunk is written and readable
+        assert [m.topic for m in BagReader(tmp_path / "bag").messages()] == ["/plant_state"] * 3
+
+
+def test_a_reader_before_its_first_read_has_nothing_to_report(tmp_path):
+    reader = BagReader(small_bag(tmp_path / "bag", count=4, flush_every=2).parent)
+    assert reader.topics == {} and reader.problems == [] and reader.undecodable == {}
+    assert reader.warnings() == [] and reader.skipped_messages == 0
+    assert sum(1 for _ in reader.messages()) == 8
+    assert sorted(reader.topics) == ["/plant_state", "/torque_command"]
