@@ -438,6 +438,8 @@ def test_a_bag_directory_without_metadata_gets_a_complete_one(tmp_path):
     assert topic["topic_metadata"]["offered_qos_profiles"] == []  # the channel has none
     assert topic["topic_metadata"]["serialization_format"] == "cdr"
     assert topic["topic_metadata"]["type"] == "pkg/msg/T"
+    assert topic["topic_metadata"]["name"] == "/t"  # the Channel record's topic
+    assert topic["topic_metadata"]["type_description_hash"] == ""  # none recorded
 
 
 def test_a_directory_of_several_files_without_metadata_is_refused(tmp_path, capsys):

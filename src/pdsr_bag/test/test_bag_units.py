@@ -14,6 +14,7 @@ from pdsr_bag.bag_io import (
     BagWriter,
     _DataCrc,
     _share_directories,
+    ensure_type,
     make_qos,
     make_typestore,
     qos_from_profile,
@@ -208,3 +209,23 @@ def test_a_reader_before_its_first_read_has_nothing_to_report(tmp_path):
     assert reader.warnings() == [] and reader.skipped_messages == 0
     assert sum(1 for _ in reader.messages()) == 8
     assert sorted(reader.topics) == ["/plant_state", "/torque_command"]
+
+
+def test_ensure_type_takes_the_short_name_of_a_message_type():
+    from rosbags.typesys import Stores, get_typestore
+
+    # ROS 2 names an interface "pkg/Type" or "pkg/msg/Type"; the typestore keys the long form
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    assert "pdsr_msgs/msg/PlantState" not in typestore.fielddefs
+    assert ensure_type(typestore, "pdsr_msgs/PlantState")
+    assert "pdsr_msgs/msg/PlantState" in typestore.fielddefs
+    assert not ensure_type(typestore, "pdsr_msgs/NoSuchType")
+
+
+def test_a_metadata_yaml_that_is_not_rosbag2_s_is_refused_naming_it(tmp_path):
+    for text in ("rosbag2_bagfile_information: 3\n", "other_tool: {version: 1}\n", "- a\n"):
+        bag = tmp_path / f"bag{len(list(tmp_path.iterdir()))}"
+        bag.mkdir()
+        (bag / "metadata.yaml").write_text(text)
+        with pytest.raises(BagError, match=f"{bag / 'metadata.yaml'}: not a rosbag2 metadata"):
+            BagReader(bag)

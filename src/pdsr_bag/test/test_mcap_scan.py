@@ -84,6 +84,11 @@ def test_parse_body_reads_the_fields_of_a_message_as_laid_out_in_the_spec():
         parse_body(0x03, SCHEMA[9:-1])  # the schema's data cut by one byte
     with pytest.raises(ValueError, match="unknown opcode"):
         parse_body(0x42, b"")
+    # a Footer is u64 summary start, u64 summary offset start, u32 CRC (20 bytes) and a DataEnd
+    # a u32 CRC: an empty body holds neither
+    for opcode, name in ((0x02, "Footer"), (0x0F, "DataEnd")):
+        with pytest.raises(ValueError, match=f"{name} record does not parse"):
+            parse_body(opcode, b"")
 
 
 def test_split_records_stops_at_the_first_record_that_does_not_parse():
