@@ -123,8 +123,15 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
                         lambda d: d.values["watchdog_active"] == "True"
                         and int(d.values["watchdog_trips"]) > trips_before)
         internal = float(report.values["last_trip_command_age_s"])
-        first_safe = next(w for w, _, applied in observer.states
-                          if w > killed_at and applied == SAFE_TORQUE)
+        # The observer hears /diagnostics and /plant_state on separate readers: the report of
+        # the trip can come before the first safe-torque state it has (a loaded machine).
+        def safe_since_kill() -> list[float]:
+            return [w for w, _, applied in list(observer.states)
+                    if w > killed_at and applied == SAFE_TORQUE]
+
+        assert wait_until(lambda: bool(safe_since_kill()), 5.0), (
+            "no safe-torque plant_state after the watchdog trip", report.values)
+        first_safe = safe_since_kill()[0]
         external = first_safe - killed_at
         print(f"\ncontroller SIGKILL: {trips_before} watchdog trips in the "
               f"{len(observer.states) / RATE_HZ:.1f} s before (one at start-up unless the first "
