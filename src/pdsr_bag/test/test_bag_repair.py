@@ -470,3 +470,237 @@ def test_an_unreadable_qos_profile_becomes_an_empty_list(tmp_path):
     info = YAML(typ="safe").load((bag / "metadata.yaml").read_text())
     (topic,) = info["rosbag2_bagfile_information"]["topics_with_message_count"]
     assert topic["topic_metadata"]["offered_qos_profiles"] == []
+
+
+# --------------------------------------------------------------- error paths and bookkeeping
+# Bare files built byte by byte (test_mcap_scan's helpers: the MCAP record layouts) with
+# hand-picked log times; expected counts, times and metadata.yaml v9 fields worked out here.
+
+
+def _bare(path: Path, times: list[int], topic: str = "/t", *, extra: bytes = b"") -> Path:
+    """An unclosed file (killed recorder): Schema, Channel ``topic``, messages at ``times``."""
+    import struct
+
+    from test_mcap_scan import SCHEMA, chunk, message, record, string, unclosed
+
+    channel = record(0x04, struct.pack("<HH", 1, 1) + string(topic) + string("cdr")
+                     + struct.pack("<I", 0))
+    body = SCHEMA + channel + b"".join(message(1, i, t, bytes([i])) for i, t in enumerate(times))
+    path.write_bytes(unclosed(chunk(body)) + extra)
+    return path
+
+
+def _info(bag: Path) -> dict:
+    return YAML(typ="safe").load((bag / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"]
+
+
+def test_repaired_path_is_beside_the_original_and_its_own_for_a_repaired_file():
+    from pdsr_bag.bag_reindex import repaired_path
+
+    assert repaired_path(Path("/d/run.mcap")) == Path("/d/run.reindexed.mcap")
+    assert repaired_path(Path("/d/run.reindexed.mcap")) == Path("/d/run.reindexed.mcap")
+    assert repaired_path(Path("/d/a.b.mcap")) == Path("/d/a.b.reindexed.mcap")
+
+
+def test_reindex_refuses_an_unknown_compression_and_files_that_are_not_mcap(tmp_path):
+    from test_mcap_scan import MAGIC
+
+    bag = _bare(tmp_path / "a.mcap", [5])
+    with pytest.raises(BagError, match=r"^compression must be keep, none, zstd; got 'lz4'$"):
+        reindex(bag, "lz4")
+    text = tmp_path / "text.mcap"
+    text.write_text("not an mcap file at all")
+    with pytest.raises(BagError, match=rf"^{text}: not an MCAP file \(bad magic\)$"):
+        reindex(text)
+    headless = tmp_path / "headless.mcap"
+    headless.write_bytes(MAGIC + b"\x00" * 3)  # the file ends inside the first record prefix
+    with pytest.raises(BagError, match=rf"^{headless}: no readable MCAP header, nothing to "
+                       "recover$"):
+        reindex(headless)
+    assert not list(tmp_path.glob("*.reindexed.mcap"))
+
+
+def test_a_metadata_yaml_naming_a_missing_file_is_refused(tmp_path):
+    from pdsr_bag.bag_io import write_metadata
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    _bare(bag / "bag.mcap", [5])
+    write_metadata(bag / "metadata.yaml", {"relative_file_paths": ["gone.mcap"]})
+    with pytest.raises(BagError, match=rf"^{bag}: bag file gone.mcap is missing$"):
+        reindex(bag)
+    # no file named: the one .mcap of the directory is taken
+    write_metadata(bag / "metadata.yaml", {"relative_file_paths": []})
+    result = reindex(bag)
+    assert [f.source.name for f in result.files] == ["bag.mcap"]
+    assert _info(bag)["relative_file_paths"] == ["bag.reindexed.mcap"]
+
+
+def test_the_rebuilt_metadata_of_two_files_adds_their_counts_and_spans_their_times(tmp_path):
+    from pdsr_bag.bag_io import write_metadata
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    _bare(bag / "bag_0.mcap", [100, 300, 200])
+    _bare(bag / "bag_1.mcap", [1000, 700])
+    _bare(bag / "bag_2.mcap", [], topic="/quiet")  # a topic, no messages: no times
+    old_topic = {"name": "/t", "type": "pkg/msg/T", "serialization_format": "cdr",
+                 "offered_qos_profiles": [], "type_description_hash": "RIHS01_ab"}
+    write_metadata(bag / "metadata.yaml", {
+        "version": 9, "relative_file_paths": ["bag_0.mcap", "bag_1.mcap", "bag_2.mcap"],
+        "topics_with_message_count": [
+            "not a mapping", {"no": "topic_metadata"}, {"topic_metadata": {"type": "x"}},
+            {"topic_metadata": old_topic, "message_count": 0}],
+        "custom_data": {"operator": "me", "pdsr_bag.complete": "false"}})
+    result = reindex(bag)
+    assert result.message_count == 5
+    assert result.counts == {"/t": 5, "/quiet": 0}
+    assert [f.message_count for f in result.files] == [3, 2, 0]
+    assert [(f.start_ns, f.end_ns) for f in result.files] == [(100, 300), (700, 1000), (0, 0)]
+    assert result.compression == "none"
+    assert result.mcap_path == bag / "bag_0.reindexed.mcap"
+    assert result.had_footer is False
+    info = _info(bag)
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["ros_distro"] == "jazzy"
+    assert info["relative_file_paths"] == [f"bag_{k}.reindexed.mcap" for k in range(3)]
+    assert info["message_count"] == 5
+    assert info["starting_time"] == {"nanoseconds_since_epoch": 100}
+    assert info["duration"] == {"nanoseconds": 900}  # 1000 - 100; the empty file adds no time
+    assert (info["compression_format"], info["compression_mode"]) == ("", "")
+    assert info["files"] == [
+        {"path": "bag_0.reindexed.mcap", "starting_time": {"nanoseconds_since_epoch": 100},
+         "duration": {"nanoseconds": 200}, "message_count": 3},
+        {"path": "bag_1.reindexed.mcap", "starting_time": {"nanoseconds_since_epoch": 700},
+         "duration": {"nanoseconds": 300}, "message_count": 2},
+        {"path": "bag_2.reindexed.mcap", "starting_time": {"nanoseconds_since_epoch": 0},
+         "duration": {"nanoseconds": 0}, "message_count": 0}]
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert sorted(topics) == ["/quiet", "/t"]
+    assert topics["/t"]["message_count"] == 5
+    assert topics["/t"]["topic_metadata"] == old_topic  # the recording's own entry, kept
+    assert topics["/quiet"]["message_count"] == 0
+    assert info["custom_data"] == {
+        "operator": "me", "pdsr_bag.complete": "false", "pdsr_bag.reindexed": "true",
+        "pdsr_bag.reindexed_from": "bag_0.mcap,bag_1.mcap,bag_2.mcap"}
+
+
+def test_the_repaired_file_keeps_header_metadata_and_carries_the_new_metadata(tmp_path):
+    import struct
+
+    from test_mcap_scan import CHANNEL, MAGIC, SCHEMA, chunk, message, record, string
+
+    header = record(0x01, string("ros2") + string("recorder 1.0"))
+    notes = record(0x0C, string("notes") + struct.pack("<I", len(string("k") + string("v")))
+                   + string("k") + string("v"))
+    old_rosbag2 = record(0x0C, string("rosbag2") + struct.pack("<I", 0))
+    path = tmp_path / "meta.mcap"
+    path.write_bytes(MAGIC + header + notes + old_rosbag2
+                     + chunk(SCHEMA + CHANNEL + message(1, 4, 50, b"p")))
+    (result,) = reindex(path).files
+    with result.output.open("rb") as stream:
+        reader = make_reader(stream, validate_crcs=True)
+        assert (reader.get_header().profile, reader.get_header().library) == \
+            ("ros2", "recorder 1.0")
+        records = {m.name: m.metadata for m in reader.iter_metadata()}
+        messages = [(c.topic, m.sequence, m.log_time, m.publish_time, m.data)
+                    for _s, c, m in reader.iter_messages()]
+    assert messages == [("/t", 4, 50, 51, b"p")]  # test_mcap_scan's message(): publish = log + 1
+    assert sorted(records) == ["notes", "rosbag2"]
+    assert records["notes"] == {"k": "v"}
+    written = YAML(typ="safe").load(records["rosbag2"]["serialized_metadata"])
+    assert written["message_count"] == 1
+    assert written["relative_file_paths"] == ["meta.reindexed.mcap"]
+    assert written["custom_data"]["pdsr_bag.reindexed_from"] == "meta.mcap"
+
+
+def test_the_first_definition_of_a_schema_or_channel_id_counts(tmp_path):
+    import struct
+
+    from test_mcap_scan import CHANNEL, SCHEMA, chunk, message, record, string, unclosed
+
+    again = record(0x04, struct.pack("<HH", 1, 1) + string("/renamed") + string("cdr")
+                   + struct.pack("<I", 0))
+    schema_again = record(0x03, struct.pack("<H", 1) + string("pkg/msg/Other")
+                          + string("ros2msg") + struct.pack("<I", 7) + b"int32 b")
+    path = tmp_path / "twice.mcap"
+    path.write_bytes(unclosed(chunk(SCHEMA + CHANNEL + message(1, 0, 5, b"a")),
+                              chunk(schema_again + again + message(1, 1, 6, b"b"))))
+    (result,) = reindex(path).files
+    assert result.counts == {"/t": 2}
+    with result.output.open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert [c.topic for c in summary.channels.values()] == ["/t"]
+    assert [s.name for s in summary.schemas.values()] == ["pkg/msg/T"]
+
+
+def test_describe_words_each_outcome_on_one_line(tmp_path):
+    from pdsr_bag.bag_reindex import FileResult, describe
+
+    source, output = tmp_path / "a.mcap", tmp_path / "a.reindexed.mcap"
+    intact = FileResult(source, source, had_footer=True, repaired=False, message_count=3,
+                        counts={"/t": 3}, compression="zstd")
+    assert describe(intact) == [f"{source}: closed, intact; reindexed 3 messages on 1 topics, "
+                                "chunk compression zstd; metadata.yaml rebuilt, the file is "
+                                "unchanged"]
+    plain = FileResult(source, output, had_footer=False, repaired=True, message_count=2,
+                       counts={"/t": 1, "/u": 1})
+    assert describe(plain) == [f"{source}: had no footer (recording killed); reindexed 2 "
+                               "messages on 2 topics, chunk compression none into "
+                               f"{output}; the original is unchanged"]
+    damaged = FileResult(source, output, had_footer=True, repaired=True, message_count=2,
+                         counts={"/t": 2}, recovered=4, left_out=6, problems=["one", "two"])
+    assert describe(damaged) == [
+        f"{source}: one", f"{source}: two",
+        f"{source}: closed; reindexed 2 messages on 1 topics, chunk compression none (4 "
+        "recovered from chunks cut short or damaged; 6 could not be recovered) into "
+        f"{output}; the original is unchanged"]
+    only_lost = FileResult(source, output, had_footer=True, repaired=True, left_out=1)
+    assert describe(only_lost)[-1].endswith("compression none (1 could not be recovered) into "
+                                            f"{output}; the original is unchanged")
+
+
+def test_argument_errors_are_one_line_exit_2(capsys):
+    with pytest.raises(SystemExit) as stopped:
+        reindex_cli(["--compression", "lz4", "x"])
+    assert stopped.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("bag_reindex: error: argument --compression")
+    with pytest.raises(SystemExit) as stopped:
+        reindex_cli([], prog="ros2 bag reindex")
+    assert stopped.value.code == 2
+    assert capsys.readouterr().err.startswith("ros2 bag reindex: error: ")
+
+
+def test_the_cli_prints_a_line_per_file_and_names_errors_with_its_prog(tmp_path, capsys):
+    path = _bare(tmp_path / "a.mcap", [5, 6])
+    assert reindex_cli([str(path)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out == [f"{path}: had no footer (recording killed); reindexed 2 messages on 1 topics, "
+                   f"chunk compression none into {tmp_path / 'a.reindexed.mcap'}; the original "
+                   "is unchanged"]
+    assert reindex_cli([str(path)], prog="ros2 bag reindex") == 1  # the repair exists now
+    err = capsys.readouterr().err
+    assert err.startswith(f"ros2 bag reindex: error: {path}: a.reindexed.mcap exists already")
+
+
+def test_a_repaired_file_reindexed_again_is_intact_and_not_rewritten(tmp_path):
+    path = _bare(tmp_path / "a.mcap", [5, 6])
+    (first,) = reindex(path).files
+    before = digest(first.output)
+    (again,) = reindex(first.output).files
+    assert (again.repaired, again.had_footer, again.output) == (False, True, first.output)
+    assert again.problems == [] and again.message_count == 2
+    assert (again.start_ns, again.end_ns) == (5, 6)
+    assert digest(first.output) == before
+    # asking for another compression rewrites it (into itself: its repaired path is its own)
+    (zstd,) = reindex(first.output, "zstd").files
+    assert zstd.repaired and zstd.compression == "zstd" and zstd.output == first.output
+    assert seqs(first.output) == [0, 1]
+
+
+def seqs(path: Path) -> list[int]:
+    with path.open("rb") as stream:
+        return [m.sequence for _s, _c, m in make_reader(stream, validate_crcs=True)
+                .iter_messages()]
