@@ -642,3 +642,20 @@ def test_an_empty_or_unreadable_file_is_one_error_naming_it(tmp_path):
     close()
     with pytest.raises(BagError, match=rf"^{tmp_path / 'none.mcap'}: cannot read \("):
         _map_file(tmp_path / "none.mcap")
+
+
+def test_a_flush_with_nothing_pending_writes_no_chunk_and_extra_types_are_registered(tmp_path):
+    from mcap.reader import make_reader
+
+    ts = make_typestore(["geometry_msgs/Point"])
+    assert "geometry_msgs/msg/Point" in ts.fielddefs
+    assert PLANT in ts.fielddefs and COMMAND in ts.fielddefs  # the project's, always
+    with BagWriter(tmp_path / "bag", ts) as writer:
+        connection = writer.add_topic("/t", COMMAND, [make_qos()])
+        writer.write(connection, 1, command_bytes(ts, 0))
+        writer.flush()
+        writer.flush()  # nothing written since: no empty chunk
+    with (tmp_path / "bag" / "bag.mcap").open("rb") as stream:
+        assert len(make_reader(stream).get_summary().chunk_indexes) == 1
+    reader = BagReader(tmp_path / "bag")
+    assert reader.custom_data == {}  # the provisional "pdsr_bag.complete: false" is gone

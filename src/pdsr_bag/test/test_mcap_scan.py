@@ -644,3 +644,16 @@ def test_keep_corrupt_reads_a_crc_mismatch_chunk_and_counts_it_recovered():
     assert scan.problems[0].text.endswith("its 2 messages kept (--keep-corrupt)")
     assert (scan.recovered_messages, scan.skipped_messages) == (2, 0)
     assert [r.data for op, r in records if op == OP_MESSAGE] == [b"a", b"bb"]
+
+
+def test_resync_passes_over_a_chunk_opcode_whose_fields_do_not_parse():
+    at = len(MAGIC) + len(HEADER)
+    # an unknown record, then 0x06 (the Chunk opcode) whose would-be compression name length
+    # (bytes 0xee...) is far above any known name's: not a chunk start, the walk goes on
+    junk = record(0x42, b"ab") + b"\xee\x06" + b"\xee" * 40
+    data = MAGIC + HEADER + junk + chunk_with(MSG_A) + DATA_END + FOOTER + MAGIC
+    scan, records = walk(data)
+    assert [p.text for p in scan.problems] == [
+        f"offset {at}: unknown record opcode 0x42; {len(junk)} bytes skipped to the next "
+        "record that checks out"]
+    assert [r.data for op, r in records if op == OP_MESSAGE] == [b"a"]
