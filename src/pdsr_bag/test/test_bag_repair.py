@@ -704,3 +704,38 @@ def seqs(path: Path) -> list[int]:
     with path.open("rb") as stream:
         return [m.sequence for _s, _c, m in make_reader(stream, validate_crcs=True)
                 .iter_messages()]
+
+
+def test_a_closed_file_is_rewritten_only_for_undefined_channels_or_another_compression(tmp_path):
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapWriter
+
+    def closed_file(path: Path, stray: bool, compression: CompressionType) -> Path:
+        with path.open("wb") as stream:
+            writer = McapWriter(stream, compression=compression, enable_crcs=True,
+                                enable_data_crcs=True)
+            writer.start(profile="ros2", library="test")
+            schema = writer.register_schema("pkg/msg/T", "ros2msg", b"int32 a")
+            channel = writer.register_channel("/t", "cdr", schema)
+            for i in range(4):
+                writer.add_message(channel, log_time=10 + i, data=bytes([i]), publish_time=0)
+            if stray:
+                writer.add_message(7, log_time=20, data=b"x", publish_time=0)
+            writer.finish()
+        return path
+
+    zstd = closed_file(tmp_path / "z.mcap", False, CompressionType.ZSTD)
+    (result,) = reindex(zstd).files
+    assert (result.repaired, result.output, result.compression) == (False, zstd, "zstd")
+    assert (result.message_count, result.start_ns, result.end_ns) == (4, 10, 13)
+    assert not (tmp_path / "z.reindexed.mcap").exists()
+    (result,) = reindex(zstd, "none").files
+    assert result.repaired and result.compression == "none"
+    with result.output.open("rb") as stream:
+        reader = make_reader(stream, validate_crcs=True)
+        assert {c.compression for c in reader.get_summary().chunk_indexes} == {""}
+    stray = closed_file(tmp_path / "s.mcap", True, CompressionType.NONE)
+    (result,) = reindex(stray).files
+    assert result.repaired and result.had_footer
+    assert (result.message_count, result.left_out, result.recovered) == (4, 1, 0)
+    assert seqs(result.output) == [0, 0, 0, 0]  # mcap's writer leaves sequence 0

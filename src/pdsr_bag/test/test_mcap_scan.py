@@ -657,3 +657,54 @@ def test_resync_passes_over_a_chunk_opcode_whose_fields_do_not_parse():
         f"offset {at}: unknown record opcode 0x42; {len(junk)} bytes skipped to the next "
         "record that checks out"]
     assert [r.data for op, r in records if op == OP_MESSAGE] == [b"a"]
+
+
+def test_the_smallest_files_trailer_and_closed_look():
+    # magic + Footer + magic: the shortest file with a trailer (45 bytes)
+    scan = McapScan(MAGIC + FOOTER + MAGIC)
+    assert (scan.has_trailer, scan.looks_closed) == (True, True)
+    # the magic alone: shorter than two magics, a recorder killed at once (no complaint)
+    scan, records = walk(MAGIC)
+    assert (scan.has_trailer, scan.looks_closed, scan.truncated) == (False, False, True)
+    assert scan.problems == [] and records == []
+    # two magics (16 bytes): "closed", but 8 bytes cannot hold a record prefix (9)
+    scan, _ = walk(MAGIC + MAGIC)
+    assert (scan.has_trailer, scan.looks_closed, scan.truncated) == (False, True, True)
+    assert [p.text for p in scan.problems] == [
+        "offset 8: the file ends inside a record prefix, but the file ends with the MCAP magic",
+        "the walk did not reach the footer of a closed file"]
+
+
+def test_a_chunk_length_shorter_than_its_own_head_is_read_by_its_fields():
+    good = chunk_with(MSG_A)
+    from_fields = len(good) - 9
+    bad = good[:1] + struct.pack("<Q", 10) + good[9:]  # a record length of 10 bytes
+    scan, records = walk(closed(SCHEMA, CHANNEL, bad))
+    at = len(MAGIC) + len(HEADER) + len(SCHEMA) + len(CHANNEL)
+    assert [p.text for p in scan.problems] == [
+        f"chunk 1 at offset {at}: its record length 10 and its fields ({from_fields}) "
+        f"disagree; read as {from_fields} bytes"]
+    assert scan.corrupted_chunks == 1 and scan.skipped_messages == 0
+    assert [r.data for op, r in records if op == OP_MESSAGE] == [b"a"]
+
+
+def test_a_chunk_without_crc_followed_by_no_record_is_damaged():
+    bad = chunk_with(MSG_A, crc=0)
+    junk = b"\xee" * 4  # no opcode starts with 0xee
+    data = MAGIC + HEADER + bad + junk + chunk_with(MSG_B) + DATA_END + FOOTER + MAGIC
+    scan, records = walk(data)
+    at = len(MAGIC) + len(HEADER)
+    assert len(scan.problems) == 1
+    assert scan.problems[0].text == (
+        f"chunk 1 at offset {at}: no record follows it under any of its lengths; its 1 "
+        f"messages left out; {len(bad) + len(junk)} bytes skipped to the next record that "
+        "checks out")
+    assert scan.skipped_messages == 1 and scan.corrupted_chunks == 1
+    assert [r.data for op, r in records if op == OP_MESSAGE] == [b"bb"]
+    # the same chunk with its CRC: the CRC vouches for it, the walk reads it and resyncs after
+    data = MAGIC + HEADER + chunk_with(MSG_A) + junk + chunk_with(MSG_B) + DATA_END + FOOTER \
+        + MAGIC
+    scan, records = walk(data)
+    assert [r.data for op, r in records if op == OP_MESSAGE] == [b"a", b"bb"]
+    assert [p.text.split(":")[0] for p in scan.problems] == [
+        f"offset {at + len(bad)}"]  # the 4 junk bytes, skipped
