@@ -341,6 +341,14 @@ def test_a_fresh_core_reports_no_stale_reason_and_no_trip():
     assert core.watchdog_trips == 0 and math.isnan(core.last_trip_command_age)
 
 
+def test_a_fresh_core_has_applied_no_command():
+    """Aimed at mutation sample 6's survivor (core.py:104, written after its run): before its
+    first step the core has applied no command, which docs/driver-contract.md's table writes
+    as ``applied_state_seq`` -1 ("no command yet")."""
+    assert realtime_core().applied_state_seq == -1
+    assert DriverCore(DriverConfig(mode="lockstep")).applied_state_seq == -1
+
+
 def test_schedule_parameters_at_their_edges():
     assert RealtimeSchedule(1000.0, max_catch_up=1).max_catch_up == 1  # one step per tick
     for rate, cap in ((1000.0, 0), (0.0, 50), (-1.0, 50)):
