@@ -41,7 +41,7 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import dump_qos_v9
-from rosbags.rosbag2.storage_mcap import PendingChunk
+from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk, write_channel, write_schema
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from ruamel.yaml import YAML
 
@@ -77,6 +77,8 @@ _FOOTER_CRC_AT = 1 + 8 + 8 + 8
 _DATA_END_RECORD = struct.Struct("<BQI")
 """The DataEnd record: opcode, length, data-section CRC."""
 _DATA_END_OPCODE = 0x0F
+_NO_MESSAGE_YET = 2**63 - 1
+"""rosbags' start time of a file or chunk without messages [ns]."""
 _CRC_READ_BYTES = 1 << 20
 """Block size of the CRC read-back at close [bytes]."""
 
@@ -318,6 +320,35 @@ def write_closing_crcs(path: Path, crc: _DataCrc) -> None:
         stream.write(zlib.crc32(summary).to_bytes(4, "little"))
 
 
+def split_due(file_start_ns: int | None, file_bytes: int, log_time_ns: int, *, max_bytes: int = 0,
+              max_duration_ns: int = 0) -> bool:
+    """Whether a message at ``log_time_ns`` [ns] starts a new file, as rosbag2's
+    ``SequentialWriter::should_split_bagfile``: the current file holds ``file_bytes`` [bytes]
+    >= ``max_bytes``, or the message is more than ``max_duration_ns`` [ns] after the file's
+    first message (``file_start_ns``; ``None``: the file is empty and never split). 0: off."""
+    if file_start_ns is None:
+        return False
+    if max_bytes and file_bytes >= max_bytes:
+        return True
+    return bool(max_duration_ns) and log_time_ns - file_start_ns > max_duration_ns
+
+
+@dataclass
+class SplitFile:
+    """One MCAP file of a split bag as metadata.yaml's ``files`` lists it."""
+
+    name: str
+    start_ns: int = 0
+    end_ns: int = 0
+    message_count: int = 0
+
+    def metadata(self) -> dict[str, Any]:
+        return {"path": self.name,
+                "starting_time": {"nanoseconds_since_epoch": self.start_ns},
+                "duration": {"nanoseconds": max(0, self.end_ns - self.start_ns)},
+                "message_count": self.message_count}
+
+
 class BagWriter:
     """A rosbag2 v9 MCAP bag written with rosbags, flushed in complete chunks.
 
@@ -327,15 +358,27 @@ class BagWriter:
     ``close()`` writes the MCAP summary, the footer and the final ``metadata.yaml``. Every
     chunk carries its CRC; at close the data-section and summary CRCs are written too
     (docs/reliability.md, "Bag integrity").
+
+    ``max_bag_size`` [bytes] / ``max_bag_duration_ns`` [ns] (0: off, the default) split the bag
+    as ``ros2 bag record -b/-d`` does, by :func:`split_due` on the messages' log times: the
+    files are ``NAME_0.mcap``, ``NAME_1.mcap``, ... (each a complete MCAP with its own schemas,
+    channels and summary), listed in metadata.yaml's ``relative_file_paths`` and ``files``.
     """
 
     def __init__(self, path: str | os.PathLike[str], typestore: Any | None = None,
-                 compression: str = "none") -> None:
+                 compression: str = "none", *, max_bag_size: int = 0,
+                 max_bag_duration_ns: int = 0) -> None:
         if compression not in CHUNK_COMPRESSIONS:
             raise BagError(f"compression must be one of {', '.join(CHUNK_COMPRESSIONS)}, "
                            f"got {compression!r}")
+        if max_bag_size < 0 or max_bag_duration_ns < 0:
+            raise BagError("max_bag_size and max_bag_duration must be >= 0 (0: no split)")
         self.path = Path(path)
         self.compression = compression
+        self.max_bag_size = int(max_bag_size)
+        self.max_bag_duration_ns = int(max_bag_duration_ns)
+        self.files: list[SplitFile] = []
+        """The files closed so far and the one being written (split bags only)."""
         self.typestore = typestore if typestore is not None else make_typestore()
         self._writer: Writer | None = None
         self._connections: dict[str, Any] = {}
@@ -371,17 +414,86 @@ class BagWriter:
         storage = writer.storage
         if not (hasattr(storage, "close_chunk") and hasattr(storage, "bio")):
             raise BagError("this rosbags version has no chunk flush; pin rosbags 0.11.x")
-        storage.bio.flush()
-        with self.mcap_path.open("rb") as head:  # the magic and the Header rosbags wrote
-            crc = _DataCrc(head.read(storage.bio.tell()))
-        self._crc = crc
-        storage.close_chunk = lambda: close_chunk_with_crc(storage, crc)
+        if self.splitting:  # rosbag2's names: NAME_0.mcap, NAME_1.mcap, ...
+            first = self.path / self._split_name(0)
+            storage.path.rename(first)  # the open file keeps being written
+            storage.path = first
+            self.files = [SplitFile(first.name)]
+        self._hook_crc(storage)
         self._writer = writer
         self._write_provisional_metadata()
 
     @property
+    def splitting(self) -> bool:
+        return bool(self.max_bag_size or self.max_bag_duration_ns)
+
+    def _split_name(self, index: int) -> str:
+        return f"{self.path.name}_{index}.mcap"
+
+    def _hook_crc(self, storage: Any) -> None:
+        """Start the data CRC of ``storage``'s file and have its chunks carry theirs."""
+        storage.bio.flush()
+        with storage.path.open("rb") as head:  # the magic and the Header rosbags wrote
+            crc = _DataCrc(head.read(storage.bio.tell()))
+        self._crc = crc
+        storage.close_chunk = lambda: close_chunk_with_crc(storage, crc)
+
+    @property
     def mcap_path(self) -> Path:
+        """The MCAP file being written (the last one of a split bag)."""
+        if self.files:
+            return self.path / self.files[-1].name
         return self.path / f"{self.path.name}.mcap"
+
+    def _file_metadata_text(self, storage: Any, entry: SplitFile) -> str:
+        """The ``rosbag2`` metadata record of one closed split file (that file alone)."""
+        counts = storage.channel_stats
+        info = {"version": 9, "storage_identifier": "mcap", "relative_file_paths": [entry.name],
+                "message_count": entry.message_count,
+                "topics_with_message_count": [
+                    {"topic_metadata": {"name": conn.topic, "type": conn.msgtype},
+                     "message_count": counts.get(conn.id, 0)}
+                    for conn in self._connections.values()],
+                "files": [entry.metadata()]}
+        stream = io.StringIO()
+        yaml = YAML(typ="safe")
+        yaml.default_flow_style = False
+        yaml.dump(info, stream)
+        return stream.getvalue().strip()
+
+    def _next_file(self) -> None:
+        """Close the current file of a split bag (summary, footer, CRCs) and go on in the next
+        one, which repeats every schema and channel so that it reads on its own."""
+        writer = self._writer
+        old = writer.storage
+        self._record_file_stats(old)
+        old.close(9, self._file_metadata_text(old, self.files[-1]))
+        write_closing_crcs(old.path, self._crc)
+        name = self._split_name(len(self.files))
+        scratch = self.path / name.removesuffix(".mcap")  # McapWriter writes DIR/DIR.mcap
+        scratch.mkdir()
+        new = McapWriter(scratch, writer.compression_mode)
+        target = self.path / name
+        new.path.rename(target)
+        scratch.rmdir()
+        new.path = target
+        new.schemas = list(old.schemas)
+        new.channels = list(old.channels)
+        for schema in new.schemas:
+            write_schema(new.chunk.bio, schema)
+        for channel in new.channels:
+            write_channel(new.chunk.bio, channel, new.schemas)
+        new.channel_stats = dict.fromkeys(old.channel_stats, 0)
+        writer.storage = new
+        self._hook_crc(new)
+        self.files.append(SplitFile(name))
+        self._write_provisional_metadata()
+
+    def _record_file_stats(self, storage: Any) -> None:
+        entry = self.files[-1]
+        entry.message_count = sum(storage.channel_stats.values())
+        if entry.message_count:
+            entry.start_ns, entry.end_ns = storage.message_start_time, storage.message_end_time
 
     def has_topic(self, topic: str) -> bool:
         return topic in self._connections
@@ -439,6 +551,13 @@ class BagWriter:
             writer.write(connection, log_time_ns, data)
             return
         storage = writer.storage
+        if self.files and split_due(
+                None if storage.message_start_time == _NO_MESSAGE_YET else
+                storage.message_start_time,
+                storage.bio.tell() + storage.chunk.bio.tell(), log_time_ns,
+                max_bytes=self.max_bag_size, max_duration_ns=self.max_bag_duration_ns):
+            self._next_file()
+            storage = writer.storage
         chunk = storage.chunk
         cid = connection.id
         if log_time_ns < storage.message_start_time:
@@ -495,10 +614,17 @@ class BagWriter:
         self.counts = {topic: writer.counts[conn.id] for topic, conn in self._connections.items()}
         for key, value in self.custom_data.items():
             writer.set_custom_data(key, value)
+        if self.files:
+            self._record_file_stats(writer.storage)
         writer.close()
         if self._crc is not None:
             write_closing_crcs(self.mcap_path, self._crc)
         set_ros_distro(self.path / "metadata.yaml")
+        if self.files:
+            info = _load_metadata(self.path / "metadata.yaml")
+            info["relative_file_paths"] = [entry.name for entry in self.files]
+            info["files"] = [entry.metadata() for entry in self.files]
+            write_metadata(self.path / "metadata.yaml", info)
 
     def _write_provisional_metadata(self) -> None:
         """A ``metadata.yaml`` while recording (message counts 0, ``custom_data.complete``
@@ -509,7 +635,8 @@ class BagWriter:
         info = {
             "version": 9,
             "storage_identifier": "mcap",
-            "relative_file_paths": [self.mcap_path.name],
+            "relative_file_paths": ([entry.name for entry in self.files] if self.files
+                                    else [self.mcap_path.name]),
             "duration": {"nanoseconds": 0},
             "starting_time": {"nanoseconds_since_epoch": 0},
             "message_count": 0,
