@@ -13,3 +13,10 @@
       flush_period: 0.5        # [s] chunk flush to disk, <= 1 s: a SIGKILL loses at most this
       queue_depth: 10000       # history depth of the recorder's (reliable) subscriptions
       include_hidden: false    # also record hidden topics (a name part starting with _)
+      regex: ""                # record only topics this regular expression finds a match in
+                               # (ros2 bag record -e); with topics: those and the matches
+      exclude_regex: ""        # ... minus the topics this one finds a match in
+      max_bag_size: 0          # [B] split into NAME_0.mcap, NAME_1.mcap, ... at this size (-b)
+      max_bag_duration: 0.0    # [s] ... or at the first message more than this after the
+                               # file's first (-d); 0: one file
+      paused: false            # record nothing while true (--start-paused); settable at run time

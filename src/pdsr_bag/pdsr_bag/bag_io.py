@@ -620,6 +620,11 @@ class BagWriter:
         if self._crc is not None:
             write_closing_crcs(self.mcap_path, self._crc)
         set_ros_distro(self.path / "metadata.yaml")
+        if len(self.files) > 1 and not self.files[-1].message_count:
+            # A split whose first message never made it into the file (the recorder stopped
+            # between the two): nothing to keep.
+            self.mcap_path.unlink()
+            self.files.pop()
         if self.files:
             info = _load_metadata(self.path / "metadata.yaml")
             info["relative_file_paths"] = [entry.name for entry in self.files]

@@ -8,12 +8,20 @@ fields at their defaults (:mod:`pdsr_bag.schema_upgrade`), so today's subscriber
 Publishers use the QoS offered by the recording (reliable/best effort, durability, depth).
 
     bag_player BAG [--rate R] [--clock [HZ]] [--topics T ...] [--loop]
+               [--start-offset S] [--playback-duration S] [-e RE] [-x RE]
                [--wait-for-subscribers N] [--wait-timeout S] [--start-delay S]
+               [--ros-args -r OLD:=NEW ...]
+
+``--start-offset``/``--playback-duration`` cut the bag time as rosbag2's player does: the
+messages from the first message's log time + offset up to that + duration (both ends
+included; every round of ``--loop`` plays the same window). Topics are remapped by the node's
+remapping rules (``ros2 bag play --remap OLD:=NEW`` passes ``-r OLD:=NEW``).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import signal
 import sys
 import threading
@@ -51,6 +59,46 @@ def _non_negative_int(text: str) -> int:
     return value
 
 
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def _regex(text: str) -> str:
+    try:
+        re.compile(text)
+    except re.error as error:
+        raise argparse.ArgumentTypeError(f"bad regular expression {text!r} ({error})") from None
+    return text
+
+
+def playback_window(items: list[BagMessage], start_offset_s: float = 0.0,
+                    duration_s: float = -1.0, origin_ns: int | None = None) -> list[BagMessage]:
+    """The messages (sorted by log time) from ``origin_ns`` (the bag's start; ``None``: the
+    first message's log time) + ``start_offset_s`` [s] to that + ``duration_s`` [s]
+    (negative: to the end), both ends included."""
+    if not items:
+        return []
+    origin = items[0].log_time_ns if origin_ns is None else origin_ns
+    begin = origin + round(start_offset_s * 1e9)
+    end = begin + round(duration_s * 1e9) if duration_s >= 0 else None
+    return [item for item in items
+            if item.log_time_ns >= begin and (end is None or item.log_time_ns <= end)]
+
+
+def select_topics(topics: list[str], regex: str = "", exclude_regex: str = "") -> list[str]:
+    """``topics`` that ``regex`` finds a match in (empty: all) and ``exclude_regex`` does not
+    (empty: none excluded)."""
+    return [topic for topic in topics
+            if (not regex or re.search(regex, topic))
+            and not (exclude_regex and re.search(exclude_regex, topic))]
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="bag_player", description=__doc__.split("\n\n")[0])
     parser.add_argument("bag", help="rosbag2 directory or .mcap file")
@@ -62,6 +110,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--topics", nargs="+", default=None, help="replay only these topics")
     parser.add_argument("--loop", action="store_true", help="replay again and again")
+    parser.add_argument("--start-offset", type=_non_negative, default=0.0, metavar="S",
+                        help="start this many seconds into the bag")
+    parser.add_argument("--playback-duration", type=float, default=-1.0, metavar="S",
+                        help="play this many seconds of bag time (negative: to the end)")
+    parser.add_argument("-e", "--regex", type=_regex, default="",
+                        help="replay only topics a match of this regular expression is found in")
+    parser.add_argument("-x", "--exclude-regex", type=_regex, default="",
+                        help="do not replay topics a match of this regular expression is found in")
     parser.add_argument(
         "--wait-for-subscribers", type=_non_negative_int, default=0, metavar="N",
         help="before starting, wait until every publisher has N subscribers",
@@ -111,6 +167,16 @@ def load_messages(path: str, topics: list[str] | None) -> tuple[BagReader, list]
     return reader, upgrade_old_layouts(reader, items)
 
 
+def bag_start_ns(reader: BagReader) -> int | None:
+    """The bag's starting time from its metadata.yaml [ns]; ``None`` without one."""
+    metadata = reader.info.metadata or {}
+    try:
+        start = int(metadata["starting_time"]["nanoseconds_since_epoch"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return start if metadata.get("message_count") else None
+
+
 def upgrade_old_layouts(reader: BagReader, items: list[BagMessage]) -> list[BagMessage]:
     """``items`` with the messages of topics recorded in an older layout of their type
     re-serialized in today's (one note per topic on stderr); BagError if impossible."""
@@ -156,6 +222,11 @@ def _main(args) -> int:
             return 1
     if options.clock is not None:
         items = [item for item in items if item.topic != "/clock"]
+    if options.regex or options.exclude_regex:
+        kept = set(select_topics(sorted(reader.topics), options.regex, options.exclude_regex))
+        items = [item for item in items if item.topic in kept]
+    items = playback_window(items, options.start_offset, options.playback_duration,
+                            bag_start_ns(reader))
     if not items:
         print("bag_player: error: no messages to replay", file=sys.stderr)
         return 1

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from pdsr_common.node_main import run_node
 from pdsr_common.realtime_scheduling import node_priority, recorder_priority
-from pdsr_common.ros_parameters import declare_parameters
+from pdsr_common.ros_parameters import ParameterError, declare_parameters, on_parameter_change
 from pdsr_common.spinning import spin_until_shutdown
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -32,7 +32,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from pdsr_bag.bag_io import BagError, BagWriter, qos_from_profile
-from pdsr_bag.recorder_config import PARAMETER_SPECS
+from pdsr_bag.recorder_config import PARAMETER_SPECS, topic_filter
 
 NODE_NAME = "bag_recorder"
 GUID_PREFIX_BYTES = 12
@@ -69,9 +69,11 @@ class BagRecorder(Node):
         super().__init__(NODE_NAME)
         params = declare_parameters(self, PARAMETER_SPECS)
         self._path = Path(str(params["bag.path"])) if params["bag.path"] else default_bag_path()
-        raw_topics = str(params["bag.topics"]).replace(",", " ").split()
-        self._selected = {self.resolve_topic_name(name) for name in raw_topics} or None
-        self._include_hidden = bool(params["bag.include_hidden"])
+        try:
+            self._filter = topic_filter(params, self.resolve_topic_name)
+        except ValueError as error:
+            raise ParameterError(str(error)) from None
+        self.paused = bool(params["bag.paused"])
         self._queue_depth = int(params["bag.queue_depth"])
         self._flush_period = float(params["bag.flush_period"])
         realtime = params["mode"] == "realtime"
@@ -89,7 +91,10 @@ class BagRecorder(Node):
                 os.nice(int(params["bag.niceness"]))
             except OSError as error:  # not allowed here: record at the normal priority
                 self.get_logger().warn(f"bag.niceness not applied: {error}")
-        self._writer = BagWriter(self._path, compression=str(params["bag.compression"]))
+        self._writer = BagWriter(
+            self._path, compression=str(params["bag.compression"]),
+            max_bag_size=int(params["bag.max_bag_size"]),
+            max_bag_duration_ns=round(float(params["bag.max_bag_duration"]) * 1e9))
         self._writer.open()  # BagError if the path exists
         self._writer.set_custom_data("pdsr_bag.recorder_parameters", json.dumps(params))
         self._writer.set_custom_data("pdsr_bag.parameters", json.dumps(self._override_values()))
@@ -105,11 +110,17 @@ class BagRecorder(Node):
         self._flush_timer = self.create_timer(
             self._flush_period, self._writer.flush, clock=steady
         )
-        self.get_logger().info(
-            f"recording {'all topics' if self._selected is None else sorted(self._selected)}"
-            f" to {self._path}"
-        )
+        self.add_on_set_parameters_callback(
+            on_parameter_change(PARAMETER_SPECS, self._apply_parameters))
+        self.get_logger().info(f"recording {self._filter.describe()} to {self._path}"
+                               + (" (paused: bag.paused true)" if self.paused else ""))
         self._discover()
+
+    def _apply_parameters(self, changed: dict[str, object]) -> None:
+        """Run-time changes: only ``bag.paused`` (the others are read-only)."""
+        if "bag.paused" in changed and bool(changed["bag.paused"]) != self.paused:
+            self.paused = bool(changed["bag.paused"])
+            self.get_logger().info("paused" if self.paused else "resumed recording")
 
     @property
     def path(self) -> Path:
@@ -133,11 +144,7 @@ class BagRecorder(Node):
         return values
 
     def _wanted(self, topic: str) -> bool:
-        if self._selected is not None:
-            return topic in self._selected
-        if not self._include_hidden and any(part.startswith("_") for part in topic.split("/")):
-            return False
-        return True
+        return self._filter.wanted(topic)
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -195,6 +202,8 @@ class BagRecorder(Node):
         taken: dict[str, object] = {}
 
         def on_message(data: bytes, info: dict) -> None:  # hot path
+            if self.paused:  # taken and dropped, as rosbag2's paused recorder does
+                return
             write(connection,
                   clock.get_now().nanoseconds if sim_time else info["received_timestamp"], data)
             # Drain what is already queued on this topic: one executor round (wait set, ready

@@ -6,8 +6,10 @@ the node declares :data:`PARAMETER_SPECS` and the project's unknown-key check kn
 
 from __future__ import annotations
 
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from pdsr_common.parameter_schema import check_fields, parameter, shared, specs_of
 from pdsr_common.parameter_spec import ParameterSpec
@@ -38,6 +40,24 @@ class RecorderConfig:
                                  min_value=1, max_value=1000000)
     include_hidden: bool = parameter(
         False, "also record hidden topics (a name part starting with _)")
+    regex: str = parameter(
+        "", "record only topics a match of this regular expression is found in (Python re "
+        "search, as ros2 bag record -e); with bag.topics: those and the matches; empty: no "
+        "filter")
+    exclude_regex: str = parameter(
+        "", "do not record topics a match of this regular expression is found in (ros2 bag "
+        "record --exclude-regex, on top of the other selection); empty: none excluded")
+    max_bag_size: int = parameter(
+        0, "split the bag into a new MCAP file once the current one holds this many bytes "
+        "(ros2 bag record -b); 0: one file", "B", min_value=0, max_value=2**53)
+    max_bag_duration: float = parameter(
+        0.0, "split the bag into a new MCAP file at the first message more than this after the "
+        "file's first (receive times; ros2 bag record -d); 0: one file", "s",
+        min_value=0.0, max_value=1e9)
+    paused: bool = parameter(
+        False, "record nothing while true (ros2 bag record --start-paused starts with true); "
+        "`ros2 param set /bag_recorder bag.paused false` resumes, true pauses again; topics "
+        "are still discovered", read_only=False)
     niceness: int = parameter(
         10,
         "realtime mode: added to the process's nice value at start (0: unchanged), so that the "
@@ -63,6 +83,57 @@ class RecorderConfig:
 
     def __post_init__(self) -> None:
         check_fields(self)
+        check_patterns(self.regex, self.exclude_regex)
+
+
+def check_patterns(regex: str, exclude_regex: str) -> None:
+    """ValueError naming the parameter if ``bag.regex``/``bag.exclude_regex`` does not compile."""
+    for name, pattern in (("bag.regex", regex), ("bag.exclude_regex", exclude_regex)):
+        try:
+            re.compile(pattern)
+        except re.error as error:
+            raise ValueError(f"parameter '{name}': bad regular expression {pattern!r} "
+                             f"({error})") from None
+
+
+@dataclass(frozen=True)
+class TopicFilter:
+    """Which topics a recording takes: ``topics`` (resolved names; empty with no ``regex``:
+    every topic), plus those ``regex`` finds a match in, minus those ``exclude`` does;
+    hidden topics only with ``include_hidden`` (or when named in ``topics``)."""
+
+    topics: frozenset[str] = frozenset()
+    regex: str = ""
+    exclude: str = ""
+    include_hidden: bool = False
+
+    def wanted(self, topic: str) -> bool:
+        if self.exclude and re.search(self.exclude, topic):
+            return False
+        if topic in self.topics:
+            return True
+        if not self.include_hidden and any(part.startswith("_") for part in topic.split("/")):
+            return False
+        if self.regex:
+            return re.search(self.regex, topic) is not None
+        return not self.topics
+
+    def describe(self) -> str:
+        """What is recorded, for the start line."""
+        parts = [", ".join(sorted(self.topics))] if self.topics else []
+        if self.regex:
+            parts.append(f"topics matching {self.regex!r}")
+        text = " and ".join(parts) or "all topics"
+        return text + (f", except those matching {self.exclude!r}" if self.exclude else "")
+
+
+def topic_filter(values: Mapping[str, Any], resolve=lambda name: name) -> TopicFilter:
+    """The :class:`TopicFilter` of the recorder's parameter ``values`` (``resolve``: the node's
+    topic name resolution); ValueError naming a bad pattern."""
+    check_patterns(str(values["bag.regex"]), str(values["bag.exclude_regex"]))
+    names = str(values["bag.topics"]).replace(",", " ").split()
+    return TopicFilter(frozenset(resolve(name) for name in names), str(values["bag.regex"]),
+                       str(values["bag.exclude_regex"]), bool(values["bag.include_hidden"]))
 
 
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = specs_of(RecorderConfig)

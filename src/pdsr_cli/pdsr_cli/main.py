@@ -4,7 +4,11 @@
     ros2 topic list [-t] | echo TOPIC [TYPE] [--once] [--field F] | hz TOPIC | info TOPIC [-v]
     ros2 node list
     ros2 param list [NODE] | get NODE NAME | set NODE NAME VALUE | dump NODE
-    ros2 bag info BAG | play BAG | record (-a | TOPIC...) [-o DIR] | reindex BAG
+    ros2 topic pub TOPIC TYPE [YAML] [--once | -t N] [-r HZ]
+    ros2 bag info BAG | play BAG [--loop] [--start-offset S] [--playback-duration S]
+        [--topics T...] [--remap OLD:=NEW...] [--viz] | record (-a | TOPIC... | -e RE)
+        [--exclude-regex RE] [-b BYTES] [-d S] [--start-paused] [-o DIR]
+        | convert -i BAG... -o OPTIONS.yaml | reindex BAG
 
 Syntax and output follow ros2cli's for these verbs (other verbs and options are not there; an
 unknown one says what exists). Graph verbs start a hidden node, wait for discovery (until the

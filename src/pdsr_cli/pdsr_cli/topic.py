@@ -1,4 +1,4 @@
-"""``ros2 topic list | echo | hz | info``."""
+"""``ros2 topic list | echo | hz | info | pub``."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import argparse
 import sys
 import time
 
+import yaml
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -17,13 +19,15 @@ from pdsr_cli.graph import (
     message_class,
     wait_for_discovery,
 )
-from pdsr_cli.message_yaml import format_echo, get_field
+from pdsr_cli.message_yaml import format_echo, get_field, set_message_fields
 from pdsr_cli.rate import DEFAULT_WINDOW, RateWindow
 
 SUBSCRIBE_DEPTH = 100
 """History depth of the echo/hz subscriptions."""
 HZ_PRINT_PERIOD_S = 1.0
 """ros2 topic hz prints its statistics once a second."""
+PUB_WAIT_STEP_S = 0.1
+"""ros2 topic pub looks at the matching subscriptions this often while it waits [s]."""
 SKIP_REPORT_PERIOD_S = 1.0
 """ros2 topic echo says at most once a second that it skipped malformed messages [s]."""
 
@@ -61,6 +65,44 @@ def add_verbs(subparsers, add_common) -> None:
     _add_reliability(parser)
     parser.set_defaults(func=hz)
 
+    parser = subparsers.add_parser("pub", help="Publish a message to a topic")
+    add_common(parser)
+    parser.add_argument("topic_name",
+                        help="Name of the ROS topic to publish to (e.g. '/chatter')")
+    parser.add_argument("message_type", help="Type of the ROS message (e.g. 'std_msgs/String')")
+    parser.add_argument("values", nargs="?", default="{}",
+                        help="Values to fill the message with in YAML format (e.g. 'data: Hello "
+                        "World'), otherwise the message will be published with default values")
+    parser.add_argument("-r", "--rate", metavar="N", type=_positive, default=1.0,
+                        help="Publishing rate in Hz (default: 1)")
+    parser.add_argument("-p", "--print", metavar="N", type=int, default=1,
+                        help="Only print every N-th published message (default: 1)")
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("-1", "--once", action="store_true", help="Publish one message and exit")
+    group.add_argument("-t", "--times", type=_non_negative_int, default=0,
+                       help="Publish this number of times and then exit")
+    parser.add_argument("-w", "--wait-matching-subscriptions", type=_non_negative_int,
+                        default=None,
+                        help="Wait until finding the specified number of matching "
+                        'subscriptions. Defaults to 1 when using "-1"/"--once"/"--times", '
+                        "otherwise defaults to 0.")
+    parser.add_argument("--max-wait-time-secs", type=_positive, default=None,
+                        help="This sets the maximum wait time in seconds if "
+                        "--wait-matching-subscriptions is set. By default, this flag is not "
+                        "set meaning the subscriber will wait endlessly.")
+    parser.add_argument("--keep-alive", metavar="N", type=_positive, default=0.1,
+                        help="Keep publishing node alive for N seconds after the last msg "
+                        "(default: 0.1)")
+    parser.add_argument("--qos-reliability", choices=("reliable", "best_effort"),
+                        default="reliable", help="Quality of service reliability setting to "
+                        "publish with (default: reliable)")
+    parser.add_argument("--qos-durability", choices=("volatile", "transient_local"),
+                        default="volatile", help="Quality of service durability setting to "
+                        "publish with (default: volatile)")
+    parser.add_argument("--qos-depth", type=_positive_int, default=10,
+                        help="Queue size setting to publish with (default: 10)")
+    parser.set_defaults(func=pub)
+
     parser = subparsers.add_parser("info", help="Print information about a topic")
     add_common(parser)
     parser.add_argument("topic_name", help="Name of the ROS topic to get info (e.g. '/chatter')")
@@ -89,6 +131,105 @@ def _positive(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
     return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = _non_negative_int(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError("must be > 0, got 0")
+    return value
+
+
+def pub_message(cls, values_text: str):
+    """A ``cls`` message filled from the YAML ``values_text``; CliError (one line) if bad."""
+    try:
+        values = yaml.safe_load(values_text)
+    except yaml.YAMLError as error:
+        first = (str(error).strip().splitlines() or ["bad YAML"])[0]
+        raise CliError(f"The passed value is not valid YAML ({first})") from None
+    if values is None:
+        values = {}
+    if not isinstance(values, dict):
+        raise CliError("The passed value needs to be a dictionary in YAML format")
+    message = cls()
+    try:
+        set_message_fields(message, values)
+    except ValueError as error:
+        raise CliError(f"Failed to populate field: {error}") from None
+    return message
+
+
+def pub(args: argparse.Namespace) -> int:
+    """``ros2 topic pub``: publish until Ctrl-C, or ``--once``/``--times N`` (each waits for
+    one matching subscription first unless ``-w`` says otherwise)."""
+    cls = message_class(args.message_type)
+    message = pub_message(cls, args.values)
+    times = 1 if args.once else args.times
+    wait_for = (args.wait_matching_subscriptions if args.wait_matching_subscriptions is not None
+                else int(times != 0))
+    if wait_for == 0 and args.max_wait_time_secs is not None:
+        raise CliError("--max-wait-time-secs option is only effective with "
+                       "--wait-matching-subscriptions, --once or --times")
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=args.qos_depth,
+                     reliability=(ReliabilityPolicy.RELIABLE if args.qos_reliability ==
+                                  "reliable" else ReliabilityPolicy.BEST_EFFORT),
+                     durability=(DurabilityPolicy.TRANSIENT_LOCAL if args.qos_durability ==
+                                 "transient_local" else DurabilityPolicy.VOLATILE))
+    with cli_node("ros2cli_pub") as (node, executor):
+        publisher = node.create_publisher(cls, node.resolve_topic_name(args.topic_name), qos)
+        try:
+            _publish_loop(args, node, executor, publisher, message, times, wait_for)
+        except (ExternalShutdownException, KeyboardInterrupt):  # Ctrl-C: a clean stop
+            pass
+        except RCLError:  # a publish as Ctrl-C shut the context down
+            if node.context.ok():
+                raise
+    return 0
+
+
+def _publish_loop(args, node, executor, publisher, message, times: int, wait_for: int) -> None:
+    """Wait for ``wait_for`` subscriptions, then publish ``times`` messages (0: until Ctrl-C)
+    at ``args.rate``."""
+    waited = 0.0
+    said = None
+    while publisher.get_subscription_count() < wait_for:
+        if said is None or waited - said >= 1.0:
+            print(f"Waiting for at least {wait_for} matching subscription(s)...",
+                  flush=True)
+            said = waited
+        if args.max_wait_time_secs is not None and waited >= args.max_wait_time_secs:
+            raise CliError(f"Timed out waiting for subscribers: Expected {wait_for} "
+                           f"subcribers but only got {publisher.get_subscription_count()} "
+                           "subscribers")
+        executor.spin_once(timeout_sec=PUB_WAIT_STEP_S)
+        waited += PUB_WAIT_STEP_S
+    print("publisher: beginning loop", flush=True)
+    count = 0
+    next_at = time.monotonic()
+    while times == 0 or count < times:
+        count += 1
+        if args.print and count % args.print == 0:
+            print(f"publishing #{count}: {message!r}\n", flush=True)
+        publisher.publish(message)
+        if times and count >= times:
+            break
+        next_at += 1.0 / args.rate
+        while (delay := next_at - time.monotonic()) > 0:
+            executor.spin_once(timeout_sec=delay)
+    # give the messages time to reach the wire before the node goes
+    deadline = time.monotonic() + args.keep_alive
+    while (delay := deadline - time.monotonic()) > 0:
+        executor.spin_once(timeout_sec=delay)
 
 
 def _topics(node, include_hidden: bool) -> list[tuple[str, list[str]]]:
