@@ -88,13 +88,17 @@ def _element_type(field_type: str) -> str:
 FLOAT_TYPES = ("float", "double")
 """rosidl primitive types that take a YAML integer as a float (``theta: 1``)."""
 INTEGER_RANGES = {
-    "byte": (0, 255), "octet": (0, 255), "char": (0, 255), "uint8": (0, 255),
+    "byte": (0, 255), "octet": (0, 255), "uint8": (0, 255),
     "int8": (-2**7, 2**7 - 1), "int16": (-2**15, 2**15 - 1), "uint16": (0, 2**16 - 1),
     "int32": (-2**31, 2**31 - 1), "uint32": (0, 2**32 - 1),
     "int64": (-2**63, 2**63 - 1), "uint64": (0, 2**64 - 1),
 }
-"""Value ranges of the rosidl integer types (Jazzy's generated setters check nothing unless
-ROS_PYTHON_CHECK_FIELDS is set, so the values are checked here)."""
+"""Value ranges of the rosidl integer types (``byte``/``octet`` become a ``bytes`` of one).
+Jazzy's generated setters check nothing unless ROS_PYTHON_CHECK_FIELDS is set, so the values
+are checked here."""
+
+
+BYTE_TYPES = ("byte", "octet")
 
 
 def check_primitive(element: str, value: Any) -> Any:
@@ -111,7 +115,7 @@ def check_primitive(element: str, value: Any) -> Any:
             raise ValueError(f"{value!r} is not an integer")
         if not low <= value <= high:
             raise ValueError(f"{value} is outside [{low}, {high}]")
-        return value
+        return bytes([value]) if element in BYTE_TYPES else value
     if element in ("bool", "boolean"):
         if not isinstance(value, bool):
             raise ValueError(f"{value!r} is not true or false")

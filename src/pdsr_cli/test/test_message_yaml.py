@@ -81,3 +81,37 @@ def test_rate_window_restarts_when_time_goes_back():
         window.add(t)
     assert window.stats().rate_hz == pytest.approx(4.0)
     assert window.stats() is None
+
+
+def test_pub_values_fill_nested_fields_and_arrays():
+    from pdsr_cli.message_yaml import set_message_fields
+
+    state = PlantState()
+    set_message_fields(state, yaml.safe_load(
+        "{seq: 7, theta: 1, header: {frame_id: plane, stamp: {sec: 4}}}"))
+    assert (state.seq, state.theta, state.header.frame_id, state.header.stamp.sec) == (
+        7, 1.0, "plane", 4)
+    assert isinstance(state.theta, float)  # a YAML integer for a double
+    array = DiagnosticArray()
+    set_message_fields(array, {"status": [{"name": "a", "values": [{"key": "k", "value": "v"}]},
+                                          {"name": "b", "level": b"\x02"[0]}]})
+    assert [s.name for s in array.status] == ["a", "b"]
+    assert array.status[0].values[0].key == "k" and array.status[1].level == b"\x02"
+
+
+@pytest.mark.parametrize(("values", "words"), [
+    ({"nope": 1}, "has no field 'nope'"),
+    ({"seq": "a"}, "'seq' (uint64): 'a' is not an integer"),
+    ({"seq": -1}, "-1 is outside [0, 18446744073709551615]"),
+    ({"theta": "x"}, "'theta' (double): 'x' is not a number"),
+    ({"theta": [1.0]}, "is a list, not one value"),
+    ({"header": 3}, "field 'header' must be a mapping"),
+    ({"header": {"frame_id": 5}}, "'header.frame_id' (string): 5 is not a string"),
+    ({"header": {"stamp": {"sec": 2**31}}}, "'header.stamp.sec' (int32): 2147483648 is outside"),
+])
+def test_pub_values_refused_name_the_field(values, words):
+    from pdsr_cli.message_yaml import set_message_fields
+
+    with pytest.raises(ValueError) as error:
+        set_message_fields(PlantState(), values)
+    assert words in str(error.value) and "\n" not in str(error.value)

@@ -1,0 +1,60 @@
+"""ros2 bag record/play options -> the recorder's parameters and the player's arguments, and
+the one-line refusals, without processes."""
+
+from __future__ import annotations
+
+import pytest
+from pdsr_cli.bag import record_parameters
+from pdsr_cli.graph import CliError
+from pdsr_cli.main import build_parser, main
+
+
+def parameters(*argv: str) -> list[str]:
+    args = build_parser().parse_args(["bag", "record", *argv])
+    given = record_parameters(args)
+    assert given[0::2] == ["-p"] * (len(given) // 2)
+    return given[1::2]
+
+
+def test_record_options_become_recorder_parameters(tmp_path):
+    out = tmp_path / "run"
+    assert parameters("-a", "-d", "1", "-b", "4096", "--exclude-regex", "rosout",
+                      "--start-paused", "-o", str(out)) == [
+        "bag.compression:=none", f"bag.path:={out}", "bag.exclude_regex:='rosout'",
+        "bag.max_bag_size:=4096", "bag.max_bag_duration:=1.0", "bag.paused:=true"]
+    assert parameters("/a", "--topics", "/b", "-e", "^/x|y'", "--compression-mode", "file",
+                      "--compression-format", "zstd") == [
+        "bag.compression:=zstd", "bag.topics:=/a,/b", "bag.regex:='^/x|y'''"]
+    assert parameters("-a", "--storage-preset-profile", "zstd_small") == [
+        "bag.compression:=zstd"]
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["-a", "/x"], "not both"),
+    ([], "Need to specify at least one option"),
+    (["/x", "--exclude-regex", "y"], "--exclude-regex argument requires"),
+    (["-e", "(x"], "--regex: bad regular expression '(x'"),
+    (["-a", "-b", "-1"], "--max-bag-size must be >= 0"),
+    (["-a", "-d", "-2"], "--max-bag-duration must be >= 0"),
+    (["-a", "--compression-format", "zstd"], "Cannot specify compression format"),
+    (["-a", "-s", "sqlite3"], "only mcap"),
+])
+def test_bad_record_options_are_one_line(argv, words):
+    with pytest.raises(CliError) as error:
+        parameters(*argv)
+    assert words in str(error.value) and "\n" not in str(error.value)
+
+
+def test_record_refuses_an_existing_output(tmp_path, capsys):
+    assert main(["bag", "record", "-a", "-o", str(tmp_path)]) == 1
+    assert capsys.readouterr().err.strip() == f"Output folder '{tmp_path}' already exists."
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["--remap", "a:b"], "'a:b' is not of the form old_topic:=new_topic"),
+    (["--viz", "--topics", "/a"], "--viz takes --rate and --loop only, not --topics"),
+])
+def test_bad_play_options_are_one_line(tmp_path, capsys, argv, words):
+    assert main(["bag", "play", str(tmp_path / "none"), *argv]) == 1
+    err = capsys.readouterr().err
+    assert words in err and err.count("\n") == 1
