@@ -25,6 +25,43 @@ BANDS = ((5, 95), (25, 75))
 """Percentile bands drawn around the median (outer first)."""
 SKIPPED_METRICS = ("duration",)
 """Metrics that are the same for every run of a study (not drawn by default)."""
+METRIC_UNITS = {
+    "settling_time_1e-2": "s", "settling_time_1e-3": "s", "rms_error_after_1s": "rad",
+    "max_abs_error_after_2s": "rad", "mean_error_after_2s": "rad",
+    "control_total_variation": "N m", "control_variation_rate_after_2s": "N m/s",
+    "saturated_fraction": "", "u_min": "N m", "u_max": "N m", "final_position_offset": "m",
+    "duration": "s",
+}
+"""Units of the metrics of :mod:`pdsr_control.metrics` (its docstring; "" for a share)."""
+
+
+def metric_label(key: str) -> str:
+    """Axis label of a metric: ``key [unit]``; a share says so; an unknown key stays bare."""
+    unit = METRIC_UNITS.get(key)
+    if unit is None:
+        return key
+    return f"{key} [{unit}]" if unit else f"{key} (share of samples)"
+
+
+def parameter_label(name: str) -> str:
+    """Axis label of a swept parameter: ``name [unit]`` from the parameter schema (bare when
+    the schema gives no unit or does not know the name)."""
+    try:
+        from pdsr_common.parameter_registry import registered_schemas
+
+        units = {spec.name: spec.unit for specs in registered_schemas().values()
+                 for spec in specs}
+    except Exception:  # no installed schemas (e.g. a bare checkout): no unit
+        units = {}
+    unit = units.get(name, "")
+    return f"{name} [{unit}]" if unit else name
+
+
+def runs_per_point(x: Sequence[float]) -> str:
+    """How many runs each point of a line is: ``"16"``, or ``"15-16"`` if they differ."""
+    counts = [list(x).count(value) for value in sorted(set(x))]
+    low, high = min(counts), max(counts)
+    return f"{low}" if low == high else f"{low}-{high}"
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -113,16 +150,18 @@ def make_study_figures(document: dict[str, Any], out: Path, parameter: str | Non
                     ax.axvline(np.percentile(present, q), color="k", linestyle=style,
                                label=f"p{q}")
                 ax.legend()
-            ax.set_xlabel(key)
+            ax.set_xlabel(metric_label(key))
             ax.set_ylabel("runs")
             missing = len(values) - present.size
         else:
             missing = 0
+            per_point: list[str] = []
             combos = sorted({tuple(r["sweep"][n] for n in others) for r in rows})
             for c, combo in enumerate(combos):
                 members = [r for r in rows if tuple(r["sweep"][n] for n in others) == combo]
-                xs, lines, gone = percentile_lines([r["sweep"][parameter] for r in members],
-                                                   [r["metrics"][key] for r in members])
+                x_values = [r["sweep"][parameter] for r in members]
+                xs, lines, gone = percentile_lines(x_values, [r["metrics"][key] for r in members])
+                per_point.append(runs_per_point(x_values))
                 missing += gone
                 color = f"C{c % 10}"
                 label = ", ".join(f"{n} = {v:g}" for n, v in zip(others, combo, strict=True))
@@ -131,9 +170,12 @@ def make_study_figures(document: dict[str, Any], out: Path, parameter: str | Non
                                     linewidth=0)
                 ax.plot(xs, lines[50], color=color, marker="o", markersize=3,
                         label=label or "median")
-            ax.set_xlabel(parameter)
-            ax.set_ylabel(key)
-            ax.legend(title=f"median, p25-p75, p5-p95 of {len(rows)} runs", fontsize="small")
+            ax.set_xlabel(parameter_label(parameter))
+            ax.set_ylabel(metric_label(key))
+            counts = sorted(set(per_point))
+            each = counts[0] if len(counts) == 1 else ", ".join(counts)
+            ax.legend(title=f"median, p25-p75, p5-p95; each point {each} runs",
+                      fontsize="small")
         title = key + (f" ({missing} runs without a value)" if missing else "")
         ax.set_title(title)
         ax.grid(True, alpha=0.3)

@@ -67,3 +67,42 @@ def test_study_refusals(tmp_path, capsys):
 
 def test_a_point_without_values_has_no_percentile():
     assert np.isnan(study_plot.percentile_lines([1.0], [None])[1][50][0])
+
+
+def _drawn(monkeypatch, document, tmp_path):
+    """The axes of the figures make_study_figures draws (captured before they close)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    axes = []
+    close = plt.close
+    monkeypatch.setattr(plt, "close", lambda fig: (axes.append(fig.axes[0]), close(fig)))
+    study_plot.make_study_figures(document, tmp_path / "out", None, ["m", "settling_time_1e-2"])
+    return axes
+
+
+def test_legend_counts_the_runs_of_one_point_and_axes_have_units(tmp_path, monkeypatch):
+    document = json.loads(_study(tmp_path).read_text())  # 3 values of tsmc.k x 5 runs
+    for row in document["per_run"]:
+        row["metrics"]["settling_time_1e-2"] = 0.5
+    axes = _drawn(monkeypatch, document, tmp_path)
+    legend = axes[0].get_legend().get_title().get_text()
+    assert "each point 5 runs" in legend and "15" not in legend
+    assert axes[1].get_ylabel() == "settling_time_1e-2 [s]"
+    assert axes[1].get_xlabel() == "tsmc.k [1/s]"  # the unit the parameter schema gives
+
+
+def test_runs_per_point_and_units_by_hand():
+    assert study_plot.runs_per_point([1.0] * 16 + [2.0] * 16) == "16"
+    assert study_plot.runs_per_point([1.0] * 15 + [2.0] * 16) == "15-16"
+    assert study_plot.metric_label("saturated_fraction") == "saturated_fraction (share of samples)"
+    assert study_plot.metric_label("u_max") == "u_max [N m]"
+    assert study_plot.metric_label("not_a_metric") == "not_a_metric"
+
+
+def test_every_metric_has_a_unit():
+    from pdsr_control.metrics import METRIC_KEYS
+
+    assert sorted(study_plot.METRIC_UNITS) == sorted(METRIC_KEYS)
