@@ -39,6 +39,16 @@ TRUTH_TOPIC = "plant_truth"
 """Last name part of the topic with the true state (same type as plant_state)."""
 TRANSIENT_S = 0.5
 """Start-up time left out of the disturbance figure's y range [s]."""
+ERROR_LATE_S = 1.0
+"""The tracking-error figure's scale and its log panel follow the run from this long after its
+start [s] (the window of the metrics' rms_error_after_1s; at most half the run): the start
+transient, often 100x larger, would flatten the rest."""
+ERROR_MARGIN = 0.15
+"""Share of the late error's span added above and below it on the tracking-error axis."""
+MIN_ERROR_SPAN = 1e-9
+"""Smallest y span of the tracking-error axis [rad] (an error that is 0 throughout)."""
+LOG_FLOOR = 1e-12
+"""|e| below this is drawn at it on the log axis [rad]."""
 LIMIT_KEYS = (("actuator.torque_min", "actuator.torque_max"),
               ("output.torque_min", "output.torque_max"))
 FIGURES = ("output", "tracking_error", "control_input", "disturbance", "position",
@@ -369,16 +379,56 @@ def output_figure(runs: list[Run]):
     return fig
 
 
+def late_start(run: Run) -> float:
+    """Where the late part of ``run`` begins [s]: :data:`ERROR_LATE_S` after its first sample,
+    at most half way through."""
+    t0, t_end = float(run.t[0]), float(run.t[-1])
+    return t0 + min(ERROR_LATE_S, 0.5 * (t_end - t0))
+
+
+def error_range(runs: list[Run]) -> tuple[float, float]:
+    """Shared y range of the tracking error [rad]: the late parts' extremes with a margin."""
+    late = [run.error[run.t >= late_start(run)] for run in runs]
+    values = np.concatenate(late)
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return -1.0, 1.0
+    low, high = float(np.min(values)), float(np.max(values))
+    pad = ERROR_MARGIN * max(high - low, MIN_ERROR_SPAN)
+    return low - pad, high + pad
+
+
 def tracking_error_figure(runs: list[Run]):
-    """e = theta - desired output, with |e| on a log scale in an inset."""
-    fig, axes = _columns(runs, "Tracking error e = theta - desired output", "e [rad]")
-    for ax, run in zip(axes, runs, strict=True):
+    """e = theta - desired output on an axis scaled by the late part of the run (the start
+    transient runs off it; its peak is written in the corner), and below it |e| on a log
+    scale over that late part."""
+    import matplotlib.pyplot as plt
+
+    fig, grid = plt.subplots(2, len(runs), figsize=(max(8.0, 5.6 * len(runs)), 4.6),
+                             sharey="row", squeeze=False, layout="constrained",
+                             gridspec_kw={"height_ratios": (3, 2)})
+    fig.suptitle("Tracking error e = theta - desired output", fontsize=12)
+    y_low, y_high = error_range(runs)
+    for column, run in enumerate(runs):
+        ax, log_ax = grid[0][column], grid[1][column]
+        ax.set_title(run_title(run.label, run.controller)
+                     + (" (truncated bag)" if run.truncated else ""))
         ax.plot(run.t, run.error, lw=1.0, color="tab:red")
         ax.axhline(0.0, color="k", lw=0.6)
-        inset = ax.inset_axes([0.45, 0.45, 0.52, 0.45])
-        inset.semilogy(run.t, np.maximum(np.abs(run.error), 1e-12), lw=0.6, color="tab:red")
-        inset.set_title("|e| (log)", fontsize=7)
-        inset.tick_params(labelsize=6)
+        ax.set_ylim(y_low, y_high)
+        peak = float(np.max(np.abs(run.error))) if run.error.size else 0.0
+        if peak > max(abs(y_low), abs(y_high)):
+            ax.text(0.99, 0.97, f"start transient off the axis: |e| up to {peak:.3g} rad",
+                    transform=ax.transAxes, ha="right", va="top", fontsize=7)
+        ax.grid(True, alpha=0.3)
+        late = run.t >= late_start(run)
+        log_ax.semilogy(run.t[late], np.maximum(np.abs(run.error[late]), LOG_FLOOR), lw=0.6,
+                        color="tab:red")
+        log_ax.set_xlim(ax.get_xlim())
+        log_ax.set_xlabel("t [s]")
+        log_ax.grid(True, alpha=0.3, which="both")
+    grid[0][0].set_ylabel("e [rad]")
+    grid[1][0].set_ylabel(f"|e| [rad], t >= t0 + {ERROR_LATE_S:g} s")
     return fig
 
 

@@ -351,3 +351,33 @@ def test_column_titles_name_scenario_and_controller():
         titles = [ax.get_title() for ax in fig.axes[:2]]
         assert titles == ["variable_slope: TSMC", "constant_slope: SMC"], name
         plt.close(fig)
+
+
+def test_tracking_error_scale_follows_the_late_part_and_its_log_panel_shows_it():
+    """e = 0.5 exp(-10 t) + 1e-3 sin(2 pi t) over 10 s: from 1 s on, e stays within +-1e-3 rad
+    (+ 2e-6 of the decay at the sine's peak), so the axis is +-1e-3 with 15 % of the 2e-3 span
+    added (+-1.3e-3 rad), not the 0.5 rad start; the log panel draws t >= 1 s only, and every
+    late sample lies inside its range."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pdsr_bag.plot import tracking_error_figure
+
+    run = synthetic_run("decay", "tsmc", np.zeros(5001), ts=0.002)
+    late_error = 0.5 * np.exp(-10 * run.t) + 1e-3 * np.sin(2 * np.pi * run.t)
+    run.theta = run.reference + late_error
+    fig = tracking_error_figure([run])
+    try:
+        main, log_panel = fig.axes[0], fig.axes[1]
+        low, high = main.get_ylim()
+        assert low == pytest.approx(-1.3e-3, rel=0.01) and high == pytest.approx(1.3e-3, rel=0.01)
+        assert "|e| up to 0.5 rad" in " ".join(text.get_text() for text in main.texts)
+        (line,) = log_panel.get_lines()
+        t_drawn, e_drawn = line.get_data()
+        assert t_drawn[0] >= 1.0 and t_drawn[-1] == run.t[-1]
+        log_low, log_high = log_panel.get_ylim()
+        assert log_low <= np.min(e_drawn) and np.max(e_drawn) <= log_high
+        assert main.get_xlim() == log_panel.get_xlim()
+    finally:
+        plt.close(fig)
