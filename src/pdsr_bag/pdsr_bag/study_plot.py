@@ -21,18 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from pdsr_bag.metrics_table import METRIC_UNITS
+
 BANDS = ((5, 95), (25, 75))
 """Percentile bands drawn around the median (outer first)."""
 SKIPPED_METRICS = ("duration",)
 """Metrics that are the same for every run of a study (not drawn by default)."""
-METRIC_UNITS = {
-    "settling_time_1e-2": "s", "settling_time_1e-3": "s", "rms_error_after_1s": "rad",
-    "max_abs_error_after_2s": "rad", "mean_error_after_2s": "rad",
-    "control_total_variation": "N m", "control_variation_rate_after_2s": "N m/s",
-    "saturated_fraction": "", "u_min": "N m", "u_max": "N m", "final_position_offset": "m",
-    "duration": "s",
-}
-"""Units of the metrics of :mod:`pdsr_control.metrics` (its docstring; "" for a share)."""
 
 
 def metric_label(key: str) -> str:
