@@ -68,7 +68,7 @@ PY="$VENV/bin/python"
 stamp="$VENV/.pdsr-requirements.sha256"
 want="$(hash_of "${REQUIREMENTS[@]}")-$SYSTEM_ROS"
 if [[ "$(cat "$stamp" 2>/dev/null)" != "$want" ]]; then
-    step "installing pinned dependencies (about 30 s on a fresh venv)"
+    step "installing pinned dependencies (minutes on a fresh venv: pip downloads and installs the ROS 2 wheels)"
     if [[ $SYSTEM_ROS == 1 ]]; then
         "$PY" -m pip install --quiet -r "$ROOT/requirements-python.txt" > "$VENV/pip-install.log" 2>&1 \
             || { tail -n 30 "$VENV/pip-install.log" >&2
@@ -128,7 +128,7 @@ if [[ -d "$WS/build" && "$(cat "$msgs_stamp" 2>/dev/null)" != "$msgs_hash" ]]; t
     configure=(--cmake-force-configure)
 fi
 if [[ "$(cat "$build_stamp" 2>/dev/null)" != "$src_hash" || ${#configure[@]} -gt 0 ]]; then
-    step "colcon build in ros2_ws/ (about 10 s)"
+    step "colcon build in ros2_ws/ (1-3 minutes for a fresh workspace, less after small changes)"
     mkdir -p "$WS/log"
     (
         # shellcheck disable=SC1091
