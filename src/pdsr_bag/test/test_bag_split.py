@@ -114,3 +114,29 @@ def test_no_split_by_default_keeps_one_file(tmp_path):
 def test_negative_limits_are_refused(tmp_path):
     with pytest.raises(BagError, match="max_bag_size"):
         BagWriter(tmp_path / "bad", max_bag_size=-1)
+
+
+@pytest.mark.slow  # pdsr_plot twice (matplotlib)
+def test_a_split_run_plots_and_reindexes_as_the_single_file(tmp_path):
+    """A run split by convert into 1-s files: pdsr_plot computes the same metrics as from the
+    single file, and bag_reindex takes every file."""
+    import json
+
+    from pdsr_bag.bag_convert import main as convert
+    from test_plot import TS, N, write_run
+
+    from pdsr_bag import bag_reindex, plot
+
+    single = tmp_path / "single"
+    write_run(single)
+    options = tmp_path / "split.yaml"
+    options.write_text(f"output_bags:\n- uri: {tmp_path / 'split'}\n  all_topics: true\n"
+                       "  max_bagfile_duration: 1\n")
+    assert convert(["-i", str(single), "-o", str(options)]) == 0
+    names = metadata(tmp_path / "split")["relative_file_paths"]
+    assert len(names) == int((N - 1) * TS // 1) + 1 >= 2  # a file per started second
+    for bag, out in ((single, "one"), (tmp_path / "split", "many")):
+        assert plot.main([str(bag), "--out", str(tmp_path / out)]) == 0
+    assert json.loads((tmp_path / "one" / "metrics.json").read_text()) == json.loads(
+        (tmp_path / "many" / "metrics.json").read_text())
+    assert bag_reindex.run([str(tmp_path / "split")]) == 0
