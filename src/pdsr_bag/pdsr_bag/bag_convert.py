@@ -220,7 +220,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="YAML file with options for output bags. Must have one top-level "
                         'key "output_bags", which contains a sequence of output bags (uri, '
                         "topics/all_topics/regex, start_time_ns, end_time_ns, ...: "
-                        "docs/reliability.md, \"Bag verbs\")")
+                        "docs/bags.md, \"Bag verbs\")")
 
 
 def run(options: argparse.Namespace, prog: str = "bag_convert") -> int:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import io
 import mmap
 import os
+import signal
 import struct
 import sys
 import time
@@ -463,7 +464,17 @@ class BagWriter:
 
     def _next_file(self) -> None:
         """Close the current file of a split bag (summary, footer, CRCs) and go on in the next
-        one, which repeats every schema and channel so that it reads on its own."""
+        one, which repeats every schema and channel so that it reads on its own. SIGINT and
+        SIGTERM wait until the switch is done (the nodes' handlers raise KeyboardInterrupt
+        wherever the thread is: half a switch would leave a closed file as the current one)."""
+        held = {signal.SIGINT, signal.SIGTERM}
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+        try:
+            self._switch_file()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+    def _switch_file(self) -> None:
         writer = self._writer
         old = writer.storage
         self._record_file_stats(old)

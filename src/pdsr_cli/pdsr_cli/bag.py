@@ -99,7 +99,7 @@ def add_verbs(subparsers, add_common) -> None:
     parser.add_argument("--compression-mode", default="none", choices=COMPRESSION_MODES,
                         help="Choose mode of compression for the storage. Default: "
                         "%(default)s. With MCAP, file and message are written as zstd chunk "
-                        "compression inside each .mcap (docs/reliability.md)")
+                        "compression inside each .mcap (docs/bags.md)")
     parser.add_argument("--compression-format", default="", choices=("zstd",),
                         help="Choose the compression format/algorithm (zstd). Has no effect "
                         "if no compression mode is chosen")
