@@ -58,3 +58,24 @@ def test_bad_play_options_are_one_line(tmp_path, capsys, argv, words):
     assert main(["bag", "play", str(tmp_path / "none"), *argv]) == 1
     err = capsys.readouterr().err
     assert words in err and err.count("\n") == 1
+
+
+def test_play_viz_hands_the_bag_to_pdsr_viz(monkeypatch, tmp_path):
+    from pdsr_viz import viz_node
+
+    calls = []
+    monkeypatch.setattr(viz_node, "main", lambda argv: calls.append(argv) or 0)
+    assert main(["bag", "play", str(tmp_path / "b"), "--viz", "--rate", "2", "--loop"]) == 0
+    assert calls == [["--bag", str(tmp_path / "b"), "--rate", "2", "--loop"]]
+
+
+def test_play_options_reach_the_player(monkeypatch, tmp_path):
+    from pdsr_bag import bag_player
+
+    calls = []
+    monkeypatch.setattr(bag_player, "main", lambda argv: calls.append(argv) or 0)
+    assert main(["bag", "play", "B", "--start-offset", "1.5", "--playback-duration", "2",
+                 "-e", "state", "-x", "truth", "--remap", "/a:=/b", "/c:=/d", "-l"]) == 0
+    assert calls == [["B", "--rate", "1.0", "--loop", "--start-offset", "1.5",
+                      "--playback-duration", "2", "--regex", "state", "--exclude-regex", "truth",
+                      "--ros-args", "-r", "/a:=/b", "-r", "/c:=/d"]]
