@@ -3,7 +3,8 @@
 #   scripts/test.sh [--fast] [PYTEST ARGS...]   e.g. scripts/test.sh -k bag -x
 #   scripts/test.sh -h|--help                   this text
 #   --fast   the fast tier: unit tests only, without the slow ones (-m "not ros and not slow":
-#            no DDS process or context, no test that takes seconds); < 60 s on a quiet machine
+#            no DDS process or context, no test that takes seconds); about 3 minutes of CPU
+#            (measured: docs/testing.md)
 # Each test claims a ROS domain of its own (pdsr_common.testing: an flock per domain), so an
 # exported ROS_DOMAIN_ID is ignored and concurrent runs never hear each other; on a shared
 # machine still run one suite at a time for the CPU: flock /tmp/pdsr-ros-tests.lock scripts/test.sh
