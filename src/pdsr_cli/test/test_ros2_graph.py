@@ -139,9 +139,9 @@ def test_help_and_unknown_verbs():
     for command in (["topic", "echo"], ["param", "set"], ["bag", "reindex"], ["node", "list"]):
         result = ros2(DOMAIN_ID, *command, "--help")
         assert result.stdout.startswith(f"usage: ros2 {' '.join(command)}")
-    unknown = ros2(DOMAIN_ID, "topic", "pub", check=False)
+    unknown = ros2(DOMAIN_ID, "topic", "bw", check=False)  # ros2cli has it, pdsr's ros2 not
     assert unknown.returncode == 2
-    assert "invalid choice: 'pub'" in unknown.stderr and "'echo'" in unknown.stderr
+    assert "invalid choice: 'bw'" in unknown.stderr and "'echo'" in unknown.stderr
     command = ros2(DOMAIN_ID, "launch", check=False)
     assert command.returncode == 2 and "'topic'" in command.stderr
     missing = ros2(DOMAIN_ID, "run", "pdsr_control", "no_such_exe", check=False)
