@@ -12,17 +12,17 @@ UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
 """What the graph reports as the node of an endpoint whose node info is not discovered yet."""
 
 
-def unpack(codec: MessageCodec, msg_class: type, data: bytes) -> tuple:
-    """The field values of ``data`` (``codec``'s order): with ``struct`` when it is
+def unpack(codec: MessageCodec, data: bytes) -> tuple:
+    """The field values of ``data`` (a ``codec.Fields``): with ``struct`` when it is
     little-endian plain CDR, else through rclpy's deserializer (any other encapsulation)."""
     values = codec.unpack(data)
     if values is None:
-        values = codec.values_of(deserialize_message(data, msg_class))
+        values = codec.values_of(deserialize_message(data, codec.message_class))
     return values
 
 
-def decode(codec: MessageCodec, msg_class: type, data: bytes) -> tuple:
-    """:func:`unpack` under the guard: the values, or
+def decode(codec: MessageCodec, data: bytes) -> tuple:
+    """:func:`unpack` under the guard: the values (a ``codec.Fields``), or
     :class:`pdsr_common.frame_guard.BadFrameError` with the reason (never another exception)."""
     if len(data) >= HEADER_BYTES:  # the hot path: little-endian plain CDR, no closure built
         try:
@@ -31,8 +31,8 @@ def decode(codec: MessageCodec, msg_class: type, data: bytes) -> tuple:
             raise BadFrameError(str(error)) from None
         if values is not None:
             return values
-    return decode_frame(codec, data,
-                        lambda raw: codec.values_of(deserialize_message(raw, msg_class)))
+    return decode_frame(codec, data, lambda raw: codec.values_of(
+        deserialize_message(raw, codec.message_class)))
 
 
 def publishers_of(node: Node, topic: str) -> str:

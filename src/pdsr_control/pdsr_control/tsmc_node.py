@@ -153,13 +153,12 @@ class TsmcNode(Node):
     # -- the control loop ----------------------------------------------------------------------
     def _on_plant_state(self, data: bytes) -> None:
         try:
-            values = decode(PLANT_STATE, PlantState, data)
-            self._check_state(values)
+            state = decode(PLANT_STATE, data)
+            self._check_state(state)
         except BadFrameError as error:  # changes nothing: no command, no observer step
             self._on_bad_frame(str(error))
             return
-        (sec, nanosec, frame_id, seq, theta, theta_dot, alpha, alpha_dot, alpha_ddot, phi,
-         phi_dot, _x, applied_torque, applied_state_seq) = values
+        sec, nanosec, frame_id, seq = state.sec, state.nanosec, state.frame_id, state.seq
         self._states += 1
         received = self._last_state_wall = time.monotonic()
         stamp_ns = sec * NANOSECONDS + nanosec
@@ -180,9 +179,11 @@ class TsmcNode(Node):
             self.get_logger().warn(f"state stream interrupted ({verdict.reason}): "
                                    "controller reset")
 
-        measurement = Measurement(stamp_ns / NANOSECONDS, theta, theta_dot, alpha, alpha_dot,
-                                  alpha_ddot, phi, phi_dot, applied_torque, applied_state_seq,
-                                  seq)
+        measurement = Measurement(
+            t=stamp_ns / NANOSECONDS, theta=state.theta, theta_dot=state.theta_dot,
+            alpha=state.alpha, alpha_dot=state.alpha_dot, alpha_ddot=state.alpha_ddot,
+            phi=state.phi, phi_dot=state.phi_dot, applied_torque=state.applied_torque,
+            applied_state_seq=state.applied_state_seq, seq=seq)
         try:
             out = self._controller.update(measurement)
         except ValueError as error:  # slope beyond the model's climb limit
@@ -204,8 +205,9 @@ class TsmcNode(Node):
         if observer_error > self._max_observer_error:
             self._max_observer_error = observer_error
 
-        command = TORQUE_COMMAND.pack(sec, nanosec, frame_id, seq, out.torque,
-                                      out.torque_unsaturated)
+        command = TORQUE_COMMAND.encode(
+            sec=sec, nanosec=nanosec, frame_id=frame_id, state_seq=seq, torque=out.torque,
+            torque_unsaturated=out.torque_unsaturated)
         self._publish_command(command)
         self._answer_times.add(time.monotonic() - received)
         self._commands += 1
@@ -213,13 +215,18 @@ class TsmcNode(Node):
         if out.torque != out.torque_unsaturated:
             self._saturated_in_period += 1
 
-        internals = CONTROLLER_STATE.pack(
-            sec, nanosec, frame_id, seq, self._controller.name, out.equilibrium, out.reference,
-            out.reference_dot, out.reference_ddot, out.error, out.error_dot, out.s1, out.s2,
-            out.observer_z, out.observer_s, out.disturbance_estimate, out.drift, out.input_gain,
-            out.virtual_control, out.observer_reset, out.sample_period,
-            out.disturbance_prediction, out.disturbance_prediction_valid,
-            out.compensated_delay, out.measured_delay)
+        internals = CONTROLLER_STATE.encode(
+            sec=sec, nanosec=nanosec, frame_id=frame_id, state_seq=seq,
+            controller=self._controller.name, equilibrium=out.equilibrium,
+            reference=out.reference, reference_dot=out.reference_dot,
+            reference_ddot=out.reference_ddot, error=out.error, error_dot=out.error_dot,
+            s1=out.s1, s2=out.s2, observer_z=out.observer_z, observer_s=out.observer_s,
+            disturbance_estimate=out.disturbance_estimate, drift=out.drift,
+            input_gain=out.input_gain, virtual_control=out.virtual_control,
+            observer_reset=out.observer_reset, sample_period=out.sample_period,
+            disturbance_prediction=out.disturbance_prediction,
+            disturbance_prediction_valid=out.disturbance_prediction_valid,
+            compensated_delay=out.compensated_delay, measured_delay=out.measured_delay)
         self._publish_internals(internals)
         self._last_answer = (command, internals)
         self._monitor.answered()

@@ -291,10 +291,11 @@ class DriverNode(Node):
         # Published as serialized bytes (pdsr_common.cdr: the bytes rclpy would send, without
         # its conversion of a Python message, most of a publish's cost).
         sec, nanosec = self.state_stamp = divmod(step_stamp_ns(self.n, self.rate), NANOSECONDS)
-        self._state_pub.publish(PLANT_STATE.pack(
-            sec, nanosec, "", self.n, sample.theta, sample.theta_dot, sample.alpha,
-            sample.alpha_dot, sample.alpha_ddot, sample.phi, sample.phi_dot, sample.x,
-            self.applied_torque, self.applied_state_seq))
+        self._state_pub.publish(PLANT_STATE.encode(
+            sec=sec, nanosec=nanosec, frame_id="", seq=self.n, theta=sample.theta,
+            theta_dot=sample.theta_dot, alpha=sample.alpha, alpha_dot=sample.alpha_dot,
+            alpha_ddot=sample.alpha_ddot, phi=sample.phi, phi_dot=sample.phi_dot, x=sample.x,
+            applied_torque=self.applied_torque, applied_state_seq=self.applied_state_seq))
         self.states_sent += 1
         if serve is not None:
             serve()
@@ -364,13 +365,13 @@ class DriverNode(Node):
         admitted = core.admit(gid, node, now)
         if admitted:
             try:
-                _sec, _nanosec, _frame_id, state_seq, torque, _unsaturated = decode(
-                    TORQUE_COMMAND, TorqueCommand, data)
+                command = decode(TORQUE_COMMAND, data)
             except BadFrameError as error:  # changes nothing: no command, held one kept
                 locked = core.lock.commander
                 commander = locked.node if locked is not None and locked.gid == gid else ""
                 self.bad_frame(self._command_sub.topic_name, str(error), node or commander)
                 return
+            state_seq, torque = command.state_seq, command.torque
             reception = core.receive(torque, state_seq, gid, node, now, self.newest_state,
                                      admitted=True)
         else:

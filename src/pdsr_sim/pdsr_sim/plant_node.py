@@ -77,7 +77,7 @@ from pdsr_driver.timing import stamp_step as _stamp_step
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 
-from pdsr_msgs.msg import PlantState, SlopeState, TorqueCommand
+from pdsr_msgs.msg import PlantState, SlopeState
 from pdsr_sim.link import DelayLine, LinkConfig
 from pdsr_sim.pose import shell_orientation, shell_position
 from pdsr_sim.simulator import (
@@ -174,7 +174,7 @@ class PlantNode(DriverNode):
         if self._radio is None:
             return False
         try:
-            state_seq = decode(TORQUE_COMMAND, TorqueCommand, data)[3]
+            state_seq = decode(TORQUE_COMMAND, data).state_seq
         except BadFrameError:
             return False  # not a command: the base's handling of bad frames decides
         self._radio.receive(state_seq, (bytes(data), info), time.monotonic())
@@ -276,20 +276,20 @@ class PlantNode(DriverNode):
 
     # -- the simulator's inputs and outputs ----------------------------------------------------
     def _publish_clock(self) -> None:
-        self._clock_pub.publish(CLOCK.pack(*divmod(step_stamp_ns(self.sim.seq, self.rate),
-                                                   NANOSECONDS)))
+        sec, nanosec = divmod(step_stamp_ns(self.sim.seq, self.rate), NANOSECONDS)
+        self._clock_pub.publish(CLOCK.encode(sec=sec, nanosec=nanosec))
 
     def _on_slope(self, data: bytes) -> None:
         try:
-            values = decode(SLOPE_STATE, SlopeState, data)
-            self._check_slope(values)
-            sec, nanosec, _frame_id, alpha, alpha_dot, alpha_ddot = values
-            check_slope(alpha, self._robot)
+            slope = decode(SLOPE_STATE, data)
+            self._check_slope(slope)
+            check_slope(slope.alpha, self._robot)
         except ValueError as error:  # BadFrameError, or beyond the climb limit: ignored
             self.bad_frame(self._slope_sub.topic_name, str(error))
             return
-        k = stamp_step(sec, nanosec, self.rate)
-        sample = SlopeSample(k * self.config.period, alpha, alpha_dot, alpha_ddot)
+        k = stamp_step(slope.sec, slope.nanosec, self.rate)
+        sample = SlopeSample(k * self.config.period, slope.alpha, slope.alpha_dot,
+                             slope.alpha_ddot)
         if self.realtime and abs(sample.t - self.sim.t) > SLOPE_STAMP_TOLERANCE_S:
             # Carried from so far away, its derivatives would make up any slope.
             self.bad_frame(self._slope_sub.topic_name,

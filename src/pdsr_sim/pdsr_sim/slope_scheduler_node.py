@@ -120,19 +120,20 @@ class SlopeSchedulerNode(Node):
         sample = self._profile(k * self._period)  # t_k = k * Ts, as the plant computes it
         sec, nanosec = divmod(round(k * NANOSECONDS / self._rate), NANOSECONDS)
         # Serialized bytes (pdsr_common.cdr: what rclpy would send, without its conversion).
-        self._publisher.publish(SLOPE_STATE.pack(sec, nanosec, "", sample.alpha,
-                                                 sample.alpha_dot, sample.alpha_ddot))
+        self._publisher.publish(SLOPE_STATE.encode(
+            sec=sec, nanosec=nanosec, frame_id="", alpha=sample.alpha,
+            alpha_dot=sample.alpha_dot, alpha_ddot=sample.alpha_ddot))
 
     def _decode_clock(self, data: bytes) -> tuple[int, int] | None:
         """(sec, nanosec) of a /clock frame, or None for a bad frame (counted, logged)."""
         try:
-            values = decode(CLOCK, Clock, data)
-            self._check_clock(values)
-            t = values[0] + values[1] / NANOSECONDS
+            clock = decode(CLOCK, data)
+            self._check_clock(clock)
+            t = clock.sec + clock.nanosec / NANOSECONDS
             if not 0.0 <= t <= self._horizon + self._period:
                 raise BadFrameError(f"/clock t = {t:.9f} s is outside the run [0, "
                                     f"{self._horizon:g}] s")
-            return values
+            return clock.sec, clock.nanosec
         except BadFrameError as error:
             now = time.monotonic()
             names, looked_up = self._clock_publishers

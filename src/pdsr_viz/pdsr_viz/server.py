@@ -71,8 +71,7 @@ def pose_from_plant_state(data: bytes) -> RobotPose | None:
         return None
     if values is None:
         return None
-    named = dict(zip(PLANT_STATE.names, values, strict=True))
-    return RobotPose(*(float(named[key]) for key in _POSE_FIELDS))
+    return RobotPose(*(float(getattr(values, key)) for key in _POSE_FIELDS))
 
 
 class SceneThrottle:
