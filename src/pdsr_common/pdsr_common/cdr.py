@@ -1,7 +1,7 @@
 """Serialized (CDR) forms of the graph's messages, packed and unpacked with ``struct``.
 
-The nodes on the lockstep path publish the bytes of :meth:`MessageCodec.encode` and take with
-``raw=True`` subscriptions, read with :meth:`MessageCodec.unpack` (why: docs/architecture.md,
+The nodes on the lockstep path publish the bytes of :attr:`MessageCodec.encode` and take with
+``raw=True`` subscriptions, read with :attr:`MessageCodec.unpack` (why: docs/architecture.md,
 "Serialized messages"). A codec is generated at import from the message class's own
 description (:func:`codec_for`, ``get_fields_and_field_types()``, nested messages such as
 ``std_msgs/Header`` flattened to their fields), so a change of a ``.msg`` file changes it.
@@ -11,7 +11,7 @@ against it for every string length mod 8): the 4-byte encapsulation header of li
 plain CDR (XCDR1, what Fast DDS sends) and the fields in declaration order, each aligned to its
 size relative to the end of that header, strings as a uint32 length (with the terminating NUL)
 and their bytes; the padding is zero. Data in any other encapsulation is not decoded here:
-:meth:`MessageCodec.unpack` returns None and the caller deserializes it with rclpy.
+:attr:`MessageCodec.unpack` returns None and the caller deserializes it with rclpy.
 
 ROS-free: the message classes are plain Python (rosidl's generated modules), no rclpy.
 """
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import keyword
 import struct
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -58,7 +59,7 @@ _WORD_HEAD = "<I"
 
 class DecodeError(ValueError):
     """Data that is little-endian plain CDR but does not hold the codec's message (the one
-    error :meth:`MessageCodec.unpack` raises)."""
+    error :attr:`MessageCodec.unpack` raises)."""
 
 
 def _align(position: int, size: int) -> int:
@@ -139,11 +140,30 @@ def _encoder_source(name: str, fields: Sequence[tuple[str, str]], keywords: bool
         lines.append(f"    return _fixed({', '.join(args)})")
     else:
         lines += [f"    _lengths = ({', '.join(lengths)},)",
-                  "    _layout = _encoders.get(_lengths)",
-                  "    if _layout is None:",
-                  "        _layout = _compiled(_lengths)",
-                  f"    return _layout.pack({', '.join(args)})"]
+                  "    _struct = _encoders.get(_lengths)",
+                  "    if _struct is None:",
+                  "        _struct = _compiled(_lengths)",
+                  f"    return _struct.pack({', '.join(args)})"]
     return "\n".join(lines) + "\n"
+
+
+def _fixed_unpacker(type_name: str, whole: Callable[[bytes | memoryview], tuple],
+                    new: Callable[[Sequence[object]], tuple]) -> Callable:
+    """``unpack`` of a message without strings: ``whole`` reads the encapsulation word and
+    every field in one call, ``new`` makes the :attr:`MessageCodec.Fields` (bound as
+    defaults: the hot path looks nothing up)."""
+    def unpack(data: bytes | memoryview, _whole=whole, _new=new,
+               _word=_CDR_LE_WORD) -> tuple | None:
+        try:
+            head = _whole(data)
+        except struct.error as error:
+            if data[:HEADER_BYTES] != ENCAPSULATION_CDR_LE:
+                return None
+            raise DecodeError(f"not a serialized {type_name}: {error}") from None
+        if head[0] != _word:
+            return None
+        return _new(head[1:])
+    return unpack
 
 
 def _first_string_offset(fields: Sequence[tuple[str, str]]) -> int | None:
@@ -173,13 +193,19 @@ class MessageCodec:
     message_class: type | None = None
     """The generated message class (rclpy deserializes other encapsulations into it)."""
     Fields: type = field(init=False, repr=False, compare=False)
-    """The named tuple of the field values (what :meth:`unpack` returns)."""
+    """The named tuple of the field values (what :attr:`unpack` returns)."""
     encode: Callable[..., bytes] = field(init=False, repr=False, compare=False)
     """``encode(sec=..., nanosec=..., frame_id=..., ...) -> bytes``: the serialized message
     of the named field values (every field by keyword, strings as ``str``)."""
     pack: Callable[..., bytes] = field(init=False, repr=False, compare=False)
     """``pack(*values) -> bytes``: :attr:`encode` with the values in declaration order
     (``pack(*fields)`` of a :attr:`Fields`; for generic code such as the fuzz corpus)."""
+    unpack: Callable[[bytes | memoryview], tuple | None] = field(init=False, repr=False,
+                                                                compare=False)
+    """``unpack(data)``: the field values of serialized ``data`` as a :attr:`Fields`
+    (strings as ``str``), or None when ``data`` is not little-endian plain CDR (deserialize
+    it with rclpy then). :class:`DecodeError` if it is but does not hold this message (too
+    short, a string length past the end, a string without its NUL or not UTF-8)."""
 
     def __post_init__(self) -> None:
         self._check_fields()
@@ -197,9 +223,12 @@ class MessageCodec:
         self._set("_decoders", {})
         self._set("_string_indices", strings)
         self._set("_first_length_offset", first)
-        # (encapsulation word, first string length) at once; the whole data if no string.
-        self._set("_head", (struct.Struct(f"<I{first - HEADER_BYTES}xI") if strings
-                            else _layout(self.fields, (), _WORD_HEAD)).unpack_from)
+        if strings:  # the encapsulation word and the first string's length at once
+            self._set("_head", struct.Struct(f"<I{first - HEADER_BYTES}xI").unpack_from)
+            self._set("unpack", self._unpack_strings)
+        else:
+            self._set("unpack", _fixed_unpacker(
+                self.type_name, _layout(self.fields, (), _WORD_HEAD).unpack_from, self._new))
         for keywords in (True, False):
             name = "encode" if keywords else "pack"
             namespace = {"_encoders": self._encoders, "_compiled": self._compiled,
@@ -217,6 +246,9 @@ class MessageCodec:
         if not names:
             raise ValueError(f"{self.type_name}: a message without fields")
         for name, kind in self.fields:
+            if not name.isidentifier() or keyword.iskeyword(name) or name.startswith("_"):
+                raise ValueError(f"{self.type_name}: field name {name!r} is not a Python "
+                                 "parameter name")
             if kind != STRING and kind not in PRIMITIVES:
                 raise ValueError(f"{self.type_name}.{name}: unknown field kind {kind!r}")
         repeated = sorted({name for name in names if names.count(name) > 1})
@@ -240,11 +272,8 @@ class MessageCodec:
                 cache[lengths] = compiled
         return compiled
 
-    def unpack(self, data: bytes | memoryview) -> tuple | None:
-        """The field values of serialized ``data`` as a :attr:`Fields` (strings as ``str``),
-        or None when ``data`` is not little-endian plain CDR (deserialize it with rclpy then).
-        :class:`DecodeError` if it is but does not hold this message (too short, a string
-        length past the end, a string without its NUL or not UTF-8)."""
+    def _unpack_strings(self, data: bytes | memoryview) -> tuple | None:
+        """:attr:`unpack` of a message with strings."""
         try:
             head = self._head(data)
         except struct.error as error:
@@ -254,8 +283,6 @@ class MessageCodec:
         if head[0] != _CDR_LE_WORD:
             return None
         indices = self._string_indices
-        if not indices:
-            return self._new(head[1:])
         try:
             lengths = (head[1],) if len(indices) == 1 else self._lengths(data)
             if self._first_length_offset + 4 + sum(lengths) > len(data):
@@ -278,7 +305,7 @@ class MessageCodec:
         return self._new(values)
 
     def values_of(self, message: object) -> tuple:
-        """The field values of a message object as a :attr:`Fields` (what :meth:`unpack`
+        """The field values of a message object as a :attr:`Fields` (what :attr:`unpack`
         returns for its data)."""
         values = []
         for path in self.paths:

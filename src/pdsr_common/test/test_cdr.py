@@ -10,6 +10,7 @@ import struct
 
 import pytest
 import std_msgs.msg as std_msgs
+from rcl_interfaces.msg import Log
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
@@ -19,10 +20,11 @@ from pdsr_msgs.msg import ControllerState, PlantState, SlopeState, TorqueCommand
 CODECS = [(cdr.PLANT_STATE, PlantState), (cdr.TORQUE_COMMAND, TorqueCommand),
           (cdr.SLOPE_STATE, SlopeState), (cdr.CONTROLLER_STATE, ControllerState),
           (cdr.CLOCK, Clock)]
-PRIMITIVE_MESSAGES = [std_msgs.Bool, std_msgs.Int8, std_msgs.UInt8, std_msgs.Int16,
-                      std_msgs.UInt16, std_msgs.Int32, std_msgs.UInt32, std_msgs.Int64,
-                      std_msgs.UInt64, std_msgs.Float32, std_msgs.Float64, std_msgs.String]
-"""One message per field kind the codecs support (std_msgs' single-field messages)."""
+OTHER_MESSAGES = [std_msgs.Bool, std_msgs.Int8, std_msgs.UInt8, std_msgs.Int16,
+                  std_msgs.UInt16, std_msgs.Int32, std_msgs.UInt32, std_msgs.Int64,
+                  std_msgs.UInt64, std_msgs.Float32, std_msgs.Float64, std_msgs.String, Log]
+"""One message per field kind the codecs support (std_msgs' single-field messages), and
+rcl_interfaces/Log: four strings, the first after a uint8 (aligned from offset 9 to 12)."""
 STRING_LENGTHS = range(17)
 """String lengths 0..16: every length mod 8, twice (the alignment after a string repeats)."""
 CDR_SIZES = {"boolean": 1, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2, "int32": 4,
@@ -153,7 +155,7 @@ def test_the_layouts_flatten_header_and_stamp_as_the_msg_files_say():
 
 
 @pytest.mark.parametrize(("codec", "msg_class"),
-                         [*CODECS, *((cdr.codec_for(cls), cls) for cls in PRIMITIVE_MESSAGES)],
+                         [*CODECS, *((cdr.codec_for(cls), cls) for cls in OTHER_MESSAGES)],
                          ids=lambda c: getattr(c, "type_name", ""))
 def test_encode_and_decode_agree_with_rclpy_at_every_string_length(codec, msg_class):
     rng = random.Random(7)
@@ -182,6 +184,8 @@ def test_what_a_codec_cannot_hold_is_refused_at_generation():
         cdr.codec_for(std_msgs.Empty)
     with pytest.raises(ValueError, match="names repeat: sec"):
         cdr.MessageCodec("x/msg/Y", (("sec", "int32"), ("sec", "int32")))
+    with pytest.raises(ValueError, match="'from' is not a Python parameter name"):
+        cdr.MessageCodec("x/msg/Y", (("from", "int32"),))
 
 
 def test_encode_names_every_field():
@@ -260,3 +264,13 @@ def test_a_string_after_a_string_is_aligned_to_4():
     assert data == b"\x00\x01\x00\x00" + struct.pack("<I", 3) + b"ab\0" + b"\0" \
         + struct.pack("<I", 2) + b"c\0"
     assert codec.unpack(data) == ("ab", "c")
+
+
+def test_a_string_after_a_byte_is_aligned_to_4():
+    codec = cdr.MessageCodec("x/msg/Y", (("a", "uint8"), ("b", cdr.STRING), ("c", "uint16")))
+    # CDR: uint8 7, 3 bytes of padding, uint32 length 3, b"ab\0", uint16 aligned to 2 (offset
+    # 11 -> 12)
+    data = codec.encode(a=7, b="ab", c=513)
+    assert data == b"\x00\x01\x00\x00" + b"\x07" + b"\0" * 3 + struct.pack("<I", 3) + b"ab\0" \
+        + b"\0" + struct.pack("<H", 513)
+    assert codec.unpack(data) == (7, "ab", 513)
