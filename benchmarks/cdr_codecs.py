@@ -2,13 +2,15 @@
 
 Each call site of the lockstep path, in the form its node uses: the encode of ``PlantState``
 (driver base), ``TorqueCommand`` and ``ControllerState`` (tsmc_node), ``SlopeState`` (slope
-scheduler) and ``Clock`` (plant), and the guarded decode of each received type followed by the
-reads of the fields the receiver uses. ``--baseline FILE`` loads another implementation of
-cdr.py (e.g. ``git show main:src/pdsr_common/pdsr_common/cdr.py > /tmp/cdr_main.py``) and times
-both in alternating repeats, so that a change of load hits both alike; its call sites are those
-of its API (named ``encode`` when it has one, else positional ``pack``).
+scheduler) and ``Clock`` (plant); the unpack of each received type alone, and ("decode")
+followed by the reads of the fields its receiver uses (by name, or by position where the API
+has no names). ``--baseline FILE`` loads another implementation of cdr.py (e.g.
+``git show main:src/pdsr_common/pdsr_common/cdr.py > /tmp/cdr_main.py``) and times both call
+by call site, back to back in alternating order, so that a pair sees one load: the result is
+the median of the per-pair ratios (current / baseline). Its call sites are those of its API
+(named ``encode`` when it has one, else positional ``pack``).
 
-    python benchmarks/cdr_codecs.py [--repeats 7] [--calls 100000] [--baseline /tmp/cdr_main.py]
+    python benchmarks/cdr_codecs.py [--repeats 15] [--calls 100000] [--baseline /tmp/cdr_main.py]
 """
 
 from __future__ import annotations
@@ -121,7 +123,11 @@ def call_sites(cdr: ModuleType) -> dict[str, Callable[[], object]]:
         def decode_clock() -> object:
             values = ck.unpack(clock_data)
             return values[0], values[1]
-    sites.update({"decode PlantState": decode_state, "decode TorqueCommand": decode_command,
+    sites.update({"unpack PlantState": lambda: ps.unpack(state_data),
+                  "unpack TorqueCommand": lambda: tc.unpack(command_data),
+                  "unpack SlopeState": lambda: ss.unpack(slope_data),
+                  "unpack Clock": lambda: ck.unpack(clock_data),
+                  "decode PlantState": decode_state, "decode TorqueCommand": decode_command,
                   "decode SlopeState": decode_slope, "decode Clock": decode_clock})
     return sites
 
@@ -136,33 +142,38 @@ def per_call_us(call: Callable[[], object], calls: int) -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--repeats", type=int, default=15)
     parser.add_argument("--calls", type=int, default=CALLS)
     parser.add_argument("--baseline", type=Path, default=None,
-                        help="another cdr.py to time alongside (alternating repeats)")
+                        help="another cdr.py to time alongside (paired, alternating order)")
     args = parser.parse_args()
     variants = {"current": call_sites(load(None))}
     if args.baseline is not None:
         variants["baseline"] = call_sites(load(args.baseline))
+    names = list(variants)
     times: dict[str, dict[str, list[float]]] = {
         name: {site: [] for site in sites} for name, sites in variants.items()}
-    for _ in range(args.repeats):
-        for name, sites in variants.items():
-            for site, call in sites.items():
-                times[name][site].append(per_call_us(call, args.calls))
+    for repeat in range(args.repeats):
+        for site in variants["current"]:
+            # current and baseline back to back, in alternating order: a pair sees one load
+            for name in names if repeat % 2 == 0 else names[::-1]:
+                times[name][site].append(per_call_us(variants[name][site], args.calls))
     medians = {name: {site: median(values) for site, values in by_site.items()}
                for name, by_site in times.items()}
+    ratios = {site: median([c / b for c, b in zip(times["current"][site],
+                                                  times["baseline"][site], strict=True)])
+              for site in times["current"]} if "baseline" in times else {}
     rows = []
     for site, current in medians["current"].items():
-        if "baseline" in medians:
-            base = medians["baseline"][site]
-            rows.append((site, f"{current:.2f} us (baseline {base:.2f} us, "
-                               f"{current / base - 1:+.0%})", "<= baseline + 10 %"))
-        else:
-            rows.append((site, f"{current:.2f} us", "-"))
+        text = f"{current:.2f} us"
+        if ratios:
+            text += (f", baseline {medians['baseline'][site]:.2f} us; paired ratio "
+                     f"{ratios[site]:.2f}")
+        rows.append((site, text, "ratio <= 1.10" if ratios else "-"))
     print_table(f"CDR codecs per call (median of {args.repeats} x {args.calls})", rows)
     write_result("codecs", {"repeats": args.repeats, "calls": args.calls,
-                            "baseline": str(args.baseline or ""), "median_us": medians})
+                            "baseline": str(args.baseline or ""), "median_us": medians,
+                            "median_paired_ratio": ratios})
     return 0
 
 

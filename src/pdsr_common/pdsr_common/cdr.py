@@ -18,7 +18,6 @@ ROS-free: the message classes are plain Python (rosidl's generated modules), no 
 
 from __future__ import annotations
 
-import functools
 import importlib
 import keyword
 import struct
@@ -46,15 +45,10 @@ PYTHON_TYPES = {STRING: str, "float32": float, "float64": float, "bool": bool}
 MAX_CACHED_LAYOUTS = 64
 """Most distinct string-length combinations whose compiled ``struct`` is kept per codec."""
 _LENGTH = struct.Struct("<I")
-_CDR_LE_WORD = _LENGTH.unpack(ENCAPSULATION_CDR_LE)[0]
-"""The encapsulation header read as one little-endian uint32 (one ``struct`` call reads it
-with the first string's length, or with the whole message)."""
 _ENCODE_HEAD = "<xB2x"
 """The encapsulation header when encoding: 00, the item 1, 00 00."""
 _DECODE_HEAD = "<4x"
 """The encapsulation header when decoding the rest (checked before)."""
-_WORD_HEAD = "<I"
-"""The encapsulation header as a uint32 item (:data:`_CDR_LE_WORD`)."""
 
 
 class DecodeError(ValueError):
@@ -147,22 +141,55 @@ def _encoder_source(name: str, fields: Sequence[tuple[str, str]], keywords: bool
     return "\n".join(lines) + "\n"
 
 
-def _fixed_unpacker(type_name: str, whole: Callable[[bytes | memoryview], tuple],
-                    new: Callable[[Sequence[object]], tuple]) -> Callable:
-    """``unpack`` of a message without strings: ``whole`` reads the encapsulation word and
-    every field in one call, ``new`` makes the :attr:`MessageCodec.Fields` (bound as
-    defaults: the hot path looks nothing up)."""
-    def unpack(data: bytes | memoryview, _whole=whole, _new=new,
-               _word=_CDR_LE_WORD) -> tuple | None:
-        try:
-            head = _whole(data)
-        except struct.error as error:
-            if data[:HEADER_BYTES] != ENCAPSULATION_CDR_LE:
-                return None
-            raise DecodeError(f"not a serialized {type_name}: {error}") from None
-        if head[0] != _word:
+def _fixed_unpacker(type_name: str, fixed: Callable[[bytes | memoryview], tuple],
+                    record: type) -> Callable:
+    """``unpack`` of a message without strings: ``fixed`` reads every field in one call into
+    the named tuple ``record`` (bound as defaults: the hot path looks nothing up)."""
+    def unpack(data: bytes | memoryview, _fixed=fixed, _new=tuple.__new__, _record=record,
+               _header=ENCAPSULATION_CDR_LE) -> tuple | None:
+        if data[:HEADER_BYTES] != _header:
             return None
-        return _new(head[1:])
+        try:
+            return _new(_record, _fixed(data))
+        except struct.error as error:
+            raise DecodeError(f"not a serialized {type_name}: {error}") from None
+    return unpack
+
+
+def _string_unpacker(codec: MessageCodec) -> Callable:
+    """``unpack`` of a message with strings: the string lengths first (the first one read
+    directly when only fixed-size fields come before it), then everything in one ``struct``
+    call with the layout of those lengths."""
+    type_name, indices, record = codec.type_name, codec._string_indices, codec.Fields
+    first = codec._first_length_offset
+    single = len(indices) == 1
+    decoders, compiled, walk = codec._decoders, codec._compiled, codec._lengths
+    names = codec.names
+    read_length = _LENGTH.unpack_from
+
+    def unpack(data: bytes | memoryview) -> tuple | None:
+        if data[:HEADER_BYTES] != ENCAPSULATION_CDR_LE:
+            return None
+        try:
+            lengths = read_length(data, first) if single else walk(data)
+            if first + 4 + sum(lengths) > len(data):
+                raise struct.error(f"string length {' + '.join(map(str, lengths))} past the "
+                                   f"end of the {len(data)} bytes")
+            layout = decoders.get(lengths) or compiled(lengths, True)
+            raw = layout.unpack_from(data)
+        except struct.error as error:
+            raise DecodeError(f"not a serialized {type_name}: {error}") from None
+        values = list(raw)
+        for index in indices:
+            text = raw[index]
+            if not text or text[-1] != 0:
+                raise DecodeError(f"not a serialized {type_name}: string without NUL")
+            try:
+                values[index] = text[:-1].decode()
+            except UnicodeDecodeError as error:
+                raise DecodeError(f"not a serialized {type_name}: string '{names[index]}' is "
+                                  f"not UTF-8 ({error.reason} at byte {error.start})") from None
+        return tuple.__new__(record, values)
     return unpack
 
 
@@ -218,17 +245,15 @@ class MessageCodec:
         strings = tuple(i for i, (_name, kind) in enumerate(self.fields) if kind == STRING)
         first = _first_string_offset(self.fields)
         self._set("Fields", record)
-        self._set("_new", functools.partial(tuple.__new__, record))
         self._set("_encoders", {})
         self._set("_decoders", {})
         self._set("_string_indices", strings)
         self._set("_first_length_offset", first)
-        if strings:  # the encapsulation word and the first string's length at once
-            self._set("_head", struct.Struct(f"<I{first - HEADER_BYTES}xI").unpack_from)
-            self._set("unpack", self._unpack_strings)
+        if strings:
+            self._set("unpack", _string_unpacker(self))
         else:
             self._set("unpack", _fixed_unpacker(
-                self.type_name, _layout(self.fields, (), _WORD_HEAD).unpack_from, self._new))
+                self.type_name, self._compiled((), True).unpack_from, record))
         for keywords in (True, False):
             name = "encode" if keywords else "pack"
             namespace = {"_encoders": self._encoders, "_compiled": self._compiled,
@@ -272,38 +297,6 @@ class MessageCodec:
                 cache[lengths] = compiled
         return compiled
 
-    def _unpack_strings(self, data: bytes | memoryview) -> tuple | None:
-        """:attr:`unpack` of a message with strings."""
-        try:
-            head = self._head(data)
-        except struct.error as error:
-            if data[:HEADER_BYTES] != ENCAPSULATION_CDR_LE:
-                return None
-            raise DecodeError(f"not a serialized {self.type_name}: {error}") from None
-        if head[0] != _CDR_LE_WORD:
-            return None
-        indices = self._string_indices
-        try:
-            lengths = (head[1],) if len(indices) == 1 else self._lengths(data)
-            if self._first_length_offset + 4 + sum(lengths) > len(data):
-                raise struct.error(f"string length {' + '.join(map(str, lengths))} past the "
-                                   f"end of the {len(data)} bytes")
-            raw = self._compiled(lengths, True).unpack_from(data)
-        except struct.error as error:
-            raise DecodeError(f"not a serialized {self.type_name}: {error}") from None
-        values = list(raw)
-        for index in indices:
-            text = raw[index]
-            if not text or text[-1] != 0:
-                raise DecodeError(f"not a serialized {self.type_name}: string without NUL")
-            try:
-                values[index] = text[:-1].decode()
-            except UnicodeDecodeError as error:
-                raise DecodeError(f"not a serialized {self.type_name}: string "
-                                  f"'{self.fields[index][0]}' is not UTF-8 ({error.reason} "
-                                  f"at byte {error.start})") from None
-        return self._new(values)
-
     def values_of(self, message: object) -> tuple:
         """The field values of a message object as a :attr:`Fields` (what :attr:`unpack`
         returns for its data)."""
@@ -313,7 +306,7 @@ class MessageCodec:
             for name in path:
                 value = getattr(value, name)
             values.append(value)
-        return self._new(values)
+        return tuple.__new__(self.Fields, values)
 
     def _lengths(self, data: bytes | memoryview) -> tuple[int, ...]:
         """The string lengths of ``data``, walking the layout (several strings)."""
