@@ -170,10 +170,16 @@ def main() -> int:
             text += (f", baseline {medians['baseline'][site]:.2f} us; paired ratio "
                      f"{ratios[site]:.2f}")
         rows.append((site, text, "ratio <= 1.10" if ratios else "-"))
+    step = {name: sum(by_site[site] for site in by_site if not site.startswith("unpack"))
+            for name, by_site in medians.items()}
+    text = f"{step['current']:.2f} us"
+    if ratios:
+        text += f", baseline {step['baseline']:.2f} us: {step['current'] / step['baseline']:.2f}"
+    rows.append(("a lockstep step (5 encodes, 4 decodes)", text, "-"))
     print_table(f"CDR codecs per call (median of {args.repeats} x {args.calls})", rows)
     write_result("codecs", {"repeats": args.repeats, "calls": args.calls,
                             "baseline": str(args.baseline or ""), "median_us": medians,
-                            "median_paired_ratio": ratios})
+                            "median_paired_ratio": ratios, "step_us": step})
     return 0
 
 

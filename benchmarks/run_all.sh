@@ -38,6 +38,7 @@ fi
 mkdir -p results
 started=$SECONDS
 python benchmarks/offline_speed.py --repeats "$repeats"
+python benchmarks/cdr_codecs.py --repeats "$(( repeats * 5 ))"
 python benchmarks/recorder_rate.py --domain "${domain:-38}"
 python benchmarks/lockstep_throughput.py --repeats "$repeats" --domain "${domain:-30}"
 python benchmarks/realtime_1khz.py --seconds "$realtime_s" --domain "${domain:-34}"
