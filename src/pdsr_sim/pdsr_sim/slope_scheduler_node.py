@@ -133,7 +133,7 @@ class SlopeSchedulerNode(Node):
             if not 0.0 <= t <= self._horizon + self._period:
                 raise BadFrameError(f"/clock t = {t:.9f} s is outside the run [0, "
                                     f"{self._horizon:g}] s")
-            return clock.sec, clock.nanosec
+            return clock  # the named tuple (sec, nanosec)
         except BadFrameError as error:
             now = time.monotonic()
             names, looked_up = self._clock_publishers
