@@ -281,13 +281,16 @@ def main(args: list[str] | None = None) -> int:
     """Record until Ctrl-C or SIGTERM (the bag is closed with complete metadata); exit code."""
     stop = {"requested": False}
 
-    def on_sigterm(signum, frame) -> None:
+    def on_stop(signum, frame) -> None:
         stop["requested"] = True
 
     def make_recorder() -> BagRecorder:
-        # After run_node's SIGTERM handler (which raises KeyboardInterrupt wherever the main
-        # thread is): SIGTERM only ends the spin loop, so the bag is closed and logged normally.
-        signal.signal(signal.SIGTERM, on_sigterm)
+        # In place of run_node's handlers, which raise KeyboardInterrupt wherever the main
+        # thread is (in the middle of a write, too): Ctrl-C and SIGTERM only end the spin loop
+        # (it looks at least every spinning.SPIN_PERIOD_S), so the bag closes after whole
+        # records. During construction run_node's handlers still stop the process.
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, on_stop)
         return BagRecorder()
 
     def spin(recorder: BagRecorder) -> None:
