@@ -5,18 +5,19 @@
 #
 #   benchmarks/realtime_priority.sh [--scenario NAME] [--duration S] [--busy N]
 #                                   [--priorities "50 0"] [--composed] [--watch [--watch-qos Q]]
-#                                   [--out DIR]
+#                                   [--repeat N] [--out DIR]
 #
 # Default: variable_slope_implicit_250hz, 20 s, 2 busy loops `( while :; do :; done ) &`
 # (started and stopped by PID), priorities 50 then 0, separate processes, runs/rt_priority.
 # --watch: `ros2 topic echo /plant_state`, `ros2 topic hz /plant_state` and `ros2 bag record -a`
 # run beside each run (started before it, stopped by PID after it); --watch-qos: echo's and hz's
-# --qos-reliability (auto, reliable, best_effort; default auto).
+# --qos-reliability (auto, reliable, best_effort; default auto). --repeat N: N runs of each
+# priority (directories ...-run1 ... -runN; default 1, no suffix).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '6,14p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '6,15p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "realtime_priority: $*" >&2; exit 2; }
-scenario=variable_slope_implicit_250hz duration=20 busy=2 priorities="50 0" layout=() watch=0 watch_qos=auto
+scenario=variable_slope_implicit_250hz duration=20 busy=2 priorities="50 0" layout=() watch=0 watch_qos=auto repeat=1
 out="$ROOT/runs/rt_priority"
 while [[ $# -gt 0 ]]; do
     arg="$1"; shift
@@ -25,18 +26,19 @@ while [[ $# -gt 0 ]]; do
         -h|--help) usage; exit 0 ;;
         --composed) layout=(--composed) ;;
         --watch) watch=1 ;;
-        --scenario|--duration|--busy|--priorities|--out|--watch-qos)
+        --scenario|--duration|--busy|--priorities|--out|--watch-qos|--repeat)
             [[ $# -ge 1 ]] || die "$arg needs a value"
             case "$arg" in
                 --scenario) scenario="$1" ;; --duration) duration="$1" ;;
                 --busy) busy="$1" ;; --priorities) priorities="$1" ;; --out) out="$1" ;;
-                --watch-qos) watch_qos="$1" ;;
+                --watch-qos) watch_qos="$1" ;; --repeat) repeat="$1" ;;
             esac
             shift ;;
         *) die "unknown argument '$arg' (see --help)" ;;
     esac
 done
 [[ "$busy" =~ ^[0-9]+$ ]] || die "--busy must be a number of loops, got '$busy'"
+[[ "$repeat" =~ ^[1-9][0-9]*$ ]] || die "--repeat must be a number of runs >= 1, got '$repeat'"
 
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
@@ -60,6 +62,8 @@ stop_all() {
     for pid in "${busy_pids[@]}"; do kill "$pid" 2>/dev/null || true; done
 }
 trap stop_all EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM   # so that the EXIT trap stops the busy loops on a signal too
 for (( i = 0; i < busy; i++ )); do
     ( while :; do :; done ) &
     busy_pids+=($!)
@@ -67,7 +71,9 @@ done
 echo "[rt_priority] $busy busy loop(s): PIDs ${busy_pids[*]:-none}; $(nproc) cores"
 mkdir -p "$out"
 for priority in $priorities; do
+for (( run = 1; run <= repeat; run++ )); do
     suffix=""; [[ $watch == 1 ]] && suffix="-watch-$watch_qos"
+    [[ $repeat -gt 1 ]] && suffix="$suffix-run$run"
     run_out="$out/${scenario}${layout:+-composed}-prio$priority$suffix"
     rm -rf "$run_out" "$run_out-watch_bag"
     if [[ $watch == 1 ]]; then
@@ -81,6 +87,7 @@ for priority in $priorities; do
         watcher_pids+=($!)
         ros2 bag record -a -o "$run_out-watch_bag" > "$run_out-record.log" 2>&1 & watcher_pids+=($!)
     fi
+    load_start="$(uptime | sed 's/.*load average: //')"
     code=0
     bash "$ROOT/scripts/run_scenario.sh" "$scenario" --mode realtime --duration "$duration" \
         --rt-priority "$priority" "${layout[@]}" --out "$run_out" > "$run_out.log" 2>&1 || code=$?
@@ -88,6 +95,10 @@ for priority in $priorities; do
     [[ $watch == 1 ]] && stop_watchers
     line="$(grep -h '^\[run\] realtime:' "$run_out.log" || echo "no summary (see $run_out.log)")"
     rms="$(python3 -c "import json,sys; print(json.load(open(sys.argv[1])).get('rms_error_after_1s'))" "$run_out/metrics.json" 2>/dev/null || echo "?")"
-    echo "[rt_priority] priority $priority: exit $code, load $load, rms_error_after_1s $rms"
+    echo "[rt_priority] priority $priority: exit $code, load $load_start at the start, $load at the end, rms_error_after_1s $rms"
+    # The nodes' one scheduling line each (pdsr_common.realtime_scheduling): what was granted.
+    grep -ho 'SCHED_FIFO [0-9]*, memory [a-z]*\|could not get SCHED_FIFO [0-9]*' "$run_out"/logs/*.log 2>/dev/null \
+        | sort | uniq -c | sed 's/^ */    scheduling: /' || echo "    scheduling: no request logged (normal priority)"
     echo "    ${line#\[run\] realtime: }"
+done
 done
