@@ -12,10 +12,11 @@
 # --watch: `ros2 topic echo /plant_state`, `ros2 topic hz /plant_state` and `ros2 bag record -a`
 # run beside each run (started before it, stopped by PID after it); --watch-qos: echo's and hz's
 # --qos-reliability (auto, reliable, best_effort; default auto). --repeat N: N runs of each
-# priority (directories ...-run1 ... -runN; default 1, no suffix).
+# priority (directories ...-run1 ... -runN; default 1, no suffix). Each run also reports the
+# share of CPU time the hypervisor took from this machine during it (steal, /proc/stat).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '6,15p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '6,16p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "realtime_priority: $*" >&2; exit 2; }
 scenario=variable_slope_implicit_250hz duration=20 busy=2 priorities="50 0" layout=() watch=0 watch_qos=auto repeat=1
 out="$ROOT/runs/rt_priority"
@@ -44,6 +45,12 @@ done
 source "$ROOT/scripts/env.sh"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 10 + $$ % 90 ))}" ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 busy_pids=() watcher_pids=()
+# The aggregate cpu line of /proc/stat: user nice system idle iowait irq softirq steal [ticks].
+cpu_ticks() { awk '$1 == "cpu" { print $2 + $3 + $4 + $5 + $6 + $7 + $8 + $9, $9; exit }' /proc/stat; }
+steal_share() {  # "TOTAL0 STEAL0" "TOTAL1 STEAL1" -> steal in % of all CPU time between them
+    awk -v a="$1" -v b="$2" 'BEGIN { split(a, x, " "); split(b, y, " ");
+        t = y[1] - x[1]; printf "%.0f %%", (t > 0 ? 100 * (y[2] - x[2]) / t : 0) }'
+}
 stop_watchers() {
     local pid tries
     for pid in "${watcher_pids[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
@@ -87,15 +94,15 @@ for (( run = 1; run <= repeat; run++ )); do
         watcher_pids+=($!)
         ros2 bag record -a -o "$run_out-watch_bag" > "$run_out-record.log" 2>&1 & watcher_pids+=($!)
     fi
-    load_start="$(uptime | sed 's/.*load average: //')"
+    load_start="$(uptime | sed 's/.*load average: //')" ticks_start="$(cpu_ticks)"
     code=0
     bash "$ROOT/scripts/run_scenario.sh" "$scenario" --mode realtime --duration "$duration" \
         --rt-priority "$priority" "${layout[@]}" --out "$run_out" > "$run_out.log" 2>&1 || code=$?
-    load="$(uptime | sed 's/.*load average: //')"
+    load="$(uptime | sed 's/.*load average: //')" steal="$(steal_share "$ticks_start" "$(cpu_ticks)")"
     [[ $watch == 1 ]] && stop_watchers
     line="$(grep -h '^\[run\] realtime:' "$run_out.log" || echo "no summary (see $run_out.log)")"
     rms="$(python3 -c "import json,sys; print(json.load(open(sys.argv[1])).get('rms_error_after_1s'))" "$run_out/metrics.json" 2>/dev/null || echo "?")"
-    echo "[rt_priority] priority $priority: exit $code, load $load_start at the start, $load at the end, rms_error_after_1s $rms"
+    echo "[rt_priority] priority $priority: exit $code, load $load_start at the start, $load at the end, steal $steal, rms_error_after_1s $rms"
     # The nodes' one scheduling line each (pdsr_common.realtime_scheduling): what was granted.
     grep -ho 'SCHED_FIFO [0-9]*, memory [a-z]*\|could not get SCHED_FIFO [0-9]*' "$run_out"/logs/*.log 2>/dev/null \
         | sort | uniq -c | sed 's/^ */    scheduling: /' || echo "    scheduling: no request logged (normal priority)"
