@@ -23,6 +23,7 @@ from datetime import datetime
 from pathlib import Path
 
 from pdsr_common.node_main import run_node
+from pdsr_common.rclpy_compat import clock_reader, message_take, parameter_overrides
 from pdsr_common.realtime_scheduling import node_priority, recorder_priority
 from pdsr_common.ros_parameters import declare_parameters
 from pdsr_common.spinning import spin_until_shutdown
@@ -119,9 +120,9 @@ class BagRecorder(Node):
         """Every parameter given to this process (the shared config files), for the bag's
         custom_data, so the plots can read e.g. the torque limits of the run.
 
-        rclpy keeps the --params-file/-p overrides in ``Node._parameter_overrides`` (no public
-        accessor in Jazzy)."""
-        overrides = getattr(self, "_parameter_overrides", {}) or {}
+        Empty where rclpy's overrides cannot be read
+        (:func:`pdsr_common.rclpy_compat.parameter_overrides`)."""
+        overrides = parameter_overrides(self) or {}
         values: dict[str, object] = {}
         for name, parameter in overrides.items():
             try:
@@ -187,7 +188,7 @@ class BagRecorder(Node):
             self._skipped.add(topic)
             return
         write = self._writer.write
-        clock = self.get_clock().handle  # .get_now(): no rclpy Time object per message
+        now_ns = clock_reader(self.get_clock())
         # Receive time: the middleware's (system clock, as the node clock without sim time; not
         # shifted by batching), or the simulation time at the take with use_sim_time.
         sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -196,7 +197,7 @@ class BagRecorder(Node):
 
         def on_message(data: bytes, info: dict) -> None:  # hot path
             write(connection,
-                  clock.get_now().nanoseconds if sim_time else info["received_timestamp"], data)
+                  now_ns() if sim_time else info["received_timestamp"], data)
             # Drain what is already queued on this topic: one executor round (wait set, ready
             # scan, task) per burst instead of per message. The executor's per-message
             # overhead, not the writer, bounds the recorder (benchmarks/recorder_rate.py).
@@ -207,8 +208,8 @@ class BagRecorder(Node):
                 item = take(cls, True)
                 if item is None:
                     return
-                write(connection, clock.get_now().nanoseconds if sim_time
-                      else item[1]["received_timestamp"], item[0])
+                write(connection, now_ns() if sim_time else item[1]["received_timestamp"],
+                      item[0])
 
         self.lost[topic] = 0
 
@@ -223,7 +224,7 @@ class BagRecorder(Node):
         except Exception:  # message-lost events unsupported by this RMW: record without them
             subscription = self.create_subscription(cls, topic, on_message, qos, raw=True)
         self._subscriptions_by_topic[topic] = subscription
-        taken["take"] = subscription.handle.take_message
+        taken["take"] = message_take(subscription)
         self.get_logger().info(f"recording {topic} [{msgtype}]"
                                + (" (in-process publishers only: best effort)"
                                   if in_process and all_reliable else ""))

@@ -13,7 +13,7 @@
   parameter file (``-p`` takes no node prefix) and node-prefixed remappings
   (``-r NODE:__node:=NEW``, ``-r NODE:FROM:=TO``). A global ``__node:=`` is refused when more
   than one node is named (they would all get that name).
-- The run-ending node is the one with an ``exit_code`` attribute (plant_node, or a driver):
+- The run-ending node is an ``EndsRun`` (pdsr_common.rclpy_compat: plant_node, or a driver):
   when it sets it, the container waits until that node's samples are acknowledged, takes what
   is still queued (the answer to the last state, the recorder's copies), stops every node
   (the recorder closes its bag) and exits with that code. Without such a node it runs until
@@ -41,9 +41,9 @@ from pdsr_common.node_main import (
     frozen_heap,
     requested_priority,
 )
+from pdsr_common.rclpy_compat import EndsRun, RCLInvalidROSArgsError
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_common.spinning import drain_nodes, release_sigint_guards, spin_nodes_until_shutdown
-from rclpy._rclpy_pybind11 import RCLInvalidROSArgsError
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.utilities import get_default_context, remove_ros_args
@@ -121,7 +121,7 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
                 return EXIT_BAD_PARAMETER if isinstance(error, ParameterError) else EXIT_FAILURE
             constructed.append((entry, node))
         nodes = [node for _entry, node in constructed]
-        enders = [node for node in nodes if hasattr(node, "exit_code")]
+        enders = [node for node in nodes if isinstance(node, EndsRun)]
 
         def ended() -> bool:  # called after every message taken: kept cheap
             for node in enders:

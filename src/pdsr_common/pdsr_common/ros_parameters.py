@@ -15,6 +15,7 @@ from rclpy.parameter import Parameter
 
 from pdsr_common.parameter_registry import check_known
 from pdsr_common.parameter_spec import ParameterSpec, ParameterValue
+from pdsr_common.rclpy_compat import parameter_overrides
 
 
 class ParameterError(ValueError):
@@ -71,12 +72,14 @@ def refuse_unknown_overrides(node: Node) -> None:
     """Raise :class:`ParameterError` for a parameter given to ``node`` at start that no
     component of the project (nor ``node`` itself) declares.
 
-    rclpy keeps the ``--params-file``/``-p`` values meant for this node in
-    ``Node._parameter_overrides`` (no public accessor in Jazzy).
+    Where the overrides cannot be read (:func:`pdsr_common.rclpy_compat.parameter_overrides`)
+    nothing is checked (the version gate said so at import).
     """
-    given = getattr(node, "_parameter_overrides", None) or {}
+    given = parameter_overrides(node)
+    if not given:
+        return
     try:
-        check_known(given, also_known=node._parameters)
+        check_known(given, also_known=node.get_parameters_by_prefix(""))
     except ValueError as error:
         raise ParameterError(str(error)) from None
 

@@ -32,7 +32,6 @@ import os
 import time
 from collections.abc import Callable, Sequence
 
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.context import Context
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -40,6 +39,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerGuardCondition
 from rclpy.subscription import Subscription
+
+from pdsr_common.rclpy_compat import CustomTakes, RCLError, ServesPending, Take
 
 SPIN_PERIOD_S = 0.1
 """Longest wait of one round: how soon a stop request or ``done()`` is seen [s]."""
@@ -57,21 +58,9 @@ EVENT_PERIOD_S = 0.05
 """Shortest time between two rounds that wait on the QoS event handlers [s]."""
 SPIN_ENV = "PDSR_SPIN"
 """Environment variable choosing the loop: ``waitset`` (default) or ``executor``."""
-SERVE_ATTRIBUTE = "serve_pending"
-"""A node with this attribute (initially None) gets from the wait-set loop of several nodes
-(a container) a callable that takes and handles, without waiting, what is queued for the
-foreground subscriptions of every node the loop serves (until a pass takes nothing). A
-realtime driver calls it right after publishing a state: in a container the controller then
-answers at once, before the driver's other publishes and before the next step of a catch-up
-burst (which otherwise all start before their commands). A loop of one node and rclpy's
-executor leave it None."""
 SERVE_MAX_PASSES = 8
 """Most passes over the subscriptions of one ``serve_pending`` call (a state, its command, and
 what they cause in turn)."""
-TAKE_ATTRIBUTE = "take_with_info"
-"""A subscription with this attribute (a ``take_message(msg_type, raw)`` replacement returning
-``(msg, info)`` or None) is taken through it by both loops: the driver base uses it to read the
-publisher GID that rclpy's own take drops (pdsr_driver.publisher_gid)."""
 SIGINT_GUARDS_ATTRIBUTE = "_pdsr_sigint_guards"
 """Attribute of an rclpy ``Context``: the SIGINT guard conditions of its loops and executors,
 kept for :func:`release_sigint_guards`."""
@@ -185,10 +174,18 @@ def drain_nodes(nodes: Sequence[Node], max_rounds: int = 1000) -> int:
 
 
 class _Executor(SingleThreadedExecutor):
-    """rclpy's executor, taking a subscription through its ``TAKE_ATTRIBUTE`` if it has one."""
+    """rclpy's executor, taking a subscription through its node's ``custom_take`` (a
+    :class:`~pdsr_common.rclpy_compat.CustomTakes` node) where that gives one."""
+
+    def __init__(self, nodes: Sequence[Node], **kwargs) -> None:
+        super().__init__(**kwargs)
+        self._custom = [node for node in nodes if isinstance(node, CustomTakes)]
+        self._takes: dict[Subscription, Take | None] = {}
 
     def _take_subscription(self, sub):
-        take = getattr(sub, TAKE_ATTRIBUTE, None)
+        take = self._takes.get(sub, self)
+        if take is self:
+            take = self._takes[sub] = custom_take_of(self._custom, sub)
         if take is None:
             return super()._take_subscription(sub)
         try:
@@ -204,9 +201,18 @@ class _Executor(SingleThreadedExecutor):
         return _execute
 
 
+def custom_take_of(nodes: Sequence[CustomTakes], subscription: Subscription) -> Take | None:
+    """The take the first of ``nodes`` gives for ``subscription`` (None: rclpy's own)."""
+    for node in nodes:
+        take = node.custom_take(subscription)
+        if take is not None:
+            return take
+    return None
+
+
 def _spin_executor(nodes: Sequence[Node], done: Callable[[], bool]) -> None:
     context = nodes[0].context
-    executor = _Executor(context=context)
+    executor = _Executor(nodes, context=context)
     for node in nodes:
         executor.add_node(node)
     try:
@@ -245,10 +251,12 @@ class _WaitSetLoop:
         self._timers: list = []
         self._services: list = []
         self._waitables: list = []
-        if len(self._nodes) > 1:  # alone in its process, a node has nobody to wait for
-            for node in self._nodes:
-                if hasattr(node, SERVE_ATTRIBUTE):
-                    setattr(node, SERVE_ATTRIBUTE, self.serve_pending)
+        self._custom = [node for node in self._nodes if isinstance(node, CustomTakes)]
+        # Alone in its process, a node has nobody to wait for.
+        self._served = ([node for node in self._nodes if isinstance(node, ServesPending)]
+                        if len(self._nodes) > 1 else [])
+        for node in self._served:
+            node.attach_serve_pending(self.serve_pending)
 
     def serve_pending(self) -> None:
         """Take and handle what is queued for the foreground subscriptions, without waiting,
@@ -278,9 +286,9 @@ class _WaitSetLoop:
             self.close()
 
     def close(self) -> None:
-        for node in self._nodes:
-            if getattr(node, SERVE_ATTRIBUTE, None) == self.serve_pending:
-                setattr(node, SERVE_ATTRIBUTE, None)
+        for node in self._served:
+            node.attach_serve_pending(None)
+        self._served = []
         self._wait_set = None  # the SIGINT guard stays: release_sigint_guards destroys it
 
     def _refresh(self, now: float) -> None:
@@ -306,7 +314,7 @@ class _WaitSetLoop:
             self._counts = counts
         self._subscriptions = [
             (sub.handle, sub.handle.pointer,
-             getattr(sub, TAKE_ATTRIBUTE, None) or sub.handle.take_message, sub.msg_type, sub.raw,
+             custom_take_of(self._custom, sub) or sub.handle.take_message, sub.msg_type, sub.raw,
              sub.callback, sub._callback_type is not Subscription.CallbackType.MessageOnly)
             for sub in subscriptions]
         background = {id(sub) for node in self._background for sub in node.subscriptions}

@@ -147,11 +147,14 @@ class CatchingUp(Node):
 
     def __init__(self, context) -> None:
         super().__init__("catching_up", context=context)
-        self.serve_pending = None  # the loop of several nodes fills it in
+        self.serve_pending = None  # the loop of several nodes fills it in (ServesPending)
         self.answers: list[int] = []
         self.pub = self.create_publisher(Int64, "state", STREAM_QOS)
         self.create_subscription(Int64, "command", lambda m: self.answers.append(m.data),
                                  STREAM_QOS)
+
+    def attach_serve_pending(self, serve) -> None:
+        self.serve_pending = serve
 
 
 def test_serve_pending_lets_a_node_of_the_process_answer_between_two_steps(context) -> None:

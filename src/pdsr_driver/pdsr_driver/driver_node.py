@@ -40,14 +40,14 @@ from pdsr_common.node_main import EXIT_FAILURE, EXIT_OK, run_node
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.raw_messages import decode, publishers_of
+from pdsr_common.rclpy_compat import Take, checked_gid_taker
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
-from pdsr_common.spinning import TAKE_ATTRIBUTE, spin_until_shutdown
+from pdsr_common.spinning import spin_until_shutdown
 from rclpy.duration import Duration
 from rclpy.node import Node
 
 from pdsr_driver.config import DRIVER_PARAMETER_SPECS, SUMMARY_PATH_SPEC, DriverConfig
 from pdsr_driver.core import DriverCore, Reception
-from pdsr_driver.publisher_gid import gid_taker
 from pdsr_driver.run_summary import RunSummary, write_summary
 from pdsr_driver.start_wait import StartWaitReporter, missing_for_start
 from pdsr_driver.timing import NANOSECONDS, step_stamp_ns
@@ -132,10 +132,10 @@ class DriverNode(Node):
         self.command_seq = -1  # seq answered by the torque apply_torque is given (-1: safe)
         self.started = False
         self.states_sent = 0  # plant_state publishes (re-sends included)
-        # Set by the wait-set loop of a container (pdsr_common.spinning.SERVE_ATTRIBUTE):
-        # handles what is queued for the other nodes of the process. Realtime: called right
-        # after each state is published, so that a controller in the process answers it
-        # before the driver's other publishes and before a catch-up step.
+        # Given by the wait-set loop of a container (attach_serve_pending): handles what is
+        # queued for the other nodes of the process. Realtime: called right after each state
+        # is published, so that a controller in the process answers it before the driver's
+        # other publishes and before a catch-up step.
         self.serve_pending: Callable[[], None] | None = None
 
         self._state_pub = self.create_publisher(PlantState, "plant_state", STREAM_QOS)
@@ -143,12 +143,11 @@ class DriverNode(Node):
         # Raw: the commands are read with pdsr_common.cdr (no rclpy message conversion).
         self._command_sub = self.create_subscription(TorqueCommand, "torque_command",
                                                      self._on_command, STREAM_QOS, raw=True)
-        taker = gid_taker(self._command_sub)
-        self.publisher_identity = taker is not None
-        if taker is not None:
-            setattr(self._command_sub, TAKE_ATTRIBUTE, taker)
-        else:
-            self.get_logger().warn("publisher GIDs are not available from rcl here: the "
+        # The publisher GID of every command, through rcl (self-checked here, once).
+        self._command_take, problem = checked_gid_taker(self, self._command_sub)
+        self.publisher_identity = self._command_take is not None
+        if problem is not None:
+            self.get_logger().warn(f"publisher GIDs are not available ({problem}): the "
                                    "one-commander rule cannot tell commanders apart")
         self.state_stamp = (0, 0)  # (sec, nanosec) of the last published state
         self._names: dict[bytes, str] = {}  # publisher GID -> node name, from the graph
@@ -171,6 +170,15 @@ class DriverNode(Node):
         else:
             self.create_timer(STARTUP_POLL_PERIOD_S, self._lockstep_poll)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+
+    # -- the spin loop's Protocols (pdsr_common.rclpy_compat) ---------------------------------
+    def custom_take(self, subscription: Any) -> Take | None:
+        """The GID take for the command subscription (CustomTakes)."""
+        return self._command_take if subscription is self._command_sub else None
+
+    def attach_serve_pending(self, serve: Callable[[], None] | None) -> None:
+        """ServesPending: what the container's loop gives (see ``serve_pending``)."""
+        self.serve_pending = serve
 
     # -- what a driver writes ----------------------------------------------------------------
     def read_state(self, n: int) -> Sensors | None:

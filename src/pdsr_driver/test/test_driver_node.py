@@ -14,10 +14,11 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from pdsr_common.qos import STREAM_QOS  # noqa: E402
-from pdsr_common.spinning import TAKE_ATTRIBUTE, _WaitSetLoop  # noqa: E402
+from pdsr_common.rclpy_compat import check_gid_taker, gid_taker  # noqa: E402
+from pdsr_common.spinning import _WaitSetLoop  # noqa: E402
 from pdsr_driver.example_driver import RIG_INERTIA, ExampleDriver  # noqa: E402
-from pdsr_driver.publisher_gid import gid_taker  # noqa: E402
 
+from pdsr_common import rclpy_compat  # noqa: E402
 from pdsr_msgs.msg import TorqueCommand  # noqa: E402
 
 WAIT_S = 20.0
@@ -72,7 +73,7 @@ def test_gid_take_and_one_commander_lock_in_process(context):
     commanders = [rclpy.create_node(name, context=context) for name in ("cmd_a", "cmd_b")]
     try:
         sub = driver._command_sub
-        assert getattr(sub, TAKE_ATTRIBUTE) is not None and gid_taker(sub) is not None
+        assert driver.custom_take(sub) is not None and gid_taker(sub) is not None
         pubs = [node.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
                 for node in commanders]
         loop = _WaitSetLoop([driver])
@@ -109,5 +110,40 @@ def test_gid_taker_refuses_a_subscription_that_is_not_raw(context):
                                        STREAM_QOS)
         with pytest.raises(ValueError, match="raw=True"):
             gid_taker(sub)
+    finally:
+        node.destroy_node()
+
+
+def _corrupting(make, corrupt):
+    """A take factory like ``make`` whose takes pass their result through ``corrupt``."""
+    def factory(subscription, functions):
+        take = make(subscription, functions)
+
+        def corrupted(msg_type=None, raw=True):
+            taken = take(msg_type, raw)
+            return None if taken is None else corrupt(*taken)
+
+        corrupted.canary_intact = take.canary_intact
+        return corrupted
+    return factory
+
+
+def test_gid_self_check_passes_here_and_catches_a_wrong_gid_or_wrong_bytes(context, monkeypatch):
+    node = rclpy.create_node("gid_self_check", context=context)
+    try:
+        # The tested wheels: the GID read matches the graph (the driver relies on this).
+        assert check_gid_taker(node, TorqueCommand) is None
+        make = rclpy_compat._make_gid_take
+        # A layout that read the GID one byte off: the graph's endpoint GID does not match.
+        monkeypatch.setattr(rclpy_compat, "_make_gid_take", _corrupting(
+            make, lambda data, info: (data, {**info, "publisher_gid":
+                                             info["publisher_gid"][1:] + b"\0"})))
+        assert "endpoint GID" in check_gid_taker(node, TorqueCommand)
+        # A buffer length read from the wrong field: the bytes differ from rclpy's serializer.
+        monkeypatch.setattr(rclpy_compat, "_make_gid_take", _corrupting(
+            make, lambda data, info: (data[:-1], info)))
+        assert "serialized bytes" in check_gid_taker(node, TorqueCommand)
+        # Nothing is left on the node by the check.
+        assert not [t for t, _ in node.get_topic_names_and_types() if "_pdsr_gid_check" in t]
     finally:
         node.destroy_node()
