@@ -41,9 +41,9 @@ from pdsr_common.node_main import (
     frozen_heap,
     requested_priority,
 )
-from pdsr_common.rclpy_compat import EndsRun, RCLInvalidROSArgsError
+from pdsr_common.rclpy_compat import EndsRun, RCLInvalidROSArgsError, release_sigint_guards
 from pdsr_common.ros_parameters import ParameterError
-from pdsr_common.spinning import drain_nodes, release_sigint_guards, spin_nodes_until_shutdown
+from pdsr_common.spinning import drain_nodes, spin_nodes_until_shutdown
 from rclpy.executors import ExternalShutdownException
 from rclpy.logging import get_logger
 from rclpy.utilities import get_default_context, remove_ros_args

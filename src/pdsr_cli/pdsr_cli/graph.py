@@ -15,7 +15,7 @@ from contextlib import contextmanager
 from typing import Any
 
 import rclpy
-from pdsr_common.spinning import release_sigint_guards, shutdown_executor
+from pdsr_common.rclpy_compat import release_sigint_guards, shutdown_executor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import get_default_context

@@ -54,6 +54,7 @@ from rclpy.qos import ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from pdsr_common.config_files import check_parameter_files
+from pdsr_common.rclpy_compat import release_sigint_guards
 from pdsr_common.realtime_scheduling import (
     RealtimeOutcome,
     SystemCalls,
@@ -64,7 +65,7 @@ from pdsr_common.realtime_scheduling import (
 )
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_common.run_parameters import MODE, REALTIME_PRIORITY
-from pdsr_common.spinning import release_sigint_guards, spin_until_shutdown
+from pdsr_common.spinning import spin_until_shutdown
 
 EXIT_OK = 0
 EXIT_FAILURE = 1

@@ -13,15 +13,11 @@ from pathlib import Path
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from pdsr_common.spinning import (  # noqa: E402
-    SIGINT_GUARDS_ATTRIBUTE,
-    SPIN_ENV,
-    drain_nodes,
-    release_sigint_guards,
-    spin_until_shutdown,
-)
+from pdsr_common.rclpy_compat import SIGINT_GUARDS_ATTRIBUTE, release_sigint_guards  # noqa: E402
+from pdsr_common.spinning import SPIN_ENV, drain_nodes, spin_until_shutdown  # noqa: E402
 from rclpy.exceptions import InvalidHandle  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from rclpy.signals import install_signal_handlers  # noqa: E402
 
 STRESS_SCRIPT = Path(__file__).with_name("sigint_stress.py")
 STRESS_STOPS = 100
@@ -38,10 +34,24 @@ def is_alive(guard) -> bool:
 
 @pytest.fixture
 def node(ros_context):
+    """A node, with rclpy's signal handlers installed (as in the container; a non-default
+    context's ``rclpy.init`` installs none)."""
+    install_signal_handlers()
     node = Node("sigint_guard_test", context=ros_context)
     yield node
     node.destroy_node()
-    release_sigint_guards(ros_context)
+    release_sigint_guards(ros_context)  # uninstalls the handlers
+
+
+def test_without_rclpys_signal_handlers_a_loop_makes_no_guard(ros_context) -> None:
+    """run_node's processes: nothing would trigger a SIGINT guard condition."""
+    node = Node("no_sigint_guard_test", context=ros_context)
+    try:
+        spin_until_shutdown(node, done=lambda: True)
+        drain_nodes([node])
+        assert SIGINT_GUARDS_ATTRIBUTE not in ros_context.__dict__
+    finally:
+        node.destroy_node()
 
 
 def test_loops_share_one_guard_that_outlives_them_until_released(node, ros_context) -> None:

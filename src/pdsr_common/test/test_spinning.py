@@ -12,11 +12,8 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from pdsr_common.qos import STREAM_QOS  # noqa: E402
-from pdsr_common.spinning import (  # noqa: E402
-    _WaitSetLoop,
-    drain_nodes,
-    spin_nodes_until_shutdown,
-)
+from pdsr_common.rclpy_compat import WaitSetLoop  # noqa: E402
+from pdsr_common.spinning import drain_nodes, spin_nodes_until_shutdown  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Int64  # noqa: E402
 
@@ -132,7 +129,7 @@ def test_queued_messages_are_handled_before_a_ready_timer(context) -> None:
     timer_node.create_timer(0.001, lambda: events.append("timer"))
     pub.publish(Int64(data=7))
     time.sleep(0.05)  # both ready before the round (no bound on how late: only the order)
-    loop = _WaitSetLoop([timer_node, sub_node])
+    loop = WaitSetLoop([timer_node, sub_node])
     try:
         assert loop.round(0)
     finally:
@@ -162,10 +159,10 @@ def test_serve_pending_lets_a_node_of_the_process_answer_between_two_steps(conte
     the driver's own run in it, without the loop's wait (nothing timed: only who ran)."""
     driver, answerer = CatchingUp(context), Answerer(context)
     wait_matched([driver, answerer], context)
-    alone = _WaitSetLoop([driver])
+    alone = WaitSetLoop([driver])
     assert driver.serve_pending is None  # alone in its process: nothing to serve
     alone.close()
-    loop = _WaitSetLoop([driver, answerer])
+    loop = WaitSetLoop([driver, answerer])
     try:
         assert driver.serve_pending is not None
         for n in range(3):

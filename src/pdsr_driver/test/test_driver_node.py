@@ -14,8 +14,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from pdsr_common.qos import STREAM_QOS  # noqa: E402
-from pdsr_common.rclpy_compat import check_gid_taker, gid_taker  # noqa: E402
-from pdsr_common.spinning import _WaitSetLoop  # noqa: E402
+from pdsr_common.rclpy_compat import WaitSetLoop, check_gid_taker, gid_taker  # noqa: E402
 from pdsr_driver.example_driver import RIG_INERTIA, ExampleDriver  # noqa: E402
 
 from pdsr_common import rclpy_compat  # noqa: E402
@@ -76,7 +75,7 @@ def test_gid_take_and_one_commander_lock_in_process(context):
         assert driver.custom_take(sub) is not None and gid_taker(sub) is not None
         pubs = [node.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
                 for node in commanders]
-        loop = _WaitSetLoop([driver])
+        loop = WaitSetLoop([driver])
         deadline = time.monotonic() + WAIT_S
         # cmd_a alone until it holds the lock, then both.
         while driver.core.lock.commander is None and time.monotonic() < deadline:
