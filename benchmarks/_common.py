@@ -2,7 +2,8 @@
 
 Every DDS process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, the machine-only DDS profile
 (config/fastdds_local.xml, through scripts/dds_profile.py) and a ``ROS_DOMAIN_ID`` of its own
-from 30-59; processes are stopped by PID only (SIGINT, then SIGTERM, then SIGKILL).
+from 30-59 (or HAND_DOMAINS); processes are stopped by PID only (SIGINT, then SIGTERM, then
+SIGKILL).
 """
 
 from __future__ import annotations
@@ -32,9 +33,14 @@ def base_files() -> list[Path]:
     return base_config_files(CONFIG)
 
 
+HAND_DOMAINS = (150, 214)
+"""Domains handed to people running benchmarks by hand beside others (outside the test pool)."""
+
+
 def ros_env(domain: int) -> dict[str, str]:
-    if not 30 <= domain <= 59:
-        raise ValueError(f"benchmark domains are 30-59, got {domain}")
+    if not (30 <= domain <= 59 or HAND_DOMAINS[0] <= domain <= HAND_DOMAINS[1]):
+        raise ValueError(f"benchmark domains are 30-59 or {HAND_DOMAINS[0]}-{HAND_DOMAINS[1]}, "
+                         f"got {domain}")
     return dict(os.environ, **dds_environment(), ROS_DOMAIN_ID=str(domain),
                 ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
 

@@ -17,14 +17,18 @@ one of three loops, chosen with ``PDSR_SPIN`` in the environment:
   elsewhere the executor runs (the gate said so at import).
 - ``executor``: rclpy's ``SingleThreadedExecutor`` with ``spin_once`` (for comparison, or when
   a node has clients or guard conditions the wait-set loop does not serve).
-- ``events``: ``rclpy.experimental.EventsExecutor`` (benchmarked against the wait-set loop in
-  docs/performance.md). It takes every message itself: no publisher GIDs (the driver's
-  one-commander lock cannot tell commanders apart) and no ``serve_pending``.
+- ``events``: ``rclpy.experimental.EventsExecutor``, for measurement (docs/performance.md). It
+  takes every message itself and cannot call a callback that takes a message info (in the
+  tested rclpy its C++ take raises ``SystemError``), so such callbacks get a stand-in info with
+  the receive time only: no publisher GIDs (the driver's one-commander lock cannot tell
+  commanders apart), and no ``serve_pending``.
 """
 
 from __future__ import annotations
 
+import inspect
 import os
+import time
 from collections.abc import Callable, Sequence
 
 from rclpy.exceptions import InvalidHandle
@@ -169,14 +173,63 @@ def _drain_executor(nodes: Sequence[Node]) -> int:
 
 
 def _spin_events(nodes: Sequence[Node], done: Callable[[], bool]) -> None:
+    """rclpy's EventsExecutor, with every callback that takes a message info given a stand-in
+    (:func:`events_stand_in`) for the spin: its C++ take raises ``SystemError`` for such
+    callbacks in the tested rclpy."""
     from rclpy.experimental import EventsExecutor
 
     context = nodes[0].context
+    originals = {sub: sub.callback for node in nodes for sub in node.subscriptions
+                 if _takes_info(sub.callback)}
+    for sub, callback in originals.items():
+        sub.callback = events_stand_in(callback)
     executor = EventsExecutor(context=context)
     for node in nodes:
         executor.add_node(node)
+    counts = [_entity_count(node) for node in nodes]
+    check_due = time.monotonic() + SPIN_PERIOD_S
     try:
         while context.ok() and not done():
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+            if time.monotonic() < check_due:
+                continue
+            check_due = time.monotonic() + SPIN_PERIOD_S
+            for index, node in enumerate(nodes):
+                # Entities made after add_node (the recorder's discovery) are not served by
+                # the EventsExecutor of the tested rclpy: add the node again.
+                count = _entity_count(node)
+                if count != counts[index]:
+                    counts[index] = count
+                    for sub in node.subscriptions:
+                        if sub not in originals and _takes_info(sub.callback):
+                            originals[sub] = sub.callback
+                            sub.callback = events_stand_in(sub.callback)
+                    executor.remove_node(node)
+                    executor.add_node(node)
     finally:
         executor.shutdown(timeout_sec=0)
+        for sub, callback in originals.items():
+            sub.callback = callback
+
+
+def _entity_count(node: Node) -> int:
+    return sum(len(list(entities)) for entities in (node.subscriptions, node.timers,
+                                                     node.services, node.waitables))
+
+
+def _takes_info(callback: Callable) -> bool:
+    """Whether ``callback`` takes ``(message, info)`` (rclpy's own test of the signature)."""
+    try:
+        inspect.signature(callback).bind(object())
+    except TypeError:
+        return True
+    return False
+
+
+def events_stand_in(callback: Callable[[object, dict], None]) -> Callable[[object], None]:
+    """A one-argument callback that calls ``callback(message, info)`` with an info holding
+    only ``received_timestamp``: the system clock at the call [ns] (no publisher GID)."""
+    def stand_in(message: object) -> None:
+        callback(message, {"received_timestamp": time.time_ns()})
+
+    return stand_in

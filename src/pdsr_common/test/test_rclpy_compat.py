@@ -48,3 +48,36 @@ def test_require_private_is_one_line_naming_what_needs_it(monkeypatch) -> None:
     monkeypatch.setattr(rclpy_compat, "GATE", VersionGate("7.2.0", TESTED_RMW, FASTDDS))
     with pytest.raises(UntestedRclpyError, match=r"^the wait-set loop needs .*7\.2\.0"):
         require_private("the wait-set loop")
+
+
+def test_the_loop_choice_and_its_fallback(monkeypatch) -> None:
+    from pdsr_common import spinning
+
+    monkeypatch.setattr(spinning, "GATE", VersionGate(RCLPY, TESTED_RMW, FASTDDS))
+    assert spinning.chosen_loop({}) == "waitset"
+    assert spinning.chosen_loop({"PDSR_SPIN": "events"}) == "events"
+    with pytest.raises(ValueError, match=r"^PDSR_SPIN=wait: one of waitset, executor, events$"):
+        spinning.chosen_loop({"PDSR_SPIN": "wait"})
+    monkeypatch.setattr(spinning, "GATE", VersionGate("7.2.0", TESTED_RMW, FASTDDS))
+    assert spinning.chosen_loop({}) == "executor"  # the public path
+    assert spinning.chosen_loop({"PDSR_SPIN": "waitset"}) == "executor"
+
+
+def test_the_events_stand_in_gives_a_receive_time_and_no_gid() -> None:
+    import time
+
+    from pdsr_common.spinning import _takes_info, events_stand_in
+
+    calls = []
+
+    def with_info(message, info):
+        calls.append((message, info))
+
+    assert _takes_info(with_info) and not _takes_info(lambda message: None)
+    before = time.time_ns()
+    stand_in = events_stand_in(with_info)
+    assert not _takes_info(stand_in)
+    stand_in(b"frame")
+    (message, info), = calls
+    assert message == b"frame" and "publisher_gid" not in info
+    assert before <= info["received_timestamp"] <= time.time_ns()
