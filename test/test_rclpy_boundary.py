@@ -78,7 +78,8 @@ def test_the_scan_finds_each_kind_of_private_use() -> None:
             "import rclpy.impl.implementation_singleton",
         "import rclpy._rclpy_pybind11": "import rclpy._rclpy_pybind11",
         "given = node._parameter_overrides": "._parameter_overrides",
-        "given = getattr(node, '_parameter_overrides', None)": "getattr(..., '_parameter_overrides')",
+        "given = getattr(node, '_parameter_overrides', None)":
+            "getattr(..., '_parameter_overrides')",
         "guard = executor._sigint_gc": "._sigint_gc",
         "context.__dict__.pop('x')": ".__dict__",
         "sub.handle.take_message": ".take_message",

@@ -5,8 +5,9 @@ No other module under src/ imports a private rclpy module or reads a private rcl
 
 - a version gate, evaluated once at import (:data:`GATE`): the private paths are used only with
   the tested rclpy wheel, RMW implementation and Fast DDS release; any other combination (or
-  ``PDSR_RCLPY_PUBLIC=1``) uses the public-API path where one exists, saying so in one line
-  on stderr, and refuses with one line where none exists;
+  ``PDSR_RCLPY_PUBLIC=1``) uses the public-API paths, saying so in one line on stderr (where
+  none exists the caller refuses with one line: a driver with ``plant.commander`` set and no
+  publisher GIDs);
 - the typed Protocols through which nodes and the spin loops talk (:class:`EndsRun`,
   :class:`ServesPending`, :class:`CustomTakes`, :class:`Take`);
 - the exception classes rclpy raises from its C layer (:data:`RCLError`,
@@ -14,7 +15,13 @@ No other module under src/ imports a private rclpy module or reads a private rcl
 - the parameter overrides a node was given at start (:func:`parameter_overrides`);
 - the publisher-GID take (:func:`gid_taker`): ``rcl_take_serialized_message`` through ctypes,
   because rclpy's take drops the publisher GID; self-checked once per node against the graph's
-  endpoint GID before it is used (:func:`check_gid_taker`).
+  endpoint GID before it is used (:func:`check_gid_taker`);
+- the wait-set loop (:class:`WaitSetLoop`), the executor with custom takes
+  (:class:`CustomTakeExecutor`) and the SIGINT guard conditions they share
+  (:func:`release_sigint_guards`, :func:`shutdown_executor`), the private side of
+  :mod:`pdsr_common.spinning`;
+- a subscription's own take and a clock read without rclpy objects (:func:`message_take`,
+  :func:`clock_reader`, for the recorder).
 """
 
 from __future__ import annotations
@@ -127,16 +134,6 @@ if not GATE.private_ok:
     print(f"[pdsr_common.rclpy_compat] untested rclpy/RMW: {GATE.problem}; using the public-API "
           "paths: rclpy's executor, no publisher GIDs (one-commander lock off), no check of "
           "unknown parameter keys", file=sys.stderr, flush=True)
-
-
-class UntestedRclpyError(RuntimeError):
-    """A private path was asked for explicitly where the gate keeps it off."""
-
-
-def require_private(what: str) -> None:
-    """Raise :class:`UntestedRclpyError` (one line naming ``what``) if the gate is off."""
-    if not GATE.private_ok:
-        raise UntestedRclpyError(f"{what} needs the tested rclpy/RMW ({GATE.problem})")
 
 
 # -- Protocols between nodes and spin loops --------------------------------------------------

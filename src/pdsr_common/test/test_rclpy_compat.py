@@ -9,10 +9,8 @@ from pdsr_common.rclpy_compat import (
     TESTED_FASTDDS,
     TESTED_RCLPY,
     TESTED_RMW,
-    UntestedRclpyError,
     VersionGate,
     gate_problem,
-    require_private,
 )
 
 RCLPY = TESTED_RCLPY[1]
@@ -40,14 +38,6 @@ def test_another_version_closes_the_gate_naming_it(rclpy, rmw, fastdds, named) -
 
 def test_the_environment_forces_the_public_paths() -> None:
     assert "PDSR_RCLPY_PUBLIC=1" in gate_problem(RCLPY, TESTED_RMW, FASTDDS, forced_public=True)
-
-
-def test_require_private_is_one_line_naming_what_needs_it(monkeypatch) -> None:
-    from pdsr_common import rclpy_compat
-
-    monkeypatch.setattr(rclpy_compat, "GATE", VersionGate("7.2.0", TESTED_RMW, FASTDDS))
-    with pytest.raises(UntestedRclpyError, match=r"^the wait-set loop needs .*7\.2\.0"):
-        require_private("the wait-set loop")
 
 
 def test_the_loop_choice_and_its_fallback(monkeypatch) -> None:

@@ -146,3 +146,20 @@ def test_gid_self_check_passes_here_and_catches_a_wrong_gid_or_wrong_bytes(conte
         assert not [t for t, _ in node.get_topic_names_and_types() if "_pdsr_gid_check" in t]
     finally:
         node.destroy_node()
+
+
+def test_a_named_commander_without_publisher_gids_is_refused_in_one_line(ros_domain, monkeypatch):
+    """Where the version gate is off there are no GIDs: ``plant.commander`` cannot hold."""
+    from pdsr_common.ros_parameters import ParameterError
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain, args=[
+        "--ros-args", "-p", "mode:=realtime", "-p", "plant.commander:=/tsmc_node"])
+    monkeypatch.setattr(rclpy_compat, "GATE", rclpy_compat.VersionGate(
+        "7.2.0", rclpy_compat.TESTED_RMW, "2.14.5"))
+    try:
+        with pytest.raises(ParameterError, match=r"^parameter 'plant.commander' = '/tsmc_node' "
+                                                 r"needs publisher GIDs.*ros-rclpy 7\.2\.0"):
+            make_driver(ctx)
+    finally:
+        rclpy.try_shutdown(context=ctx)
