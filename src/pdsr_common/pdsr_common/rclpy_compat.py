@@ -412,14 +412,20 @@ def check_gid_taker(node: Any, msg_type: Any) -> str | None:
         data, info = taken
         if data != serialize_message(message):
             return "the serialized bytes taken differ from rclpy.serialization's"
-        graph = {bytes(endpoint.endpoint_gid) for endpoint in
-                 node.get_publishers_info_by_topic(publisher.topic_name)}
-        if info["publisher_gid"] not in graph:
-            return "the publisher GID read differs from the graph's endpoint GID"
+        while info["publisher_gid"] not in _graph_gids(node, publisher.topic_name):
+            if time.monotonic() >= deadline:  # the graph may list a new endpoint late
+                return "the publisher GID read differs from the graph's endpoint GID"
+            time.sleep(GID_CHECK_POLL_S)
         return None
     finally:
         node.destroy_publisher(publisher)
         node.destroy_subscription(subscription)
+
+
+def _graph_gids(node: Any, topic: str) -> set[bytes]:
+    """The endpoint GIDs of the publishers of ``topic`` the graph lists."""
+    return {bytes(endpoint.endpoint_gid)
+            for endpoint in node.get_publishers_info_by_topic(topic)}
 
 
 def checked_gid_taker(node: Any, subscription: Any) -> tuple[GidTake | None, str | None]:

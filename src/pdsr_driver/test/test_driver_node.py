@@ -142,7 +142,11 @@ def test_gid_self_check_passes_here_and_catches_a_wrong_gid_or_wrong_bytes(conte
         monkeypatch.setattr(rclpy_compat, "_make_gid_take", _corrupting(
             make, lambda data, info: (data[:-1], info)))
         assert "serialized bytes" in check_gid_taker(node, TorqueCommand)
-        # Nothing is left on the node by the check.
+        # Nothing is left on the node by the check (the graph may drop an endpoint late).
+        deadline = time.monotonic() + WAIT_S
+        while time.monotonic() < deadline and [
+                t for t, _ in node.get_topic_names_and_types() if "_pdsr_gid_check" in t]:
+            time.sleep(0.05)
         assert not [t for t, _ in node.get_topic_names_and_types() if "_pdsr_gid_check" in t]
     finally:
         node.destroy_node()
