@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import inspect
 import os
+import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -53,12 +54,14 @@ DRAIN_FALLBACK_ROUNDS = 50
 whether a round found anything)."""
 
 
-def chosen_loop(environ: dict[str, str] | os._Environ = os.environ) -> str:
-    """The loop ``PDSR_SPIN`` names (``waitset`` when unset; ``executor`` where the version
-    gate keeps the wait-set loop off). ValueError naming the variable for another value."""
+def chosen_loop(environ: Mapping[str, str] = os.environ) -> str:
+    """The loop ``PDSR_SPIN`` names (``waitset`` when unset, or with one line on stderr when it
+    names none; ``executor`` where the version gate keeps the wait-set loop off)."""
     loop = environ.get(SPIN_ENV, "") or "waitset"
     if loop not in SPIN_LOOPS:
-        raise ValueError(f"{SPIN_ENV}={loop}: one of {', '.join(SPIN_LOOPS)}")
+        print(f"[pdsr_common.spinning] {SPIN_ENV}={loop} is none of {', '.join(SPIN_LOOPS)}: "
+              "using waitset", file=sys.stderr, flush=True)
+        loop = "waitset"
     return "executor" if loop == "waitset" and not GATE.private_ok else loop
 
 

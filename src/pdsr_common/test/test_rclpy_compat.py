@@ -40,14 +40,15 @@ def test_the_environment_forces_the_public_paths() -> None:
     assert "PDSR_RCLPY_PUBLIC=1" in gate_problem(RCLPY, TESTED_RMW, FASTDDS, forced_public=True)
 
 
-def test_the_loop_choice_and_its_fallback(monkeypatch) -> None:
+def test_the_loop_choice_and_its_fallback(monkeypatch, capsys) -> None:
     from pdsr_common import spinning
 
     monkeypatch.setattr(spinning, "GATE", VersionGate(RCLPY, TESTED_RMW, FASTDDS))
     assert spinning.chosen_loop({}) == "waitset"
     assert spinning.chosen_loop({"PDSR_SPIN": "events"}) == "events"
-    with pytest.raises(ValueError, match=r"^PDSR_SPIN=wait: one of waitset, executor, events$"):
-        spinning.chosen_loop({"PDSR_SPIN": "wait"})
+    assert spinning.chosen_loop({"PDSR_SPIN": "wait"}) == "waitset"
+    assert capsys.readouterr().err == ("[pdsr_common.spinning] PDSR_SPIN=wait is none of "
+                                       "waitset, executor, events: using waitset\n")
     monkeypatch.setattr(spinning, "GATE", VersionGate("7.2.0", TESTED_RMW, FASTDDS))
     assert spinning.chosen_loop({}) == "executor"  # the public path
     assert spinning.chosen_loop({"PDSR_SPIN": "waitset"}) == "executor"
