@@ -7,7 +7,7 @@ import sys
 import time
 
 import yaml
-from rclpy._rclpy_pybind11 import RCLError
+from pdsr_common.rclpy_compat import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
