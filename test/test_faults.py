@@ -489,7 +489,12 @@ def veth_namespaces():
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
 
 
-WATCHDOG_TRIP = re.compile(r"no valid torque command within .* \(newest ([\d.]+|inf) s old\)")
+WATCHDOG_TRIP = re.compile(
+    r"no valid torque command within .* \(newest ([\d.]+|inf) s old\): ([^;]*);")
+"""A trip line of the plant's log: the newest command's age [s] and the reason."""
+STALE_BY_STATE_AGE = "answers a state"
+"""In a trip's reason: the newest command arrived in time but answers a state older than
+plant.max_command_age periods (a loop that lagged before the cut), not the timeout."""
 RELEASED = "torque commands are back: watchdog released"
 FIRST_COMMAND = "first torque command received"
 
@@ -530,7 +535,8 @@ def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespac
     _ip("-n", ns["a"], "link", "set", ns["veth_a"], "down")
     assert wait_until(lambda: trips_and_releases()[0] > trips_before, 5.0), plant.output()
     detected = time.monotonic() - cut_at
-    age = float(WATCHDOG_TRIP.findall(plant.output())[trips_before])
+    age_text, reason = WATCHDOG_TRIP.findall(plant.output())[trips_before]
+    age = float(age_text)
     _ip("-n", ns["a"], "link", "set", ns["veth_a"], "up")
     restored_at = time.monotonic()
     recovered = wait_until(lambda: trips_and_releases()[1] > released_before, 20.0)
@@ -538,5 +544,6 @@ def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespac
           f"{detected * 1e3:.0f} ms (newest command {age * 1e3:.1f} ms old at the trip); link "
           f"up again -> "
           f"{'released after %.2f s' % (time.monotonic() - restored_at) if recovered else 'no'}")
-    assert age >= COMMAND_TIMEOUT_S  # never before the timeout; how soon after: printed
+    if STALE_BY_STATE_AGE not in reason:  # a timeout trip: never before the timeout
+        assert age >= COMMAND_TIMEOUT_S, reason  # how soon after: printed
     assert recovered, plant.output()[-2000:]
