@@ -136,12 +136,16 @@ def test_a_same_name_publisher_beside_a_live_controller_stalled_never_commands(p
         assert wait_until(lambda: any(w > resumed_at and a not in (SAFE_TORQUE, IMPOSTOR_TORQUE)
                                       for w, _s, a in observer.states[-200:]),
                           START_TIMEOUT_S), plant.output()[-3000:]
-        after = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S)
+        # The watchdog held the robot during the stall: the plant's own count (the observer,
+        # below the SCHED_FIFO nodes, may lose states when it lags past the stream's depth).
+        trips_before = int(seen.values["watchdog_trips"])
+        after = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S,
+                       lambda d: int(d.values["watchdog_trips"]) > trips_before)
         applied = {a for w, _s, a in observer.states if w > stalled_at}
-        print(f"\nstall: {STALL_S} s; plant applied {len(applied)} distinct torques after it, "
+        print(f"\nstall: {STALL_S} s; plant applied {len(applied)} distinct torques after it "
+              f"(observed), watchdog trips {trips_before} -> {after.values['watchdog_trips']}, "
               f"foreign_commands {after.values['foreign_commands']}, commander "
               f"{after.values['commander']}")
         assert IMPOSTOR_TORQUE not in {a for _w, _s, a in observer.states}
-        assert SAFE_TORQUE in applied  # the watchdog held the robot during the stall
         assert after.values["commander"] == "/tsmc_node"
         assert plant.output().count("torque commands locked to") == 1  # never re-locked
