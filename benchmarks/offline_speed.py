@@ -2,9 +2,9 @@
 
 Floor: a loop that only integrates the scenario's plant (model variant, disturbance, RK4
 substeps, control period) over the horizon in pure Python, replaying a run's torques. Measured
-in the same run: ``pdsr_sim.offline.run`` with the pure-Python kernels (``PDSR_NUMBA=0``) and
+in the same run: ``pdsr_studies.offline.run`` with the pure-Python kernels (``PDSR_NUMBA=0``) and
 with numba (if installed), median of ``--repeats``; and once, the Monte Carlo study
-(``pdsr_sim.batch.run_study``, as ``pdsr_offline --batch``: ``--batch-runs`` perturbed runs of
+(``pdsr_studies.batch.run_study``, as ``pdsr_offline --batch``: ``--batch-runs`` perturbed runs of
 the full horizon, metrics included, numba or else numpy, ``--batch-workers`` processes) at the
 configured RK4 substeps and at one substep per period, with the metric deviation that costs:
 the fused compiled loop (the default with numba), the step-by-step loop with the compiled law
@@ -56,10 +56,10 @@ def floor_loop(parameters: dict[str, object]) -> float:
     ``math.sin`` of large arguments is slower, so the floor would not be comparable)."""
     from pdsr_sim.disturbances import make_disturbance
     from pdsr_sim.integrator import rk4_period
-    from pdsr_sim.offline import run
     from pdsr_sim.plant_model import make_accelerations, make_disturbance_force
     from pdsr_sim.simulator import PlantConfig, PlantSimulator
     from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
+    from pdsr_studies.offline import run
 
     config = PlantConfig.from_parameters(parameters)
     profile = make_slope_profile(SlopeProfileConfig.from_parameters(parameters))
@@ -79,7 +79,7 @@ def floor_loop(parameters: dict[str, object]) -> float:
 
 
 def offline_run(parameters: dict[str, object], numba: bool) -> float:
-    from pdsr_sim.offline import run
+    from pdsr_studies.offline import run
 
     os.environ[NUMBA_ENV] = "1" if numba else "0"
     try:
@@ -96,7 +96,7 @@ def batch_run(parameters: dict[str, object], backend: str, runs: int, workers: i
     """Wall time per run of a Monte Carlo study over the full horizon, metrics included [s],
     and the metrics: what ``pdsr_offline --batch RUNS --workers WORKERS [--scheduler ...]``
     spends, without writing the JSON (``law``, ``loop``: those of ``run_batch``)."""
-    from pdsr_sim import batch
+    from pdsr_studies import batch
 
     started = time.perf_counter()
     variants = batch.sample_variants(parameters, runs, seed=0)
@@ -109,7 +109,7 @@ def batch_cpu(parameters: dict[str, object], backend: str, runs: int) -> float:
     """CPU time per run of a study in this process (one worker, ``time.process_time``) [s]:
     what a run costs a core, less dependent on the other load of the machine than wall time
     (a core shared with other work still runs slower: caches, hyper-threads)."""
-    from pdsr_sim import batch
+    from pdsr_studies import batch
 
     variants = batch.sample_variants(parameters, runs, seed=0)
     started = time.process_time()
@@ -130,9 +130,9 @@ def plant_and_law_cost(parameters: dict[str, object]) -> dict[str, float]:
     import numpy as np
     from pdsr_control.parameters import ControllerConfig
     from pdsr_sim.disturbances import sinusoid_parameters
-    from pdsr_sim.offline import run
     from pdsr_sim.plant_model import injection_code, robot_constants, variant_code
     from pdsr_sim.simulator import PlantConfig
+    from pdsr_studies.offline import run
 
     from pdsr_control import compiled
     from pdsr_sim import kernels
@@ -185,7 +185,8 @@ def memory_per_run(parameters: dict[str, object], backend: str) -> dict[str, obj
     (the same at both horizons: O(1) in the run's length)."""
     import tracemalloc
 
-    from pdsr_sim import batch, kernels
+    from pdsr_sim import kernels
+    from pdsr_studies import batch
 
     if kernels.numba_available():  # as in a study's process: one numba thread
         import numba
@@ -209,7 +210,7 @@ def memory_per_run(parameters: dict[str, object], backend: str) -> dict[str, obj
 def coarse_step_deviation(parameters: dict[str, object], substeps: int) -> float:
     """Largest relative difference of a single run's metrics with ``plant.substeps`` =
     ``substeps`` against the configured substeps (the accuracy the faster batch trades)."""
-    from pdsr_sim import batch
+    from pdsr_studies import batch
 
     def metrics(p: dict[str, object]) -> dict[str, float | None]:
         return batch.run_study(p, [{}]).metrics[0]  # one run with the actuator limits of ``p``
@@ -220,7 +221,8 @@ def coarse_step_deviation(parameters: dict[str, object], substeps: int) -> float
 
 
 def main() -> None:
-    from pdsr_sim import batch, kernels
+    from pdsr_sim import kernels
+    from pdsr_studies import batch
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="variable_slope")

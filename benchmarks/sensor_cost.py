@@ -2,7 +2,7 @@
 
 Each repeat, interleaved so that a change of load hits both alike:
 
-1. offline: ``pdsr_offline``'s loop (:func:`pdsr_sim.offline.run`) over ``--horizon`` simulated
+1. offline: ``pdsr_offline``'s loop (:func:`pdsr_studies.offline.run`) over ``--horizon`` simulated
    seconds of the variable_slope scenario, sensor model off (the floor) and on (noise on all
    four channels, quantization, a delay of one period);
 2. the reading alone: :meth:`pdsr_sim.sensors.Sensor.read` per call against
@@ -39,7 +39,7 @@ CALLS = 200_000
 def offline_wall(horizon: float, sensors: bool) -> float:
     """Wall time [s] of pdsr_offline's loop over ``horizon`` simulated seconds."""
     from pdsr_sim.config_files import load_parameter_files
-    from pdsr_sim.offline import parameter_files, resolve_scenario, run
+    from pdsr_studies.offline import parameter_files, resolve_scenario, run
 
     files = parameter_files(CONFIG, resolve_scenario("variable_slope", CONFIG), [])
     parameters = {**load_parameter_files(files), "horizon": horizon,

@@ -89,7 +89,7 @@ METRICS = ("rms_error_after_1s", "max_abs_error_after_2s", "control_variation_ra
 def case_parameters(variant: str, rate_hz: float, noisy: bool, duration: float) -> dict:
     """The merged parameters of one run (the scenario's files, then the overrides)."""
     from pdsr_sim.config_files import load_parameter_files
-    from pdsr_sim.offline import parameter_files, resolve_scenario
+    from pdsr_studies.offline import parameter_files, resolve_scenario
 
     scenario, overrides = VARIANTS[variant]
     files = parameter_files(CONFIG_DIR, resolve_scenario(scenario, CONFIG_DIR), [])
@@ -192,7 +192,7 @@ def delay_study(duration: float, jobs: int, out: Path) -> int:
 
 
 def _run(parameters: dict) -> dict:
-    from pdsr_sim.offline import run
+    from pdsr_studies.offline import run
 
     return run(parameters)
 

@@ -28,7 +28,7 @@ _pdsr_prefix_paths
 unset -f _pdsr_prefix_paths
 # The nodes and command-line tools (plant_node, tsmc_node, pdsr_offline, pdsr_plot, bag_player,
 # bag_info, bag_reindex, ...) on PATH.
-for _pdsr_pkg in pdsr_sim pdsr_control pdsr_bag pdsr_viz; do
+for _pdsr_pkg in pdsr_sim pdsr_control pdsr_studies pdsr_bag pdsr_viz; do
     case ":$PATH:" in *":$_pdsr_root/ros2_ws/install/$_pdsr_pkg/lib/$_pdsr_pkg:"*) ;;
         *) PATH="$_pdsr_root/ros2_ws/install/$_pdsr_pkg/lib/$_pdsr_pkg:$PATH" ;; esac
 done

@@ -46,7 +46,7 @@ def test_pdsr_offline(tmp_path, args, expected):
             for a in args]
     if "--out" not in args:
         args += ["--out", str(tmp_path / "out")]
-    result = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), *args],
+    result = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), *args],
                             capture_output=True, text=True, timeout=60)
     assert expected in _one_line_error(result, "pdsr_offline: error:")
 

@@ -143,7 +143,7 @@ def test_recorded_bag_reads_with_rosbags_and_mcap(lockstep_runs) -> None:
     from mcap_ros2.decoder import DecoderFactory
     from pdsr_bag.bag_io import make_typestore
     from pdsr_sim.config_files import load_parameter_files
-    from pdsr_sim.offline import run
+    from pdsr_studies.offline import run
     from rosbags.rosbag2 import Reader
 
     run_dir = lockstep_runs[0]

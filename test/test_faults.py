@@ -30,10 +30,10 @@ from pdsr_common.qos import STREAM_DEPTH
 from pdsr_common.testing import RosProcess, node_command, ros_environment, wait_until
 from pdsr_driver.driver_node import DIAGNOSTICS_PERIOD_S
 from pdsr_sim.config_files import base_config_files, load_parameter_files
-from pdsr_sim.offline import parameter_files, resolve_scenario
-from pdsr_sim.offline import run as offline_run
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeSample
+from pdsr_studies.offline import parameter_files, resolve_scenario
+from pdsr_studies.offline import run as offline_run
 from repo_paths import CONFIG_DIR, REPO_ROOT
 
 RATE_HZ = 1000.0
@@ -414,7 +414,7 @@ def test_two_scenario_runs_in_different_domains_do_not_interfere(tmp_path, ros_d
         commands = {msg.state_seq for *_, msg in read_messages(out / "bag", ["/torque_command"])}
         graph = json.loads((out / "metrics.json").read_text())
         offline_out = tmp_path / f"offline_{scenario}"
-        offline = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), "--scenario",
+        offline = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), "--scenario",
                                   scenario, "--duration", str(duration), "--out",
                                   str(offline_out)],
                                  capture_output=True, text=True, timeout=120)

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pdsr_sim</name>
   <version>0.1.0</version>
-  <description>Plant simulator of the PDSR on a variable-slope plane: Lagrangian model, slope profiles, plant_node, slope_scheduler_node and the offline runner.</description>
+  <description>Plant simulator of the PDSR on a variable-slope plane: Lagrangian model, slope profiles, plant_node and slope_scheduler_node.</description>
   <maintainer email="pdsr@example.org">pdsr developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,10 +13,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>pdsr_msgs</exec_depend>
   <exec_depend>pdsr_common</exec_depend>
-  <!-- pdsr_control: only the offline runner (pdsr_offline drives the controller core) -->
-  <exec_depend>pdsr_control</exec_depend>
   <exec_depend>pdsr_driver</exec_depend>
-  <exec_depend>pdsr_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

@@ -16,7 +16,7 @@ setup(
     maintainer_email="pdsr@example.org",
     description=(
         "Plant simulator of the PDSR on a variable-slope plane: Lagrangian model, slope "
-        "profiles, plant_node, slope_scheduler_node and the offline runner."
+        "profiles, plant_node and slope_scheduler_node."
     ),
     license="Apache-2.0",
     entry_points={
@@ -29,7 +29,6 @@ setup(
         "console_scripts": [
             "plant_node = pdsr_sim.plant_node:main",
             "slope_scheduler_node = pdsr_sim.slope_scheduler_node:main",
-            "pdsr_offline = pdsr_sim.offline:main",
         ],
     },
 )

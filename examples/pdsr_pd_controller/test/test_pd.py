@@ -79,13 +79,13 @@ def test_registered_and_changed_at_run_time():
 @pytest.mark.slow  # pdsr_offline processes
 def test_pdsr_offline_and_a_batch_run_it(tmp_path):
     common = ["--scenario", "constant_slope", "--controller", "pd_example", "--duration", "1"]
-    single = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), *common, "--out",
+    single = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), *common, "--out",
                              str(tmp_path / "one")], capture_output=True, text=True, timeout=120)
     assert single.returncode == 0, single.stderr
     metrics = json.loads((tmp_path / "one" / "metrics.json").read_text())
     assert metrics["duration"] == 1.0 and 0.0 < metrics["u_max"] <= 1.5
     # no spread: every run of the batch is the single run (the scalar form per run)
-    batch = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), *common, "--out",
+    batch = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), *common, "--out",
                             str(tmp_path / "batch"), "--batch", "2", "--workers", "1",
                             "--mass-spread", "0", "--slope-offset-spread", "0",
                             "--slope-amplitude-spread", "0"],
@@ -94,14 +94,14 @@ def test_pdsr_offline_and_a_batch_run_it(tmp_path):
     runs = json.loads((tmp_path / "batch" / "batch.json").read_text())["per_run"]
     assert len(runs) == 2 and all(run["metrics"] == metrics for run in runs)
     # its own gain can be swept (the default 100 is the single run; 200 is another run)
-    sweep = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), *common, "--out",
+    sweep = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), *common, "--out",
                             str(tmp_path / "sweep"), "--sweep", "pd_example.kp=100:200:2",
                             "--workers", "1"], capture_output=True, text=True, timeout=120)
     assert sweep.returncode == 0, sweep.stderr
     points = json.loads((tmp_path / "sweep" / "batch.json").read_text())["per_run"]
     assert [p["sweep"] for p in points] == [{"pd_example.kp": 100.0}, {"pd_example.kp": 200.0}]
     assert points[0]["metrics"] == metrics and points[1]["metrics"] != metrics
-    unknown = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), "--scenario",
+    unknown = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), "--scenario",
                               "constant_slope", "--controller", "pid", "--out",
                               str(tmp_path / "x")], capture_output=True, text=True, timeout=60)
     assert unknown.returncode == 2

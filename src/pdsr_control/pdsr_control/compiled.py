@@ -11,7 +11,7 @@ SMC) a short ``*_sample`` function does for one run what ``update`` does between
 and :func:`law_runs` loops it over runs. One step of the law over a chunk is then one call
 instead of ~100 numpy calls (:mod:`pdsr_control.vector`, the fallback without numba); a batch
 loop may also call the compiled ``*_sample`` inside its own compiled step loop
-(:mod:`pdsr_sim.batch_loop`).
+(:mod:`pdsr_studies.batch_loop`).
 
 Scope: every law, discretization and option a batch study runs (boundary layer, output limits,
 implicit disturbance prediction, the velocity and disturbance filters, any gains and model);

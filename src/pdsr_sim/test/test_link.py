@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -189,21 +188,6 @@ def test_delay_line_holds_each_message_for_its_delay_and_drops_lost_and_overtake
     assert line.due(0.0135) == ["d"]
     assert line.due(1.0) == []  # a arrives after d: overtaken
     assert (line.lost_messages, line.overtaken_messages, line.in_flight) == (1, 1, 0)
-
-
-def test_batch_studies_refuse_the_link_naming_the_parameter(tmp_path, capsys):
-    from pdsr_sim.offline import main
-
-    params = tmp_path / "link.yaml"
-    params.write_text("/**:\n  ros__parameters:\n    link:\n      jitter: 0.002\n")
-    config_dir = Path(__file__).resolve().parents[3] / "config"
-    assert main(["--scenario", "variable_slope", "--duration", "0.1", "--config-dir",
-                 str(config_dir), "--params-file", str(params), "--batch", "2",
-                 "--out", str(tmp_path / "out")]) == 2
-    error = capsys.readouterr().err.strip()
-    assert "parameter 'link.jitter' = 0.002 is not supported by batch studies" in error
-    assert "\n" not in error
-    assert not (tmp_path / "out" / "batch.json").exists()
 
 
 def test_the_designed_delay_is_the_whole_periods_a_command_acts_later():

@@ -22,7 +22,7 @@ MCAP bag of the same topics, stamps and seqs as a recorded lockstep run. Exit co
 1 output not writable, 2 bad arguments/parameters/files (always a one-line error, never a
 traceback).
 
-Studies (:mod:`pdsr_sim.batch`): ``--batch N`` (Monte Carlo) and/or ``--sweep
+Studies (:mod:`pdsr_studies.batch`): ``--batch N`` (Monte Carlo) and/or ``--sweep
 NAME=START:STOP:COUNT`` (grid) write ``DIR/batch.json`` and ``DIR/batch.csv`` (one row per
 run), on ``--workers`` local processes or on a Dask cluster (``--scheduler local`` or
 ``tcp://HOST:PORT``); progress on stderr; ``--keep-series I,J`` also writes those runs'
@@ -43,9 +43,8 @@ from typing import Any
 
 import yaml
 from pdsr_bag.bag_io import BagError
+from pdsr_common.config_files import base_config_files, check_parameter_files
 from pdsr_common.parameter_registry import check_known
-
-from pdsr_sim.config_files import base_config_files, check_parameter_files
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile, validate_profile
 
@@ -89,7 +88,7 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
     ``*_measured`` what the sensors reported to the controller (the same without a sensor model).
 
     With ``bag_path``, every step also goes into a bag in the layout of a recorded lockstep
-    run (:mod:`pdsr_sim.offline_bag`). Raises ``ValueError`` for a bad parameter, a key that no
+    run (:mod:`pdsr_studies.offline_bag`). Raises ``ValueError`` for a bad parameter, a key that no
     component declares or an impossible slope profile, ``BagError`` when the bag cannot be
     written (e.g. it exists).
     """
@@ -111,7 +110,7 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
     sim = PlantSimulator(plant_config)
     bag = None
     if bag_path is not None:
-        from pdsr_sim.offline_bag import OfflineBag
+        from pdsr_studies.offline_bag import OfflineBag
 
         bag = OfflineBag(bag_path, parameters, plant_config.control_rate_hz,
                          truth=sim.sensors_enabled)
@@ -173,7 +172,7 @@ def _parser() -> argparse.ArgumentParser:
                              "recorded lockstep run (for pdsr_plot, bag_player)")
     parser.add_argument("--batch", type=int, default=None, metavar="N",
                         help="Monte Carlo: N perturbed runs (per --sweep point) -> "
-                             "DIR/batch.json, DIR/batch.csv (pdsr_sim.batch documents the "
+                             "DIR/batch.json, DIR/batch.csv (pdsr_studies.batch documents the "
                              "distributions)")
     parser.add_argument("--seed", type=int, default=0, help="--batch random seed")
     parser.add_argument("--mass-spread", type=float, default=0.10,
@@ -219,7 +218,7 @@ def run_batch_command(args: argparse.Namespace, parameters: dict[str, Any], out:
     ``out/batch.csv``; returns the exit code."""
     import json
 
-    from pdsr_sim import batch
+    from pdsr_studies import batch
 
     started = time.perf_counter()
     spreads = {"mass_spread": args.mass_spread,

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 from pdsr_sim.config_files import load_parameter_files
-from pdsr_sim.offline import EXIT_INTERRUPTED, parameter_files, resolve_scenario
+from pdsr_studies.offline import EXIT_INTERRUPTED, parameter_files, resolve_scenario
 
-from pdsr_sim import batch
+from pdsr_studies import batch
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 RUNS = 5000
@@ -28,7 +28,7 @@ EXIT_TIMEOUT = 180.0
 @pytest.mark.slow  # a pdsr_offline process with a worker pool
 def test_sigint_stops_the_study_and_writes_what_finished(tmp_path):
     out = tmp_path / "study"
-    command = [sys.executable, "-m", "pdsr_sim.offline", "--scenario", "variable_slope",
+    command = [sys.executable, "-m", "pdsr_studies.offline", "--scenario", "variable_slope",
                "--duration", str(DURATION), "--config-dir", str(CONFIG_DIR), "--batch",
                str(RUNS), "--seed", "5", "--workers", "2", "--chunk-runs", "1", "--out",
                str(out)]

@@ -1,7 +1,7 @@
 """The batch step loop compiled: plant, actuator and law of a block of samples in one call.
 
 :func:`run_block` does for each run of a chunk, for the samples ``n0 .. n1 - 1``, what
-:func:`pdsr_sim.batch.run_batch`'s step-by-step loop does: the law at ``t_n`` (a ``*_sample``
+:func:`pdsr_studies.batch.run_batch`'s step-by-step loop does: the law at ``t_n`` (a ``*_sample``
 function of :mod:`pdsr_control.compiled`), the tracking error and position for the metrics,
 the actuator (:func:`actuate`), and the plant's RK4 period (:func:`pdsr_sim.kernels.rk4`), run
 after run, the state kept in arrays between blocks. The slope, the implicit laws' sample

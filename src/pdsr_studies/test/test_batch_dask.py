@@ -14,9 +14,9 @@ import pytest
 
 pytest.importorskip("distributed")
 from pdsr_sim.config_files import load_parameter_files
-from pdsr_sim.offline import main, parameter_files, resolve_scenario
+from pdsr_studies.offline import main, parameter_files, resolve_scenario
 
-from pdsr_sim import batch
+from pdsr_studies import batch
 
 pytestmark = pytest.mark.slow  # scheduler and worker processes (seconds each)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pdsr_sim.config_files import load_parameter_files
-from pdsr_sim.offline import parameter_files, resolve_scenario, run
+from pdsr_studies.offline import parameter_files, resolve_scenario, run
 
 pytest.importorskip("pdsr_control")
 from pdsr_control.metrics import compute_metrics
@@ -78,7 +78,7 @@ def offline_metrics(tmp_path: Path, name: str, scenario: str, overrides: dict) -
     import json
 
     import yaml
-    from pdsr_sim.offline import main
+    from pdsr_studies.offline import main
 
     extra = tmp_path / f"{name}.yaml"
     extra.write_text(yaml.safe_dump({"/**": {"ros__parameters": overrides}}))

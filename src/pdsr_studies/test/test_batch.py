@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pdsr_sim.config_files import load_parameter_files
-from pdsr_sim.offline import main, parameter_files, resolve_scenario, run
 from pdsr_sim.simulator import PlantConfig
+from pdsr_studies.offline import main, parameter_files, resolve_scenario, run
 
-from pdsr_sim import batch, kernels
+from pdsr_sim import kernels
+from pdsr_studies import batch
 
 pytest.importorskip("pdsr_control.vector")
 from pdsr_control.metrics import compute_metrics
@@ -354,7 +355,8 @@ def test_batch_runs_the_implicit_laws_without_numba(tmp_path):
 import json, sys
 sys.modules["numba"] = None  # import numba -> ImportError
 from pdsr_control import compiled
-from pdsr_sim import batch, kernels
+from pdsr_sim import kernels
+from pdsr_studies import batch
 sys.path.insert(0, {str(Path(__file__).parent)!r})
 import test_batch
 assert not kernels.numba_available() and not compiled.available()

@@ -66,8 +66,6 @@ from typing import Any
 
 import numpy as np
 from pdsr_common.rebinding import rebind
-
-from pdsr_sim import kernels
 from pdsr_sim.disturbances import sinusoid_parameters
 from pdsr_sim.plant_model import injection_code, variant_code
 from pdsr_sim.sensors import SensorBank
@@ -79,6 +77,8 @@ from pdsr_sim.slope_profiles import (
     make_slope_profile,
     validate_profile,
 )
+
+from pdsr_sim import kernels
 
 DEFAULT_MASS_SPREAD = 0.10
 DEFAULT_SLOPE_OFFSET_SPREAD = 0.02
@@ -240,7 +240,7 @@ class BatchResult:
 
 LAWS = ("compiled", "numpy")
 LOOPS = ("fused", "steps")
-"""``fused``: the compiled step loop of :mod:`pdsr_sim.batch_loop` (one call per block of
+"""``fused``: the compiled step loop of :mod:`pdsr_studies.batch_loop` (one call per block of
 samples); ``steps``: one law call and one plant call per sample from Python."""
 
 
@@ -254,7 +254,7 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     default numba when available (``PDSR_NUMBA=0``: numpy). ``law``: ``compiled``
     (:mod:`pdsr_control.compiled`, numba) or ``numpy`` (:mod:`pdsr_control.vector`); default
     compiled with the numba backend when the configuration allows (no position hold), else
-    numpy. ``loop``: ``fused`` (:mod:`pdsr_sim.batch_loop`: law, actuator and plant of
+    numpy. ``loop``: ``fused`` (:mod:`pdsr_studies.batch_loop`: law, actuator and plant of
     ``block`` samples in one compiled call; needs the numba backend, the compiled law and no
     sensor model) or ``steps``; default fused where it can run. Both give the same bits. The
     metrics are accumulated while stepping (``block`` samples per numpy pass); ``keep``:
@@ -427,12 +427,12 @@ def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantCon
                accumulator: Any, kept: np.ndarray | None, keep: Sequence[int],
                block: int) -> None:
     """The loop of :func:`run_batch` as one compiled call per block of ``block`` samples
-    (:func:`pdsr_sim.batch_loop.run_block`); the slope, the sample periods and the metrics
+    (:func:`pdsr_studies.batch_loop.run_block`); the slope, the sample periods and the metrics
     per block in numpy."""
     from pdsr_control.sample_period import PeriodRule, SamplePeriod
 
     from pdsr_control import compiled
-    from pdsr_sim import batch_loop
+    from pdsr_studies import batch_loop
 
     kernel = batch_loop.compiled_block(compiled.law_key(controller_config))
     arguments = compiled.law_arguments(controller_config)

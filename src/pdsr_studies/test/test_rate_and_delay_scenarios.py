@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pdsr_sim.config_files import load_parameter_files
-from pdsr_sim.offline import parameter_files, resolve_scenario, run
+from pdsr_studies.offline import parameter_files, resolve_scenario, run
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 LOST_RAD = 1e-3

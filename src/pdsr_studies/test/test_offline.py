@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from pdsr_sim.offline import main, run
+from pdsr_studies.offline import main, run
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 
@@ -61,3 +61,16 @@ def test_errors_exit_2_with_a_message(tmp_path, capsys):
     assert main(["--params-file", str(steep), "--config-dir", str(CONFIG_DIR), "--out",
                  str(tmp_path)]) == 2
     assert "climb limit" in capsys.readouterr().err
+
+
+def test_batch_studies_refuse_the_link_naming_the_parameter(tmp_path, capsys):
+    params = tmp_path / "link.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    link:\n      jitter: 0.002\n")
+    config_dir = Path(__file__).resolve().parents[3] / "config"
+    assert main(["--scenario", "variable_slope", "--duration", "0.1", "--config-dir",
+                 str(config_dir), "--params-file", str(params), "--batch", "2",
+                 "--out", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert "parameter 'link.jitter' = 0.002 is not supported by batch studies" in error
+    assert "\n" not in error
+    assert not (tmp_path / "out" / "batch.json").exists()
