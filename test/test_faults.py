@@ -28,6 +28,7 @@ from dds_profile import dds_environment
 from fault_observer import Observer
 from pdsr_common.qos import STREAM_DEPTH
 from pdsr_common.testing import RosProcess, node_command, ros_environment, wait_until
+from pdsr_driver.config import CommandRules
 from pdsr_driver.driver_node import DIAGNOSTICS_PERIOD_S
 from pdsr_sim.config_files import base_config_files, load_parameter_files
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
@@ -252,7 +253,7 @@ def test_rogue_nan_inf_and_absurd_commands_are_counted_never_applied(processes):
 @pytest.mark.parametrize("command", [*BAD_COMMANDS, 1e6 * (1 + 1e-12)])
 def test_simulator_rejects_implausible_commands_in_lockstep(command):
     """The lockstep path (and pdsr_offline) go through PlantSimulator.actuate."""
-    sim = PlantSimulator(PlantConfig(safe_torque=-0.25))
+    sim = PlantSimulator(PlantConfig(commands=CommandRules(safe_torque=-0.25)))
     slope = SlopeSample(0.0, 0.3, 0.0, 0.0)
     assert sim.step(command, slope) == -0.25
     assert sim.rejected_commands == 1 and sim.saturated_commands == 0

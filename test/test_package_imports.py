@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import re
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from repo_paths import REPO_ROOT
@@ -94,6 +95,29 @@ def test_every_import_of_a_pdsr_package_is_allowed_by_the_table():
     table = allowed_imports(ARCHITECTURE.read_text())
     offenders = forbidden_imports(table, source_packages())
     assert not offenders, "imports docs/architecture.md does not allow:\n" + "\n".join(offenders)
+
+
+def imported_packages(package: str, directory: Path) -> set[str]:
+    """The other pdsr packages the non-test code of ``package`` imports."""
+    found = {module.split(".")[0] for path in (directory / package).rglob("*.py")
+             for _, module in pdsr_imports(path.read_text(), str(path))}
+    return found - {package}
+
+
+def declared_dependencies(directory: Path) -> set[str]:
+    """The ``exec_depend``/``depend`` names of a package's package.xml (it must parse)."""
+    root = ET.parse(directory / "package.xml").getroot()
+    return {element.text.strip() for tag in ("exec_depend", "depend")
+            for element in root.iter(tag) if element.text}
+
+
+def test_every_imported_package_is_an_exec_dependency():
+    # colcon orders the build and a binary install pulls in the packages by package.xml
+    missing = {package: sorted(imported_packages(package, directory)
+                               - declared_dependencies(directory))
+               for package, directory in source_packages().items()}
+    missing = {package: names for package, names in missing.items() if names}
+    assert not missing, missing
 
 
 def test_the_simulator_imports_neither_the_controller_nor_the_bags():

@@ -20,6 +20,12 @@ setup(
     ),
     license="Apache-2.0",
     entry_points={
+        # What a driver node on the node base declares (pdsr_common.parameter_registry: the
+        # project's unknown-key check and docs/parameters.md), so that a robot's install without
+        # the simulator knows the actuator.* and plant.* keys its driver reads.
+        "pdsr.parameters": [
+            "driver = pdsr_driver.config:DRIVER_PARAMETER_SPECS",
+        ],
         "console_scripts": [
             "example_driver = pdsr_driver.example_driver:main",
         ],

@@ -10,7 +10,8 @@
   <exec_depend>pdsr_common</exec_depend>
   <exec_depend>pdsr_sim</exec_depend>
   <exec_depend>pdsr_control</exec_depend>
-  <!-- pdsr_bag: the writer of pdsr_offline --bag -->
+  <exec_depend>pdsr_driver</exec_depend>
+  <!-- pdsr_bag: the bag writer of the offline runner (its bag option) -->
   <exec_depend>pdsr_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

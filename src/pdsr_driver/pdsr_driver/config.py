@@ -1,17 +1,19 @@
-"""The driver's own parameters: watchdog, plausibility bound, actuator limits, commander.
+"""The driver's own parameters: actuator limits, watchdog, plausibility bound, commander.
 
-ROS-free. :data:`DRIVER_PARAMETER_SPECS` are what a driver node built on
-:class:`pdsr_driver.driver_node.DriverNode` declares; the simulator (pdsr_sim) declares the same
-names from its own config (the ``plant.*`` watchdog and commander specs it imports from here).
-Units: seconds, N m, control periods.
+ROS-free. Declared once, as schema fields (:mod:`pdsr_common.parameter_schema`):
+:class:`ActuatorLimits` (``actuator.*``) and :class:`CommandRules` (``plant.*``), grouped with the
+run-wide keys in :class:`DriverConfig`. The simulator's ``PlantConfig`` (pdsr_sim) includes the
+same two groups, so plant_node and any driver read these parameters through one schema and one
+set of checks (:func:`check_command_rules`). :data:`DRIVER_PARAMETER_SPECS` are what a driver
+node built on :class:`pdsr_driver.driver_node.DriverNode` declares (registered as the component
+``driver``). Units: seconds, N m, control periods.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from pdsr_common.loop_statistics import (
     DEFAULT_EXECUTION_ERROR,
@@ -19,12 +21,23 @@ from pdsr_common.loop_statistics import (
     DEFAULT_PERIOD_ERROR,
     DEFAULT_PERIOD_WARN,
 )
-from pdsr_common.parameter_spec import ParameterSpec, resolve_parameters
-from pdsr_common.run_parameters import REALTIME_PRIORITY
+from pdsr_common.parameter_schema import (
+    POSITIVE,
+    check_fields,
+    from_parameters,
+    group,
+    parameter,
+    shared,
+    specs_of,
+)
+from pdsr_common.parameter_spec import ParameterSpec
+from pdsr_common.run_parameters import (
+    CONTROL_RATE_HZ,
+    MIN_SUBSCRIBERS,
+    MODE,
+    REALTIME_PRIORITY,
+)
 
-MODES: tuple[str, ...] = ("lockstep", "realtime")
-DEFAULT_CONTROL_RATE_HZ = 1000.0
-"""Control rate [Hz]: one PlantState per period (the controller's ``control_rate_hz``)."""
 DEFAULT_TORQUE_MIN = -1.0
 """Lower actuator limit [N m] (the paper's)."""
 DEFAULT_TORQUE_MAX = 1.5
@@ -40,32 +53,121 @@ trip); docs/driver-contract.md."""
 DEFAULT_SAFE_TORQUE = 0.0
 """Torque applied when no valid, fresh command is held [N m]."""
 DEFAULT_MAX_COMMAND_MAGNITUDE = 1.0e6
-"""Plausibility bound [N m]: a command with a larger magnitude, or a non-finite one, is a fault,
-not a torque request: rejected, counted, never applied. Exactly this magnitude is plausible."""
-DEFAULT_MIN_SUBSCRIBERS = 1
-"""plant_state subscribers to wait for before the first state."""
+"""Plausibility bound [N m]: a command with a larger magnitude, or a non-finite one, is a fault
+(a rogue publisher, a broken controller), not a torque request: rejected, counted, never
+applied. Exactly this magnitude is plausible. Commands between the actuator limits and this
+bound are physics: the actuator saturates them. 1e6 keeps the "no saturation" scenario's 1e6 N m
+limits valid; docs/reliability.md."""
 
-COMMAND_TIMEOUT_SPEC = ParameterSpec(
-    "plant.command_timeout", DEFAULT_COMMAND_TIMEOUT,
-    "realtime watchdog: older commands are replaced by the safe torque", "s",
-    min_value=0.0, min_exclusive=True, read_only=True)
-MAX_COMMAND_AGE_SPEC = ParameterSpec(
-    "plant.max_command_age", DEFAULT_MAX_COMMAND_AGE,
-    "realtime watchdog: a command answering a state more than this many periods older than "
-    "the current state is stale (the safe torque is applied)", "periods", min_value=0,
-    read_only=True)
-SAFE_TORQUE_SPEC = ParameterSpec(
-    "plant.safe_torque", DEFAULT_SAFE_TORQUE,
-    "torque applied without a valid fresh command", "N m", read_only=True)
-MAX_COMMAND_MAGNITUDE_SPEC = ParameterSpec(
-    "plant.max_command_magnitude", DEFAULT_MAX_COMMAND_MAGNITUDE,
-    "plausibility bound: a command beyond it (or non-finite) is rejected and counted, the safe "
-    "torque applied (>= the actuator limits' magnitudes)", "N m",
-    min_value=0.0, min_exclusive=True, read_only=True)
-COMMANDER_SPEC = ParameterSpec(
-    "plant.commander", "",
-    "node name whose torque commands alone are accepted ('name' or '/namespace/name'); empty: "
-    "the first publisher of a valid command", "", read_only=True)
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Saturation of the motor torque [N m], applied by the actuator (driver or simulated plant),
+    not the controller. Raises ``ValueError`` naming ``actuator.torque_min`` if
+    ``torque_min >= torque_max``."""
+
+    PARAMETER_PREFIX: ClassVar[str] = "actuator."
+
+    torque_min: float = parameter(DEFAULT_TORQUE_MIN,
+                                  "lower motor torque limit applied by the actuator", "N m")
+    torque_max: float = parameter(DEFAULT_TORQUE_MAX,
+                                  "upper motor torque limit applied by the actuator", "N m")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.torque_min >= self.torque_max:
+            raise ValueError(
+                f"parameter 'actuator.torque_min' ({self.torque_min!r} N m) must be smaller than "
+                f"actuator.torque_max ({self.torque_max!r} N m)"
+            )
+
+    def clamp(self, torque: float) -> float:
+        """Return ``torque`` saturated to ``[torque_min, torque_max]``."""
+        return min(max(torque, self.torque_min), self.torque_max)
+
+    def contains(self, torque: float) -> bool:
+        """True if ``torque`` lies inside the limits (inclusive)."""
+        return self.torque_min <= torque <= self.torque_max
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> ActuatorLimits:
+        """Build from a flat ``{"actuator.torque_min": ...}`` mapping (missing -> defaults)."""
+        return from_parameters(cls, values)
+
+
+@dataclass(frozen=True)
+class CommandRules:
+    """What the driver does with torque commands: the watchdog (arrival and state-age rules),
+    the safe torque, the plausibility bound and the one commander (``plant.*``)."""
+
+    PARAMETER_PREFIX: ClassVar[str] = "plant."
+
+    command_timeout: float = parameter(
+        DEFAULT_COMMAND_TIMEOUT,
+        "realtime watchdog: older commands are replaced by the safe torque", "s", **POSITIVE)
+    max_command_age: int = parameter(
+        DEFAULT_MAX_COMMAND_AGE,
+        "realtime watchdog: a command answering a state more than this many periods older than "
+        "the current state is stale (the safe torque is applied)", "periods", min_value=0)
+    safe_torque: float = parameter(
+        DEFAULT_SAFE_TORQUE,
+        "torque applied without a valid fresh command (within the actuator limits)", "N m")
+    max_command_magnitude: float = parameter(
+        DEFAULT_MAX_COMMAND_MAGNITUDE,
+        "plausibility bound: a command beyond it (or non-finite) is rejected and counted, the "
+        "safe torque applied (>= the actuator limits' magnitudes)", "N m", **POSITIVE)
+    commander: str = parameter(
+        "", "node name whose torque commands alone are accepted ('name' or '/namespace/name'); "
+        "empty: the first publisher of a valid command")
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        if self.commander != self.commander.strip() or self.commander.endswith("/"):
+            raise ValueError(f"parameter 'plant.commander' = {self.commander!r} is not a node "
+                             "name ('name' or '/namespace/name')")
+
+
+def check_command_rules(rules: CommandRules, limits: ActuatorLimits) -> None:
+    """The rules that join the two groups: the safe torque within the actuator limits, the
+    plausibility bound at least the largest limit (``ValueError`` naming the parameter)."""
+    if not limits.torque_min <= rules.safe_torque <= limits.torque_max:
+        raise ValueError(f"parameter 'plant.safe_torque' = {rules.safe_torque!r} N m is outside "
+                         f"the actuator range [{limits.torque_min!r}, {limits.torque_max!r}]")
+    largest = max(abs(limits.torque_min), abs(limits.torque_max))
+    if rules.max_command_magnitude < largest:
+        raise ValueError(f"parameter 'plant.max_command_magnitude' = "
+                         f"{rules.max_command_magnitude!r} N m is outside the allowed range "
+                         f"[{largest!r}, inf) (at least the largest actuator limit)")
+
+
+@dataclass(frozen=True)
+class DriverConfig:
+    """The driver core's settings; raises ``ValueError`` naming a bad parameter."""
+
+    actuator: ActuatorLimits = group(ActuatorLimits)
+    commands: CommandRules = group(CommandRules)
+    control_rate_hz: float = shared(CONTROL_RATE_HZ)
+    mode: str = shared(MODE)
+    min_subscribers: int = shared(MIN_SUBSCRIBERS)
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+        check_command_rules(self.commands, self.actuator)
+
+    @property
+    def period(self) -> float:
+        """Control period Ts = 1 / control_rate_hz [s]."""
+        return 1.0 / self.control_rate_hz
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> DriverConfig:
+        """Build from flat parameter values (missing keys take the defaults; keys that are not
+        the config's are not looked at: a driver node passes all it declares)."""
+        own = {spec.name for spec in specs_of(cls)}
+        return from_parameters(cls, {name: value for name, value in values.items()
+                                     if name in own})
+
+
 SUMMARY_PATH_SPEC = ParameterSpec(
     "plant.summary_path", "",
     "realtime mode: JSON file the driver writes its timing summary to at the end of the run "
@@ -89,92 +191,6 @@ LOOP_THRESHOLD_SPECS: tuple[ParameterSpec, ...] = (
 )
 """The WARN/ERROR bounds of the loop diagnostics (pdsr_common.loop_statistics)."""
 
-DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("control_rate_hz", DEFAULT_CONTROL_RATE_HZ,
-                  "control rate (one PlantState per period; shared with the controller)", "Hz",
-                  min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("mode", "lockstep",
-                  "lockstep: advance on each answered state; realtime: wall-clock timer", "",
-                  choices=MODES, read_only=True),
-    ParameterSpec("min_subscribers", DEFAULT_MIN_SUBSCRIBERS,
-                  "plant_state subscribers to wait for before step 0", "", min_value=0,
-                  read_only=True),
-    ParameterSpec("actuator.torque_min", DEFAULT_TORQUE_MIN,
-                  "lower motor torque limit applied by the actuator", "N m", read_only=True),
-    ParameterSpec("actuator.torque_max", DEFAULT_TORQUE_MAX,
-                  "upper motor torque limit applied by the actuator", "N m", read_only=True),
-    COMMAND_TIMEOUT_SPEC,
-    MAX_COMMAND_AGE_SPEC,
-    SAFE_TORQUE_SPEC,
-    MAX_COMMAND_MAGNITUDE_SPEC,
-    COMMANDER_SPEC,
-    REALTIME_PRIORITY,
-    SUMMARY_PATH_SPEC,
-    *LOOP_THRESHOLD_SPECS,
-)
-"""Every parameter of a driver built on the node base (names shared with plant_node)."""
-
-
-@dataclass(frozen=True)
-class DriverConfig:
-    """The driver core's settings; raises ``ValueError`` naming a bad parameter."""
-
-    control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
-    mode: str = "lockstep"
-    min_subscribers: int = DEFAULT_MIN_SUBSCRIBERS
-    torque_min: float = DEFAULT_TORQUE_MIN
-    torque_max: float = DEFAULT_TORQUE_MAX
-    command_timeout: float = DEFAULT_COMMAND_TIMEOUT
-    max_command_age: int = DEFAULT_MAX_COMMAND_AGE
-    safe_torque: float = DEFAULT_SAFE_TORQUE
-    max_command_magnitude: float = DEFAULT_MAX_COMMAND_MAGNITUDE
-    commander: str = ""
-
-    def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise ValueError(f"parameter 'mode' = {self.mode!r} is not one of {', '.join(MODES)}")
-        for name, value in (("control_rate_hz", self.control_rate_hz),
-                            ("plant.command_timeout", self.command_timeout)):
-            if not math.isfinite(value) or value <= 0.0:
-                raise ValueError(f"parameter '{name}' must be finite and > 0, got {value!r}")
-        for name, value in (("min_subscribers", self.min_subscribers),
-                            ("plant.max_command_age", self.max_command_age)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"parameter '{name}' must be an integer >= 0, got {value!r}")
-        for name, value in (("actuator.torque_min", self.torque_min),
-                            ("actuator.torque_max", self.torque_max),
-                            ("plant.safe_torque", self.safe_torque)):
-            if not math.isfinite(value):
-                raise ValueError(f"parameter '{name}' must be finite, got {value!r}")
-        if self.torque_min >= self.torque_max:
-            raise ValueError(f"parameter 'actuator.torque_min' ({self.torque_min!r} N m) must be "
-                             f"smaller than actuator.torque_max ({self.torque_max!r} N m)")
-        if not self.torque_min <= self.safe_torque <= self.torque_max:
-            raise ValueError(f"parameter 'plant.safe_torque' = {self.safe_torque!r} N m is outside "
-                             f"the actuator range [{self.torque_min!r}, {self.torque_max!r}]")
-        largest = max(abs(self.torque_min), abs(self.torque_max))
-        if not (math.isfinite(self.max_command_magnitude)
-                and self.max_command_magnitude >= largest):
-            raise ValueError(f"parameter 'plant.max_command_magnitude' = "
-                             f"{self.max_command_magnitude!r} N m is outside the allowed range "
-                             f"[{largest!r}, inf) (at least the largest actuator limit)")
-        if self.commander != self.commander.strip() or self.commander.endswith("/"):
-            raise ValueError(f"parameter 'plant.commander' = {self.commander!r} is not a node "
-                             "name ('name' or '/namespace/name')")
-
-    @property
-    def period(self) -> float:
-        """Control period Ts = 1 / control_rate_hz [s]."""
-        return 1.0 / self.control_rate_hz
-
-    @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> DriverConfig:
-        """Build from flat parameter values (names of :data:`DRIVER_PARAMETER_SPECS`; missing
-        keys take the defaults, other keys are not looked at)."""
-        v = resolve_parameters(DRIVER_PARAMETER_SPECS, values)
-        return cls(control_rate_hz=v["control_rate_hz"], mode=v["mode"],
-                   min_subscribers=v["min_subscribers"], torque_min=v["actuator.torque_min"],
-                   torque_max=v["actuator.torque_max"], command_timeout=v["plant.command_timeout"],
-                   max_command_age=v["plant.max_command_age"], safe_torque=v["plant.safe_torque"],
-                   max_command_magnitude=v["plant.max_command_magnitude"],
-                   commander=v["plant.commander"])
+DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (*specs_of(DriverConfig), REALTIME_PRIORITY,
+                                                   SUMMARY_PATH_SPEC, *LOOP_THRESHOLD_SPECS)
+"""Every parameter of a driver built on the node base (plant_node declares them too)."""

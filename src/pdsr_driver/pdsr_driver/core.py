@@ -83,8 +83,9 @@ class DriverCore:
     def __init__(self, config: DriverConfig) -> None:
         self.config = config
         self.realtime = config.mode == "realtime"
-        self.lock = CommanderLock(config.commander, config.command_timeout)
-        self.watchdog = CommandWatchdog(config.command_timeout, config.max_command_age)
+        rules = config.commands
+        self.lock = CommanderLock(rules.commander, rules.command_timeout)
+        self.watchdog = CommandWatchdog(rules.command_timeout, rules.max_command_age)
         self.lockstep = LockstepStepper()
         self.schedule = RealtimeSchedule(config.control_rate_hz)
         self.round_trips = RoundTripMeter()
@@ -106,12 +107,11 @@ class DriverCore:
     # -- commands ----------------------------------------------------------------------------
     def plausible(self, torque: float) -> bool:
         """False for NaN, +-inf and ``|torque| > max_command_magnitude``."""
-        return abs(torque) <= self.config.max_command_magnitude
+        return abs(torque) <= self.config.commands.max_command_magnitude
 
     def limit(self, torque: float) -> float:
         """The actuator's own limits (counts a saturated command)."""
-        config = self.config
-        limited = min(max(torque, config.torque_min), config.torque_max)
+        limited = self.config.actuator.clamp(torque)
         if limited != torque:
             self.saturated_commands += 1
         return limited
@@ -121,7 +121,7 @@ class DriverCore:
         the command within the limits."""
         if not self.plausible(torque):
             self.rejected_commands += 1
-            torque = self.config.safe_torque
+            torque = self.config.commands.safe_torque
         return self.limit(torque)
 
     def admit(self, gid: bytes | None, node: str, now: float) -> bool:
@@ -180,7 +180,7 @@ class DriverCore:
                 self.last_trip_reason = reason
                 event = f"tripped: {reason}"
             self.applied_state_seq = -1
-            return self.config.safe_torque, event
+            return self.config.commands.safe_torque, event
         event = None
         if self.watchdog_active:
             self.watchdog_active = False

@@ -480,10 +480,11 @@ class DriverNode(Node):
             if event == "released":
                 self.get_logger().info("torque commands are back: watchdog released")
             elif event is not None:
+                rules = self.driver_config.commands
                 self.get_logger().warn(
-                    f"no valid torque command within {self.driver_config.command_timeout:g} s "
+                    f"no valid torque command within {rules.command_timeout:g} s "
                     f"(newest {core.last_trip_command_age:.3f} s old): {core.last_trip_reason}; "
-                    f"applying the safe torque {self.driver_config.safe_torque:g} N m")
+                    f"applying the safe torque {rules.safe_torque:g} N m")
             self._step(torque, core.applied_state_seq)
             self._publish_realtime_state(time.monotonic())
             if self.exit_code is not None:
@@ -569,10 +570,10 @@ class DriverNode(Node):
             ("last_trip_command_age_s", f"{core.last_trip_command_age:.4f}"),
             ("last_trip_reason", core.last_trip_reason),
             ("stale_reason", core.stale_reason),
-            ("command_timeout_s", f"{config.command_timeout:g}"),
-            ("max_command_age_periods", config.max_command_age),
+            ("command_timeout_s", f"{config.commands.command_timeout:g}"),
+            ("max_command_age_periods", config.commands.max_command_age),
             ("commander", (locked.node or "(unnamed)") if locked is not None else ""),
-            ("commander_pinned", config.commander),
+            ("commander_pinned", config.commands.commander),
             ("publisher_identity", self.publisher_identity),
             ("foreign_commands", core.lock.foreign_commands),
             ("foreign_commands_last_period", foreign_now),

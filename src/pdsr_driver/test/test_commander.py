@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from pdsr_driver.commander import CommanderLock, node_matches
-from pdsr_driver.config import DriverConfig
+from pdsr_driver.config import CommandRules, DriverConfig
 from pdsr_driver.core import DriverCore, Reception
 
 A, B, C, D, E, F = (letter * 16 for letter in (b"A", b"B", b"C", b"D", b"E", b"F"))
@@ -97,7 +97,8 @@ def test_commands_for_future_or_unknown_states_are_stale():
     """Realtime, newest published state n: a command answering n + 1 (or any state before the
     first, n = -1) is stale: not held, not applied, does not lock; state n and older are used
     (older ones as the watchdog's age rule says)."""
-    core = DriverCore(DriverConfig(mode="realtime", command_timeout=0.1))
+    core = DriverCore(DriverConfig(mode="realtime",
+                                     commands=CommandRules(command_timeout=0.1)))
     assert core.receive(0.5, 0, A, "/tsmc_node", 0.0, -1) is Reception.STALE  # no state yet
     assert core.lock.commander is None and core.held is None
     assert core.receive(0.5, 0, A, "/tsmc_node", 0.001, 0) is Reception.ACCEPTED

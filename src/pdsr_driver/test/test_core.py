@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from pdsr_driver.config import DriverConfig
+from pdsr_driver.config import ActuatorLimits, CommandRules, DriverConfig
 from pdsr_driver.core import CommandWatchdog, DriverCore, HeldCommand, Reception
 from pdsr_driver.timing import (
     LockstepStepper,
@@ -25,8 +25,9 @@ GID_B = bytes(range(1, 17))
 NODE_A = "/tsmc_node"
 
 
-def realtime_core(**overrides) -> DriverCore:
-    return DriverCore(DriverConfig(mode="realtime", **overrides))
+def realtime_core(**rules) -> DriverCore:
+    """A realtime core with the command rules ``rules`` (the rest default)."""
+    return DriverCore(DriverConfig(mode="realtime", commands=CommandRules(**rules)))
 
 
 def send(core: DriverCore, torque: float, state_seq: int, now: float, n: int | None = None,
@@ -134,14 +135,15 @@ def test_exactly_the_plausibility_bound_is_applied_saturated(magnitude):
     expected = 1.5 if magnitude > 0 else -1.0
     assert core.step_torque(0, 0.001) == (expected, None)
     assert core.saturated_commands == 1
-    lockstep = DriverCore(DriverConfig(max_command_magnitude=2.0))
+    lockstep = DriverCore(DriverConfig(commands=CommandRules(max_command_magnitude=2.0)))
     assert lockstep.actuate(2.0) == 1.5 and lockstep.rejected_commands == 0
     assert lockstep.actuate(-2.0) == -1.0 and lockstep.rejected_commands == 0
     assert lockstep.actuate(2.0 + 1e-12) == 0.0 and lockstep.rejected_commands == 1
 
 
 def test_actuator_limits_are_the_drivers_own():
-    core = DriverCore(DriverConfig(torque_min=-0.2, torque_max=0.3, safe_torque=0.1))
+    core = DriverCore(DriverConfig(actuator=ActuatorLimits(-0.2, 0.3),
+                                     commands=CommandRules(safe_torque=0.1)))
     assert [core.actuate(u) for u in (-5.0, -0.2, 0.0, 0.3, 5.0, math.nan)] == \
         [-0.2, -0.2, 0.0, 0.3, 0.3, 0.1]
     assert core.saturated_commands == 2 and core.rejected_commands == 1
@@ -287,6 +289,9 @@ def test_stamps_are_scheduled_sample_times():
     assert step_stamp_ns(1, 3.0) == 333_333_333
     assert step_stamp_ns(3, 3.0) == 1_000_000_000
     assert step_stamp_ns(80_000, 1000.0) == 80_000_000_000
+    assert step_stamp_ns(3, 1000.0) == 3_000_000
+    assert step_stamp_ns(1, 300.0) == 3_333_333  # 3 333 333.33 ns, rounded down
+    assert step_stamp_ns(2, 300.0) == 6_666_667  # 6 666 666.67 ns, rounded up
     assert stamp_step(333_333_333, 3.0) == 1 and stamp_step(1_000_000_000, 3.0) == 3
 
 
@@ -307,8 +312,9 @@ def test_bad_driver_parameters_are_refused_naming_them(overrides, name):
 
 def test_driver_config_from_parameters_defaults():
     config = DriverConfig.from_parameters({"plant.max_command_age": 3, "mode": "realtime"})
-    assert config.max_command_age == 3 and config.mode == "realtime"
-    assert config.command_timeout == 0.1 and config.commander == ""
+    assert config.commands.max_command_age == 3 and config.mode == "realtime"
+    assert config.commands.command_timeout == 0.1 and config.commands.commander == ""
+    assert config.actuator == ActuatorLimits(-1.0, 1.5) and config.control_rate_hz == 1000.0
 
 
 def test_driver_contract_lists_the_example_driver_verbatim():

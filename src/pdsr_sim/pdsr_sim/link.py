@@ -34,8 +34,8 @@ import numpy as np
 from pdsr_common.parameter_schema import check_fields, from_parameters, parameter, specs_of
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_driver.core import CommandWatchdog, HeldCommand
+from pdsr_driver.timing import NANOSECONDS, step_stamp_ns
 
-NANOSECONDS = 1_000_000_000
 ARRIVAL_TOLERANCE_SHARE = 1e-3
 """A command counts as arrived by ``t_n`` when it arrives at most this share of a period after
 ``t_n`` (floating point of the delays; far below any physical meaning)."""
@@ -162,8 +162,8 @@ class CommandLink:
         self._safe = False
 
     def stamp_ns(self, n: int) -> int:
-        """``t_n`` [ns], ``round(n * 1e9 / rate)`` (the plant's stamps)."""
-        return round(n * NANOSECONDS / self.rate)
+        """``t_n`` [ns]: the plant's stamp of step ``n``."""
+        return step_stamp_ns(n, self.rate)
 
     def send(self, state_seq: int, torque: float, valid: bool = True) -> None:
         """The command answering state ``state_seq`` (sent at ``t_state_seq``) enters the

@@ -73,6 +73,7 @@ from pdsr_common.qos import STREAM_QOS
 from pdsr_common.raw_messages import decode
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_driver.driver_node import DELIVERY_TIMEOUT_S, DriverNode, run
+from pdsr_driver.timing import NANOSECONDS, step_stamp_ns
 from pdsr_driver.timing import stamp_step as _stamp_step
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
@@ -81,13 +82,11 @@ from pdsr_msgs.msg import PlantState, SlopeState, TorqueCommand
 from pdsr_sim.link import DelayLine, LinkConfig
 from pdsr_sim.pose import shell_orientation, shell_position
 from pdsr_sim.simulator import (
-    NANOSECONDS,
     PLANT_NODE_SPECS,
     PlantConfig,
     PlantNodeOptions,
     PlantSample,
     PlantSimulator,
-    step_stamp_ns,
 )
 from pdsr_sim.slope_profiles import SlopeSample, carry_slope, check_slope
 

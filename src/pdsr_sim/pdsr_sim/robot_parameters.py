@@ -1,4 +1,5 @@
-"""Physical parameters of the pendulum-driven spherical robot (PDSR) and its actuator.
+"""Physical parameters of the pendulum-driven spherical robot (PDSR); its actuator limits are
+the driver's :class:`pdsr_driver.config.ActuatorLimits` (``actuator.*``), imported here.
 
 Conventions (docs/driver-contract.md, docs/model-notes.md#conventions): SI units, angles in
 radians. The plane axis ``i`` points uphill, ``j`` is the plane normal; ``x = x0 + rho*phi``
@@ -25,6 +26,7 @@ from pdsr_common.parameter_schema import (
     specs_of,
 )
 from pdsr_common.parameter_spec import ParameterSpec
+from pdsr_driver.config import ActuatorLimits
 
 DEFAULT_SHELL_MASS = 0.3
 """m_s [kg]."""
@@ -42,10 +44,6 @@ DEFAULT_INITIAL_POSITION = 1.0
 """x0 [m]."""
 STANDARD_GRAVITY = 9.81
 """g [m/s^2]."""
-DEFAULT_TORQUE_MIN = -1.0
-"""Lower actuator limit of the paper [N m]."""
-DEFAULT_TORQUE_MAX = 1.5
-"""Upper actuator limit of the paper [N m]."""
 
 
 @dataclass(frozen=True)
@@ -134,42 +132,6 @@ class RobotParameters:
     @classmethod
     def from_parameters(cls, values: Mapping[str, Any]) -> RobotParameters:
         """Build from a flat ``{"robot.shell_mass": ..., ...}`` mapping (missing -> defaults)."""
-        return from_parameters(cls, values)
-
-
-@dataclass(frozen=True)
-class ActuatorLimits:
-    """Saturation of the motor torque [N m], applied by the actuator (plant), not the controller.
-
-    Raises ``ValueError`` naming ``actuator.torque_min`` if ``torque_min >= torque_max``.
-    """
-
-    PARAMETER_PREFIX: ClassVar[str] = "actuator."
-
-    torque_min: float = parameter(DEFAULT_TORQUE_MIN,
-                                  "lower motor torque limit applied by the actuator", "N m")
-    torque_max: float = parameter(DEFAULT_TORQUE_MAX,
-                                  "upper motor torque limit applied by the actuator", "N m")
-
-    def __post_init__(self) -> None:
-        check_fields(self)
-        if self.torque_min >= self.torque_max:
-            raise ValueError(
-                f"parameter 'actuator.torque_min' ({self.torque_min!r} N m) must be smaller than "
-                f"actuator.torque_max ({self.torque_max!r} N m)"
-            )
-
-    def clamp(self, torque: float) -> float:
-        """Return ``torque`` saturated to ``[torque_min, torque_max]``."""
-        return min(max(torque, self.torque_min), self.torque_max)
-
-    def contains(self, torque: float) -> bool:
-        """True if ``torque`` lies inside the limits (inclusive)."""
-        return self.torque_min <= torque <= self.torque_max
-
-    @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> ActuatorLimits:
-        """Build from a flat ``{"actuator.torque_min": ...}`` mapping (missing -> defaults)."""
         return from_parameters(cls, values)
 
 

@@ -29,10 +29,10 @@ from pdsr_common.run_parameters import (
     REALTIME_PRIORITY,
 )
 from pdsr_driver.config import (
-    COMMANDER_SPEC,
     LOOP_THRESHOLD_SPECS,
-    MAX_COMMAND_AGE_SPEC,
     SUMMARY_PATH_SPEC,
+    CommandRules,
+    check_command_rules,
 )
 from pdsr_driver.core import CommandWatchdog
 
@@ -52,35 +52,16 @@ from pdsr_sim.slope_profiles import SlopeSample
 
 DEFAULT_SUBSTEPS = 10
 """RK4 substeps per control period (1e-4 s at 1 kHz)."""
-DEFAULT_COMMAND_TIMEOUT = 0.1
-"""Realtime watchdog: a command older than this [s] is replaced by the safe torque."""
-DEFAULT_SAFE_TORQUE = 0.0
-"""Torque applied when no valid, fresh command is available [N m]."""
-DEFAULT_MAX_COMMAND_MAGNITUDE = 1.0e6
-"""Plausibility bound [N m]: a command with a larger magnitude (or a non-finite one) is not a
-torque request but a fault (a rogue publisher, a broken controller). It is rejected and counted,
-the safe torque is applied. Commands between the actuator limits and this bound are physics: the
-actuator saturates them (counted as saturated). 1e6 keeps the "no saturation" scenario's 1e6 N m
-limits valid; docs/reliability.md."""
-
-
 DEFAULT_POSE_RATE_HZ = 50.0
 """Default rate of plant_node's ``pose`` [Hz]: enough for a viewer; every published pose costs a
 publish in the plant and a take in the recorder, on the critical path of each step."""
 
-NANOSECONDS = 1_000_000_000
-
-
-def step_stamp_ns(n: int, control_rate_hz: float) -> int:
-    """Stamp of step ``n`` in integer nanoseconds, ``round(n / rate)``: computed from ``n``,
-    never accumulated, so the node graph and the offline runner stamp alike."""
-    return round(n * NANOSECONDS / control_rate_hz)
-
-
 @dataclass(frozen=True)
 class PlantConfig:
     """Everything the plant needs (``plant.*``, the robot, actuator and disturbance, and the
-    run-wide keys); defaults are the reference set of docs/model-notes.md."""
+    run-wide keys); defaults are the reference set of docs/model-notes.md. ``actuator`` and
+    ``commands`` (watchdog, safe torque, plausibility bound, commander) are the driver's schema
+    groups (:mod:`pdsr_driver.config`): plant_node is a driver."""
 
     PARAMETER_PREFIX: ClassVar[str] = "plant."
 
@@ -89,6 +70,7 @@ class PlantConfig:
     disturbance: DisturbanceConfig = group(DisturbanceConfig)
     sensor: SensorConfig = group(SensorConfig)
     link: LinkConfig = group(LinkConfig)
+    commands: CommandRules = group(CommandRules)
     model_variant: str = parameter(
         DEFAULT_MODEL_VARIANT,
         "full: corrected model; paper: eqs 12-13 as printed; reduced: eqs 34-35",
@@ -100,32 +82,12 @@ class PlantConfig:
     initial_phi: float = parameter(0.0, "initial shell rotation", "rad")
     initial_phi_dot: float = parameter(0.0, "initial shell rate", "rad/s")
     horizon: float = shared(HORIZON)
-    command_timeout: float = parameter(
-        DEFAULT_COMMAND_TIMEOUT,
-        "realtime watchdog: older commands are replaced by the safe torque", "s", **POSITIVE)
-    safe_torque: float = parameter(DEFAULT_SAFE_TORQUE,
-                                   "torque applied without a valid fresh command (within the "
-                                   "actuator limits)", "N m")
     mode: str = shared(MODE)
     min_subscribers: int = shared(MIN_SUBSCRIBERS)
-    max_command_magnitude: float = parameter(
-        DEFAULT_MAX_COMMAND_MAGNITUDE,
-        "plausibility bound: a command beyond it (or non-finite) is rejected and counted, the "
-        "safe torque applied (>= the actuator limits' magnitudes)", "N m", **POSITIVE)
-    max_command_age: int = shared(MAX_COMMAND_AGE_SPEC)
-    commander: str = shared(COMMANDER_SPEC)
 
     def __post_init__(self) -> None:
         check_fields(self)
-        limits = self.actuator
-        if not limits.torque_min <= self.safe_torque <= limits.torque_max:
-            raise ValueError(f"parameter 'plant.safe_torque' = {self.safe_torque!r} N m is outside "
-                             f"the actuator range [{limits.torque_min!r}, {limits.torque_max!r}]")
-        largest = max(abs(limits.torque_min), abs(limits.torque_max))
-        if self.max_command_magnitude < largest:
-            raise ValueError(f"parameter 'plant.max_command_magnitude' = "
-                             f"{self.max_command_magnitude!r} N m is outside the allowed range "
-                             f"[{largest!r}, inf) (at least the largest actuator limit)")
+        check_command_rules(self.commands, self.actuator)
 
     @property
     def period(self) -> float:
@@ -241,7 +203,7 @@ class PlantSimulator:
                        *self._disturbance_parameters), 0.0, 0.0, 0.0, 0.0, self.period, 1)
         self._rho = config.robot.shell_radius
         self._x0 = config.robot.initial_position
-        self._max_command = config.max_command_magnitude
+        self._max_command = config.commands.max_command_magnitude
         self._sensor = Sensor(config.sensor) if config.sensor.enabled else None
         self.reset()
 
@@ -254,7 +216,8 @@ class PlantSimulator:
         self.applied_torque = 0.0
         self.applied_state_seq = NO_COMMAND
         self.link = (CommandLink(c.link, c.control_rate_hz,
-                                 CommandWatchdog(c.command_timeout, c.max_command_age))
+                                 CommandWatchdog(c.commands.command_timeout,
+                                                 c.commands.max_command_age))
                      if c.link.enabled else None)
         self.rejected_commands = 0
         self.saturated_commands = 0
@@ -313,7 +276,7 @@ class PlantSimulator:
         plausible = abs(torque_command) <= self._max_command  # False: NaN, +-inf, absurd
         if not plausible:
             self.rejected_commands += 1
-            torque_command = self.config.safe_torque
+            torque_command = self.config.commands.safe_torque
         torque = limits.clamp(torque_command)
         if torque != torque_command:
             self.saturated_commands += 1
@@ -335,8 +298,8 @@ class PlantSimulator:
         if self.link is not None:
             self.link.send(self.seq, torque, valid)
             delivered = self.link.select(self.seq)
-            torque, applied_seq = ((self.config.safe_torque, NO_COMMAND) if delivered is None
-                                   else delivered)
+            torque, applied_seq = ((self.config.commands.safe_torque, NO_COMMAND)
+                                   if delivered is None else delivered)
         ctx = (self._variant, self._injection, self._constants, self.seq * self.period, torque,
                slope.alpha, slope.alpha_dot, slope.alpha_ddot, *self._disturbance_parameters)
         self.state = self._rk4(ctx, *self.state, self.period, self._substeps)

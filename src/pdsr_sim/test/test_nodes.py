@@ -10,6 +10,7 @@ import re
 import time
 
 import pytest
+from pdsr_driver.config import CommandRules
 from pdsr_sim.disturbances import DisturbanceConfig
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
@@ -109,8 +110,8 @@ def test_lockstep_one_step_per_answer_nan_never_applied(ros_context, domain_id, 
     assert "horizon" in plant.output()
 
     # The same run offline: identical numbers (one source of truth for the physics).
-    sim = PlantSimulator(PlantConfig(safe_torque=SAFE_TORQUE, horizon=horizon,
-                                     disturbance=DisturbanceConfig(type="none")))
+    sim = PlantSimulator(PlantConfig(commands=CommandRules(safe_torque=SAFE_TORQUE),
+                                     horizon=horizon, disturbance=DisturbanceConfig(type="none")))
     profile = make_slope_profile(SlopeProfileConfig())
     for _, state in controller.states:
         slope = profile(sim.t)

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 
 import pytest
+from pdsr_driver.config import ActuatorLimits, CommandRules, DriverConfig
 from pdsr_sim.disturbances import DisturbanceConfig, make_disturbance
 from pdsr_sim.integrator import rk4_period
 from pdsr_sim.plant_model import make_accelerations
 from pdsr_sim.pose import shell_pose
-from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
+from pdsr_sim.robot_parameters import RobotParameters
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeProfileConfig, SlopeSample, make_slope_profile
 
@@ -36,8 +37,8 @@ def test_actuator_limits_are_applied_before_reporting():
 
 
 def test_non_finite_commands_are_never_applied():
-    sim = PlantSimulator(PlantConfig(safe_torque=0.2))
-    reference = PlantSimulator(PlantConfig(safe_torque=0.2))
+    sim = PlantSimulator(PlantConfig(commands=CommandRules(safe_torque=0.2)))
+    reference = PlantSimulator(PlantConfig(commands=CommandRules(safe_torque=0.2)))
     for bad in (math.nan, math.inf, -math.inf):
         assert sim.step(bad, SLOPE(sim.t)) == 0.2
         reference.step(0.2, SLOPE(reference.t))
@@ -100,14 +101,33 @@ def test_the_plausibility_bound_must_cover_the_actuator_range():
     """Actuator [-2, 3] N m: the largest magnitude it can apply is 3 N m, so a bound of exactly
     3 N m is the smallest accepted and anything below it is refused, naming the parameter."""
     limits = ActuatorLimits(torque_min=-2.0, torque_max=3.0)
-    assert PlantConfig(actuator=limits, max_command_magnitude=3.0).max_command_magnitude == 3.0
+    bound = CommandRules(max_command_magnitude=3.0)
+    assert PlantConfig(actuator=limits, commands=bound).commands.max_command_magnitude == 3.0
     with pytest.raises(ValueError, match=r"plant.max_command_magnitude.*\[3.0, inf\)"):
-        PlantConfig(actuator=limits, max_command_magnitude=2.9)
+        PlantConfig(actuator=limits, commands=CommandRules(max_command_magnitude=2.9))
     # the safe torque must be one the actuator can apply: -2 and 3 are, 3.5 is not
-    assert PlantConfig(actuator=limits, safe_torque=-2.0).safe_torque == -2.0
-    assert PlantConfig(actuator=limits, safe_torque=3.0).safe_torque == 3.0
+    for safe in (-2.0, 3.0):
+        rules = CommandRules(safe_torque=safe)
+        assert PlantConfig(actuator=limits, commands=rules).commands.safe_torque == safe
     with pytest.raises(ValueError, match=r"plant\.safe_torque"):
-        PlantConfig(actuator=limits, safe_torque=3.5)
+        PlantConfig(actuator=limits, commands=CommandRules(safe_torque=3.5))
+
+
+def test_the_plant_reads_the_driver_rules_from_the_same_parameters():
+    """plant_node is a driver: the plant's actuator and command rules are the driver's schema
+    groups, bound to the same flat names (values picked by hand, none a default)."""
+    values = {"plant.max_command_age": 7, "plant.commander": "tsmc_node",
+              "plant.command_timeout": 0.25, "plant.safe_torque": 0.5,
+              "plant.max_command_magnitude": 40.0, "actuator.torque_min": -0.5,
+              "actuator.torque_max": 0.75, "mode": "realtime"}
+    plant = PlantConfig.from_parameters(values)
+    assert plant.commands == CommandRules(command_timeout=0.25, max_command_age=7,
+                                          safe_torque=0.5, max_command_magnitude=40.0,
+                                          commander="tsmc_node")
+    assert plant.actuator == ActuatorLimits(-0.5, 0.75) and plant.mode == "realtime"
+    driver = DriverConfig.from_parameters(values)
+    assert (driver.commands, driver.actuator, driver.mode) == (plant.commands, plant.actuator,
+                                                               plant.mode)
 
 
 def test_the_slope_is_held_as_a_quadratic_over_the_period():
@@ -127,11 +147,3 @@ def test_the_slope_is_held_as_a_quadratic_over_the_period():
     assert max(abs(a - b) for a, b in zip(sim.state, linear, strict=True)) > 1e-9
 
 
-def test_step_stamps_by_hand():
-    from pdsr_sim.simulator import step_stamp_ns
-
-    # t_n = n / rate in integer ns, rounded, never accumulated
-    assert step_stamp_ns(3, 1000.0) == 3_000_000
-    assert step_stamp_ns(1, 300.0) == 3_333_333  # 3 333 333.33 ns
-    assert step_stamp_ns(2, 300.0) == 6_666_667  # 6 666 666.67 ns
-    assert step_stamp_ns(80_000, 1000.0) == 80_000_000_000

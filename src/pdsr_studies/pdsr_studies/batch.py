@@ -374,7 +374,8 @@ def _run_steps(controller: Any, runs: int, profile: Any, plant0: PlantConfig, co
     from pdsr_control.controller_base import Measurement
 
     period, substeps, steps = plant0.period, plant0.substeps, plant0.horizon_steps
-    limits, safe, bound = plant0.actuator, plant0.safe_torque, plant0.max_command_magnitude
+    limits, safe, bound = (plant0.actuator, plant0.commands.safe_torque,
+                           plant0.commands.max_command_magnitude)
     rho, x0 = constants_2d[0], constants_2d[2]
     ones = np.ones(runs)
     phi = plant0.initial_phi * ones
@@ -462,8 +463,9 @@ def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantCon
                 consecutive[j] = sample_period.consecutive
         refused = kernel(n0, n1, steps, period, substeps, variant, injection, constants_2d,
                          *disturbance, alpha, alpha_dot, alpha_ddot, law_period, consecutive,
-                         plant, law_state, *arguments, plant0.max_command_magnitude,
-                         plant0.safe_torque, limits.torque_min, limits.torque_max, buffer)
+                         plant, law_state, *arguments, plant0.commands.max_command_magnitude,
+                         plant0.commands.safe_torque, limits.torque_min, limits.torque_max,
+                         buffer)
         if refused >= 0:
             j, i = divmod(refused, runs)
             raise compiled.climb_limit_error(controller_config, i, float(alpha[j, i]))

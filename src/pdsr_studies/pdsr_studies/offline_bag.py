@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from pdsr_control.controller_base import ControlOutput
-from pdsr_sim.simulator import NANOSECONDS, PlantSample, step_stamp_ns
+from pdsr_driver.timing import NANOSECONDS, step_stamp_ns
+from pdsr_sim.simulator import PlantSample
 from pdsr_sim.slope_profiles import SlopeSample
 
 TOPICS = {
