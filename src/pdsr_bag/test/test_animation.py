@@ -57,7 +57,7 @@ def test_gif_of_a_short_offline_run(tmp_path):
     from PIL import Image
 
     offline = subprocess.run(
-        [str(executable_path("pdsr_sim", "pdsr_offline")), "--scenario",
+        [str(executable_path("pdsr_studies", "pdsr_offline")), "--scenario",
          "variable_slope", "--duration", "2", "--bag", "--out", str(tmp_path / "run")],
         capture_output=True, text=True, timeout=300, env=tool_env())
     assert offline.returncode == 0, offline.stderr
