@@ -3,7 +3,7 @@
 Runs the full graph (scenario ``variable_slope_implicit_250hz``, ``mode: realtime``) for
 ``--seconds`` of wall time, as benchmarks/realtime_1khz.py does, then reads the bag: the
 tracking error ``theta - equilibrium`` (PlantState and ControllerState matched by seq) gives
-``rms_error_after_1s`` (pdsr_control.metrics), and the plant log gives the watchdog trips
+``rms_error_after_1s`` (pdsr_studies.metrics), and the plant log gives the watchdog trips
 after the first command. Targets (issue 11): late commands < 1 %, rms <= 1e-4 rad, no
 watchdog trip after the first command. Round trips are reported with the ping-pong floor of
 the same run.
@@ -40,7 +40,7 @@ def tracking(bag: Path) -> dict[str, object]:
     """Metrics of the recorded run (error on the plant's published state)."""
     import numpy as np
     from pdsr_bag.bag_io import read_messages
-    from pdsr_control.metrics import compute_metrics
+    from pdsr_studies.metrics import compute_metrics
 
     states = {msg.seq: msg for _t, _ty, _ns, msg in read_messages(bag, ["/plant_state"])}
     internals = {msg.state_seq: msg for _t, _ty, _ns, msg in

@@ -198,7 +198,7 @@ def _run(parameters: dict) -> dict:
 
 
 def _metrics(series: dict) -> dict:
-    from pdsr_control.metrics import compute_metrics
+    from pdsr_studies.metrics import compute_metrics
 
     t = np.asarray(series["t"])
     error = np.asarray(series["error"])

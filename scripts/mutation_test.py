@@ -41,7 +41,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("pdsr_common", "pdsr_control", "pdsr_driver", "pdsr_sim", "pdsr_bag")
+PACKAGES = ("pdsr_common", "pdsr_control", "pdsr_driver", "pdsr_sim", "pdsr_studies",
+            "pdsr_bag")
 """Packages whose copy comes first on PYTHONPATH (it shadows the built packages)."""
 
 _SIM = "src/pdsr_sim/test/"
@@ -83,7 +84,8 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "controller_model": ("src/pdsr_control/pdsr_control/controller_model.py",
                          (_CTL + "test_controller_model.py", _CTL + "test_tsmc.py",
                           _CTL + "test_smc.py", _DOCS)),
-    "metrics": ("src/pdsr_control/pdsr_control/metrics.py", (_CTL + "test_metrics.py",)),
+    "metrics": ("src/pdsr_studies/pdsr_studies/metrics.py",
+                ("src/pdsr_studies/test/test_metrics.py",)),
     "stream_monitor": ("src/pdsr_control/pdsr_control/stream_monitor.py",
                        (_CTL + "test_stream_monitor.py",)),
     "sample_period": ("src/pdsr_control/pdsr_control/sample_period.py",

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pdsr_bag</name>
   <version>0.1.0</version>
-  <description>Record every topic to rosbag2 MCAP bags, replay them, plot and measure runs offline.</description>
+  <description>Record every topic to rosbag2 MCAP bags, replay, inspect and repair them.</description>
   <maintainer email="pdsr@example.org">pdsr developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,10 +12,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>pdsr_msgs</exec_depend>
   <exec_depend>pdsr_common</exec_depend>
-  <!-- pdsr_control: only pdsr_plot's metrics (pdsr_control.metrics) -->
-  <exec_depend>pdsr_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- PyPI only (pinned in requirements-python.txt): rosbags, mcap, mcap-ros2-support -->

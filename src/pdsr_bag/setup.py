@@ -15,7 +15,7 @@ setup(
     maintainer="pdsr developers",
     maintainer_email="pdsr@example.org",
     description=(
-        "Record every topic to rosbag2 MCAP bags, replay them, plot and measure runs offline."
+        "Record every topic to rosbag2 MCAP bags, replay, inspect and repair them."
     ),
     license="Apache-2.0",
     entry_points={
@@ -27,7 +27,6 @@ setup(
         "console_scripts": [
             "bag_recorder = pdsr_bag.bag_recorder:main",
             "bag_player = pdsr_bag.bag_player:main",
-            "pdsr_plot = pdsr_bag.plot:main",
             "bag_info = pdsr_bag.bag_info:main",
             "bag_reindex = pdsr_bag.bag_reindex:main",
         ],

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pdsr_studies</name>
   <version>0.1.0</version>
-  <description>Studies of the PDSR without ROS: the offline runner pdsr_offline (plant, slope and controller in one process), its Monte Carlo and sweep batches and the offline bag.</description>
+  <description>Studies of the PDSR without ROS: the offline runner pdsr_offline (plant, slope and controller in one process), its Monte Carlo and sweep batches, the offline bag, the metrics and pdsr_plot (figures and metrics of bags and studies).</description>
   <maintainer email="pdsr@example.org">pdsr developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,10 +11,11 @@
   <exec_depend>pdsr_sim</exec_depend>
   <exec_depend>pdsr_control</exec_depend>
   <exec_depend>pdsr_driver</exec_depend>
-  <!-- pdsr_bag: the bag writer of the offline runner (its bag option) -->
+  <!-- pdsr_bag: the bag writer of the offline runner (its bag option), the readers of pdsr_plot -->
   <exec_depend>pdsr_bag</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

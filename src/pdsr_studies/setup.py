@@ -16,12 +16,14 @@ setup(
     maintainer_email="pdsr@example.org",
     description=(
         "Studies of the PDSR without ROS: the offline runner pdsr_offline (plant, slope and "
-        "controller in one process), its Monte Carlo and sweep batches and the offline bag."
+        "controller in one process), its Monte Carlo and sweep batches, the offline bag, the "
+        "metrics and pdsr_plot (figures and metrics of bags and studies)."
     ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "pdsr_offline = pdsr_studies.offline:main",
+            "pdsr_plot = pdsr_studies.plot:main",
         ],
     },
 )

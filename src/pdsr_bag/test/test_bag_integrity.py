@@ -175,7 +175,7 @@ def garbage_frames(good: bytes) -> list[bytes]:
 def run_with_garbage(tmp_path: Path) -> tuple[Path, int, int]:
     """A pdsr run (test_plot's synthetic one) copied with garbage frames between its
     /plant_state messages; returns (bag, good messages, garbage frames)."""
-    from test_plot import write_run
+    from pdsr_bag_testing import write_run
 
     source = tmp_path / "clean"
     write_run(source)

@@ -4,7 +4,7 @@
 [--slope-amplitude-spread F] [--sweep NAME=START:STOP:COUNT ...] [--workers W]
 [--scheduler local|tcp://HOST:PORT] [--keep-series I,J] --scenario ... --out DIR`` writes
 ``DIR/batch.json`` and ``DIR/batch.csv``: every run's parameters and metrics
-(:mod:`pdsr_control.metrics`) and a summary (mean, p5, p50, p95 per metric).
+(:mod:`pdsr_studies.metrics`) and a summary (mean, p5, p50, p95 per metric).
 :func:`run_study` runs the variants in chunks over ``W`` local processes or on a Dask cluster.
 
 Monte Carlo distributions (independent, ``numpy.random.default_rng(seed)``), per run ``i``:
@@ -41,7 +41,7 @@ none (:class:`pdsr_control.plugins.ScalarPerRun`: the same numbers as ``pdsr_off
 The slope is
 ``SineProfile.__call__``'s code on arrays. The protocol is the offline runner's: sample at
 ``t_n``, controller, actuator, integrate. The metrics are accumulated while stepping
-(:class:`pdsr_control.metrics.MetricsAccumulator`): a run in flight holds a few numbers, not
+(:class:`pdsr_studies.metrics.MetricsAccumulator`): a run in flight holds a few numbers, not
 its series; the series of selected runs can be kept for plotting.
 
 Runs of one :func:`run_batch` share everything but the robot (``robot.*``) and the slope's
@@ -263,9 +263,10 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     ``profile.offset``/``profile.amplitude`` (:func:`run_study` groups them so); else
     ``ValueError``.
     """
-    from pdsr_control.metrics import MetricsAccumulator
     from pdsr_control.parameters import ControllerConfig
     from pdsr_control.plugins import make_vector_controller
+
+    from pdsr_studies.metrics import MetricsAccumulator
 
     if not variants:
         raise ValueError("a batch needs at least one variant")
@@ -478,9 +479,9 @@ def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantCon
 
 def series_metrics(series: Mapping[str, np.ndarray], torque_min: float, torque_max: float
                    ) -> dict[str, float | None]:
-    """:func:`pdsr_control.metrics.compute_metrics` of one kept series (see
+    """:func:`pdsr_studies.metrics.compute_metrics` of one kept series (see
     :class:`BatchResult`)."""
-    from pdsr_control.metrics import compute_metrics
+    from pdsr_studies.metrics import compute_metrics
 
     return compute_metrics(series["t"], series["error"], series["torque"],
                            series["torque_unsaturated"], series["x"], None, torque_min,

@@ -5,7 +5,7 @@
 function of :mod:`pdsr_control.compiled`), the tracking error and position for the metrics,
 the actuator (:func:`actuate`), and the plant's RK4 period (:func:`pdsr_sim.kernels.rk4`), run
 after run, the state kept in arrays between blocks. The slope, the implicit laws' sample
-periods and the metrics (:class:`pdsr_control.metrics.MetricsAccumulator`, one ``add_block``
+periods and the metrics (:class:`pdsr_studies.metrics.MetricsAccumulator`, one ``add_block``
 per block of ``METRICS_BLOCK`` samples) stay in numpy, once per block: the same functions on
 the same numbers, so a fused run gives the same bits as the step-by-step one (a test checks).
 

@@ -16,7 +16,7 @@ Parameter layering (later overrides earlier): the base files listed in ``config/
 each ``--params-file``, then ``--duration`` (-> ``horizon``) and ``--controller``
 (-> ``controller``). A key that no component of the project declares is refused (one line
 naming it and the closest known key). Writes ``DIR/metrics.json``
-(:mod:`pdsr_control.metrics`, error = theta - controller equilibrium, limits = actuator) and
+(:mod:`pdsr_studies.metrics`, error = theta - controller equilibrium, limits = actuator) and
 ``DIR/parameters.yaml`` (the merged parameters), and with ``--bag`` ``DIR/bag``: a rosbag2
 MCAP bag of the same topics, stamps and seqs as a recorded lockstep run. Exit codes: 0 ok,
 1 output not writable, 2 bad arguments/parameters/files (always a one-line error, never a
@@ -372,7 +372,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError, BagError) as error:  # FileNotFoundError is an OSError
         print(f"pdsr_offline: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    from pdsr_control.metrics import compute_metrics, write_metrics
+    from pdsr_studies.metrics import compute_metrics, write_metrics
 
     plant = PlantConfig.from_parameters(parameters)
     metrics = compute_metrics(series["t"], series["error"], series["torque"],

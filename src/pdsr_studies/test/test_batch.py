@@ -15,7 +15,7 @@ from pdsr_sim import kernels
 from pdsr_studies import batch
 
 pytest.importorskip("pdsr_control.vector")
-from pdsr_control.metrics import compute_metrics
+from pdsr_studies.metrics import compute_metrics
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 DURATION = 0.6

@@ -17,7 +17,7 @@ from pdsr_sim.config_files import load_parameter_files
 from pdsr_studies.offline import parameter_files, resolve_scenario, run
 
 pytest.importorskip("pdsr_control")
-from pdsr_control.metrics import compute_metrics
+from pdsr_studies.metrics import compute_metrics
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 DURATION_S = 4.0

@@ -72,7 +72,7 @@ def test_offline_bag_has_truth_and_reading_and_pdsr_plot_measures_the_truth(tmp_
     assert [m.applied_torque for _, m in states] == [m.applied_torque for _, m in truths]
     assert [m.header.stamp for _, m in states] == [m.header.stamp for _, m in truths]
 
-    from pdsr_bag.plot import load_run, run_metrics
+    from pdsr_studies.plot import load_run, run_metrics
 
     offline_metrics = json.loads((out / "metrics.json").read_text())
     bag_run = load_run(str(out / "bag"), "noisy", None, strict=True)
@@ -98,7 +98,7 @@ def test_offline_bag_without_sensors_has_no_truth_topic(tmp_path):
 def test_batch_runs_with_their_own_sensors_equal_scalar_runs(backend):
     """Each run's own sensor.* (seed, noise, delay) in one batch: each run equals
     pdsr_offline's run with those parameters."""
-    from pdsr_control.metrics import compute_metrics
+    from pdsr_studies.metrics import compute_metrics
 
     parameters = _parameters()
     variants = [{**NOISE}, {**NOISE, "sensor.seed": 6}, {},
@@ -125,7 +125,7 @@ def test_study_sweeps_sensor_noise():
     parameters = _parameters()
     variants = [{"sensor.theta_noise_std": std, "sensor.seed": seed}
                 for std in (0.0, 1e-4, 1e-3) for seed in (1, 2)]
-    from pdsr_control.metrics import compute_metrics
+    from pdsr_studies.metrics import compute_metrics
 
     study = batch.run_study(parameters, variants, workers=1)
     for variant, got in zip(variants, study.metrics, strict=True):

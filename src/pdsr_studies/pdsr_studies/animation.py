@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from pdsr_bag.bag_io import BagError, BagReader
 
 PLANT = "pdsr_msgs/msg/PlantState"

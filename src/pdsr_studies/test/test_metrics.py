@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from pdsr_control.metrics import METRIC_KEYS, MetricsAccumulator, compute_metrics, write_metrics
+from pdsr_studies.metrics import METRIC_KEYS, MetricsAccumulator, compute_metrics, write_metrics
 
 T = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
 ERROR = [0.5, -0.02, 0.005, -0.0005, 0.0002, -0.0001, 0.0003]
@@ -204,7 +204,7 @@ def test_a_block_without_positions_leaves_the_final_position_unknown():
 
 
 def test_settling_time_by_hand_and_no_samples_refused():
-    from pdsr_control.metrics import settling_time
+    from pdsr_studies.metrics import settling_time
 
     t = np.array([0.0, 0.1, 0.2, 0.3])
     # |e| < 0.01 from t = 0.2 on (0.005, 0.001); 0.02 at t = 0.1 is outside

@@ -8,9 +8,9 @@ import subprocess
 
 import numpy as np
 import pytest
-from pdsr_bag.animation import frame_count, frame_indices, robot_points
 from pdsr_bag_testing import executable, tool_env
 from pdsr_common.testing import executable_path
+from pdsr_studies.animation import frame_count, frame_indices, robot_points
 
 RHO = 0.1
 R = 0.08

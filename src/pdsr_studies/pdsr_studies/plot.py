@@ -11,11 +11,11 @@ without it (a perfect sensor, a real robot) ``plant_state`` is taken as the trut
 column per bag, side by side): ``output.png`` (theta and the desired output),
 ``tracking_error.png``, ``control_input.png`` (with the torque limits), ``disturbance.png``
 (estimated vs reconstructed compound disturbance), ``position.png`` and ``control_zoom.png``.
-``metrics.json`` comes from :mod:`pdsr_control.metrics`: the metrics object itself for one bag,
+``metrics.json`` comes from :mod:`pdsr_studies.metrics`: the metrics object itself for one bag,
 ``{label: metrics}`` for several.
 
 ``pdsr_plot --study DIR/batch.json --out DIR [--parameter NAME] [--metric KEY ...]`` draws a
-batch study instead (:mod:`pdsr_bag.study_plot`).
+batch study instead (:mod:`pdsr_studies.study_plot`).
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from pdsr_bag.bag_io import BagError, BagReader, print_warnings
 
 DEFAULT_LIMITS = (-1.0, 1.5)
@@ -244,7 +243,7 @@ def loop_delay_summary(run: Run) -> str | None:
 
 
 def run_metrics(run: Run) -> dict:
-    from pdsr_control.metrics import compute_metrics
+    from pdsr_studies.metrics import compute_metrics
 
     return compute_metrics(
         run.t, run.equilibrium_error, run.torque, run.torque_unsaturated, run.x, None,
@@ -539,13 +538,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(args=None) -> int:
     args = list(args if args is not None else sys.argv[1:])
     if any(a == "--study" or a.startswith("--study=") for a in args):
-        from pdsr_bag import study_plot
+        from pdsr_studies import study_plot
 
         return study_plot.main(args)
     parser = build_parser()
     options = parser.parse_args(args)
     if options.animate:
-        from pdsr_bag import animation
+        from pdsr_studies import animation
 
         return animation.main_from_options(
             options.bags[0], Path(options.out or "."),
@@ -580,7 +579,7 @@ def main(args=None) -> int:
     except OSError as error:
         print(f"pdsr_plot: error: cannot create {out}: {error.strerror}", file=sys.stderr)
         return 1
-    from pdsr_control.metrics import write_metrics
+    from pdsr_studies.metrics import write_metrics
 
     for run in runs:
         summary = loop_delay_summary(run)

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from pdsr_bag import plot, study_plot
+from pdsr_studies import plot, study_plot
 
 
 def _study(tmp_path, sweep=True):

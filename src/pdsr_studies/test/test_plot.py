@@ -8,72 +8,13 @@ import subprocess
 import numpy as np
 import pytest
 from matplotlib.image import imread
-from pdsr_bag.bag_io import BagWriter, make_qos, make_typestore
-from pdsr_bag_testing import executable, old_layout_typestore, tool_env
+from pdsr_bag_testing import TS, N, executable, tool_env, unsaturated, write_run
 
-TS = 0.001
-N = 3000
 METRIC_KEYS = [  # issue 4, exactly
     "settling_time_1e-2", "settling_time_1e-3", "rms_error_after_1s", "max_abs_error_after_2s",
     "mean_error_after_2s", "control_total_variation", "control_variation_rate_after_2s",
     "saturated_fraction", "u_min", "u_max", "final_position_offset", "duration",
 ]
-
-
-def unsaturated(t: float) -> float:
-    return 2.0 * np.sin(2 * np.pi * t)
-
-
-def make(cls, **values):
-    """``cls(**values)`` with every other field 0 of its type (messages may gain fields)."""
-    import dataclasses
-
-    for item in dataclasses.fields(cls):
-        values.setdefault(item.name, 0 if "int" in str(item.type) else 0.0)
-    return cls(**values)
-
-
-def write_run(path, parameters: dict | None = None, skip_command_of: int = -1,
-              applied=lambda n: n - 1, old_layout: bool = False) -> None:
-    """A synthetic run; ``applied(n)``: PlantState.applied_state_seq of sample n;
-    ``old_layout``: PlantState as recorded before that field existed."""
-    ts = old_layout_typestore() if old_layout else make_typestore()
-    T = ts.types
-    with BagWriter(path, ts) as writer:
-        plant = writer.add_topic("/plant_state", "pdsr_msgs/msg/PlantState", [make_qos()])
-        command = writer.add_topic("/torque_command", "pdsr_msgs/msg/TorqueCommand", [make_qos()])
-        control = writer.add_topic("/controller_state", "pdsr_msgs/msg/ControllerState",
-                                   [make_qos()])
-        if parameters is not None:
-            writer.set_custom_data("pdsr_bag.parameters", json.dumps(parameters))
-        for n in range(N):
-            t = n * TS
-            ns = n * 1_000_000
-            header = T["std_msgs/msg/Header"](
-                stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
-                frame_id="")
-            theta = 0.2 + 0.1 * np.exp(-t / 0.2)
-            writer.write(plant, ns, bytes(ts.serialize_cdr(T["pdsr_msgs/msg/PlantState"](
-                header=header, seq=n, theta=theta, theta_dot=0.5 * t, alpha=0.0, alpha_dot=0.0,
-                alpha_ddot=0.0, phi=0.0, phi_dot=0.0, x=3.0 + 0.5 * t, applied_torque=0.05,
-                **({} if old_layout else {"applied_state_seq": applied(n)})),
-                "pdsr_msgs/msg/PlantState")))
-            u = unsaturated(t)
-            if n != skip_command_of:
-                writer.write(command, ns + 1, bytes(ts.serialize_cdr(
-                    T["pdsr_msgs/msg/TorqueCommand"](header=header, state_seq=n,
-                                                     torque=float(np.clip(u, -1.0, 1.5)),
-                                                     torque_unsaturated=u),
-                    "pdsr_msgs/msg/TorqueCommand")))
-            writer.write(control, ns + 2, bytes(ts.serialize_cdr(
-                make(
-                    T["pdsr_msgs/msg/ControllerState"],
-                    header=header, state_seq=n, controller="tsmc", reference=0.2, equilibrium=0.2,
-                    reference_dot=0.0, reference_ddot=0.0, error=theta - 0.2, error_dot=0.0,
-                    s1=0.0, s2=0.0, observer_z=0.0, observer_s=0.0, disturbance_estimate=0.3,
-                    drift=0.1, input_gain=2.0, virtual_control=0.0,
-                    observer_reset=n == 0),
-                "pdsr_msgs/msg/ControllerState")))
 
 
 def run_plot(*args: str):
@@ -108,7 +49,7 @@ def test_one_bag_figures_and_metrics(tmp_path):
 def test_reconstructed_disturbance(tmp_path):
     """theta_dot grows by 0.5 rad/s^2, f = 0.1, g = 2, v_r = 0, applied u = 0.05:
     compound D = 0.5 - 0.1 - 0 = 0.4, external d = 0.5 - 0.1 - 2 * 0.05 = 0.3."""
-    from pdsr_bag.plot import load_run
+    from pdsr_studies.plot import load_run
 
     bag = tmp_path / "run"
     write_run(bag, skip_command_of=1000)
@@ -123,7 +64,7 @@ def test_reconstructed_disturbance(tmp_path):
 
 
 def test_loop_delay_from_applied_state_seq(tmp_path):
-    from pdsr_bag.plot import load_run, loop_delay_summary
+    from pdsr_studies.plot import load_run, loop_delay_summary
 
     prompt, delayed = tmp_path / "prompt", tmp_path / "delayed"
     write_run(prompt)  # every command acts in the period after its state
@@ -140,7 +81,7 @@ def test_loop_delay_from_applied_state_seq(tmp_path):
 
 
 def test_a_bag_recorded_before_applied_state_seq_plots_and_measures_the_same(tmp_path):
-    from pdsr_bag.plot import load_run, loop_delay_summary, run_metrics
+    from pdsr_studies.plot import load_run, loop_delay_summary, run_metrics
 
     old, new = tmp_path / "old", tmp_path / "new"
     write_run(old, old_layout=True)
@@ -190,7 +131,7 @@ def test_two_bags_side_by_side_with_recorded_limits(tmp_path):
 
 
 def test_run_title_and_default_label():
-    from pdsr_bag.plot import default_label, run_title
+    from pdsr_studies.plot import default_label, run_title
 
     assert run_title("variable_slope", "tsmc") == "variable_slope: TSMC"
     assert run_title("TSMC", "tsmc") == "TSMC"  # already named
@@ -202,7 +143,7 @@ def test_run_title_and_default_label():
 
 
 def test_envelope_by_hand():
-    from pdsr_bag.plot import envelope
+    from pdsr_studies.plot import envelope
 
     t = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
     y = np.array([1.0, -1.0, 5.0, 2.0, 0.0])
@@ -218,7 +159,7 @@ def test_envelope_by_hand():
 def test_control_range_pins_to_near_limits_only():
     from types import SimpleNamespace
 
-    from pdsr_bag.plot import LIMIT_MARGIN, control_range
+    from pdsr_studies.plot import LIMIT_MARGIN, control_range
 
     run = SimpleNamespace(torque=np.array([-0.5, 1.0]), limits=(-1.0, 1.5))
     low, high = control_range([run], pin_to_limits=True)
@@ -234,7 +175,7 @@ def test_control_range_pins_to_near_limits_only():
 def synthetic_run(label: str, controller: str, torque: np.ndarray, limits=(-1.0, 1.5),
                   ts: float = TS):
     """A Run with ``torque`` as command and law output, the rest simple known signals."""
-    from pdsr_bag.plot import Run
+    from pdsr_studies.plot import Run
 
     n = torque.size
     t = np.arange(n) * ts
@@ -259,7 +200,7 @@ def bang_bang(n: int) -> np.ndarray:
 
 def test_disturbance_figure_draws_no_observer_for_the_smc():
     import matplotlib.pyplot as plt
-    from pdsr_bag.plot import disturbance_figure
+    from pdsr_studies.plot import disturbance_figure
 
     smooth = 0.7 + 0.3 * np.sin(np.arange(N) * TS)
     tsmc = synthetic_run("variable_slope", "tsmc", bang_bang(N))
@@ -283,7 +224,7 @@ def test_no_saturation_axis_is_clipped_to_the_data():
     """Limits at +-1e6 N m and a command of -2.83..13.5 N m: both control figures span the
     command (with LIMIT_MARGIN of its span each side) and draw no limit line."""
     import matplotlib.pyplot as plt
-    from pdsr_bag.plot import LIMIT_MARGIN, control_input_figure, control_zoom_figure
+    from pdsr_studies.plot import LIMIT_MARGIN, control_input_figure, control_zoom_figure
 
     torque = np.linspace(-2.83, 13.5, N)
     run = synthetic_run("variable_slope_no_saturation", "tsmc", torque, limits=(-1e6, 1e6))
@@ -305,7 +246,7 @@ def test_zoom_of_a_smooth_run_is_pinned_to_the_limits(torque):
     """A per-run zoom of a smooth command is drawn on the [-1, 1.5] N m limits (+ the margin:
     0.15 * 2.5 = 0.375 N m), as the TSMC's is, so the two do not look alike."""
     import matplotlib.pyplot as plt
-    from pdsr_bag.plot import control_zoom_figure
+    from pdsr_studies.plot import control_zoom_figure
 
     for run in (synthetic_run("variable_slope_smc", "smc", torque),
                 synthetic_run("variable_slope", "tsmc", bang_bang(N))):
@@ -322,7 +263,7 @@ def test_full_horizon_control_is_a_band_and_bin_mean():
     (3000 // MIN_SAMPLES_PER_BIN = 150 bins) whose edges are the limits, its mean 0.25 N m."""
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
-    from pdsr_bag.plot import MIN_SAMPLES_PER_BIN, control_input_figure
+    from pdsr_studies.plot import MIN_SAMPLES_PER_BIN, control_input_figure
 
     run = synthetic_run("variable_slope", "tsmc", bang_bang(N))
     fig = control_input_figure([run])
@@ -340,7 +281,7 @@ def test_full_horizon_control_is_a_band_and_bin_mean():
 def test_column_titles_name_scenario_and_controller():
     import matplotlib.pyplot as plt
 
-    from pdsr_bag import plot
+    from pdsr_studies import plot
 
     runs = [synthetic_run("variable_slope", "tsmc", bang_bang(N)),
             synthetic_run("constant_slope", "smc", np.full(N, 0.7))]
