@@ -123,9 +123,10 @@ def test_a_split_run_plots_and_reindexes_as_the_single_file(tmp_path):
     import json
 
     from pdsr_bag.bag_convert import main as convert
-    from test_plot import TS, N, write_run
+    from pdsr_bag_testing import TS, N, write_run
 
-    from pdsr_bag import bag_reindex, plot
+    from pdsr_bag import bag_reindex
+    from pdsr_studies import plot
 
     single = tmp_path / "single"
     write_run(single)

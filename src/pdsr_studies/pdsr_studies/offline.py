@@ -389,7 +389,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"pdsr_offline: error: cannot write to {out}: {error.strerror or error}",
               file=sys.stderr)
         return EXIT_FAILURE
-    from pdsr_bag.metrics_table import format_metrics_table
+    from pdsr_studies.metrics_table import format_metrics_table
 
     print(format_metrics_table(metrics))
     print(f"pdsr_offline: {len(series['t'])} samples ({series['t'][-1]:g} s) in "

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from pdsr_bag.metrics_table import METRIC_UNITS
+from pdsr_studies.metrics_table import METRIC_UNITS
 
 BANDS = ((5, 95), (25, 75))
 """Percentile bands drawn around the median (outer first)."""

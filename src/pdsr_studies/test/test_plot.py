@@ -303,7 +303,7 @@ def test_tracking_error_scale_follows_the_late_part_and_its_log_panel_shows_it()
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from pdsr_bag.plot import tracking_error_figure
+    from pdsr_studies.plot import tracking_error_figure
 
     run = synthetic_run("decay", "tsmc", np.zeros(5001), ts=0.002)
     late_error = 0.5 * np.exp(-10 * run.t) + 1e-3 * np.sin(2 * np.pi * run.t)

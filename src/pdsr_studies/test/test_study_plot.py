@@ -103,6 +103,6 @@ def test_runs_per_point_and_units_by_hand():
 
 
 def test_every_metric_has_a_unit():
-    from pdsr_control.metrics import METRIC_KEYS
+    from pdsr_studies.metrics import METRIC_KEYS
 
     assert sorted(study_plot.METRIC_UNITS) == sorted(METRIC_KEYS)

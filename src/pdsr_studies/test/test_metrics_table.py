@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from pdsr_bag.metrics_table import format_metrics_table
+from pdsr_studies.metrics_table import format_metrics_table
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 
@@ -25,7 +25,7 @@ def test_table_by_hand():
 
 def test_pdsr_offline_prints_the_metrics_it_writes(tmp_path, capsys):
     pytest.importorskip("pdsr_control.controllers")
-    from pdsr_sim.offline import main
+    from pdsr_studies.offline import main
 
     assert main(["--duration", "0.5", "--config-dir", str(CONFIG_DIR), "--out",
                  str(tmp_path)]) == 0

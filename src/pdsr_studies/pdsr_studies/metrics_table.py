@@ -1,4 +1,4 @@
-"""The metrics of a run (:mod:`pdsr_control.metrics`) as a short text table, with their units
+"""The metrics of a run (:mod:`pdsr_studies.metrics`) as a short text table, with their units
 (ROS-free; printed by pdsr_offline, the units also label the study figures)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ METRIC_UNITS = {
     "saturated_fraction": "", "u_min": "N m", "u_max": "N m", "final_position_offset": "m",
     "duration": "s",
 }
-"""Units of the metrics of :mod:`pdsr_control.metrics` (its docstring; "" for a share)."""
+"""Units of the metrics of :mod:`pdsr_studies.metrics` (its docstring; "" for a share)."""
 NO_VALUE = "-"
 """What the table shows for a metric without a value (``None``, e.g. never settled)."""
 
