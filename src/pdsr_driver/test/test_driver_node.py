@@ -14,10 +14,10 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from pdsr_common.qos import STREAM_QOS  # noqa: E402
-from pdsr_common.spinning import TAKE_ATTRIBUTE, _WaitSetLoop  # noqa: E402
+from pdsr_common.rclpy_compat import WaitSetLoop, check_gid_taker, gid_taker  # noqa: E402
 from pdsr_driver.example_driver import RIG_INERTIA, ExampleDriver  # noqa: E402
-from pdsr_driver.publisher_gid import gid_taker  # noqa: E402
 
+from pdsr_common import rclpy_compat  # noqa: E402
 from pdsr_msgs.msg import TorqueCommand  # noqa: E402
 
 WAIT_S = 20.0
@@ -72,10 +72,10 @@ def test_gid_take_and_one_commander_lock_in_process(context):
     commanders = [rclpy.create_node(name, context=context) for name in ("cmd_a", "cmd_b")]
     try:
         sub = driver._command_sub
-        assert getattr(sub, TAKE_ATTRIBUTE) is not None and gid_taker(sub) is not None
+        assert driver.custom_take(sub) is not None and gid_taker(sub) is not None
         pubs = [node.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
                 for node in commanders]
-        loop = _WaitSetLoop([driver])
+        loop = WaitSetLoop([driver])
         deadline = time.monotonic() + WAIT_S
         # cmd_a alone until it holds the lock, then both.
         while driver.core.lock.commander is None and time.monotonic() < deadline:
@@ -111,3 +111,59 @@ def test_gid_taker_refuses_a_subscription_that_is_not_raw(context):
             gid_taker(sub)
     finally:
         node.destroy_node()
+
+
+def _corrupting(make, corrupt):
+    """A take factory like ``make`` whose takes pass their result through ``corrupt``."""
+    def factory(subscription, functions):
+        take = make(subscription, functions)
+
+        def corrupted(msg_type=None, raw=True):
+            taken = take(msg_type, raw)
+            return None if taken is None else corrupt(*taken)
+
+        corrupted.canary_intact = take.canary_intact
+        return corrupted
+    return factory
+
+
+def test_gid_self_check_passes_here_and_catches_a_wrong_gid_or_wrong_bytes(context, monkeypatch):
+    node = rclpy.create_node("gid_self_check", context=context)
+    try:
+        # The tested wheels: the GID read matches the graph (the driver relies on this).
+        assert check_gid_taker(node, TorqueCommand) is None
+        make = rclpy_compat._make_gid_take
+        # A layout that read the GID one byte off: the graph's endpoint GID does not match.
+        monkeypatch.setattr(rclpy_compat, "_make_gid_take", _corrupting(
+            make, lambda data, info: (data, {**info, "publisher_gid":
+                                             info["publisher_gid"][1:] + b"\0"})))
+        assert "endpoint GID" in check_gid_taker(node, TorqueCommand)
+        # A buffer length read from the wrong field: the bytes differ from rclpy's serializer.
+        monkeypatch.setattr(rclpy_compat, "_make_gid_take", _corrupting(
+            make, lambda data, info: (data[:-1], info)))
+        assert "serialized bytes" in check_gid_taker(node, TorqueCommand)
+        # Nothing is left on the node by the check (the graph may drop an endpoint late).
+        deadline = time.monotonic() + WAIT_S
+        while time.monotonic() < deadline and [
+                t for t, _ in node.get_topic_names_and_types() if "_pdsr_gid_check" in t]:
+            time.sleep(0.05)
+        assert not [t for t, _ in node.get_topic_names_and_types() if "_pdsr_gid_check" in t]
+    finally:
+        node.destroy_node()
+
+
+def test_a_named_commander_without_publisher_gids_is_refused_in_one_line(ros_domain, monkeypatch):
+    """Where the version gate is off there are no GIDs: ``plant.commander`` cannot hold."""
+    from pdsr_common.ros_parameters import ParameterError
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain, args=[
+        "--ros-args", "-p", "mode:=realtime", "-p", "plant.commander:=/tsmc_node"])
+    monkeypatch.setattr(rclpy_compat, "GATE", rclpy_compat.VersionGate(
+        "7.2.0", rclpy_compat.TESTED_RMW, "2.14.5"))
+    try:
+        with pytest.raises(ParameterError, match=r"^parameter 'plant.commander' = '/tsmc_node' "
+                                                 r"needs publisher GIDs.*ros-rclpy 7\.2\.0"):
+            make_driver(ctx)
+    finally:
+        rclpy.try_shutdown(context=ctx)
