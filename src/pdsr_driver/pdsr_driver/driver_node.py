@@ -146,9 +146,10 @@ class DriverNode(Node):
         # The publisher GID of every command, through rcl (self-checked here, once).
         self._command_take, problem = checked_gid_taker(self, self._command_sub)
         self.publisher_identity = self._command_take is not None
-        if problem is not None and config.commander:
+        commander = config.commands.commander
+        if problem is not None and commander:
             # A named commander is a rule that cannot hold without publisher identities.
-            raise ParameterError(f"parameter 'plant.commander' = {config.commander!r} needs "
+            raise ParameterError(f"parameter 'plant.commander' = {commander!r} needs "
                                  f"publisher GIDs, which are not available here ({problem})")
         if problem is not None:
             self.get_logger().warn(f"publisher GIDs are not available ({problem}): the "
