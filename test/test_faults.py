@@ -28,12 +28,13 @@ from dds_profile import dds_environment
 from fault_observer import Observer
 from pdsr_common.qos import STREAM_DEPTH
 from pdsr_common.testing import RosProcess, node_command, ros_environment, wait_until
+from pdsr_driver.config import CommandRules
 from pdsr_driver.driver_node import DIAGNOSTICS_PERIOD_S
 from pdsr_sim.config_files import base_config_files, load_parameter_files
-from pdsr_sim.offline import parameter_files, resolve_scenario
-from pdsr_sim.offline import run as offline_run
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeSample
+from pdsr_studies.offline import parameter_files, resolve_scenario
+from pdsr_studies.offline import run as offline_run
 from repo_paths import CONFIG_DIR, REPO_ROOT
 
 RATE_HZ = 1000.0
@@ -259,7 +260,7 @@ def test_rogue_nan_inf_and_absurd_commands_are_counted_never_applied(processes):
 @pytest.mark.parametrize("command", [*BAD_COMMANDS, 1e6 * (1 + 1e-12)])
 def test_simulator_rejects_implausible_commands_in_lockstep(command):
     """The lockstep path (and pdsr_offline) go through PlantSimulator.actuate."""
-    sim = PlantSimulator(PlantConfig(safe_torque=-0.25))
+    sim = PlantSimulator(PlantConfig(commands=CommandRules(safe_torque=-0.25)))
     slope = SlopeSample(0.0, 0.3, 0.0, 0.0)
     assert sim.step(command, slope) == -0.25
     assert sim.rejected_commands == 1 and sim.saturated_commands == 0
@@ -421,7 +422,7 @@ def test_two_scenario_runs_in_different_domains_do_not_interfere(tmp_path, ros_d
         commands = {msg.state_seq for *_, msg in read_messages(out / "bag", ["/torque_command"])}
         graph = json.loads((out / "metrics.json").read_text())
         offline_out = tmp_path / f"offline_{scenario}"
-        offline = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), "--scenario",
+        offline = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), "--scenario",
                                   scenario, "--duration", str(duration), "--out",
                                   str(offline_out)],
                                  capture_output=True, text=True, timeout=120)

@@ -4,7 +4,7 @@
 [--slope-amplitude-spread F] [--sweep NAME=START:STOP:COUNT ...] [--workers W]
 [--scheduler local|tcp://HOST:PORT] [--keep-series I,J] --scenario ... --out DIR`` writes
 ``DIR/batch.json`` and ``DIR/batch.csv``: every run's parameters and metrics
-(:mod:`pdsr_control.metrics`) and a summary (mean, p5, p50, p95 per metric).
+(:mod:`pdsr_studies.metrics`) and a summary (mean, p5, p50, p95 per metric).
 :func:`run_study` runs the variants in chunks over ``W`` local processes or on a Dask cluster.
 
 Monte Carlo distributions (independent, ``numpy.random.default_rng(seed)``), per run ``i``:
@@ -41,7 +41,7 @@ none (:class:`pdsr_control.plugins.ScalarPerRun`: the same numbers as ``pdsr_off
 The slope is
 ``SineProfile.__call__``'s code on arrays. The protocol is the offline runner's: sample at
 ``t_n``, controller, actuator, integrate. The metrics are accumulated while stepping
-(:class:`pdsr_control.metrics.MetricsAccumulator`): a run in flight holds a few numbers, not
+(:class:`pdsr_studies.metrics.MetricsAccumulator`): a run in flight holds a few numbers, not
 its series; the series of selected runs can be kept for plotting.
 
 Runs of one :func:`run_batch` share everything but the robot (``robot.*``) and the slope's
@@ -66,8 +66,6 @@ from typing import Any
 
 import numpy as np
 from pdsr_common.rebinding import rebind
-
-from pdsr_sim import kernels
 from pdsr_sim.disturbances import sinusoid_parameters
 from pdsr_sim.plant_model import injection_code, variant_code
 from pdsr_sim.sensors import SensorBank
@@ -79,6 +77,8 @@ from pdsr_sim.slope_profiles import (
     make_slope_profile,
     validate_profile,
 )
+
+from pdsr_sim import kernels
 
 DEFAULT_MASS_SPREAD = 0.10
 DEFAULT_SLOPE_OFFSET_SPREAD = 0.02
@@ -240,7 +240,7 @@ class BatchResult:
 
 LAWS = ("compiled", "numpy")
 LOOPS = ("fused", "steps")
-"""``fused``: the compiled step loop of :mod:`pdsr_sim.batch_loop` (one call per block of
+"""``fused``: the compiled step loop of :mod:`pdsr_studies.batch_loop` (one call per block of
 samples); ``steps``: one law call and one plant call per sample from Python."""
 
 
@@ -254,7 +254,7 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     default numba when available (``PDSR_NUMBA=0``: numpy). ``law``: ``compiled``
     (:mod:`pdsr_control.compiled`, numba) or ``numpy`` (:mod:`pdsr_control.vector`); default
     compiled with the numba backend when the configuration allows (no position hold), else
-    numpy. ``loop``: ``fused`` (:mod:`pdsr_sim.batch_loop`: law, actuator and plant of
+    numpy. ``loop``: ``fused`` (:mod:`pdsr_studies.batch_loop`: law, actuator and plant of
     ``block`` samples in one compiled call; needs the numba backend, the compiled law and no
     sensor model) or ``steps``; default fused where it can run. Both give the same bits. The
     metrics are accumulated while stepping (``block`` samples per numpy pass); ``keep``:
@@ -263,9 +263,10 @@ def run_batch(parameters: Mapping[str, Any], variants: Sequence[Mapping[str, flo
     ``profile.offset``/``profile.amplitude`` (:func:`run_study` groups them so); else
     ``ValueError``.
     """
-    from pdsr_control.metrics import MetricsAccumulator
     from pdsr_control.parameters import ControllerConfig
     from pdsr_control.plugins import make_vector_controller
+
+    from pdsr_studies.metrics import MetricsAccumulator
 
     if not variants:
         raise ValueError("a batch needs at least one variant")
@@ -374,7 +375,8 @@ def _run_steps(controller: Any, runs: int, profile: Any, plant0: PlantConfig, co
     from pdsr_control.controller_base import Measurement
 
     period, substeps, steps = plant0.period, plant0.substeps, plant0.horizon_steps
-    limits, safe, bound = plant0.actuator, plant0.safe_torque, plant0.max_command_magnitude
+    limits, safe, bound = (plant0.actuator, plant0.commands.safe_torque,
+                           plant0.commands.max_command_magnitude)
     rho, x0 = constants_2d[0], constants_2d[2]
     ones = np.ones(runs)
     phi = plant0.initial_phi * ones
@@ -427,12 +429,12 @@ def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantCon
                accumulator: Any, kept: np.ndarray | None, keep: Sequence[int],
                block: int) -> None:
     """The loop of :func:`run_batch` as one compiled call per block of ``block`` samples
-    (:func:`pdsr_sim.batch_loop.run_block`); the slope, the sample periods and the metrics
+    (:func:`pdsr_studies.batch_loop.run_block`); the slope, the sample periods and the metrics
     per block in numpy."""
     from pdsr_control.sample_period import PeriodRule, SamplePeriod
 
     from pdsr_control import compiled
-    from pdsr_sim import batch_loop
+    from pdsr_studies import batch_loop
 
     kernel = batch_loop.compiled_block(compiled.law_key(controller_config))
     arguments = compiled.law_arguments(controller_config)
@@ -462,8 +464,9 @@ def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantCon
                 consecutive[j] = sample_period.consecutive
         refused = kernel(n0, n1, steps, period, substeps, variant, injection, constants_2d,
                          *disturbance, alpha, alpha_dot, alpha_ddot, law_period, consecutive,
-                         plant, law_state, *arguments, plant0.max_command_magnitude,
-                         plant0.safe_torque, limits.torque_min, limits.torque_max, buffer)
+                         plant, law_state, *arguments, plant0.commands.max_command_magnitude,
+                         plant0.commands.safe_torque, limits.torque_min, limits.torque_max,
+                         buffer)
         if refused >= 0:
             j, i = divmod(refused, runs)
             raise compiled.climb_limit_error(controller_config, i, float(alpha[j, i]))
@@ -476,9 +479,9 @@ def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantCon
 
 def series_metrics(series: Mapping[str, np.ndarray], torque_min: float, torque_max: float
                    ) -> dict[str, float | None]:
-    """:func:`pdsr_control.metrics.compute_metrics` of one kept series (see
+    """:func:`pdsr_studies.metrics.compute_metrics` of one kept series (see
     :class:`BatchResult`)."""
-    from pdsr_control.metrics import compute_metrics
+    from pdsr_studies.metrics import compute_metrics
 
     return compute_metrics(series["t"], series["error"], series["torque"],
                            series["torque_unsaturated"], series["x"], None, torque_min,
