@@ -28,12 +28,13 @@ from dds_profile import dds_environment
 from fault_observer import Observer
 from pdsr_common.qos import STREAM_DEPTH
 from pdsr_common.testing import RosProcess, node_command, ros_environment, wait_until
+from pdsr_driver.config import CommandRules
 from pdsr_driver.driver_node import DIAGNOSTICS_PERIOD_S
 from pdsr_sim.config_files import base_config_files, load_parameter_files
-from pdsr_sim.offline import parameter_files, resolve_scenario
-from pdsr_sim.offline import run as offline_run
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeSample
+from pdsr_studies.offline import parameter_files, resolve_scenario
+from pdsr_studies.offline import run as offline_run
 from repo_paths import CONFIG_DIR, REPO_ROOT
 
 RATE_HZ = 1000.0
@@ -259,7 +260,7 @@ def test_rogue_nan_inf_and_absurd_commands_are_counted_never_applied(processes):
 @pytest.mark.parametrize("command", [*BAD_COMMANDS, 1e6 * (1 + 1e-12)])
 def test_simulator_rejects_implausible_commands_in_lockstep(command):
     """The lockstep path (and pdsr_offline) go through PlantSimulator.actuate."""
-    sim = PlantSimulator(PlantConfig(safe_torque=-0.25))
+    sim = PlantSimulator(PlantConfig(commands=CommandRules(safe_torque=-0.25)))
     slope = SlopeSample(0.0, 0.3, 0.0, 0.0)
     assert sim.step(command, slope) == -0.25
     assert sim.rejected_commands == 1 and sim.saturated_commands == 0
@@ -421,7 +422,7 @@ def test_two_scenario_runs_in_different_domains_do_not_interfere(tmp_path, ros_d
         commands = {msg.state_seq for *_, msg in read_messages(out / "bag", ["/torque_command"])}
         graph = json.loads((out / "metrics.json").read_text())
         offline_out = tmp_path / f"offline_{scenario}"
-        offline = subprocess.run([*node_command("pdsr_sim", "pdsr_offline"), "--scenario",
+        offline = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), "--scenario",
                                   scenario, "--duration", str(duration), "--out",
                                   str(offline_out)],
                                  capture_output=True, text=True, timeout=120)
@@ -489,7 +490,12 @@ def veth_namespaces():
             subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
 
 
-WATCHDOG_TRIP = re.compile(r"no valid torque command within .* \(newest ([\d.]+|inf) s old\)")
+WATCHDOG_TRIP = re.compile(
+    r"no valid torque command within .* \(newest ([\d.]+|inf) s old\): ([^;]*);")
+"""A trip line of the plant's log: the newest command's age [s] and the reason."""
+STALE_BY_STATE_AGE = "answers a state"
+"""In a trip's reason: the newest command arrived in time but answers a state older than
+plant.max_command_age periods (a loop that lagged before the cut), not the timeout."""
 RELEASED = "torque commands are back: watchdog released"
 FIRST_COMMAND = "first torque command received"
 
@@ -530,7 +536,8 @@ def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespac
     _ip("-n", ns["a"], "link", "set", ns["veth_a"], "down")
     assert wait_until(lambda: trips_and_releases()[0] > trips_before, 5.0), plant.output()
     detected = time.monotonic() - cut_at
-    age = float(WATCHDOG_TRIP.findall(plant.output())[trips_before])
+    age_text, reason = WATCHDOG_TRIP.findall(plant.output())[trips_before]
+    age = float(age_text)
     _ip("-n", ns["a"], "link", "set", ns["veth_a"], "up")
     restored_at = time.monotonic()
     recovered = wait_until(lambda: trips_and_releases()[1] > released_before, 20.0)
@@ -538,5 +545,6 @@ def test_loop_across_a_veth_link_and_cutting_it_trips_the_watchdog(veth_namespac
           f"{detected * 1e3:.0f} ms (newest command {age * 1e3:.1f} ms old at the trip); link "
           f"up again -> "
           f"{'released after %.2f s' % (time.monotonic() - restored_at) if recovered else 'no'}")
-    assert age >= COMMAND_TIMEOUT_S  # never before the timeout; how soon after: printed
+    if STALE_BY_STATE_AGE not in reason:  # a timeout trip: never before the timeout
+        assert age >= COMMAND_TIMEOUT_S, reason  # how soon after: printed
     assert recovered, plant.output()[-2000:]

@@ -146,9 +146,10 @@ class DriverNode(Node):
         # The publisher GID of every command, through rcl (self-checked here, once).
         self._command_take, problem = checked_gid_taker(self, self._command_sub)
         self.publisher_identity = self._command_take is not None
-        if problem is not None and config.commander:
+        commander = config.commands.commander
+        if problem is not None and commander:
             # A named commander is a rule that cannot hold without publisher identities.
-            raise ParameterError(f"parameter 'plant.commander' = {config.commander!r} needs "
+            raise ParameterError(f"parameter 'plant.commander' = {commander!r} needs "
                                  f"publisher GIDs, which are not available here ({problem})")
         if problem is not None:
             self.get_logger().warn(f"publisher GIDs are not available ({problem}): the "
@@ -493,10 +494,11 @@ class DriverNode(Node):
             if event == "released":
                 self.get_logger().info("torque commands are back: watchdog released")
             elif event is not None:
+                rules = self.driver_config.commands
                 self.get_logger().warn(
-                    f"no valid torque command within {self.driver_config.command_timeout:g} s "
+                    f"no valid torque command within {rules.command_timeout:g} s "
                     f"(newest {core.last_trip_command_age:.3f} s old): {core.last_trip_reason}; "
-                    f"applying the safe torque {self.driver_config.safe_torque:g} N m")
+                    f"applying the safe torque {rules.safe_torque:g} N m")
             self._step(torque, core.applied_state_seq)
             self._publish_realtime_state(time.monotonic())
             if self.exit_code is not None:
@@ -582,10 +584,10 @@ class DriverNode(Node):
             ("last_trip_command_age_s", f"{core.last_trip_command_age:.4f}"),
             ("last_trip_reason", core.last_trip_reason),
             ("stale_reason", core.stale_reason),
-            ("command_timeout_s", f"{config.command_timeout:g}"),
-            ("max_command_age_periods", config.max_command_age),
+            ("command_timeout_s", f"{config.commands.command_timeout:g}"),
+            ("max_command_age_periods", config.commands.max_command_age),
             ("commander", (locked.node or "(unnamed)") if locked is not None else ""),
-            ("commander_pinned", config.commander),
+            ("commander_pinned", config.commands.commander),
             ("publisher_identity", self.publisher_identity),
             ("foreign_commands", core.lock.foreign_commands),
             ("foreign_commands_last_period", foreign_now),

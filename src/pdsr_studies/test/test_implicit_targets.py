@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pdsr_sim.config_files import load_parameter_files
-from pdsr_sim.offline import parameter_files, resolve_scenario, run
+from pdsr_studies.offline import parameter_files, resolve_scenario, run
 
 pytest.importorskip("pdsr_control")
-from pdsr_control.metrics import compute_metrics
+from pdsr_studies.metrics import compute_metrics
 
 CONFIG_DIR = Path(__file__).resolve().parents[3] / "config"
 DURATION_S = 4.0
@@ -78,7 +78,7 @@ def offline_metrics(tmp_path: Path, name: str, scenario: str, overrides: dict) -
     import json
 
     import yaml
-    from pdsr_sim.offline import main
+    from pdsr_studies.offline import main
 
     extra = tmp_path / f"{name}.yaml"
     extra.write_text(yaml.safe_dump({"/**": {"ros__parameters": overrides}}))
