@@ -27,6 +27,8 @@ import sys
 import threading
 import time
 
+from pdsr_common.arguments import non_negative_int
+
 from pdsr_bag.bag_io import BagError, BagMessage, BagReader, print_warnings
 
 SUBSCRIBER_POLL_PERIOD_S = 0.02
@@ -46,16 +48,6 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
     return value
 
 
@@ -119,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-x", "--exclude-regex", type=_regex, default="",
                         help="do not replay topics a match of this regular expression is found in")
     parser.add_argument(
-        "--wait-for-subscribers", type=_non_negative_int, default=0, metavar="N",
+        "--wait-for-subscribers", type=non_negative_int, default=0, metavar="N",
         help="before starting, wait until every publisher has N subscribers",
     )
     parser.add_argument("--wait-timeout", type=_positive, default=30.0, metavar="S")

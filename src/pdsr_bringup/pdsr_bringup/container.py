@@ -40,6 +40,7 @@ from pdsr_common.node_main import (
     check_params_files,
     frozen_heap,
     requested_priority,
+    ros_args_values,
 )
 from pdsr_common.rclpy_compat import EndsRun, RCLInvalidROSArgsError, release_sigint_guards
 from pdsr_common.ros_parameters import ParameterError
@@ -59,19 +60,8 @@ GLOBAL_NAME_REMAPS = ("__node:=", "__name:=")
 
 def global_node_renames(args: Sequence[str]) -> list[str]:
     """The ``-r __node:=NAME`` rules of ``args`` that carry no node prefix (apply to all)."""
-    found = []
-    in_ros_args = False
-    tokens = list(args)
-    for i, token in enumerate(tokens):
-        if token == "--ros-args":
-            in_ros_args = True
-        elif token == "--":
-            in_ros_args = False
-        elif in_ros_args and token in ("-r", "--remap") and i + 1 < len(tokens):
-            rule = tokens[i + 1]
-            if rule.startswith(GLOBAL_NAME_REMAPS):
-                found.append(rule)
-    return found
+    return [rule for rule in ros_args_values(args, ("-r", "--remap"))
+            if rule.startswith(GLOBAL_NAME_REMAPS)]
 
 
 def parse_command_line(args: Sequence[str]) -> list[NodeEntry]:

@@ -7,6 +7,7 @@ import sys
 import time
 
 import yaml
+from pdsr_common.arguments import non_negative_int
 from pdsr_common.rclpy_compat import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -79,9 +80,9 @@ def add_verbs(subparsers, add_common) -> None:
                         help="Only print every N-th published message (default: 1)")
     group = parser.add_mutually_exclusive_group()
     group.add_argument("-1", "--once", action="store_true", help="Publish one message and exit")
-    group.add_argument("-t", "--times", type=_non_negative_int, default=0,
+    group.add_argument("-t", "--times", type=non_negative_int, default=0,
                        help="Publish this number of times and then exit")
-    parser.add_argument("-w", "--wait-matching-subscriptions", type=_non_negative_int,
+    parser.add_argument("-w", "--wait-matching-subscriptions", type=non_negative_int,
                         default=None,
                         help="Wait until finding the specified number of matching "
                         'subscriptions. Defaults to 1 when using "-1"/"--once"/"--times", '
@@ -133,18 +134,8 @@ def _positive(text: str) -> float:
     return value
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return value
-
-
 def _positive_int(text: str) -> int:
-    value = _non_negative_int(text)
+    value = non_negative_int(text)
     if value == 0:
         raise argparse.ArgumentTypeError("must be > 0, got 0")
     return value

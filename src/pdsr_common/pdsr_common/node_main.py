@@ -92,9 +92,10 @@ the process with exit code 1: a teardown stuck in a GIL-holding call. Within run
 grace after SIGINT, with the spin's wake-up and the flush."""
 
 
-def params_files(argv: Sequence[str]) -> list[str]:
-    """The ``--params-file`` arguments after ``--ros-args``, in order."""
-    files = []
+def ros_args_values(argv: Sequence[str], options: Sequence[str]) -> list[str]:
+    """The values that follow any of ``options`` (e.g. ``--params-file``) inside the
+    ``--ros-args ... [--]`` parts of ``argv``, in order."""
+    values = []
     in_ros_args = False
     items = list(argv)
     for index, item in enumerate(items):
@@ -102,9 +103,14 @@ def params_files(argv: Sequence[str]) -> list[str]:
             in_ros_args = True
         elif item == "--":
             in_ros_args = False
-        elif in_ros_args and item == "--params-file" and index + 1 < len(items):
-            files.append(items[index + 1])
-    return files
+        elif in_ros_args and item in options and index + 1 < len(items):
+            values.append(items[index + 1])
+    return values
+
+
+def params_files(argv: Sequence[str]) -> list[str]:
+    """The ``--params-file`` arguments after ``--ros-args``, in order."""
+    return ros_args_values(argv, ("--params-file",))
 
 
 def check_params_files(argv: Sequence[str], name: str) -> bool:
@@ -127,19 +133,8 @@ def missing_params_files(argv: Sequence[str], cwd: str | os.PathLike[str] = ".")
     """The ``--params-file`` arguments (after ``--ros-args``) that name no file.
 
     A relative path is taken from ``cwd`` (the current folder), as rcl does."""
-    missing = []
-    in_ros_args = False
-    items = list(argv)
-    for index, item in enumerate(items):
-        if item == "--ros-args":
-            in_ros_args = True
-        elif item == "--":
-            in_ros_args = False
-        elif in_ros_args and item == "--params-file" and index + 1 < len(items):
-            path = Path(items[index + 1])
-            if not (path if path.is_absolute() else Path(cwd) / path).is_file():
-                missing.append(items[index + 1])
-    return missing
+    return [name for name in params_files(argv)
+            if not (Path(name) if Path(name).is_absolute() else Path(cwd) / name).is_file()]
 
 
 @contextmanager
