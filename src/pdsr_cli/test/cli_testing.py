@@ -34,14 +34,16 @@ def ros2(domain_id: int, *args: str, check: bool = True) -> subprocess.Completed
 
 
 def ros2_until(domain_id: int, predicate, *args: str, attempts: int = 10) -> str:
-    """stdout of ``ros2 ARGS`` once ``predicate(stdout)`` holds: discovery may take several
-    calls on a loaded machine (each call waits for a stable graph, not for a given node)."""
-    out = ""
+    """stdout of ``ros2 ARGS`` once it exits 0 and ``predicate(stdout)`` holds: discovery may
+    take several calls on a loaded machine (each call waits for a stable graph, not for a given
+    node or topic, so a call may also exit 1 with "Unknown topic")."""
+    result = None
     for _ in range(attempts):
-        out = ros2(domain_id, *args).stdout
-        if predicate(out):
-            return out
-    raise AssertionError(f"ros2 {' '.join(args)} never matched after {attempts} calls:\n{out}")
+        result = ros2(domain_id, *args, check=False)
+        if result.returncode == 0 and predicate(result.stdout):
+            return result.stdout
+    raise AssertionError(f"ros2 {' '.join(args)} never matched after {attempts} calls; the last"
+                         f" exited {result.returncode}:\n{result.stdout}\n{result.stderr}")
 
 
 def python_script(name: str) -> list[str]:
