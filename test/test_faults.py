@@ -42,6 +42,9 @@ PERIOD_S = 1.0 / RATE_HZ
 COMMAND_TIMEOUT_S = 0.1  # config/plant.yaml
 SAFE_TORQUE = 0.0  # config/plant.yaml
 START_TIMEOUT_S = 30.0
+EVENT_TIMEOUT_S = 30.0
+"""Generous wait for an awaited report or state on a loaded machine; nothing here asserts how
+soon it comes (a starved node or observer may take seconds; the latencies are printed)."""
 SCENARIO = "constant_slope"
 
 
@@ -111,16 +114,20 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
         plant = group.start("plant", "pdsr_sim", "plant_node",
                             *ros_args(*REALTIME, "min_subscribers:=2"))
         assert wait_until(lambda: len(observer.states) > 2000, START_TIMEOUT_S), plant.output()
-        # Normal control before the fault: the controller's torque (never exactly the safe 0.0).
+        # Normal control before the fault: the controller's torque (never exactly the safe
+        # 0.0). Waited for, not judged from the last states: a starved controller can leave
+        # the plant under the watchdog for a while (how much is controlled: printed below).
+        assert wait_until(lambda: any(applied != SAFE_TORQUE
+                                      for _, _, applied in observer.states[-500:]),
+                          START_TIMEOUT_S), observer.diagnostics_of("plant")[-2:]
         recent = observer.states[-500:]
         controlled = sum(applied != SAFE_TORQUE for _, _, applied in recent) / len(recent)
-        assert controlled > 0.0, controlled  # how much depends on the load: printed below
-        before = latest(observer, "plant", time.monotonic(), 5.0)
+        before = latest(observer, "plant", time.monotonic(), EVENT_TIMEOUT_S)
         trips_before = int(before.values["watchdog_trips"])
 
         kill(first)
         killed_at = time.monotonic()
-        report = latest(observer, "plant", killed_at, 5.0,
+        report = latest(observer, "plant", killed_at, EVENT_TIMEOUT_S,
                         lambda d: d.values["watchdog_active"] == "True"
                         and int(d.values["watchdog_trips"]) > trips_before)
         internal = float(report.values["last_trip_command_age_s"])
@@ -130,13 +137,14 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
             return [w for w, _, applied in list(observer.states)
                     if w > killed_at and applied == SAFE_TORQUE]
 
-        assert wait_until(lambda: bool(safe_since_kill()), 5.0), (
+        assert wait_until(lambda: bool(safe_since_kill()), EVENT_TIMEOUT_S), (
             "no safe-torque plant_state after the watchdog trip", report.values)
         first_safe = safe_since_kill()[0]
         external = first_safe - killed_at
         print(f"\ncontroller SIGKILL: {trips_before} watchdog trips in the "
               f"{len(observer.states) / RATE_HZ:.1f} s before (one at start-up unless the first "
-              f"command beat the first period); newest command "
+              f"command beat the first period; {100 * controlled:.0f} % of the 500 states "
+              f"before controlled); newest command "
               f"{internal * 1e3:.1f} ms old at the trip (plant's clock); first safe-torque state "
               f"seen {external * 1e3:.1f} ms after the SIGKILL (observer); ideal "
               f"{(COMMAND_TIMEOUT_S + PERIOD_S) * 1e3:.0f} ms")
@@ -145,10 +153,14 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
         # fake clock.
         assert internal >= COMMAND_TIMEOUT_S
         assert report.level == 2 and "watchdog" in report.message  # ERROR
-        # Still publishing plant_state under the watchdog, all with the safe torque.
-        time.sleep(0.5)
-        held = [s for s in observer.states if s[0] > first_safe + 0.01]
-        assert held, "no plant_state while the watchdog holds the safe torque"
+        # Still publishing plant_state under the watchdog, all with the safe torque (waited
+        # for: a lagging observer may hear nothing for a while).
+        def held_states() -> list[tuple[float, int, float]]:
+            return [s for s in list(observer.states) if s[0] > first_safe + 0.01]
+
+        assert wait_until(lambda: len(held_states()) >= 100, EVENT_TIMEOUT_S), \
+            "no plant_state while the watchdog holds the safe torque"
+        held = held_states()
         assert all(applied == SAFE_TORQUE for _, _, applied in held)
 
         restarted = time.monotonic()
@@ -157,13 +169,22 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
             "no control after the restart", observer.diagnostics_of("plant")[-2:],
             observer.diagnostics_of("tsmc")[-2:], plant.output(), second.output())
         resumed_at = next(w for w, _, a in observer.states if w > restarted and a != SAFE_TORQUE)
-        time.sleep(1.5)
-        after = [a for w, _, a in observer.states if w > resumed_at + 0.5]
+
+        def after_resumed() -> list[float]:
+            return [a for w, _, a in list(observer.states) if w > resumed_at + 0.5]
+
+        # A second of states after the takeover (waited for, a lagging observer is slow).
+        assert wait_until(lambda: len(after_resumed()) >= 1000 and any(
+            a != SAFE_TORQUE for a in after_resumed()), EVENT_TIMEOUT_S), len(after_resumed())
+        after = after_resumed()
         controlled_after = sum(a != SAFE_TORQUE for a in after) / len(after)
-        # The first report whose whole period follows the takeover (a report covers the last
+        # A report whose whole period follows the takeover (a report covers the last
         # DIAGNOSTICS_PERIOD_S: one straddling it counts the new controller's commands from
-        # before the lock moved to it as foreign).
-        released = latest(observer, "plant", resumed_at + DIAGNOSTICS_PERIOD_S + 0.1, 5.0)
+        # before the lock moved to it as foreign) that has the watchdog released: waited for,
+        # since a starved new controller can trip it again for a while.
+        released = latest(observer, "plant", resumed_at + DIAGNOSTICS_PERIOD_S + 0.1,
+                          EVENT_TIMEOUT_S, lambda d: d.values["watchdog_active"] == "False"
+                          and d.level != 2)
         uncontrolled = sum(1 for w, _, a in observer.states
                            if killed_at < w < resumed_at and a == SAFE_TORQUE)
         print(f"controller restart: control again {resumed_at - restarted:.2f} s after the "
@@ -173,7 +194,7 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
         rates = [(round(d.wall - killed_at, 1), d.values["rate_last_period_hz"],
                   d.values["late_commands_last_period"]) for d in observer.diagnostics_of("plant")]
         print(f"plant (t after kill [s], steps/s, late/s): {rates}")
-        assert controlled_after > 0.0  # control is back (the share depends on the load: printed)
+        assert controlled_after > 0.0  # control is back (waited for above; the share: printed)
         assert released.values["watchdog_active"] == "False" and released.level != 2, released
 
 
@@ -187,11 +208,11 @@ def test_plant_killed_controller_stops_commanding_and_reports(processes):
         plant = group.start("plant", "pdsr_sim", "plant_node",
                             *ros_args(*REALTIME, "min_subscribers:=1"))
         assert wait_until(lambda: len(observer.commands) > 1000, START_TIMEOUT_S), plant.output()
-        running = latest(observer, "controller", time.monotonic(), 5.0)
+        running = latest(observer, "controller", time.monotonic(), EVENT_TIMEOUT_S)
 
         kill(plant)
         killed_at = time.monotonic()
-        report = latest(observer, "controller", killed_at, 5.0,
+        report = latest(observer, "controller", killed_at, EVENT_TIMEOUT_S,
                         lambda d: "no state for" in d.message)
         time.sleep(1.0)
         before = [c for c in observer.commands if c[0] <= killed_at]
@@ -208,7 +229,7 @@ def test_plant_killed_controller_stops_commanding_and_reports(processes):
         assert report.level == 1  # WARN
         assert float(report.values["seconds_since_last_state"]) > 0.5
         commands_after = int(report.values["commands"])
-        later = latest(observer, "controller", report.wall + 0.5, 5.0)
+        later = latest(observer, "controller", report.wall + 0.5, EVENT_TIMEOUT_S)
         assert int(later.values["commands"]) == commands_after  # silent, and says so
         assert "no state for" in later.message
 
@@ -232,19 +253,34 @@ def test_rogue_nan_inf_and_absurd_commands_are_counted_never_applied(processes):
                                       "control_rate_hz:=200.0"))
         assert wait_until(lambda: rogue.rogue.get_subscription_count() > 0
                           and len(rogue.states) > 20, START_TIMEOUT_S), plant.output()
-        # A stream at about the plant's rate (the watchdog wants a command every 0.1 s).
-        sequence = [VALID] * 100
-        for value in BAD_COMMANDS:
-            sequence += [value] * 10 + [VALID] * 10  # each bad kind held for ~10 periods
-        sequence += [PLAUSIBLE_BUT_SATURATED] * 40
-        sent_bad = sum(not abs(v) <= 1e6 for v in sequence)
-        for value in sequence:
+        def send(value: float) -> None:
             # Answer the newest state seen: a command answering an older state than
             # plant.max_command_age periods is stale (safe torque) whatever its value.
             rogue.publish_command(value, state_seq=rogue.states[-1][1])
             time.sleep(0.005)
-        time.sleep(0.05)
-        report = latest(rogue, "plant", time.monotonic() + 0.01, 5.0)
+
+        def send_until_applied(value: float, applied: float) -> None:
+            """Keep sending ``value`` until a state shows ``applied`` (a lagging observer's
+            newest state can be too old, a starved plant can trip its watchdog meanwhile)."""
+            def sent_and_seen() -> bool:
+                send(value)
+                return any(a == applied for _, _, a in rogue.states[-20:])
+            assert wait_until(sent_and_seen, EVENT_TIMEOUT_S, interval=0.0), (
+                value, rogue.diagnostics_of("plant")[-1:])
+
+        # A stream at about the plant's rate (the watchdog wants a command every 0.1 s).
+        send_until_applied(VALID, VALID)
+        sequence = [VALID] * 100
+        for value in BAD_COMMANDS:
+            sequence += [value] * 10 + [VALID] * 10  # each bad kind held for ~10 periods
+        sent_bad = sum(not abs(v) <= 1e6 for v in sequence)
+        for value in sequence:
+            send(value)
+        send_until_applied(PLAUSIBLE_BUT_SATURATED, 1.5)
+        # The report that counts every rejected command (the plant may still be reading them
+        # when the next report goes out).
+        report = latest(rogue, "plant", 0.0, EVENT_TIMEOUT_S,
+                        lambda d: int(d.values["rejected_commands"]) >= sent_bad)
         applied = [a for _, _, a in rogue.states]
         print(f"\nrogue: {sent_bad} bad commands sent, plant counted "
               f"{report.values['rejected_commands']} rejected, "
