@@ -46,5 +46,25 @@ def ros2_until(domain_id: int, predicate, *args: str, attempts: int = 10) -> str
                          f" exited {result.returncode}:\n{result.stdout}\n{result.stderr}")
 
 
+SERVICE_DISCOVERY_FAILURES = ("Wait for service timed out", "no answer from")
+"""How a param verb fails when the node is known but its parameter services are not matched yet
+(the CLI waits 5 s for them, as ros2cli does): a fresh CLI process on a loaded machine."""
+PARAM_ATTEMPTS = 5
+
+
+def ros2_param(domain_id: int, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    """``ros2 param ARGS``, called again (up to PARAM_ATTEMPTS times) only while it fails
+    because the node's parameter services were not reachable yet. For idempotent calls only
+    (a get, a list, a dump, a set to the same value)."""
+    for _ in range(PARAM_ATTEMPTS):
+        result = ros2(domain_id, "param", *args, check=False)
+        if not any(failure in result.stderr for failure in SERVICE_DISCOVERY_FAILURES):
+            break
+    if check and result.returncode != 0:
+        raise AssertionError(f"ros2 param {' '.join(args)} exited {result.returncode}:\n"
+                             f"{result.stdout}\n{result.stderr}")
+    return result
+
+
 def python_script(name: str) -> list[str]:
     return [sys.executable, str(TEST_DIR / name)]

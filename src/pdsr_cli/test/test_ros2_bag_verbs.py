@@ -10,7 +10,7 @@ import time
 
 import pytest
 import yaml
-from cli_testing import python_script, ros2, ros2_executable
+from cli_testing import python_script, ros2, ros2_executable, ros2_param
 from mcap.reader import make_reader
 from pdsr_bag.bag_io import BagReader, BagWriter, make_qos, make_typestore
 from pdsr_common.testing import RosProcess, claim_domain
@@ -28,6 +28,7 @@ SPLIT_FILES = 5
 STRING = "std_msgs/msg/String"
 STEP_NS = 100_000_000
 COUNT = 20
+PUB_KEEP_ALIVE_S = 5.0
 
 
 def metadata(bag) -> dict:
@@ -105,8 +106,8 @@ def test_record_regex_start_paused_then_resume(tmp_path):
         echo = ros2(DOMAIN_ID, "topic", "echo", "/plant_state", "--once", "--timeout",
                     str(STARTUP_TIMEOUT_S), "--spin-time", str(STARTUP_TIMEOUT_S))
         seen_while_paused = yaml.safe_load(echo.stdout.partition("---\n")[0])["seq"]
-        ros2(DOMAIN_ID, "param", "set", "/bag_recorder", "bag.paused", "false",
-             "--spin-time", str(STARTUP_TIMEOUT_S))
+        ros2_param(DOMAIN_ID, "set", "/bag_recorder", "bag.paused", "false",
+                   "--spin-time", str(STARTUP_TIMEOUT_S))
 
         def recorded() -> bool:
             assert recorder.process.poll() is None, recorder.output()
@@ -194,8 +195,11 @@ def test_topic_pub_once_reaches_a_subscriber(tmp_path):
                             tmp_path / "subscriber.log")
     try:
         assert subscriber.wait_for_output("string_subscriber: ready", STARTUP_TIMEOUT_S)
-        result = ros2(DOMAIN_ID, "topic", "pub", "--once", "/chatter", STRING,
-                      "{data: 'hello: world'}")
+        # The subscriber is ready and the CLI waits for the match on its side, but the
+        # subscriber's side of the match can come later on a loaded machine: keep the (reliable)
+        # publisher alive long enough to resend (the default 0.1 s lost it).
+        result = ros2(DOMAIN_ID, "topic", "pub", "--once", "--keep-alive",
+                      str(PUB_KEEP_ALIVE_S), "/chatter", STRING, "{data: 'hello: world'}")
         assert subscriber.wait(timeout=STARTUP_TIMEOUT_S) == 0, subscriber.output()
     finally:
         subscriber.stop()

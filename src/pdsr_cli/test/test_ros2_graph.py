@@ -8,7 +8,7 @@ import signal
 
 import pytest
 import yaml
-from cli_testing import CONFIG_DIR, python_script, ros2, ros2_executable, ros2_until
+from cli_testing import CONFIG_DIR, python_script, ros2, ros2_executable, ros2_param, ros2_until
 from pdsr_common.testing import RosProcess, claim_domain
 from state_publisher import THETA_STEP
 
@@ -56,7 +56,9 @@ def test_topic_list_with_types(graph):
                        "topic", "list", "-t").splitlines()
     assert "/plant_state [pdsr_msgs/msg/PlantState]" in lines
     assert "/torque_command [pdsr_msgs/msg/TorqueCommand]" in lines
-    plain = ros2(DOMAIN_ID, "topic", "list").stdout.splitlines()
+    # A fresh call discovers anew: wait for both topics again.
+    plain = ros2_until(DOMAIN_ID, lambda out: {"/plant_state", "/torque_command"}
+                       <= set(out.splitlines()), "topic", "list").splitlines()
     assert "/plant_state" in plain and plain == sorted(plain)
 
 
@@ -96,8 +98,9 @@ def test_topic_info_counts_endpoints(graph):
 
 
 def test_topic_hz_prints_rate_until_interrupted(graph, tmp_path):
-    hz = RosProcess([ros2_executable(), "topic", "hz", "/plant_state"], DOMAIN_ID,
-              tmp_path / "hz.log")
+    # FIND: hz first looks the topic's type up (the default 3 s of discovery can be too short).
+    hz = RosProcess([ros2_executable(), "topic", "hz", "/plant_state", *FIND], DOMAIN_ID,
+                    tmp_path / "hz.log")
     try:
         assert hz.wait_for_output("window:", STARTUP_TIMEOUT_S), hz.output()
         hz.send(signal.SIGINT)
@@ -111,7 +114,8 @@ def test_topic_hz_prints_rate_until_interrupted(graph, tmp_path):
 
 def test_param_get_set_list_dump(graph):
     def param(*args: str, check: bool = True):
-        return ros2(DOMAIN_ID, "param", *args, *FIND, check=check)
+        # Called again while the parameter services are not reachable yet (all idempotent).
+        return ros2_param(DOMAIN_ID, *args, *FIND, check=check)
 
     assert param("get", "/tsmc_node", "controller").stdout == "String value is: tsmc\n"
     listed = param("list", "/tsmc_node").stdout.splitlines()
