@@ -6,7 +6,7 @@ the test fails. The measured numbers are printed (``pytest -s``) and are the one
 docs/reliability.md.
 
 The recorder-killed fault is src/pdsr_bag/test/test_recorder.py::
-test_sigkill_loses_at_most_the_last_second (not repeated here).
+test_sigkill_keeps_what_was_flushed (not repeated here).
 """
 
 from __future__ import annotations
