@@ -54,9 +54,11 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         assert int(report.values["rejected_commands"]) == 0  # foreign is not "implausible"
         assert f"second commander /{SECOND} rejected" in plant.output()
         # The second controller answers states too (it is not starved), and is not obeyed: the
-        # foreign count keeps growing while the first one holds the lock.
-        later = latest(observer, "plant", report.wall + 1.5, START_TIMEOUT_S)
-        assert int(later.values["foreign_commands"]) > int(report.values["foreign_commands"])
+        # foreign count keeps growing while the first one holds the lock (waited for: a starved
+        # second controller may answer nothing for a report or two).
+        later = latest(observer, "plant", report.wall + 1.5, START_TIMEOUT_S,
+                       lambda d: int(d.values["foreign_commands"])
+                       > int(report.values["foreign_commands"]))
         assert later.values["commander"] == "/tsmc_node"
         assert second.process.poll() is None
 
@@ -69,9 +71,18 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         # Judged by seq, not by receipt time: the observer runs at normal priority beside
         # SCHED_FIFO nodes, and a backlog of states from before the trip that it reads late is
         # not the plant obeying anyone (docs/reliability.md, "Realtime scheduling").
-        time.sleep(1.0)
+        def tripped_seq_of(states) -> int:
+            return min(seq for w, seq, a in states if w > killed_at and a == SAFE_TORQUE)
+
+        def states_after_trip() -> int:
+            states = list(observer.states)
+            tripped = tripped_seq_of(states)
+            return sum(1 for _, seq, _a in states if seq > tripped)
+
+        # A second of states after the trip (waited for: a lagging observer reads them late).
+        assert wait_until(lambda: states_after_trip() >= 1000, START_TIMEOUT_S)
         states = list(observer.states)
-        tripped_seq = min(seq for w, seq, a in states if w > killed_at and a == SAFE_TORQUE)
+        tripped_seq = tripped_seq_of(states)
         silent = [(seq, a) for _, seq, a in states if seq > tripped_seq]
         backlog = [seq for w, seq, a in states
                    if w > killed_at + 0.5 and seq < tripped_seq and a != SAFE_TORQUE]
