@@ -34,7 +34,7 @@ pytestmark = pytest.mark.ros
 
 START_TIMEOUT_S = 30.0
 """Bound for a node to start and match (a loaded 2-core machine)."""
-ANSWER_TIMEOUT_S = 15.0
+ANSWER_TIMEOUT_S = 30.0
 """Bound for the answer to the clean frame after the corpus (the node works through the
 corpus first, 1 MiB frame included)."""
 COMMANDER_TORQUE = 0.25
@@ -134,6 +134,16 @@ def deserializes(data: bytes, cls: type) -> bool:
     return True
 
 
+def flushed_messages(bag) -> int:
+    """Messages in the flushed part of a bag still being recorded (0 before its first bytes)."""
+    from pdsr_bag.bag_io import BagReader
+
+    try:
+        return sum(1 for _ in BagReader(bag).messages(raw=True))
+    except Exception:  # no file yet, or its first records not written
+        return 0
+
+
 def alive(*processes_) -> bool:
     return all(process.process.poll() is None for process in processes_)
 
@@ -209,6 +219,11 @@ def test_realtime_plant_locked_to_its_commander_survives_commander_foreign_and_s
                           START_TIMEOUT_S, interval=0.1), plant.output()
         assert wait_until(lambda: states and states[-1][2] == COMMANDER_TORQUE,
                           START_TIMEOUT_S), plant.output()[-3000:]
+        # Every writer of a corpus matched first: a frame published before its writer knows
+        # the plant's reader is not delivered (volatile), and the counts below want them all.
+        assert wait_until(lambda: foreign_pub.get_subscription_count() > 0
+                          and slope_pub.get_subscription_count() > 0, START_TIMEOUT_S), \
+            plant.output()[-3000:]
         sent_at = time.monotonic()
         foreign_sent, _ = send_corpus(foreign_pub, "torque_command", foreign_empty)
         # (Not the empty frame from the commander: its own stream would stop there.)
@@ -287,6 +302,10 @@ def test_recorder_records_every_frame_of_the_corpus_and_closes_its_bag(processes
         publisher.publish(plant_state(1))
         assert publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=ANSWER_TIMEOUT_S))
         assert alive(recorder), recorder.output()[-3000:]
+        # Acknowledged is not yet written: a stop closes the bag with what the recorder has
+        # taken, and a starved recorder takes late. Wait until its flushed chunks hold them.
+        assert wait_until(lambda: flushed_messages(bag) >= sent + 1, ANSWER_TIMEOUT_S,
+                          interval=0.2), (flushed_messages(bag), sent + 1)
     assert recorder.interrupt() == 0, recorder.output()[-3000:]
     output = recorder.output()
     summary = json.loads(output.split("bag_recorder summary: ", 1)[1].splitlines()[0])
