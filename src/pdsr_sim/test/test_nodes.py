@@ -16,6 +16,8 @@ from pdsr_sim.simulator import PlantConfig, PlantSimulator
 from pdsr_sim.slope_profiles import SlopeProfileConfig, make_slope_profile
 
 START_TIMEOUT_S = 20.0
+STEP_TIMEOUT_S = 30.0
+"""Generous bound for an awaited state (a starved plant or test process; no timing asserted)."""
 EXIT_TIMEOUT_S = 20.0
 LOCKSTEP_STEPS = 150
 HOLD_AT_SEQ = 40
@@ -52,6 +54,14 @@ class FakeController:
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.01)
 
+    def wait_matched(self, timeout: float) -> bool:
+        """Until the plant's torque_command reader is matched: an answer published before is
+        lost (volatile), and a lockstep plant would wait for it forever."""
+        end = time.monotonic() + timeout
+        while self.publisher.get_subscription_count() == 0 and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+        return self.publisher.get_subscription_count() > 0
+
     def wait_states(self, count: int, timeout: float) -> bool:
         end = time.monotonic() + timeout
         while len(self.states) < count and time.monotonic() < end:
@@ -84,9 +94,10 @@ def test_lockstep_one_step_per_answer_nan_never_applied(ros_context, domain_id, 
     controller = FakeController(ros_context)
     try:
         assert controller.wait_states(1, START_TIMEOUT_S), plant.output()
+        assert controller.wait_matched(START_TIMEOUT_S), plant.output()
         answered = 0
         while answered < LOCKSTEP_STEPS:
-            assert controller.wait_states(answered + 1, 5.0), plant.output()
+            assert controller.wait_states(answered + 1, STEP_TIMEOUT_S), plant.output()
             # Exactly one new state per answered state, and it is the next seq.
             assert len(controller.states) == answered + 1
             _, state = controller.states[answered]
@@ -143,14 +154,22 @@ def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_
     controller = FakeController(ros_context)
     try:
         assert controller.wait_states(1, START_TIMEOUT_S)
+        assert controller.wait_matched(START_TIMEOUT_S)
 
-        def run(seconds: float, torque: float | None) -> float:
-            """Answer every new state with ``torque`` (None: stay silent) for ``seconds``;
+        def run(seconds: float, torque: float | None, until=None) -> float:
+            """Answer every new state with ``torque`` (None: stay silent) for ``seconds``, and
+            then on until ``until(newest state)`` holds (at most STEP_TIMEOUT_S more: a starved
+            plant can trip its watchdog for a while, a starved test reads states late);
             return the wall time of the last answer."""
             last = time.monotonic()
             seen = len(controller.states)
             end = time.monotonic() + seconds
-            while time.monotonic() < end:
+            give_up = end + STEP_TIMEOUT_S
+            while True:
+                now = time.monotonic()
+                if now >= end and (until is None or now >= give_up or (
+                        controller.states and until(controller.states[-1][1]))):
+                    break
                 controller.executor.spin_once(timeout_sec=0.002)
                 while torque is not None and seen < len(controller.states):
                     controller.answer(controller.states[seen][1], torque)
@@ -158,12 +177,15 @@ def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_
                     seen += 1
             return last
 
-        run(0.5, COMMAND)
+        def applied(torque: float):
+            return lambda state: state.applied_torque == torque
+
+        run(0.5, COMMAND, until=applied(COMMAND))
         assert controller.states[-1][1].applied_torque == COMMAND
         stopped = run(0.0, COMMAND)
         silent_from = len(controller.states)
         stopped = max(stopped, time.monotonic())
-        run(timeout + 0.4, None)
+        run(timeout + 0.4, None, until=applied(SAFE_TORQUE))
         silent = controller.states[silent_from:]
         first_safe = next(t for t, s in silent if s.applied_torque == SAFE_TORQUE)
         # Never before the timeout (a little slack: the test's clock is not the plant's). How
@@ -175,7 +197,7 @@ def test_realtime_watchdog_applies_safe_torque_and_recovers(ros_context, domain_
         run(0.3, math.nan)
         assert all(s.applied_torque == SAFE_TORQUE for _, s in controller.states[-20:])
         # Recovery.
-        run(0.3, COMMAND)
+        run(0.3, COMMAND, until=applied(COMMAND))
         assert controller.states[-1][1].applied_torque == COMMAND
         assert all(math.isfinite(s.applied_torque) for _, s in controller.states)
     finally:
