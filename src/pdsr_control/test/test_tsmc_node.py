@@ -6,6 +6,7 @@ The node runs in a ROS domain of its own, host-local, and is stopped by its PID.
 
 from __future__ import annotations
 
+import itertools
 import os
 import subprocess
 import time
@@ -27,7 +28,11 @@ from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 CONFIG_FILE = REPO_ROOT / "config" / "tsmc.yaml"
-TIMEOUT_S = 15.0
+TIMEOUT_S = 30.0
+"""Generous bound for an awaited answer (a loaded machine; no timing asserted)."""
+CALL_ATTEMPTS = 3
+PROBE_PERIOD_S = 0.5
+PROBE_SEQ = 900_000
 
 pytestmark = pytest.mark.ros
 
@@ -89,12 +94,19 @@ class NodeHarness:
         self.publisher.publish(state)
 
     def call(self, service_type, name: str, request):
+        """The response to ``request``, sent again if none came: ``wait_for_service`` can
+        return before the server has matched this client's response reader, and a response
+        sent then is lost (every request here is idempotent: a get, a set, a refused set)."""
         client = self.node.create_client(service_type, name)
-        assert client.wait_for_service(timeout_sec=TIMEOUT_S), f"{name} not available"
-        future = client.call_async(request)
-        assert self.spin_until(future.done), f"{name} did not answer"
-        self.node.destroy_client(client)
-        return future.result()
+        try:
+            assert client.wait_for_service(timeout_sec=TIMEOUT_S), f"{name} not available"
+            for _ in range(CALL_ATTEMPTS):
+                future = client.call_async(request)
+                if self.spin_until(future.done, TIMEOUT_S / CALL_ATTEMPTS):
+                    return future.result()
+            raise AssertionError(f"{name} did not answer in {CALL_ATTEMPTS} tries")
+        finally:
+            self.node.destroy_client(client)
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -115,6 +127,18 @@ def tester(node_process, module_domain):
             )
         )
         assert connected, f"tsmc_node not discovered; log:\n{log_path.read_text()}"
+        # The graph knowing the node's writers is not their knowing this tester's readers: an
+        # answer published before is lost (volatile). Probe with states of their own (seq
+        # PROBE_SEQ on, consecutive; the first test's seq 0 then starts a new stream, a gap)
+        # until one is answered on both topics.
+        probes = itertools.count(PROBE_SEQ)
+
+        def probe() -> bool:
+            seq = next(probes)
+            tester.publish(seq, seq * 1e-3)
+            return tester.spin_until(lambda: answered(tester, seq), PROBE_PERIOD_S)
+
+        assert tester.spin_until(probe), f"no answer from tsmc_node; log:\n{log_path.read_text()}"
         assert process.poll() is None
         yield tester
     finally:
