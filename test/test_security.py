@@ -285,7 +285,11 @@ def test_with_the_switch_the_intruder_is_rejected_while_the_controller_holds_con
                         lambda d: INTRUDER in d.values.get("foreign_nodes", ""))
         assert report.level == 2 and INTRUDER in report.message, report  # ERROR
         assert report.values["commander"] == CONTROLLER
-        later = latest(observer, "plant", report.wall + 1.5, START_TIMEOUT_S)
+        # The foreign count grows (waited for: a starved intruder may send nothing for a
+        # report or two).
+        later = latest(observer, "plant", report.wall + 1.5, START_TIMEOUT_S,
+                       lambda d: int(d.values["foreign_commands"])
+                       > int(report.values["foreign_commands"]))
         states, commands = intruder_summary(intruder)
         applied = intruder_torques(observer, started)
         print(f"\nwith PDSR_NETWORK and a controller holding control: the intruder received "

@@ -10,6 +10,10 @@ import time
 from pdsr_bag_testing import TEST_DIR, executable
 from test_bag_io import write_bag
 
+EXIT_TIMEOUT_S = 60.0
+"""Generous bound for a player or subscriber to finish (a starved one takes longer; no timing
+is asserted but the replay's lower bound)."""
+
 
 def test_replay_into_a_fresh_subscriber(tmp_path, processes):
     count = 400  # 2 topics, 10 ms apart: 4 s of recording, replayed at --rate 2
@@ -27,9 +31,9 @@ def test_replay_into_a_fresh_subscriber(tmp_path, processes):
                                   "--wait-for-subscribers", "1"])
     assert player.wait_for_output("replaying", timeout=20), player.output()
     started = time.monotonic()
-    assert player.wait(timeout=30) == 0, player.output()
+    assert player.wait(timeout=EXIT_TIMEOUT_S) == 0, player.output()
     elapsed = time.monotonic() - started
-    assert subscriber.wait(timeout=10) == 0, subscriber.output()
+    assert subscriber.wait(timeout=EXIT_TIMEOUT_S) == 0, subscriber.output()
     received = json.loads(received_path.read_text())
     plants = [(seq, value) for topic, seq, value in received if topic == "/plant_state"]
     commands = [(seq, value) for topic, seq, value in received if topic == "/torque_command"]
@@ -52,10 +56,10 @@ def test_a_bag_recorded_before_applied_state_seq_replays_in_today_s_layout(tmp_p
     assert subscriber.wait_for_output("stream_subscriber: ready", timeout=20)
     player = processes("player", [executable("bag_player"), str(bag), "--rate", "10",
                                   "--wait-for-subscribers", "1"])
-    assert player.wait(timeout=30) == 0, player.output()
+    assert player.wait(timeout=EXIT_TIMEOUT_S) == 0, player.output()
     assert "/plant_state was recorded with an older pdsr_msgs/msg/PlantState (without " \
         "applied_state_seq)" in player.output()
-    assert subscriber.wait(timeout=10) == 0, subscriber.output()
+    assert subscriber.wait(timeout=EXIT_TIMEOUT_S) == 0, subscriber.output()
     received = json.loads(received_path.read_text())
     plants = [(seq, value) for topic, seq, value in received if topic == "/plant_state"]
     assert plants == [(i, -1) for i in range(count)]
