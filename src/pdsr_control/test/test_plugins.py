@@ -72,13 +72,25 @@ def test_scalar_per_run_is_the_scalar_controller_on_each_run():
             assert out.torque[i] == expected.torque and out.error[i] == expected.error
 
 
+SERVICE_DISCOVERY_FAILURES = ("Wait for service timed out", "no answer from")
+"""How ``ros2 param`` fails while the node's parameter services are not matched yet (a fresh CLI
+process on a loaded machine; the CLI waits 5 s, as ros2cli)."""
+PARAM_ATTEMPTS = 5
+
+
 def _ros2(domain: int, *args: str) -> subprocess.CompletedProcess:
+    """``ros2 ARGS``, called again while it fails for want of the parameter services (every call
+    here is idempotent)."""
     from ament_index_python.packages import get_package_prefix
 
     ros2 = Path(get_package_prefix("pdsr_cli")) / "lib" / "pdsr_cli" / "ros2"
-    return subprocess.run([str(ros2), *args, "--spin-time", str(START_TIMEOUT_S)],
-                          env=ros_environment(domain), capture_output=True, text=True,
-                          timeout=2 * START_TIMEOUT_S, stdin=subprocess.DEVNULL)
+    for _ in range(PARAM_ATTEMPTS):
+        result = subprocess.run([str(ros2), *args, "--spin-time", str(START_TIMEOUT_S)],
+                                env=ros_environment(domain), capture_output=True, text=True,
+                                timeout=2 * START_TIMEOUT_S, stdin=subprocess.DEVNULL)
+        if not any(failure in result.stderr for failure in SERVICE_DISCOVERY_FAILURES):
+            break
+    return result
 
 
 def test_param_set_names_what_it_refuses(ros_processes, ros_domain):
