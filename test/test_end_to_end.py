@@ -20,7 +20,9 @@ from pdsr_common.testing import claim_domain
 from repo_paths import REPO_ROOT
 
 SCENARIO = "variable_slope"
-DURATION_S = 3.0
+DURATION_S = 1.0
+"""Every check compares with pdsr_offline run for the same duration, or counts the samples of
+the run: 1 s (1001 states) checks the same as the 3 s it used to be, at a third of the steps."""
 CONTROL_RATE_HZ = 1000.0
 METRICS_TOLERANCE = 1e-9
 RUN_TIMEOUT_S = 240.0
