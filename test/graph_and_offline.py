@@ -23,8 +23,16 @@ def run_graph_and_offline(scenario: Path, duration_s: float, out: Path) -> tuple
              str(duration_s), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph)],
             capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
-    result = subprocess.run(
-        ["pdsr_offline", "--scenario", str(scenario), "--duration", str(duration_s), "--bag",
-         "--out", str(offline)], capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-    assert result.returncode == 0, result.stderr
+    run_offline("--scenario", str(scenario), "--duration", str(duration_s), "--bag", "--out",
+                str(offline))
     return graph, offline
+
+
+def run_offline(*args: str) -> None:
+    """``pdsr_offline ARGS`` run in this process (its ``main``, the executable's entry point,
+    with the same arguments): the reference run of the graph == offline tests without a fresh
+    interpreter's start-up and first-run imports each time (about 2 s a call; the executable
+    itself is tested in test_cli_errors.py and test_executables.py). Fails unless it exits 0."""
+    from pdsr_studies.offline import main
+
+    assert main(list(args)) == 0, args

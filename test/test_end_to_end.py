@@ -15,6 +15,7 @@ import subprocess
 from dataclasses import astuple
 
 import pytest
+from graph_and_offline import run_offline
 from pdsr_bag.bag_io import read_messages
 from pdsr_common.testing import claim_domain
 from repo_paths import REPO_ROOT
@@ -78,12 +79,7 @@ def lockstep_runs(tmp_path_factory):
 
 
 def test_graph_metrics_equal_offline_metrics(lockstep_runs, tmp_path) -> None:
-    offline = subprocess.run(
-        ["pdsr_offline", "--scenario", SCENARIO, "--duration", str(DURATION_S),
-         "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
-    )
-    assert offline.returncode == 0, offline.stderr
+    run_offline("--scenario", SCENARIO, "--duration", str(DURATION_S), "--out", str(tmp_path))
     expected = json.loads((tmp_path / "metrics.json").read_text())
     graph = json.loads((lockstep_runs[0] / "metrics.json").read_text())
     assert graph.keys() == expected.keys()
@@ -115,12 +111,8 @@ def test_two_lockstep_runs_give_identical_traces(lockstep_runs) -> None:
 
 def test_offline_bag_equals_the_recorded_bag(lockstep_runs, tmp_path) -> None:
     """pdsr_offline --bag writes the same topics, types, seqs and values as the graph."""
-    offline = subprocess.run(
-        ["pdsr_offline", "--scenario", SCENARIO, "--duration", str(DURATION_S), "--bag",
-         "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
-    )
-    assert offline.returncode == 0, offline.stderr
+    run_offline("--scenario", SCENARIO, "--duration", str(DURATION_S), "--bag", "--out",
+                str(tmp_path))
     recorded, written = lockstep_runs[0] / "bag", tmp_path / "bag"
     for topic in ("/plant_state", "/slope_state", "/torque_command", "/controller_state"):
         # Field values, not message objects: each reader's typestore makes classes of its own.
@@ -231,12 +223,8 @@ def test_composed_run_gives_the_streams_of_separate_processes_and_offline(
         composed_lockstep_run, lockstep_runs, tmp_path) -> None:
     """One container process, four processes and pdsr_offline: the same messages, bit for bit
     (field values compared with ==, in the order each bag holds them)."""
-    offline = subprocess.run(
-        ["pdsr_offline", "--scenario", SCENARIO, "--duration", str(DURATION_S), "--bag",
-         "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
-    )
-    assert offline.returncode == 0, offline.stderr
+    run_offline("--scenario", SCENARIO, "--duration", str(DURATION_S), "--bag", "--out",
+                str(tmp_path))
     samples = round(DURATION_S * CONTROL_RATE_HZ) + 1
     for topic in STREAMS:
         composed = stream(composed_lockstep_run / "bag", topic)

@@ -26,6 +26,7 @@ from pathlib import Path
 import pytest
 from dds_profile import dds_environment
 from fault_observer import Observer
+from graph_and_offline import run_offline
 from pdsr_common.qos import STREAM_DEPTH
 from pdsr_common.testing import RosProcess, node_command, ros_environment, wait_until
 from pdsr_driver.config import CommandRules
@@ -458,11 +459,8 @@ def test_two_scenario_runs_in_different_domains_do_not_interfere(tmp_path, ros_d
         commands = {msg.state_seq for *_, msg in read_messages(out / "bag", ["/torque_command"])}
         graph = json.loads((out / "metrics.json").read_text())
         offline_out = tmp_path / f"offline_{scenario}"
-        offline = subprocess.run([*node_command("pdsr_studies", "pdsr_offline"), "--scenario",
-                                  scenario, "--duration", str(duration), "--out",
-                                  str(offline_out)],
-                                 capture_output=True, text=True, timeout=120)
-        assert offline.returncode == 0, offline.stderr
+        run_offline("--scenario", scenario, "--duration", str(duration), "--out",
+                    str(offline_out))
         alone = json.loads((offline_out / "metrics.json").read_text())
         missing = steps + 1 - len(commands)
         print(f"\n{scenario}: {len(seqs)} states seq 0..{steps} each once, trajectory = "

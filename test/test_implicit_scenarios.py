@@ -14,6 +14,7 @@ import math
 import subprocess
 
 import pytest
+from graph_and_offline import run_offline
 from pdsr_bag.bag_io import read_messages
 from repo_paths import REPO_ROOT
 
@@ -44,10 +45,7 @@ def test_scenario_through_the_graph_equals_offline(scenario, tmp_path, ros_domai
          *(() if scenario in SEPARATE_PROCESSES else ("--composed",))],
         capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
-    result = subprocess.run(
-        ["pdsr_offline", "--scenario", scenario, "--duration", str(DURATION_S), "--out",
-         str(offline)], capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
-    assert result.returncode == 0, result.stderr
+    run_offline("--scenario", scenario, "--duration", str(DURATION_S), "--out", str(offline))
 
     expected = json.loads((offline / "metrics.json").read_text())
     got = json.loads((graph / "metrics.json").read_text())
