@@ -154,10 +154,13 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
         # fake clock.
         assert internal >= COMMAND_TIMEOUT_S
         assert report.level == 2 and "watchdog" in report.message  # ERROR
-        # Still publishing plant_state under the watchdog, all with the safe torque (waited
-        # for: a lagging observer may hear nothing for a while).
+        # Still publishing plant_state under the watchdog, all with the safe torque: every
+        # state after the one the trip report went out at (judged by seq, not by receipt: a
+        # lagging observer may still be reading states of before the kill, or nothing yet).
+        trip_seq = int(report.values["seq"])
+
         def held_states() -> list[tuple[float, int, float]]:
-            return [s for s in list(observer.states) if s[0] > first_safe + 0.01]
+            return [s for s in list(observer.states) if s[1] > trip_seq]
 
         assert wait_until(lambda: len(held_states()) >= 100, EVENT_TIMEOUT_S), \
             "no plant_state while the watchdog holds the safe torque"
