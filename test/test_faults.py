@@ -100,6 +100,28 @@ def latest(observer: Observer, name: str, since: float, timeout: float, predicat
     return found[0]
 
 
+def steady_trip(observer: Observer, since: float, timeout: float):
+    """Two successive /diagnostics reports of the plant received after ``since`` with the
+    watchdog active in both and the same trip count, the second at a later seq: the plant
+    applied no command from the first one's seq on (a release and a new trip in between would
+    have counted a trip). Judged by the plant's own counters and seq, not by when a lagging
+    observer read a state: a transient trip before a kill, read late, is not the kill's."""
+    found = []
+
+    def check() -> bool:
+        active = [d for d in observer.diagnostics_of("plant", since)
+                  if d.values["watchdog_active"] == "True"]
+        for first, second in itertools.pairwise(active):
+            if first.values["watchdog_trips"] == second.values["watchdog_trips"] and \
+                    int(second.values["seq"]) > int(first.values["seq"]):
+                found[:] = [first, second]
+                return True
+        return False
+
+    assert wait_until(check, timeout), observer.diagnostics_of("plant")[-3:]
+    return found[0], found[1]
+
+
 # -- controller killed during a realtime run ----------------------------------------------------
 SLOW_SLOPE = "control_rate_hz:=50.0"
 """The constant slope needs no 1 kHz stream (the realtime plant holds the latest sample): the
@@ -155,9 +177,9 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
         assert internal >= COMMAND_TIMEOUT_S
         assert report.level == 2 and "watchdog" in report.message  # ERROR
         # Still publishing plant_state under the watchdog, all with the safe torque: every
-        # state after the one the trip report went out at (judged by seq, not by receipt: a
-        # lagging observer may still be reading states of before the kill, or nothing yet).
-        trip_seq = int(report.values["seq"])
+        # state from a steady trip on (judged by seq, not by receipt: a lagging observer may
+        # still be reading states of before the kill, or nothing yet).
+        trip_seq = int(steady_trip(observer, killed_at, EVENT_TIMEOUT_S)[0].values["seq"])
 
         def held_states() -> list[tuple[float, int, float]]:
             return [s for s in list(observer.states) if s[1] > trip_seq]

@@ -22,6 +22,7 @@ from test_faults import (  # noqa: F401  (processes: the fixture)
     latest,
     processes,
     ros_args,
+    steady_trip,
 )
 
 SECOND = "tsmc_second"
@@ -67,22 +68,19 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         assert wait_until(lambda: observer.states and observer.states[-1][2] == SAFE_TORQUE
                           and observer.states[-1][0] > killed_at, START_TIMEOUT_S)
         # The second controller (another node name) does not take over the silent lock: from
-        # the first safe-torque state after the kill on, every state carries the safe torque.
-        # Judged by seq, not by receipt time: the observer runs at normal priority beside
-        # SCHED_FIFO nodes, and a backlog of states from before the trip that it reads late is
-        # not the plant obeying anyone (docs/reliability.md, "Realtime scheduling").
-        def tripped_seq_of(states) -> int:
-            return min(seq for w, seq, a in states if w > killed_at and a == SAFE_TORQUE)
+        # a steady trip after the kill on, every state carries the safe torque. Judged by seq,
+        # not by receipt time: the observer runs at normal priority beside SCHED_FIFO nodes,
+        # and a backlog of states from before the trip that it reads late is not the plant
+        # obeying anyone (docs/reliability.md, "Realtime scheduling"); nor is a transient trip
+        # before the kill, read late, the kill's.
+        tripped_seq = int(steady_trip(observer, killed_at, START_TIMEOUT_S)[0].values["seq"])
 
         def states_after_trip() -> int:
-            states = list(observer.states)
-            tripped = tripped_seq_of(states)
-            return sum(1 for _, seq, _a in states if seq > tripped)
+            return sum(1 for _, seq, _a in list(observer.states) if seq > tripped_seq)
 
         # A second of states after the trip (waited for: a lagging observer reads them late).
         assert wait_until(lambda: states_after_trip() >= 1000, START_TIMEOUT_S)
         states = list(observer.states)
-        tripped_seq = tripped_seq_of(states)
         silent = [(seq, a) for _, seq, a in states if seq > tripped_seq]
         backlog = [seq for w, seq, a in states
                    if w > killed_at + 0.5 and seq < tripped_seq and a != SAFE_TORQUE]
