@@ -28,7 +28,7 @@ SPLIT_FILES = 5
 STRING = "std_msgs/msg/String"
 STEP_NS = 100_000_000
 COUNT = 20
-PUB_KEEP_ALIVE_S = 5.0
+PUB_KEEP_ALIVE_S = STARTUP_TIMEOUT_S
 
 
 def metadata(bag) -> dict:
@@ -196,12 +196,18 @@ def test_topic_pub_once_reaches_a_subscriber(tmp_path):
     try:
         assert subscriber.wait_for_output("string_subscriber: ready", STARTUP_TIMEOUT_S)
         # The subscriber is ready and the CLI waits for the match on its side, but the
-        # subscriber's side of the match can come later on a loaded machine: keep the (reliable)
-        # publisher alive long enough to resend (the default 0.1 s lost it).
-        result = ros2(DOMAIN_ID, "topic", "pub", "--once", "--keep-alive",
-                      str(PUB_KEEP_ALIVE_S), "/chatter", STRING, "{data: 'hello: world'}")
-        assert subscriber.wait(timeout=STARTUP_TIMEOUT_S) == 0, subscriber.output()
+        # subscriber's side of the match can come later on a loaded machine: the (reliable)
+        # publisher stays alive to resend (the default 0.1 s lost it) until the subscriber has
+        # the message, then Ctrl-C ends it (exit 0).
+        pub = RosProcess([ros2_executable(), "topic", "pub", "--once", "--keep-alive",
+                          str(PUB_KEEP_ALIVE_S), "/chatter", STRING, "{data: 'hello: world'}"],
+                         DOMAIN_ID, tmp_path / "pub.log")
+        try:
+            assert subscriber.wait(timeout=STARTUP_TIMEOUT_S) == 0, subscriber.output()
+            assert pub.interrupt() == 0, pub.output()
+        finally:
+            pub.stop()
     finally:
         subscriber.stop()
     assert json.loads(out.read_text()) == [["/chatter", "hello: world"]]
-    assert "publishing #1: std_msgs.msg.String(data='hello: world')" in result.stdout
+    assert "publishing #1: std_msgs.msg.String(data='hello: world')" in pub.output()
