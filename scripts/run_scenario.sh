@@ -6,7 +6,7 @@
 #
 #   scripts/run_scenario.sh NAME|PATH [--duration S] [--mode lockstep|realtime]
 #                           [--controller NAME] [--out DIR] [--domain ID] [--composed]
-#                           [--rt-priority N] [--max-late PCT] [-h|--help]
+#                           [--rt-priority N] [--max-late PCT] [--no-figures] [-h|--help]
 #
 # NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file; options go
 # before or after it, as `--opt VALUE` or `--opt=VALUE`. The ROS domain is --domain, else an
@@ -19,6 +19,7 @@
 # tripped after the first command or periods were skipped; bag, figures and metrics are
 # written all the same. Exit 1: a run that failed; 2: bad arguments.
 # Output: DIR/bag/, DIR/plots/*.png, DIR/metrics.json, DIR/logs/*.log, DIR/parameters.yaml.
+# --no-figures: metrics.json without the figures (pdsr_plot --no-figures; DIR/plots/ stays empty).
 # Each node is resolved through the ament index as `ros2 run` does (scripts/ros2_run.sh) and
 # gets the same --params-file layering as pdsr_offline (docs/architecture.md). After the plant's
 # horizon every node gets SIGINT; one that has not stopped 6 s later (it first waits up to 3.5 s
@@ -34,6 +35,7 @@ die() { echo "run_scenario: $*" >&2; exit 2; }
 exported_domain="${ROS_DOMAIN_ID:-}"   # before env.sh, which sets a default
 
 scenario="" duration="" mode="" controller="" out="" domain="" composed=0 rt_priority="" max_late=""
+figures=1
 while [[ $# -gt 0 ]]; do
     arg="$1"; shift
     value=""
@@ -41,6 +43,7 @@ while [[ $# -gt 0 ]]; do
     case "$arg" in
         -h|--help) usage; exit 0 ;;
         --composed) composed=1 ;;
+        --no-figures) figures=0 ;;
         --duration|--mode|--controller|--out|--domain|--rt-priority|--max-late)
             [[ $# -ge 1 && ( -n "$value" || "$1" != --* ) ]] || die "$arg needs a value"
             value="$1"; shift
@@ -281,7 +284,10 @@ if [[ "${stop_signal[bag_recorder]:-INT}" == KILL || $recorder_code != 0 ]]; the
 fi
 echo "[run] bag closed: $out/bag"
 
-pdsr_plot "$out/bag" --labels "$name" --out "$out/plots" --metrics "$out/metrics.json"
+plot_options=()
+[[ $figures == 1 ]] || plot_options+=(--no-figures)
+pdsr_plot "$out/bag" --labels "$name" --out "$out/plots" --metrics "$out/metrics.json" \
+    ${plot_options[@]+"${plot_options[@]}"}
 # The health gate of a realtime run (docs/reliability.md, "Health gate"): prints the plant's
 # summary, adds it to metrics.json, exit 3 when degraded.
 gate=0
@@ -305,7 +311,7 @@ width = max(map(len, flat))
 for key, value in flat.items():
     print(f"  {key:<{width}}  {value if not isinstance(value, float) else f'{value:.6g}'}")
 PYEOF
-echo "[run] figures: $out/plots"
+if [[ $figures == 1 ]]; then echo "[run] figures: $out/plots"; else echo "[run] figures: none (--no-figures)"; fi
 if [[ ${#warnings[@]} -gt 0 ]]; then
     echo "[run] done, with ${#warnings[@]} warning(s) above: the bag, figures and metrics are complete"
 fi

@@ -20,7 +20,8 @@ def run_graph_and_offline(scenario: Path, duration_s: float, out: Path) -> tuple
     with claim_domain() as domain:
         result = subprocess.run(
             ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), str(scenario), "--duration",
-             str(duration_s), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph)],
+             str(duration_s), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph),
+             "--no-figures"],  # the tests compare bags and metrics
             capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"
     run_offline("--scenario", str(scenario), "--duration", str(duration_s), "--bag", "--out",

@@ -29,6 +29,9 @@ METRICS_TOLERANCE = 1e-9
 RUN_TIMEOUT_S = 240.0
 STREAMS = ("/plant_state", "/torque_command")
 EVERY_STEP_TOPICS = ("/plant_state", "/torque_command", "/controller_state", "/clock")
+NO_FIGURES = ("--no-figures",)
+"""For the runs whose figures no test looks at (pdsr_plot's figures take seconds a run; the
+metrics are written all the same). test_figures_are_written checks those of the first run."""
 POSE_RATE_HZ = 50.0  # config/plant.yaml default: every 20th state has a pose
 
 FINAL_LOG = re.compile(
@@ -68,12 +71,13 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def lockstep_runs(tmp_path_factory):
-    """Two lockstep graph runs of the same scenario."""
+    """Two lockstep graph runs of the same scenario (figures of the first only: the second is
+    compared sample by sample)."""
     runs = []
     for index in range(2):
         out = tmp_path_factory.mktemp(f"lockstep_{index}")
         with claim_domain() as domain:
-            run_scenario(out, domain, "--mode", "lockstep")
+            run_scenario(out, domain, "--mode", "lockstep", *(NO_FIGURES if index else ()))
         runs.append(out)
     return runs
 
@@ -186,7 +190,7 @@ def test_realtime_run_completes_and_its_streams_are_whole(tmp_path, ros_domain) 
     """A realtime run reaches its horizon and the bag holds every state it published. How fast
     it ran (achieved rate, late commands, round trips) depends on the machine's load and is
     measured by benchmarks/realtime_1khz.py, not asserted here."""
-    result = run_scenario(tmp_path, ros_domain, "--mode", "realtime")
+    result = run_scenario(tmp_path, ros_domain, "--mode", "realtime", *NO_FIGURES)
     log = (tmp_path / "logs" / "plant_node.log").read_text()
     match = FINAL_LOG.search(log)
     assert match, f"no final timing line in the plant log:\n{log}"
@@ -215,7 +219,7 @@ def bag_metadata(bag) -> dict:
 def composed_lockstep_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("composed_lockstep")
     with claim_domain() as domain:
-        run_scenario(out, domain, "--mode", "lockstep", "--composed")
+        run_scenario(out, domain, "--mode", "lockstep", "--composed", *NO_FIGURES)
     return out
 
 
@@ -271,7 +275,7 @@ def test_composed_bag_holds_every_topic_with_none_lost(composed_lockstep_run) ->
 def test_composed_realtime_run_records_every_state(tmp_path, ros_domain) -> None:
     """Realtime in one process: every state of the run is in the bag, none lost (no timing
     figure is asserted: benchmarks/ measure those)."""
-    run_scenario(tmp_path, ros_domain, "--mode", "realtime", "--composed")
+    run_scenario(tmp_path, ros_domain, "--mode", "realtime", "--composed", *NO_FIGURES)
     log = (tmp_path / "logs" / "container.log").read_text()
     match = FINAL_LOG.search(log)
     assert match, f"no final timing line in the container log:\n{log}"

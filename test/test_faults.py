@@ -449,7 +449,8 @@ def test_two_scenario_runs_in_different_domains_do_not_interfere(tmp_path, ros_d
             log = open(tmp_path / f"{scenario}.log", "w")
             runs.append((scenario, out, log, subprocess.Popen(
                 ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), scenario,
-                 "--duration", str(duration), "--domain", str(domain), "--out", str(out)],
+                 "--duration", str(duration), "--domain", str(domain), "--out", str(out),
+                 "--no-figures"],  # bags and metrics are compared
                 env=dict(env, ROS_DOMAIN_ID=str(domain)), stdout=log, stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL, start_new_session=True)))
         for scenario, _out, log, process in runs:

@@ -42,6 +42,7 @@ def test_scenario_through_the_graph_equals_offline(scenario, tmp_path, ros_domai
     result = subprocess.run(
         ["bash", str(REPO_ROOT / "scripts" / "run_scenario.sh"), scenario, "--duration",
          str(DURATION_S), "--mode", "lockstep", "--domain", str(domain), "--out", str(graph),
+         "--no-figures",  # the test compares metrics and the bag
          *(() if scenario in SEPARATE_PROCESSES else ("--composed",))],
         capture_output=True, text=True, timeout=RUN_TIMEOUT_S, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, f"run_scenario failed:\n{result.stdout}\n{result.stderr}"

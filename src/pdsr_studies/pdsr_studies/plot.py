@@ -575,6 +575,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--strict", action="store_true",
                         help="refuse truncated or damaged bags and undecodable messages "
                         "instead of skipping them")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="write metrics.json only, no figures (--out is still required)")
     parser.add_argument("--animate", action="store_true",
                         help="write robot.gif (and robot.mp4 with ffmpeg) of the first bag into "
                         "--out (default: the current folder) instead of the figures")
@@ -635,7 +637,8 @@ def main(args=None) -> int:
         summary = loop_delay_summary(run)
         if summary is not None:
             print(f"pdsr_plot: note: {summary}", file=sys.stderr)
-    written = make_figures(runs, out, options.zoom, options.zoom_width)
+    written = [] if options.no_figures else make_figures(runs, out, options.zoom,
+                                                         options.zoom_width)
     metrics_path = Path(options.metrics) if options.metrics else out / "metrics.json"
     write_metrics(metrics_path, metrics[runs[0].label] if len(runs) == 1 else metrics)
     for path in written:

@@ -46,6 +46,26 @@ def test_one_bag_figures_and_metrics(tmp_path):
     assert abs(metrics["settling_time_1e-2"] - 0.461) < 1.5e-3
 
 
+def test_no_figures_writes_the_metrics_only(tmp_path, capsys):
+    """--no-figures (run_scenario.sh passes it for runs whose figures nobody looks at): the
+    same metrics.json (the hand-computed values of the test above), no figure."""
+    from pdsr_studies import plot
+
+    bag = tmp_path / "tsmc"
+    write_run(bag)
+    out = tmp_path / "plots"
+    assert plot.main([str(bag), "--out", str(out), "--no-figures"]) == 0
+    assert sorted(path.name for path in out.iterdir()) == ["metrics.json"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert list(metrics) == METRIC_KEYS
+    u = unsaturated(np.arange(N) * TS)
+    assert metrics["u_min"] == -1.0 and metrics["u_max"] == 1.5
+    assert abs(metrics["duration"] - (N - 1) * TS) < 1e-9
+    assert metrics["saturated_fraction"] == np.mean((u < -1.0) | (u > 1.5))
+    assert abs(metrics["settling_time_1e-2"] - 0.461) < 1.5e-3
+    assert capsys.readouterr().out.splitlines() == [str(out / "metrics.json")]
+
+
 def test_reconstructed_disturbance(tmp_path):
     """theta_dot grows by 0.5 rad/s^2, f = 0.1, g = 2, v_r = 0, applied u = 0.05:
     compound D = 0.5 - 0.1 - 0 = 0.4, external d = 0.5 - 0.1 - 2 * 0.05 = 0.3."""
