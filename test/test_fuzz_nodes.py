@@ -226,14 +226,16 @@ def test_realtime_plant_locked_to_its_commander_survives_commander_foreign_and_s
 
         def counted() -> bool:
             nonlocal report
+            # The commander's name comes from graph discovery, which may complete after the
+            # lock (the lock names it with the next command once it has): wait for both.
             report = peer.report("plant_node", sent_at, lambda v: (
                 int(v.get("foreign_commands", 0)) >= foreign_sent
-                and int(v.get("bad_frames", 0)) >= commander_refuse + slope_refuse))
+                and int(v.get("bad_frames", 0)) >= commander_refuse + slope_refuse
+                and v.get("commander") == "/fuzz_commander"))
             return report is not None
 
         assert wait_until(counted, ANSWER_TIMEOUT_S), peer.diagnostics[-2:]
         values = report[4]
-        assert values["commander"] == "/fuzz_commander", values
         print(f"\nrealtime plant: {foreign_sent} foreign, {commander_sent} commander and "
               f"{slope_sent} slope frames; foreign_commands {values['foreign_commands']}, "
               f"bad_frames {values['bad_frames']}, future_commands "

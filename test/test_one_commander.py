@@ -88,11 +88,12 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         group.start("tsmc_b", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
         assert wait_until(lambda: observer.states[-1][2] != SAFE_TORQUE, HANDOVER_BOUND_S), \
             plant.output()[-3000:]
-        back = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S)
+        # The restarted controller's name comes from discovery, possibly after its lock.
+        back = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S,
+                      lambda d: d.values["commander"] == "/tsmc_node")
         print(f"restart: control back {time.monotonic() - restarted:.1f} s after the new "
               f"controller's start; commander {back.values['commander']}, foreign "
               f"{back.values['foreign_commands']} from {back.values['foreign_nodes']}")
-        assert back.values["commander"] == "/tsmc_node"
         assert f"/{SECOND}" in back.values["foreign_nodes"]
 
 
