@@ -22,9 +22,10 @@ setup(
             "my_driver = my_pdsr_driver.driver:main",
         ],
         # the driver's own parameters (my_driver.*): known to every node of a run sharing a
-        # parameter file, and listed in the workspace's docs/parameters.md
+        # parameter file, and listed in the workspace's docs/parameters.md; a ROS-free module,
+        # since every tool that checks a parameter file loads it
         "pdsr.parameters": [
-            "my_driver = my_pdsr_driver.driver:PARAMETER_SPECS",
+            "my_driver = my_pdsr_driver.parameters:PARAMETER_SPECS",
         ],
     },
 )

@@ -15,21 +15,11 @@ import math
 import sys
 from dataclasses import dataclass
 
-from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_driver.driver_node import DriverNode, run
 
+from my_pdsr_driver.parameters import PARAMETER_SPECS
+
 NODE_NAME = "my_driver"
-PARAMETER_SPECS = (
-    ParameterSpec("my_driver.samples", 0, "stop after this many states (0: run until Ctrl-C)",
-                  "samples", min_value=0, read_only=True),
-    ParameterSpec("my_driver.initial_theta", 0.1, "stand-in plant: pendulum angle at start",
-                  "rad", read_only=True),
-    ParameterSpec("my_driver.gain", 0.5, "stand-in plant: steady angle per unit torque",
-                  "rad/(N m)", min_value=0.0, min_exclusive=True, read_only=True),
-    ParameterSpec("my_driver.time_constant", 0.2, "stand-in plant: time constant of the angle",
-                  "s", min_value=0.0, min_exclusive=True, read_only=True),
-)
-"""The driver's own parameters (``my_driver.*``), declared with the base's."""
 
 
 @dataclass
