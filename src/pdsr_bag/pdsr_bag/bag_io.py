@@ -47,15 +47,13 @@ from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_
 from ruamel.yaml import YAML
 
 from pdsr_bag.mcap_scan import OP_CHANNEL, OP_MESSAGE, OP_SCHEMA, McapScan, Problem
+from pdsr_bag.recorder_config import CHUNK_COMPRESSIONS
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 PROJECT_MSG_PACKAGES = ("pdsr_msgs",)
 ROS_DISTRO = "jazzy"
 """The ``ros_distro`` written into metadata.yaml: the distribution whose messages and type hashes
 the bags carry (rosbags itself writes "rosbags" there)."""
-CHUNK_COMPRESSIONS = ("none", "zstd")
-"""``bag.compression`` choices: MCAP chunk compression (rosbag2's storage-level compression, read
-by rosbags, mcap and Foxglove); zstd comes with rosbags and mcap, no extra dependency."""
 
 
 _MESSAGE_RECORD = struct.Struct("<BQHIQQ")

@@ -15,7 +15,11 @@ from pdsr_common.parameter_schema import check_fields, parameter, shared, specs_
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.run_parameters import MODE, REALTIME_PRIORITY
 
-from pdsr_bag.bag_io import CHUNK_COMPRESSIONS
+CHUNK_COMPRESSIONS = ("none", "zstd")
+"""``bag.compression`` choices: MCAP chunk compression (rosbag2's storage-level compression, read
+by rosbags, mcap and Foxglove); zstd comes with rosbags and mcap, no extra dependency. Defined
+here, not in :mod:`pdsr_bag.bag_io`: the project's unknown-key check imports this module in
+every tool that reads a parameter file, and bag_io imports rosbags and mcap."""
 
 
 @dataclass(frozen=True)

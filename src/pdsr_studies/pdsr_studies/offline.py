@@ -42,7 +42,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pdsr_bag.bag_io import BagError
 from pdsr_common.config_files import base_config_files, check_parameter_files
 from pdsr_common.parameter_registry import check_known
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
@@ -335,6 +334,16 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
             writer.writerow(flat)
 
 
+def _bag_errors(bag: bool) -> tuple[type[Exception], ...]:
+    """The errors of writing a bag, for a run with ``--bag`` (pdsr_bag's writer, and with it
+    rosbags and mcap, is imported only then)."""
+    if not bag:
+        return ()
+    from pdsr_bag.bag_io import BagError
+
+    return (BagError,)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
     # Ctrl-C / SIGINT stops a study (exit 130, what finished written) even when this process
@@ -369,7 +378,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             bag_path = Path(args.out) / "bag"
             bag_path.parent.mkdir(parents=True, exist_ok=True)
         series = run(parameters, bag_path)
-    except (ValueError, OSError, BagError) as error:  # FileNotFoundError is an OSError
+    except (ValueError, OSError, *_bag_errors(args.bag)) as error:  # FileNotFoundError: OSError
         print(f"pdsr_offline: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     from pdsr_studies.metrics import compute_metrics, write_metrics
