@@ -136,10 +136,8 @@ class SineProfile(SlopeProfile):
         self.phase = phase
 
     def __call__(self, t: float) -> SlopeSample:
-        w = self.angular_frequency
-        arg = w * t + self.phase
-        s = self.amplitude * math.sin(arg)
-        return SlopeSample(t, self.offset + s, self.amplitude * w * math.cos(arg), -w * w * s)
+        return SlopeSample(t, *sine_terms(self.offset, self.amplitude, self.angular_frequency,
+                                          self.phase, t))
 
     def alpha_range(self, t_end: float) -> tuple[float, float]:
         # Extremes are at the ends or where the argument passes pi/2 + k pi.
@@ -153,6 +151,15 @@ class SineProfile(SlopeProfile):
                 k += 1
         values = [self(t).alpha for t in candidates]
         return min(values), max(values)
+
+
+def sine_terms(offset, amplitude, angular_frequency, phase, t):
+    """``(alpha, alpha_dot, alpha_ddot)`` of :class:`SineProfile` at ``t`` [s]: plain numbers
+    (the batch binds ``math`` to numpy for arrays, the offline runner compiles it with numba)."""
+    w = angular_frequency
+    arg = w * t + phase
+    s = amplitude * math.sin(arg)
+    return offset + s, amplitude * w * math.cos(arg), -w * w * s
 
 
 class StepProfile(SlopeProfile):

@@ -75,6 +75,7 @@ from pdsr_sim.slope_profiles import (
     SineProfile,
     SlopeProfileConfig,
     make_slope_profile,
+    sine_terms,
     validate_profile,
 )
 
@@ -103,7 +104,8 @@ _NP_MATH = types.SimpleNamespace(sin=np.sin, cos=np.cos)
 
 
 class _VectorSineProfile(SineProfile):
-    __call__ = rebind(SineProfile.__call__, "SineProfile_call_vector", math=_NP_MATH)
+    __call__ = rebind(SineProfile.__call__, "SineProfile_call_vector",
+                      sine_terms=rebind(sine_terms, "sine_terms_vector", math=_NP_MATH))
 
 
 def sample_variants(parameters: Mapping[str, Any], runs: int, seed: int,
@@ -447,6 +449,7 @@ def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantCon
                           plant0.initial_theta_dot])[:, np.newaxis]
     law_state = np.zeros((compiled.LAW_STATE_ROWS, runs))
     buffer = np.empty((batch_loop.BUFFER_ROWS, block, runs))
+    no_trace = np.empty((batch_loop.TRACE_ROWS, 0, runs))
     law_period = np.full(block, controller_config.control_period)
     consecutive = np.ones(block, dtype=np.bool_)
     n0 = 0
@@ -466,7 +469,7 @@ def _run_fused(controller_config: Any, runs: int, profile: Any, plant0: PlantCon
                          *disturbance, alpha, alpha_dot, alpha_ddot, law_period, consecutive,
                          plant, law_state, *arguments, plant0.commands.max_command_magnitude,
                          plant0.commands.safe_torque, limits.torque_min, limits.torque_max,
-                         buffer)
+                         buffer, no_trace)
         if refused >= 0:
             j, i = divmod(refused, runs)
             raise compiled.climb_limit_error(controller_config, i, float(alpha[j, i]))

@@ -29,6 +29,11 @@ PLANT_STATE_ROWS = 5
 BUFFER_ROWS = 4
 """Rows of the per-block output ``(BUFFER_ROWS, samples, runs)``: error, torque,
 torque_unsaturated, x (the inputs of ``MetricsAccumulator.add_block``)."""
+TRACE_ROWS = 6
+"""Rows of the optional per-sample trace ``(TRACE_ROWS, samples, runs)``: ``phi``, ``theta``,
+``phi_dot``, ``theta_dot``, the torque applied over the period that ended at the sample and
+the law's equilibrium (the offline runner's series; a batch passes ``(TRACE_ROWS, 0, runs)``:
+nothing recorded)."""
 
 
 def actuate(command, bound, safe, torque_min, torque_max):
@@ -46,16 +51,18 @@ def actuate(command, bound, safe, torque_min, torque_max):
 def run_block(n0, n1, last, period, substeps, variant, injection, constants, disturbed,
               d_offset, d_amplitude, d_frequency, d_phase, alpha, alpha_dot, alpha_ddot,
               law_period, consecutive, plant, law_state, model, ratio_c, margin, gains,
-              width, out_min, out_max, bound, safe, act_min, act_max, buffer):
+              width, out_min, out_max, bound, safe, act_min, act_max, buffer, trace):
     """Samples ``n0 <= n < n1`` of every run (``last``: the sample at the horizon, where the
     run ends after the law). ``constants``: ``(13, runs)`` of
     :func:`pdsr_sim.kernels.model_constants`; ``alpha*``: the slope per sample and run,
     ``(n1 - n0, runs)``; ``law_period``, ``consecutive``: per sample; ``plant``: the plant
     state (:data:`PLANT_STATE_ROWS`), ``law_state``: the law's
     (:data:`pdsr_control.compiled.LAW_STATE_ROWS`), both updated in place; ``buffer``:
-    receives error, torque, torque_unsaturated and x per sample and run. Returns -1, or
+    receives error, torque, torque_unsaturated and x per sample and run; ``trace``, unless it
+    holds no samples, the state of :data:`TRACE_ROWS` per sample and run. Returns -1, or
     ``j * runs + i`` for the first sample ``n0 + j`` of a run ``i`` whose slope the law refused
     (the climb limit; the block is not finished then)."""
+    record = trace.shape[1] > 0
     for i in range(plant.shape[1]):
         k = constants[:, i]
         c = (k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9], k[10], k[11], k[12])
@@ -74,6 +81,13 @@ def run_block(n0, n1, last, period, substeps, variant, injection, constants, dis
                 gains, width, out_min, out_max)
             if not ok:
                 return j * plant.shape[1] + i
+            if record:
+                trace[0, j, i] = phi
+                trace[1, j, i] = theta
+                trace[2, j, i] = phi_dot
+                trace[3, j, i] = theta_dot
+                trace[4, j, i] = applied
+                trace[5, j, i] = theta_e
             buffer[0, j, i] = theta - theta_e
             buffer[1, j, i] = torque
             buffer[2, j, i] = unsaturated

@@ -80,16 +80,24 @@ def parameter_files(config_dir: Path, scenario: Path | None,
     return files + [Path(p) for p in extra]
 
 
-def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, list[float]]:
+LOOPS = ("compiled", "python")
+"""``compiled``: the whole run in one numba call (:mod:`pdsr_studies.offline_loop`); ``python``:
+``PlantSimulator`` and the class-based controller stepped from Python, as the nodes run them."""
+
+
+def run(parameters: dict[str, Any], bag_path: Path | None = None,
+        loop: str | None = None) -> dict[str, list[float]]:
     """Run the closed loop over the horizon; return the per-sample series.
 
     ``theta``, ``theta_dot``, ``phi``, ``phi_dot``, ``x`` and ``error`` are the true state's;
     ``*_measured`` what the sensors reported to the controller (the same without a sensor model).
 
     With ``bag_path``, every step also goes into a bag in the layout of a recorded lockstep
-    run (:mod:`pdsr_studies.offline_bag`). Raises ``ValueError`` for a bad parameter, a key that no
-    component declares or an impossible slope profile, ``BagError`` when the bag cannot be
-    written (e.g. it exists).
+    run (:mod:`pdsr_studies.offline_bag`). ``loop`` (one of :data:`LOOPS`): default
+    ``compiled`` where :func:`pdsr_studies.offline_loop.unsupported` allows, else ``python``;
+    both give the same series bit for bit. Raises ``ValueError`` for a bad parameter, a key
+    that no component declares, an impossible slope profile or a ``compiled`` loop that cannot
+    run the configuration, ``BagError`` when the bag cannot be written (e.g. it exists).
     """
     from pdsr_control.controller_base import Measurement
     from pdsr_control.controllers import make_controller
@@ -106,6 +114,16 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
         raise ValueError(f"the controller's control_rate_hz ({controller_config.control_rate_hz}) "
                          f"differs from the plant's ({plant_config.control_rate_hz})")
     controller = make_controller(controller_config)
+    if loop not in (None, *LOOPS):
+        raise ValueError(f"unknown offline loop {loop!r} (one of {', '.join(LOOPS)})")
+    if loop != "python":
+        from pdsr_studies import offline_loop
+
+        reason = offline_loop.unsupported(plant_config, controller_config, bag_path is not None)
+        if reason is None:
+            return offline_loop.run_series(plant_config, controller_config, profile)
+        if loop == "compiled":
+            raise ValueError(f"the compiled offline loop does not run {reason}")
     sim = PlantSimulator(plant_config)
     bag = None
     if bag_path is not None:
