@@ -66,7 +66,7 @@ def load_parameter_file(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"parameter file '{path}' not found")
     try:
-        document = yaml.safe_load(path.read_text())
+        document = _load_yaml(path.read_text())
     except UnicodeDecodeError:
         raise ValueError(f"{path}: malformed parameter file: not UTF-8 text") from None
     except yaml.YAMLError as error:
@@ -86,6 +86,20 @@ def load_parameter_file(path: str | Path) -> dict[str, Any]:
     for section in sections:
         flat.update(flatten(section))
     return flat
+
+
+FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's parser with PyYAML's safe constructors (the same documents), where PyYAML was
+built with it: a tenth of the pure-Python parser's time."""
+
+
+def _load_yaml(text: str) -> Any:
+    """``yaml.safe_load(text)``, parsed by :data:`FAST_LOADER`; a document it refuses is parsed
+    again by the pure-Python parser, whose error (its problem and line) is the one reported."""
+    try:
+        return yaml.load(text, Loader=FAST_LOADER)
+    except yaml.YAMLError:
+        return yaml.safe_load(text)
 
 
 def _yaml_error(path: Path, error: yaml.YAMLError) -> str:

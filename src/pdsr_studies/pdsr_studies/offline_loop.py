@@ -143,10 +143,11 @@ def run_series(plant: Any, controller: Any, profile: SlopeProfile) -> dict[str, 
     error, torque, torque_unsaturated, x = (row[:, 0] for row in buffer)
     rejected = int(np.count_nonzero(~(np.abs(torque[:steps])
                                       <= plant.commands.max_command_magnitude)))
-    series = {"t": t, "theta": theta, "theta_dot": theta_dot, "alpha": alpha[:, 0], "phi": phi,
-              "phi_dot": phi_dot, "x": x, "applied_torque": applied, "error": error,
-              "equilibrium": equilibrium, "torque": torque,
-              "torque_unsaturated": torque_unsaturated, "theta_measured": theta,
-              "theta_dot_measured": theta_dot, "phi_measured": phi, "phi_dot_measured": phi_dot}
-    return {**{key: values.tolist() for key, values in series.items()},
-            "rejected_commands": [rejected], "watchdog_trips": [0]}
+    series = {key: values.tolist() for key, values in (
+        ("t", t), ("theta", theta), ("theta_dot", theta_dot), ("alpha", alpha[:, 0]),
+        ("phi", phi), ("phi_dot", phi_dot), ("x", x), ("applied_torque", applied),
+        ("error", error), ("equilibrium", equilibrium), ("torque", torque),
+        ("torque_unsaturated", torque_unsaturated))}
+    for key in ("theta", "theta_dot", "phi", "phi_dot"):  # no sensor model: what was measured
+        series[f"{key}_measured"] = list(series[key])
+    return {**series, "rejected_commands": [rejected], "watchdog_trips": [0]}
