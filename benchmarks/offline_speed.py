@@ -2,8 +2,14 @@
 
 Floor: a loop that only integrates the scenario's plant (model variant, disturbance, RK4
 substeps, control period) over the horizon in pure Python, replaying a run's torques. Measured
-in the same run: ``pdsr_studies.offline.run`` with the pure-Python kernels (``PDSR_NUMBA=0``) and
-with numba (if installed), median of ``--repeats``; and once, the Monte Carlo study
+in the same run: the ``pdsr_offline --scenario S`` command as a process (wall and CPU time,
+imports and numba's cache included: the figure a user waits for), beside the process floor
+``python -c "import numpy, numba"`` and, with ``--before ROOT``, the command of another
+checkout built by scripts/setup.sh (e.g. main before a change; the runs alternate);
+``pdsr_studies.offline.run`` in this process with the pure-Python kernels (``PDSR_NUMBA=0``),
+with numba and the Python loop (``loop="python"``: ``PlantSimulator`` and the class-based
+controller) and with numba's compiled loop (the default), median of ``--repeats``;
+``--offline-only`` stops there. Then, once, the Monte Carlo study
 (``pdsr_studies.batch.run_study``, as ``pdsr_offline --batch``: ``--batch-runs`` perturbed runs of
 the full horizon, metrics included, numba or else numpy, ``--batch-workers`` processes) at the
 configured RK4 substeps and at one substep per period, with the metric deviation that costs:
@@ -23,14 +29,18 @@ start included) and whether the results are identical.
 
     python benchmarks/offline_speed.py [--scenario variable_slope] [--repeats 3]
         [--batch-runs 512] [--numpy-runs 128] [--batch-workers N] [--dask-runs 1024]
-        [--implicit-scenario variable_slope_implicit] [--batch-only]
+        [--implicit-scenario variable_slope_implicit] [--batch-only | --offline-only]
+        [--before ROOT]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -78,16 +88,64 @@ def floor_loop(parameters: dict[str, object]) -> float:
     return time.perf_counter() - started
 
 
-def offline_run(parameters: dict[str, object], numba: bool) -> float:
+def offline_run(parameters: dict[str, object], numba: bool, loop: str | None = None) -> float:
+    """Wall time of ``pdsr_studies.offline.run`` in this process [s] (``loop``: its own)."""
     from pdsr_studies.offline import run
 
     os.environ[NUMBA_ENV] = "1" if numba else "0"
     try:
         started = time.perf_counter()
-        run(dict(parameters))
+        run(dict(parameters), loop=loop)
         return time.perf_counter() - started
     finally:
         os.environ.pop(NUMBA_ENV, None)
+
+
+OFFLINE_COMMAND_TARGET_S = 1.0
+"""Issue 23: ``pdsr_offline --scenario variable_slope`` (80 s) within 1 s wall, quiet machine."""
+IMPORT_FLOOR = ("-c", "import numpy, numba")
+"""The process floor of a run on numba: the interpreter, numpy and numba imported."""
+
+
+def checkout_environment(root: Path) -> dict[str, str]:
+    """The environment ``source ROOT/scripts/env.sh`` gives (that checkout's built workspace
+    and its ``pdsr_offline`` first on PATH), read once so the timed processes start directly."""
+    done = subprocess.run(["bash", "-c", f'source "{root}/scripts/env.sh" >/dev/null && env -0'],
+                          capture_output=True, check=True)
+    return dict(item.split("=", 1) for item in done.stdout.decode().split("\0") if "=" in item)
+
+
+def timed_process(command: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
+    """Wall and CPU time (user + system, the child's own) of one process [s]."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    started = time.perf_counter()
+    subprocess.run(command, env=env, check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def command_runs(scenario: str, repeats: int, before: Path | None
+                 ) -> dict[str, dict[str, list[float]]]:
+    """Per process kind, the wall and CPU times [s] of ``repeats`` runs, alternating:
+    ``command``: this checkout's ``pdsr_offline --scenario SCENARIO``; ``import_floor``:
+    :data:`IMPORT_FLOOR`; ``before``: ``before``'s ``pdsr_offline`` (if given)."""
+    with tempfile.TemporaryDirectory(prefix="offline_speed_") as tmp:
+        kinds: dict[str, tuple[list[str], dict[str, str] | None]] = {
+            "command": (["pdsr_offline", "--scenario", scenario, "--out", f"{tmp}/now"], None),
+            "import_floor": ([sys.executable, *IMPORT_FLOOR], None)}
+        if before is not None:
+            kinds["before"] = (["pdsr_offline", "--scenario", scenario, "--out",
+                                f"{tmp}/before"], checkout_environment(before))
+        for command, env in kinds.values():  # numba's cache written, files in the page cache
+            timed_process(command, env)
+        times = {kind: {"wall": [], "cpu": []} for kind in kinds}
+        for _ in range(repeats):
+            for kind, (command, env) in kinds.items():
+                wall, cpu = timed_process(command, env)
+                times[kind]["wall"].append(wall)
+                times[kind]["cpu"].append(cpu)
+    return times
 
 
 def batch_run(parameters: dict[str, object], backend: str, runs: int, workers: int,
@@ -220,6 +278,51 @@ def coarse_step_deviation(parameters: dict[str, object], substeps: int) -> float
                if v is not None)
 
 
+def offline_rows(med: dict[str, float], floor: float) -> list[tuple[str, str, str]]:
+    """The table rows of the single-run measurements (absent ones: not measured)."""
+    def row(name: str, key: str, target: str) -> tuple[str, str, str]:
+        if key not in med:
+            return (name, "not measured", target)
+        value = med[key]
+        text = f"{value:.3f} s ({value / floor:.4f} x floor)"
+        if f"{key}_cpu" in med:
+            text += f", CPU {med[key + '_cpu']:.3f} s"
+        return (name, text, target)
+
+    return [
+        row("floor (pure-Python integrate only)", "floor", "-"),
+        row("pdsr_offline command (process: imports, numba cache, run, files)",
+            "process_command", f"<= {OFFLINE_COMMAND_TARGET_S:g} s"),
+        row("the same command of --before ROOT", "process_before", "-"),
+        row("process floor: python -c 'import numpy, numba'", "process_import_floor", "-"),
+        row("pdsr_offline run in-process, pure Python", "offline_python", "< 2 s"),
+        row("pdsr_offline run in-process, numba plant, Python loop", "offline_numba_python_loop",
+            "-"),
+        row("pdsr_offline run in-process, numba compiled loop (default)", "offline_numba",
+            "< 2 s"),
+    ]
+
+
+def report_offline(args: argparse.Namespace, parameters: dict[str, object], has_numba: bool,
+                   load_start: tuple[float, float, float], med: dict[str, float],
+                   samples: dict[str, list[float]]) -> None:
+    """Print and save the single-run measurements (``--offline-only``)."""
+    horizon = float(parameters.get("horizon", 80.0))
+    floor = med["floor"]
+    result = {"scenario": args.scenario, "horizon_s": horizon, "numba": has_numba,
+              "repeats": args.repeats, "before": str(args.before) if args.before else None,
+              "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
+              "floor_wall_s": floor, "medians_s": med, "samples_s": samples,
+              "ratios_to_floor": {k: v / floor for k, v in med.items()},
+              "target_offline_command_wall_s": OFFLINE_COMMAND_TARGET_S,
+              "offline_command_met": med.get("process_command", float("inf"))
+              <= OFFLINE_COMMAND_TARGET_S}
+    print_table(f"Offline runner, {args.scenario} ({horizon:g} s simulated, median of "
+                f"{args.repeats}; load {load_start[0]:.1f} -> {result['loadavg_end'][0]:.1f})",
+                offline_rows(med, floor))
+    write_result("offline_speed", result)
+
+
 def main() -> None:
     from pdsr_sim import kernels
     from pdsr_studies import batch
@@ -234,6 +337,10 @@ def main() -> None:
     parser.add_argument("--batch-only", action="store_true",
                         help="skip the single-run rows and the Dask comparison (the floor "
                              "is still measured, once per repeat)")
+    parser.add_argument("--offline-only", action="store_true",
+                        help="only the single-run rows: the command, its floors, in-process")
+    parser.add_argument("--before", type=Path, default=None, metavar="ROOT",
+                        help="also time ROOT's pdsr_offline (a checkout built by setup.sh)")
     parser.add_argument("--batch-workers", type=int, default=None,
                         help="processes of the batch study (default: the CPUs available)")
     parser.add_argument("--dask-runs", type=int, default=1024,
@@ -247,18 +354,31 @@ def main() -> None:
     workers = args.batch_workers or batch.default_workers()
     coarse = dict(parameters, **{"plant.substeps": COARSE_SUBSTEPS})
     implicit = load(args.implicit_scenario)
+    commands = {} if args.batch_only else command_runs(args.scenario, args.repeats,
+                                                         args.before)
     if has_numba:  # compile (or load the cache) outside the timing
         offline_run(dict(parameters, horizon=0.01), numba=True)
-        for p, loop in ((parameters, None), (parameters, "steps"), (implicit, None)):
-            batch_run(dict(p, horizon=0.01), backend, 2, 1, loop=loop)
-    samples: dict[str, list[float]] = {"floor": [], "offline_python": [], "offline_numba": []}
+        offline_run(dict(parameters, horizon=0.01), numba=True, loop="python")
+        if not args.offline_only:
+            for p, loop in ((parameters, None), (parameters, "steps"), (implicit, None)):
+                batch_run(dict(p, horizon=0.01), backend, 2, 1, loop=loop)
+    samples: dict[str, list[float]] = {"floor": [], "offline_python": [], "offline_numba": [],
+                                       "offline_numba_python_loop": []}
     for _ in range(args.repeats):
         samples["floor"].append(floor_loop(parameters))
         if not args.batch_only:
             samples["offline_python"].append(offline_run(parameters, numba=False))
             if has_numba:
                 samples["offline_numba"].append(offline_run(parameters, numba=True))
-    med = {key: median(values) for key, values in samples.items()}
+                samples["offline_numba_python_loop"].append(
+                    offline_run(parameters, numba=True, loop="python"))
+    for kind, times in commands.items():
+        samples[f"process_{kind}"] = times["wall"]
+        samples[f"process_{kind}_cpu"] = times["cpu"]
+    med = {key: median(values) for key, values in samples.items() if values}
+    if args.offline_only:
+        report_offline(args, parameters, has_numba, load_start, med, samples)
+        return
     # The batch studies run once each, over the full horizon (a minute or two each).
     med["batch"], _ = batch_run(parameters, backend, args.batch_runs, workers)
     med["batch_coarse"], _ = batch_run(coarse, backend, args.batch_runs, workers)
@@ -306,6 +426,9 @@ def main() -> None:
               "ratios_to_floor": {k: v / floor for k, v in med.items()},
               "bound": cost,
               "target_offline_wall_s": 2.0, "offline_met": best_offline < 2.0,
+              "target_offline_command_wall_s": OFFLINE_COMMAND_TARGET_S,
+              "offline_command_met": med.get("process_command", float("inf"))
+              <= OFFLINE_COMMAND_TARGET_S,
               "target_batch_per_run_s": 0.020, "batch_met": med["batch"] < 0.020,
               "batch_coarse_met": med["batch_coarse"] < 0.020,
               "memory": {**memory, "stored_series_floor_bytes": series_floor,
@@ -317,15 +440,11 @@ def main() -> None:
         value = med.get(key, float("nan"))
         if value != value:  # NaN: not measured
             return (name, "not measured", target)
-        if key.startswith("batch"):
-            return (name, f"{1e3 * value:.1f} ms ({value / floor:.5f} x floor)", target)
-        return (name, f"{value:.3f} s ({value / floor:.4f} x floor)", target)
+        return (name, f"{1e3 * value:.1f} ms ({value / floor:.5f} x floor)", target)
 
     substeps = int(parameters.get("plant.substeps", 10))
     rows = [
-        row("floor (pure-Python integrate only)", "floor", "-"),
-        row("pdsr_offline, pure Python", "offline_python", "< 2 s"),
-        row("pdsr_offline, numba kernel", "offline_numba", "< 2 s"),
+        *offline_rows(med, floor),
         row(f"batch per run, {substeps} substeps (fused compiled loop)", "batch", "< 20 ms"),
         row(f"batch per run, plant.substeps {COARSE_SUBSTEPS} (metrics within "
             f"{deviation:.1e} relative)", "batch_coarse", "< 20 ms"),
