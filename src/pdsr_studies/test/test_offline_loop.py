@@ -143,3 +143,21 @@ sys.stdout.buffer.write(b"".join(test_offline_loop._bits(series).values()))
     assert done.returncode == 0, done.stderr.decode()
     expected = run(_parameters("variable_slope"), loop="python")
     assert done.stdout == b"".join(_bits(expected).values())
+
+
+HEAVY_MODULES = ("rclpy", "rosbags", "mcap", "matplotlib", "pdsr_bag.bag_io")
+"""What a run without --bag does not need (docs/performance.md, "Offline runner")."""
+
+
+@pytest.mark.slow  # a pdsr_offline process
+def test_a_run_without_a_bag_imports_no_ros_bag_or_plot_library(tmp_path):
+    script = (f"import sys\nfrom pdsr_studies.offline import main\n"
+              f"code = main(['--scenario', 'variable_slope', '--duration', '0.5', '--out', "
+              f"{str(tmp_path / 'run')!r}, '--config-dir', {str(CONFIG_DIR)!r}])\n"
+              f"print(sorted(m for m in {HEAVY_MODULES!r} if m in sys.modules))\n"
+              f"sys.exit(code)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "[]"
+    assert (tmp_path / "run" / "metrics.json").is_file()
