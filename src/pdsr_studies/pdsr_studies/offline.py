@@ -42,7 +42,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pdsr_bag.bag_io import BagError
 from pdsr_common.config_files import base_config_files, check_parameter_files
 from pdsr_common.parameter_registry import check_known
 from pdsr_sim.simulator import PlantConfig, PlantSimulator
@@ -81,16 +80,24 @@ def parameter_files(config_dir: Path, scenario: Path | None,
     return files + [Path(p) for p in extra]
 
 
-def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, list[float]]:
+LOOPS = ("compiled", "python")
+"""``compiled``: the whole run in one numba call (:mod:`pdsr_studies.offline_loop`); ``python``:
+``PlantSimulator`` and the class-based controller stepped from Python, as the nodes run them."""
+
+
+def run(parameters: dict[str, Any], bag_path: Path | None = None,
+        loop: str | None = None) -> dict[str, list[float]]:
     """Run the closed loop over the horizon; return the per-sample series.
 
     ``theta``, ``theta_dot``, ``phi``, ``phi_dot``, ``x`` and ``error`` are the true state's;
     ``*_measured`` what the sensors reported to the controller (the same without a sensor model).
 
     With ``bag_path``, every step also goes into a bag in the layout of a recorded lockstep
-    run (:mod:`pdsr_studies.offline_bag`). Raises ``ValueError`` for a bad parameter, a key that no
-    component declares or an impossible slope profile, ``BagError`` when the bag cannot be
-    written (e.g. it exists).
+    run (:mod:`pdsr_studies.offline_bag`). ``loop`` (one of :data:`LOOPS`): default
+    ``compiled`` where :func:`pdsr_studies.offline_loop.unsupported` allows, else ``python``;
+    both give the same series bit for bit. Raises ``ValueError`` for a bad parameter, a key
+    that no component declares, an impossible slope profile or a ``compiled`` loop that cannot
+    run the configuration, ``BagError`` when the bag cannot be written (e.g. it exists).
     """
     from pdsr_control.controller_base import Measurement
     from pdsr_control.controllers import make_controller
@@ -107,6 +114,16 @@ def run(parameters: dict[str, Any], bag_path: Path | None = None) -> dict[str, l
         raise ValueError(f"the controller's control_rate_hz ({controller_config.control_rate_hz}) "
                          f"differs from the plant's ({plant_config.control_rate_hz})")
     controller = make_controller(controller_config)
+    if loop not in (None, *LOOPS):
+        raise ValueError(f"unknown offline loop {loop!r} (one of {', '.join(LOOPS)})")
+    if loop != "python":
+        from pdsr_studies import offline_loop
+
+        reason = offline_loop.unsupported(plant_config, controller_config, bag_path is not None)
+        if reason is None:
+            return offline_loop.run_series(plant_config, controller_config, profile)
+        if loop == "compiled":
+            raise ValueError(f"the compiled offline loop does not run {reason}")
     sim = PlantSimulator(plant_config)
     bag = None
     if bag_path is not None:
@@ -335,6 +352,16 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
             writer.writerow(flat)
 
 
+def _bag_errors(bag: bool) -> tuple[type[Exception], ...]:
+    """The errors of writing a bag, for a run with ``--bag`` (pdsr_bag's writer, and with it
+    rosbags and mcap, is imported only then)."""
+    if not bag:
+        return ()
+    from pdsr_bag.bag_io import BagError
+
+    return (BagError,)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point; returns the exit code."""
     # Ctrl-C / SIGINT stops a study (exit 130, what finished written) even when this process
@@ -369,7 +396,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             bag_path = Path(args.out) / "bag"
             bag_path.parent.mkdir(parents=True, exist_ok=True)
         series = run(parameters, bag_path)
-    except (ValueError, OSError, BagError) as error:  # FileNotFoundError is an OSError
+    except (ValueError, OSError, *_bag_errors(args.bag)) as error:  # FileNotFoundError: OSError
         print(f"pdsr_offline: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     from pdsr_studies.metrics import compute_metrics, write_metrics
