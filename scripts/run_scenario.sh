@@ -16,8 +16,8 @@
 # A realtime run ends with the plant's timing summary (late share, watchdog trips after the
 # first command, round trips, skipped periods; also in metrics.json) and exits 3, "completed,
 # degraded", when more than --max-late % (default 2) of its steps were late, the watchdog
-# tripped after the first command or periods were skipped; bag, figures and metrics are
-# written all the same. Exit 1: a run that failed; 2: bad arguments.
+# tripped after the first command or periods were skipped, or when the bag lacks states the
+# plant published (named with their number); bag, figures and metrics are written all the same. Exit 1: a run that failed; 2: bad arguments.
 # Output: DIR/bag/, DIR/plots/*.png, DIR/metrics.json, DIR/logs/*.log, DIR/parameters.yaml.
 # Each node is resolved through the ament index as `ros2 run` does (scripts/ros2_run.sh) and
 # gets the same --params-file layering as pdsr_offline (docs/architecture.md). After the plant's
@@ -291,6 +291,15 @@ if [[ -f "$summary" ]]; then
     if [[ $gate != 0 && $gate != 3 ]]; then
         echo "run_scenario: the plant's realtime summary $summary could not be read" >&2; exit 1
     fi
+    # Every state the plant published must be in the bag: a starved recorder loses samples
+    # silently (docs/reliability.md, "Recorder losses").
+    recording=0
+    python3 -m pdsr_bag.stream_check "$out/bag" --summary "$summary" --topic /plant_state \
+        --metrics "$out/metrics.json" || recording=$?
+    if [[ $recording != 0 && $recording != 3 ]]; then
+        echo "run_scenario: could not count the recorded states of $out/bag" >&2; exit 1
+    fi
+    if [[ $recording == 3 ]]; then gate=3; fi
 fi
 python3 - "$out/metrics.json" <<'PYEOF'
 import json, sys
@@ -310,6 +319,6 @@ if [[ ${#warnings[@]} -gt 0 ]]; then
     echo "[run] done, with ${#warnings[@]} warning(s) above: the bag, figures and metrics are complete"
 fi
 if [[ $gate == 3 ]]; then
-    echo "[run] completed, degraded (exit 3): the bag, figures and metrics are written; see the realtime summary above" >&2
+    echo "[run] completed, degraded (exit 3): the bag, figures and metrics are written; see the realtime and recording summaries above" >&2
     exit 3
 fi

@@ -268,7 +268,7 @@ class DriverNode(Node):
             watchdog_trips_after_first_command=core.trips_after_first_command,
             skipped_periods=core.schedule.skipped_periods, answered=len(meter.round_trips),
             round_trip_p50_ms=meter.quantile_ms(0.5), round_trip_p99_ms=meter.quantile_ms(0.99),
-            round_trip_max_ms=meter.quantile_ms(1.0))
+            round_trip_max_ms=meter.quantile_ms(1.0), states_published=self.states_sent)
 
     def achieved_rate_hz(self) -> float:
         """Realtime steps per wall-clock second since the start (NaN before / in lockstep)."""

@@ -22,7 +22,7 @@ import math
 import os
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, fields
+from dataclasses import MISSING, asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +51,9 @@ class RunSummary:
     round_trip_p50_ms: float
     round_trip_p99_ms: float
     round_trip_max_ms: float
+    states_published: int = 0
+    """States the driver published (seq 0 .. states_published - 1): what a whole recording of
+    the run holds (pdsr_bag.stream_check); 0 in a summary written before it was counted."""
 
     @property
     def late_percent(self) -> float:
@@ -82,6 +85,8 @@ def from_mapping(data: Mapping[str, Any]) -> RunSummary:
     or ill-typed field."""
     values: dict[str, Any] = {}
     for field in fields(RunSummary):
+        if field.name not in data and field.default is not MISSING:
+            continue  # a field added later: an older summary keeps its default
         if field.name not in data:
             raise ValueError(f"field '{field.name}' missing")
         value = data[field.name]

@@ -105,3 +105,14 @@ def test_the_line_names_every_figure_of_the_gate():
     for text in ("late 0.04 %", "watchdog trips after the first command: 0",
                  "p50/p99/max 0.900/1.300/4.000 ms", "skipped periods: 0"):
         assert text in line
+
+
+def test_the_published_count_round_trips_and_an_older_summary_reads_without_it(tmp_path):
+    path = tmp_path / "summary.json"
+    write_summary(replace(HEALTHY, states_published=7501), path)
+    assert json.loads(path.read_text())["states_published"] == 7501
+    assert read_summary(path).states_published == 7501
+    older = json.loads(path.read_text())
+    del older["states_published"]  # a summary written before the count existed
+    path.write_text(json.dumps(older))
+    assert read_summary(path).states_published == 0
