@@ -33,26 +33,51 @@ def is_message(value: Any) -> bool:
     return hasattr(type(value), "get_fields_and_field_types") and hasattr(value, "__slots__")
 
 
-def to_plain(value: Any) -> Any:
-    """A message, array or scalar as plain Python (dicts in field order, lists, scalars)."""
+ELLIPSIS = "..."
+"""What stands for the elements or characters cut by a truncate length (as ros2cli)."""
+
+
+def to_plain(value: Any, truncate_length: int | None = None) -> Any:
+    """A message, array or scalar as plain Python (dicts in field order, lists, scalars).
+
+    ``truncate_length``: strings, byte strings and arrays longer than this keep their first
+    ``truncate_length`` characters or elements and end in ``...`` (``ros2 topic echo
+    --truncate-length``); only those are converted, so the work is bounded by it, not by the
+    message. None: everything."""
+    limit = truncate_length
     if is_message(value):
-        return {name: to_plain(getattr(value, name))
+        return {name: to_plain(getattr(value, name), limit)
                 for name in type(value).get_fields_and_field_types()}
+    if isinstance(value, str):
+        return value if limit is None or len(value) <= limit else value[:limit] + ELLIPSIS
+    cut = limit is not None and _is_sized_array(value) and len(value) > limit
+    if cut:
+        value = value[:limit]
     if isinstance(value, (bytes, bytearray)):
-        return list(value)
-    if isinstance(value, array.array):
-        return value.tolist()
-    if hasattr(value, "tolist") and not isinstance(value, (str, int, float, bool)):
-        return value.tolist()  # numpy arrays and numpy scalars
-    if isinstance(value, (list, tuple)):
-        return [to_plain(item) for item in value]
-    return value
+        plain = list(value)
+    elif isinstance(value, array.array):
+        plain = value.tolist()
+    elif hasattr(value, "tolist") and not isinstance(value, (int, float, bool)):
+        plain = value.tolist()  # numpy arrays and numpy scalars
+    elif isinstance(value, (list, tuple)):
+        plain = [to_plain(item, limit) for item in value]
+    else:
+        return value
+    return [*plain, ELLIPSIS] if cut else plain
 
 
-def message_to_yaml(message: Any) -> str:
+def _is_sized_array(value: Any) -> bool:
+    """An array field value (bytes, array.array, numpy array, list, tuple)."""
+    if isinstance(value, (bytes, bytearray, array.array, list, tuple)):
+        return True
+    return hasattr(value, "tolist") and getattr(value, "ndim", 0) > 0
+
+
+def message_to_yaml(message: Any, truncate_length: int | None = None) -> str:
     """Block-style YAML of ``message`` (a message or a field value), ending in a newline."""
-    return yaml.dump(to_plain(message), Dumper=_OrderedDumper, default_flow_style=False,
-                     allow_unicode=True, width=sys.maxsize, sort_keys=False)
+    return yaml.dump(to_plain(message, truncate_length), Dumper=_OrderedDumper,
+                     default_flow_style=False, allow_unicode=True, width=sys.maxsize,
+                     sort_keys=False)
 
 
 def get_field(message: Any, path: Sequence[str]) -> Any:
@@ -70,12 +95,14 @@ def get_field(message: Any, path: Sequence[str]) -> Any:
     return value
 
 
-def format_echo(message: Any, field: Sequence[str] | None = None) -> str:
-    """One ``ros2 topic echo`` record: the YAML (or the raw field value) and ``---``."""
+def format_echo(message: Any, field: Sequence[str] | None = None,
+                truncate_length: int | None = None) -> str:
+    """One ``ros2 topic echo`` record: the YAML (or the raw field value) and ``---``;
+    ``truncate_length`` as in :func:`to_plain`."""
     value = get_field(message, field) if field else message
     if not is_message(value):
-        return f"{to_plain(value)}\n---\n"
-    return message_to_yaml(value) + "---\n"
+        return f"{to_plain(value, truncate_length)}\n---\n"
+    return message_to_yaml(value, truncate_length) + "---\n"
 
 
 def _element_type(field_type: str) -> str:

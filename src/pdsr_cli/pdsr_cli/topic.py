@@ -29,6 +29,9 @@ HZ_PRINT_PERIOD_S = 1.0
 """ros2 topic hz prints its statistics once a second."""
 PUB_WAIT_STEP_S = 0.1
 """ros2 topic pub looks at the matching subscriptions this often while it waits [s]."""
+ECHO_TRUNCATE_LENGTH = 128
+"""ros2 topic echo keeps this many elements of an array and characters of a string (ros2cli's
+default; bounds the formatting of one message)."""
 SKIP_REPORT_PERIOD_S = 1.0
 """ros2 topic echo says at most once a second that it skipped malformed messages [s]."""
 
@@ -55,6 +58,14 @@ def add_verbs(subparsers, add_common) -> None:
                         help="Echo a selected field of a message, e.g. 'header.stamp'")
     parser.add_argument("--timeout", type=_positive, default=None, metavar="N",
                         help="Give up after N seconds without a message (exit 1)")
+    parser.add_argument("--truncate-length", "-l", type=non_negative_int,
+                        default=ECHO_TRUNCATE_LENGTH,
+                        help="The length to truncate arrays, bytes, and string to (default: "
+                        f"{ECHO_TRUNCATE_LENGTH})")
+    parser.add_argument("--full-length", "-f", action="store_true",
+                        help="Output all elements for arrays, bytes, and string with a length "
+                        "> '--truncate-length', by default they are truncated after "
+                        "'--truncate-length' elements with '...'")
     _add_reliability(parser)
     parser.set_defaults(func=echo)
 
@@ -300,9 +311,11 @@ def echo(args: argparse.Namespace) -> int:
                 return
             on_message(message)
 
+        truncate = None if args.full_length else args.truncate_length
+
         def on_message(message) -> None:
             try:
-                text = format_echo(message, field)
+                text = format_echo(message, field, truncate)
             except ValueError as error:
                 state["error"], state["done"] = str(error), True
                 return

@@ -115,3 +115,45 @@ def test_pub_values_refused_name_the_field(values, words):
     with pytest.raises(ValueError) as error:
         set_message_fields(PlantState(), values)
     assert words in str(error.value) and "\n" not in str(error.value)
+
+
+def test_truncation_keeps_the_first_elements_and_characters_as_ros2cli():
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    from std_msgs.msg import Float64MultiArray
+
+    from pdsr_cli.message_yaml import to_plain
+
+    status = DiagnosticStatus(name="abcdefgh", message="ab",
+                              values=[KeyValue(key=f"k{i}", value="v") for i in range(5)])
+    assert to_plain(status, 3) == {
+        "level": [0], "name": "abc...", "message": "ab",
+        "hardware_id": "", "values": [{"key": "k0", "value": "v"}, {"key": "k1", "value": "v"},
+                                      {"key": "k2", "value": "v"}, "..."]}
+    array = Float64MultiArray(data=[float(i) for i in range(10)])
+    assert to_plain(array, 4)["data"] == [0.0, 1.0, 2.0, 3.0, "..."]
+    assert to_plain(array, 10)["data"] == [float(i) for i in range(10)]  # not longer: whole
+    assert to_plain(array)["data"] == [float(i) for i in range(10)]  # None: everything
+
+
+def test_truncated_formatting_work_does_not_grow_with_the_message(monkeypatch):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from pdsr_cli import message_yaml
+
+    calls = {"n": 0}
+    original = message_yaml.to_plain
+
+    def counting(value, truncate_length=None):
+        calls["n"] += 1
+        return original(value, truncate_length)
+
+    monkeypatch.setattr(message_yaml, "to_plain", counting)
+
+    def conversions(statuses: int) -> int:
+        calls["n"] = 0
+        message = DiagnosticArray(status=[DiagnosticStatus(name="x" * 10 * statuses)
+                                          for _ in range(statuses)])
+        message_yaml.format_echo(message, truncate_length=5)
+        return calls["n"]
+
+    assert conversions(10) == conversions(10000) > 0

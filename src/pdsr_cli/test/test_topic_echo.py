@@ -92,10 +92,13 @@ def feed(monkeypatch):
     return install
 
 
-def run(message_type=TYPE, once=False, field=None, timeout=None, reliability="auto") -> int:
+def run(message_type=TYPE, once=False, field=None, timeout=None, reliability="auto",
+        truncate_length=topic.ECHO_TRUNCATE_LENGTH, full_length=False) -> int:
     return topic.echo(argparse.Namespace(topic_name=TOPIC, message_type=message_type,
                                          once=once, field=field, timeout=timeout,
-                                         qos_reliability=reliability, spin_time=0.1))
+                                         qos_reliability=reliability, spin_time=0.1,
+                                         truncate_length=truncate_length,
+                                         full_length=full_length))
 
 
 def state_frame(seq: int, frame_id: str = "plane") -> bytes:
@@ -223,3 +226,19 @@ def test_the_subscription_is_transient_local_only_when_every_publisher_is(
     assert qos.durability == expected
     assert qos.reliability == (ReliabilityPolicy.RELIABLE if durabilities
                                else ReliabilityPolicy.BEST_EFFORT)
+
+
+def test_a_long_string_is_truncated_unless_full_length(feed, capsys):
+    long_id = "f" * 1000
+    feed([(0.0, state_frame(1, frame_id=long_id))])
+    assert run() == 0
+    (record,) = records(capsys.readouterr().out)
+    assert record["header"]["frame_id"] == "f" * topic.ECHO_TRUNCATE_LENGTH + "..."
+    feed([(0.0, state_frame(1, frame_id=long_id))])
+    assert run(full_length=True) == 0
+    (record,) = records(capsys.readouterr().out)
+    assert record["header"]["frame_id"] == long_id
+    feed([(0.0, state_frame(1, frame_id=long_id))])
+    assert run(truncate_length=4) == 0
+    (record,) = records(capsys.readouterr().out)
+    assert record["header"]["frame_id"] == "ffff..."
