@@ -119,9 +119,8 @@ def test_pub_values_refused_name_the_field(values, words):
 
 def test_truncation_keeps_the_first_elements_and_characters_as_ros2cli():
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-    from std_msgs.msg import Float64MultiArray
-
     from pdsr_cli.message_yaml import to_plain
+    from std_msgs.msg import Float64MultiArray
 
     status = DiagnosticStatus(name="abcdefgh", message="ab",
                               values=[KeyValue(key=f"k{i}", value="v") for i in range(5)])
