@@ -83,6 +83,7 @@ def play(reader: BagReader, server: VizServer, *, rate: float = 1.0, loop: bool 
                 first_ns = item.log_time_ns
             _sleep_until(start + (item.log_time_ns - first_ns) * 1e-9 / rate, stop)
             server.relay(item.topic, bytes(item.message), item.log_time_ns + offset_ns)
+            server.render_due()
             last_ns = item.log_time_ns
             sent += 1
         if not loop or first_ns is None:

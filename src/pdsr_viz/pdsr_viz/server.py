@@ -2,8 +2,11 @@
 topic (CDR passthrough with its ros2msg schema) and the throttled robot scene.
 
 The hot path is :meth:`VizServer.relay`: one dict lookup and one ``Channel.log`` of the bytes
-as they came; nothing is decoded. Only a ``PlantState`` that falls due for a scene update
-(at most ``scene_rate_hz``) is unpacked (``pdsr_common.cdr``) to place the robot.
+as they came, and for a ``PlantState`` a reference to it kept as the newest; nothing is decoded.
+The scene is coalesced to its frame rate: :meth:`VizServer.render_latest` (the live node's
+timer at ``scene_rate_hz``) or :meth:`VizServer.render_due` (the bag replay, throttled) unpacks
+only the newest ``PlantState`` (``pdsr_common.cdr``) to place the robot, however many arrived
+since the last frame (docs/viewing.md).
 """
 
 from __future__ import annotations
@@ -118,6 +121,8 @@ class VizServer:
         self._throttle = SceneThrottle(scene_rate_hz)
         self._fallback_pose = fallback_pose
         self._plant_topics: set[str] = set()
+        self._newest: tuple[bytes, int | None] | None = None
+        """The newest PlantState not yet drawn (bytes, log time [ns])."""
         self.counts: dict[str, int] = {}
         """Messages relayed per topic."""
         self.scene_updates = 0
@@ -149,14 +154,31 @@ class VizServer:
             self._plant_topics.add(topic)
 
     def relay(self, topic: str, data: bytes, log_time_ns: int | None = None) -> None:
-        """Send one serialized message as it came (the hot path), and the scene when due."""
+        """Send one serialized message as it came (the hot path: O(1), no scene work); a
+        ``PlantState`` becomes the newest for the next scene frame."""
         channel = self._channels.get(topic)
         if channel is None:
             return
         channel.log(data, log_time=log_time_ns)
         self.counts[topic] += 1
-        if topic in self._plant_topics and self._throttle.due():
-            self._scene(data, log_time_ns)
+        if topic in self._plant_topics:
+            self._newest = (data, log_time_ns)
+
+    def render_latest(self) -> bool:
+        """Draw the scene of the newest ``PlantState`` relayed since the last frame (the
+        others are skipped: one frame's work however many arrived); False if none came."""
+        newest, self._newest = self._newest, None
+        if newest is None:
+            return False
+        self._scene(*newest)
+        return True
+
+    def render_due(self) -> bool:
+        """:meth:`render_latest` at most ``scene_rate_hz`` times a second (for a caller that
+        has no timer, the bag replay, calling it after each relay)."""
+        if self._newest is None or not self._throttle.due():
+            return False
+        return self.render_latest()
 
     def _scene(self, data: bytes, log_time_ns: int | None) -> None:
         pose = pose_from_plant_state(data)

@@ -5,7 +5,8 @@
 
 Live: every topic of the graph (found every ``viz.discovery_period``, hidden ones left out) is
 taken raw by a best-effort subscription and relayed as it came (CDR, ros2msg schema); the scene
-is :data:`pdsr_viz.server.SCENE_TOPIC` and :data:`pdsr_viz.server.TRANSFORMS_TOPIC`. The node
+(:data:`pdsr_viz.server.SCENE_TOPIC`, :data:`pdsr_viz.server.TRANSFORMS_TOPIC`) is drawn by a
+timer at ``viz.scene_rate_hz`` from the newest state. The node
 is composable: ``container ... pdsr_viz.viz_node:VizNode`` (it stops its server in
 ``destroy_node``). ``--bag``: no ROS graph (the ROS-free :mod:`pdsr_viz.replay`), the bag's
 messages paced by their log times. A non-loopback ``--host`` is refused (exit 2, one line)
@@ -77,6 +78,9 @@ class VizNode(Node):
         self._skipped: set[str] = set()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(params["viz.discovery_period"]), self._discover,
+                          clock=steady)
+        # The scene at its frame rate, from the newest state (the subscriptions only relay).
+        self.create_timer(1.0 / float(params["viz.scene_rate_hz"]), self.server.render_latest,
                           clock=steady)
         self.get_logger().info(f"serving ws://{params['viz.host']}:{self.server.port} "
                                f"(scene on /pdsr_viz/scene)")

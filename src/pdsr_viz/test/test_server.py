@@ -94,6 +94,7 @@ def test_a_client_receives_the_relayed_bytes_and_the_scene():
         got: dict[str, list[bytes]] = {"/plant_state": [], SCENE_TOPIC: []}
         for data in frames:
             server.relay("/plant_state", data)
+        assert server.render_latest()  # the scene of the newest frame
         for _ in range(200):
             item = client.receive(5.0)
             if item is None:
@@ -114,4 +115,58 @@ def test_a_client_receives_the_relayed_bytes_and_the_scene():
     finally:
         if client is not None:
             client.close()
+        server.stop()
+
+
+def _recording_builder(server: VizServer) -> list:
+    """The poses the server draws (its scene builder wrapped)."""
+    drawn = []
+    build = server._builder.messages
+
+    def messages(pose, stamp):
+        drawn.append(pose)
+        return build(pose, stamp)
+
+    server._builder.messages = messages
+    return drawn
+
+
+def test_the_scene_is_drawn_once_per_frame_from_the_newest_state():
+    from pdsr_bag.bag_io import make_typestore
+
+    server = VizServer("127.0.0.1", 0)
+    try:
+        server.add_topic("/plant_state", "pdsr_msgs/msg/PlantState",
+                         ros2msg_schema("pdsr_msgs/msg/PlantState", make_typestore()))
+        drawn = _recording_builder(server)
+        for k in range(1000):  # a backlog of 1000 states between two frames
+            server.relay("/plant_state", plant_state_bytes(k, 0.001 * k, 0.1, 0.2, 1.0))
+        assert server.counts["/plant_state"] == 1000  # every state relayed
+        assert drawn == [] and server.scene_updates == 0  # no scene work per message
+        assert server.render_latest()
+        assert [pose.theta for pose in drawn] == [0.999]  # one frame, the newest state
+        assert not server.render_latest()  # nothing new: no frame
+        server.relay("/plant_state", plant_state_bytes(1000, 2.5, 0.1, 0.2, 1.0))
+        assert server.render_latest() and drawn[-1].theta == 2.5
+        assert server.scene_updates == 2
+    finally:
+        server.stop()
+
+
+def test_render_due_draws_the_newest_state_at_most_once_per_period():
+    from pdsr_bag.bag_io import make_typestore
+
+    now = [0.0]
+    server = VizServer("127.0.0.1", 0)
+    try:
+        server.add_topic("/plant_state", "pdsr_msgs/msg/PlantState",
+                         ros2msg_schema("pdsr_msgs/msg/PlantState", make_typestore()))
+        server._throttle = SceneThrottle(8.0, clock=lambda: now[0])
+        drawn = _recording_builder(server)
+        for step in range(96):  # 1.5 s of states at 64 Hz (exact binary times), frames at 8 Hz
+            now[0] = step / 64
+            server.relay("/plant_state", plant_state_bytes(step, float(step), 0.1, 0.2, 1.0))
+            server.render_due()
+        assert [pose.theta for pose in drawn] == [float(step) for step in range(0, 96, 8)]
+    finally:
         server.stop()
