@@ -19,6 +19,7 @@ import json
 import os
 import signal
 import sys
+from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 
@@ -26,14 +27,19 @@ from pdsr_common.node_main import run_node
 from pdsr_common.rclpy_compat import clock_reader, message_take, parameter_overrides
 from pdsr_common.realtime_scheduling import node_priority, recorder_priority
 from pdsr_common.ros_parameters import ParameterError, declare_parameters, on_parameter_change
-from pdsr_common.spinning import spin_until_shutdown
+from pdsr_common.spinning import drain_nodes, spin_until_shutdown
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from pdsr_bag.bag_io import BagError, BagWriter, qos_from_profile
-from pdsr_bag.recorder_config import PARAMETER_SPECS, topic_filter
+from pdsr_bag.recorder_config import (
+    PARAMETER_SPECS,
+    QosOverride,
+    load_qos_overrides,
+    topic_filter,
+)
 
 NODE_NAME = "bag_recorder"
 GUID_PREFIX_BYTES = 12
@@ -41,6 +47,11 @@ GUID_PREFIX_BYTES = 12
 DRAIN_LIMIT = 200
 """Most queued messages of one topic written per callback (the others and the timers get a turn
 after that)."""
+STOP_DRAIN_TIMEOUT_S = 2.0
+"""After a stop request, the longest time spent writing what the subscriptions still hold [s]
+(their queues are bounded by ``bag.queue_depth``; publishers that keep sending are cut off)."""
+STOP_DRAIN_ROUNDS = 1000
+"""Most zero-timeout rounds of that drain."""
 
 def message_class(msgtype: str):
     """Python class of ``pkg/msg/Type`` (or ``pkg/Type``); ``None`` if it cannot be imported."""
@@ -56,6 +67,29 @@ def message_class(msgtype: str):
     return getattr(module, parts[2], None)
 
 
+def overridden_qos(qos: QoSProfile, override: QosOverride) -> QoSProfile:
+    """``qos`` with the policies ``override`` gives (bag.qos_overrides_path)."""
+    policies: dict[str, object] = {}
+    if override.history is not None:
+        policies["history"] = HistoryPolicy[override.history.upper()]
+    if override.depth is not None:
+        policies["depth"] = override.depth
+    if override.reliability is not None:
+        policies["reliability"] = ReliabilityPolicy[override.reliability.upper()]
+    if override.durability is not None:
+        policies["durability"] = DurabilityPolicy[override.durability.upper()]
+    return QoSProfile(**{"history": qos.history, "depth": qos.depth,
+                         "reliability": qos.reliability, "durability": qos.durability,
+                         **policies})
+
+
+def describe_qos(qos: QoSProfile) -> str:
+    """``reliable, volatile, keep_last 10``: the subscription's policies, for the log."""
+    history = qos.history.name.lower()
+    return (f"{qos.reliability.name.lower()}, {qos.durability.name.lower()}, {history}"
+            + (f" {qos.depth}" if qos.history == HistoryPolicy.KEEP_LAST else ""))
+
+
 def default_bag_path() -> Path:
     return Path.cwd() / datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
 
@@ -63,15 +97,18 @@ def default_bag_path() -> Path:
 class BagRecorder(Node):
     """Records every (or the selected) topic of the graph into one bag."""
 
-    def __init__(self, standalone: bool = True) -> None:
+    def __init__(self, standalone: bool = True, **node_options: object) -> None:
         """``standalone=False``: the recorder shares its process (the container), so it leaves
         the nice value alone (it would slow the plant too), and it subscribes best-effort to
-        topics whose publishers are all in this process (see :meth:`_subscribe`)."""
-        super().__init__(NODE_NAME)
+        topics whose publishers are all in this process (see :meth:`_subscribe`).
+        ``node_options``: rclpy ``Node`` keywords (a test's ``context`` and
+        ``parameter_overrides``)."""
+        super().__init__(NODE_NAME, **node_options)
         params = declare_parameters(self, PARAMETER_SPECS)
         self._path = Path(str(params["bag.path"])) if params["bag.path"] else default_bag_path()
         try:
             self._filter = topic_filter(params, self.resolve_topic_name)
+            self._qos_overrides = load_qos_overrides(str(params["bag.qos_overrides_path"]))
         except ValueError as error:
             raise ParameterError(str(error)) from None
         self.paused = bool(params["bag.paused"])
@@ -126,6 +163,15 @@ class BagRecorder(Node):
     @property
     def path(self) -> Path:
         return self._path
+
+    @property
+    def is_open(self) -> bool:
+        """Whether the bag is still open (not closed by :meth:`close_bag`)."""
+        return self._writer.is_open
+
+    def message_counts(self) -> dict[str, int]:
+        """Messages written so far per topic."""
+        return self._writer.message_counts()
 
     def _override_values(self) -> dict[str, object]:
         """Every parameter given to this process (the shared config files), for the bag's
@@ -187,6 +233,9 @@ class BagRecorder(Node):
                 DurabilityPolicy.TRANSIENT_LOCAL if all_transient else DurabilityPolicy.VOLATILE
             ),
         )
+        override = self._qos_overrides.get(topic)
+        if override is not None:
+            qos = overridden_qos(qos, override)
         try:
             offered_qos = [qos_from_profile(p) for p in offered]
             connection = self._writer.add_topic(topic, msgtype, offered_qos)
@@ -236,7 +285,8 @@ class BagRecorder(Node):
         taken["take"] = message_take(subscription)
         self.get_logger().info(f"recording {topic} [{msgtype}]"
                                + (" (in-process publishers only: best effort)"
-                                  if in_process and all_reliable else ""))
+                                  if in_process and all_reliable and override is None else "")
+                               + (f" (QoS override: {describe_qos(qos)})" if override else ""))
 
     def _in_this_process(self, info) -> bool:
         """Whether a publisher (TopicEndpointInfo) belongs to this process's participant: its
@@ -278,6 +328,27 @@ class BagRecorder(Node):
         return summary
 
 
+def record_until(recorder: BagRecorder, stop: Callable[[], bool]) -> int:
+    """Record until ``stop()`` or shutdown, then write what the subscriptions still hold (a
+    recorder that lagged would otherwise close its bag without it: docs/reliability.md,
+    "Recorder losses"); returns the messages written after the stop."""
+    spin_until_shutdown(recorder, done=stop, min_round_period_s=recorder.batch_period)
+    return write_queued(recorder)
+
+
+def write_queued(recorder: BagRecorder) -> int:
+    """Take and write every message queued for ``recorder`` (bounded by the queue depths and
+    :data:`STOP_DRAIN_TIMEOUT_S`); the number written, logged when not 0."""
+    if not recorder.context.ok() or not recorder.is_open:
+        return 0
+    before = sum(recorder.message_counts().values())
+    drain_nodes([recorder], max_rounds=STOP_DRAIN_ROUNDS, timeout_s=STOP_DRAIN_TIMEOUT_S)
+    written = sum(recorder.message_counts().values()) - before
+    if written:
+        recorder.get_logger().info(f"wrote {written} messages still queued at the stop")
+    return written
+
+
 def main(args: list[str] | None = None) -> int:
     """Record until Ctrl-C or SIGTERM (the bag is closed with complete metadata); exit code."""
     stop = {"requested": False}
@@ -295,8 +366,7 @@ def main(args: list[str] | None = None) -> int:
         return BagRecorder()
 
     def spin(recorder: BagRecorder) -> None:
-        spin_until_shutdown(recorder, done=lambda: stop["requested"],
-                            min_round_period_s=recorder.batch_period)
+        record_until(recorder, lambda: stop["requested"])
 
     return run_node(make_recorder, NODE_NAME, args, spin=spin, failures=(BagError,),
                     cleanup=BagRecorder.close_bag)

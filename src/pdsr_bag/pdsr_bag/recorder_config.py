@@ -81,6 +81,11 @@ class RecorderConfig:
         "realtime.priority, so that it keeps up with the stream but never delays a state or a "
         "command; none when that leaves no priority >= 1", min_value=0, max_value=98)
 
+    qos_overrides_path: str = parameter(
+        "", "YAML file of per-topic QoS for the recorder's subscriptions (ros2 bag record "
+        "--qos-profile-overrides-path): topic -> history, depth, reliability, durability; "
+        "empty: the QoS the publishers offer (docs/bags.md, \"QoS overrides\")")
+
     def __post_init__(self) -> None:
         check_fields(self)
         check_patterns(self.regex, self.exclude_regex)
@@ -94,6 +99,84 @@ def check_patterns(regex: str, exclude_regex: str) -> None:
         except re.error as error:
             raise ValueError(f"parameter '{name}': bad regular expression {pattern!r} "
                              f"({error})") from None
+
+
+QOS_CHOICES: dict[str, tuple[str, ...]] = {
+    "history": ("keep_last", "keep_all", "system_default"),
+    "reliability": ("reliable", "best_effort", "system_default"),
+    "durability": ("volatile", "transient_local", "system_default"),
+}
+"""The policies a QoS override may set, with their values (rosbag2's names, any case)."""
+QOS_UNSUPPORTED = ("deadline", "lifespan", "liveliness", "liveliness_lease_duration",
+                   "avoid_ros_namespace_conventions")
+"""rosbag2 override keys this recorder does not apply (refused, not ignored)."""
+MAX_QOS_DEPTH = 1000000
+
+
+@dataclass(frozen=True)
+class QosOverride:
+    """One topic's override: each policy given (None: as the recorder would choose)."""
+
+    history: str | None = None
+    depth: int | None = None
+    reliability: str | None = None
+    durability: str | None = None
+
+
+def parse_qos_overrides(data: object, source: str) -> dict[str, QosOverride]:
+    """topic -> :class:`QosOverride` from the loaded YAML ``data`` of a rosbag2 QoS override
+    file (``source``: its name, for the one-line ValueError naming file, topic and key)."""
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: expected a mapping of topic names to QoS profiles")
+    overrides: dict[str, QosOverride] = {}
+    for topic, profile in data.items():
+        where = f"{source}: {topic}"
+        if not isinstance(topic, str) or not topic.startswith("/"):
+            raise ValueError(f"{source}: topic {topic!r} is not an absolute topic name")
+        if not isinstance(profile, dict):
+            raise ValueError(f"{where}: expected a mapping of QoS policies")
+        values: dict[str, object] = {}
+        for key, value in profile.items():
+            if key in QOS_UNSUPPORTED:
+                raise ValueError(f"{where}: '{key}' is not supported by this recorder "
+                                 f"(supported: {', '.join([*QOS_CHOICES, 'depth'])})")
+            if key == "depth":
+                if isinstance(value, bool) or not isinstance(value, int) or \
+                        not 0 <= value <= MAX_QOS_DEPTH:
+                    raise ValueError(f"{where}: depth must be an integer 0..{MAX_QOS_DEPTH}, "
+                                     f"got {value!r}")
+                values[key] = value
+            elif key in QOS_CHOICES:
+                text = str(value).lower()
+                if text not in QOS_CHOICES[key]:
+                    raise ValueError(f"{where}: {key} {value!r} is none of "
+                                     f"{', '.join(QOS_CHOICES[key])}")
+                values[key] = text
+            else:
+                raise ValueError(f"{where}: unknown QoS policy '{key}'")
+        overrides[topic] = QosOverride(**values)
+    return overrides
+
+
+def load_qos_overrides(path: str) -> dict[str, QosOverride]:
+    """:func:`parse_qos_overrides` of the file ``path`` (empty: none); ValueError naming
+    ``bag.qos_overrides_path`` and the file for a file that cannot be read."""
+    if not path:
+        return {}
+    from ruamel.yaml import YAML
+
+    name = f"parameter 'bag.qos_overrides_path': {path}"
+    try:
+        with open(path, encoding="utf-8") as stream:
+            data = YAML(typ="safe").load(stream)
+    except OSError as error:
+        raise ValueError(f"{name}: cannot read ({error.strerror or error})") from None
+    except Exception as error:  # ruamel raises many types
+        first = (str(error).strip().splitlines() or [type(error).__name__])[0]
+        raise ValueError(f"{name}: not valid YAML ({first})") from None
+    return parse_qos_overrides(data, name)
 
 
 @dataclass(frozen=True)

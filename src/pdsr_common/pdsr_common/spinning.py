@@ -27,6 +27,7 @@ one of three loops, chosen with ``PDSR_SPIN`` in the environment:
 from __future__ import annotations
 
 import inspect
+import math
 import os
 import sys
 import time
@@ -119,20 +120,23 @@ def spin_nodes_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = 
             raise
 
 
-def drain_nodes(nodes: Sequence[Node], max_rounds: int = 1000) -> int:
+def drain_nodes(nodes: Sequence[Node], max_rounds: int = 1000,
+                timeout_s: float | None = None) -> int:
     """Handle what is already queued for ``nodes`` without waiting; returns the rounds taken.
 
-    Rounds with a zero timeout until one finds no subscription ready (or ``max_rounds``): after
-    the run-ending node stopped, the messages its last publications caused (the answer to the
-    last state, the recorder's copies) are still taken and handled. Where the wait-set loop is
-    off: ``DRAIN_FALLBACK_ROUNDS`` zero-timeout rounds of rclpy's executor.
+    Rounds with a zero timeout until one finds no subscription ready (or ``max_rounds``, or
+    ``timeout_s`` [s] of wall time, for publishers that keep sending): after the run-ending
+    node stopped, the messages its last publications caused (the answer to the last state, the
+    recorder's copies) are still taken and handled. Where the wait-set loop is off:
+    ``DRAIN_FALLBACK_ROUNDS`` zero-timeout rounds of rclpy's executor.
     """
     if not GATE.private_ok:
         return _drain_executor(nodes)
     loop = WaitSetLoop(list(nodes))
+    deadline = math.inf if timeout_s is None else time.monotonic() + timeout_s
     try:
         for rounds in range(1, max_rounds + 1):
-            if not loop.round(0):
+            if not loop.round(0) or time.monotonic() >= deadline:
                 return rounds
         return max_rounds
     except (ExternalShutdownException, RCLError, InvalidHandle, RuntimeError):
