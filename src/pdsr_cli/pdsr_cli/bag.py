@@ -9,10 +9,14 @@ import re
 import sys
 from pathlib import Path
 
+from pdsr_common.arguments import non_negative_int
+
 from pdsr_cli.graph import CliError
 
 STORAGE_PRESETS = {"none": "none", "zstd_fast": "zstd", "zstd_small": "zstd"}
 """``--storage-preset-profile`` of rosbag2's MCAP plugin -> ``bag.compression``."""
+MAX_RT_PRIORITY = 99
+"""Highest SCHED_FIFO priority (Linux)."""
 COMPRESSION_MODES = ("none", "file", "message")
 """rosbag2's ``--compression-mode`` choices; with MCAP both compressing modes become zstd chunk
 compression (readable by mcap, rosbags and Foxglove, unlike a whole-file .mcap.zstd)."""
@@ -111,6 +115,16 @@ def add_verbs(subparsers, add_common) -> None:
                         help="MCAP chunk compression: none, zstd_fast or zstd_small (both zstd)")
     parser.add_argument("--use-sim-time", action="store_true",
                         help="Use simulation time (/clock) for the receive times")
+    parser.add_argument("--qos-profile-overrides-path", default="", metavar="PATH",
+                        help="Path to a yaml file defining overrides of the QoS profile for "
+                        "specific topics (history, depth, reliability, durability; "
+                        "docs/bags.md)")
+    parser.add_argument("--rt-priority", type=non_negative_int, default=0, metavar="N",
+                        help="(pdsr) record as the scenario recorder beside a realtime run: "
+                        "SCHED_FIFO N for the recorder's process, below the control path's "
+                        "(e.g. 40 under its 50), memory locked, messages taken in 5 ms "
+                        "batches; refused without privileges: one warning, normal priority "
+                        "(docs/reliability.md). Default 0: normal scheduling")
     parser.set_defaults(func=record)
 
 
@@ -227,6 +241,18 @@ def record_parameters(args: argparse.Namespace) -> list[str]:
         params.append("bag.paused:=true")
     if args.use_sim_time:
         params.append("use_sim_time:=true")
+    if args.qos_profile_overrides_path:
+        overrides = Path(args.qos_profile_overrides_path)
+        if not overrides.is_file():
+            raise CliError(f"--qos-profile-overrides-path: no such file: {overrides}")
+        params.append(f"bag.qos_overrides_path:={yaml_string(str(overrides.resolve()))}")
+    if args.rt_priority:
+        if args.rt_priority > MAX_RT_PRIORITY:
+            raise CliError(f"--rt-priority must be 0..{MAX_RT_PRIORITY} (0: normal "
+                           f"scheduling), got {args.rt_priority}")
+        # The recorder's realtime mode at exactly N: priority_below 0 under realtime.priority N.
+        params += ["mode:=realtime", f"realtime.priority:={args.rt_priority}",
+                   "bag.priority_below:=0"]
     return [item for param in params for item in ("-p", param)]
 
 

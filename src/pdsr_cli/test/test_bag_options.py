@@ -79,3 +79,25 @@ def test_play_options_reach_the_player(monkeypatch, tmp_path):
     assert calls == [["B", "--rate", "1.0", "--loop", "--start-offset", "1.5",
                       "--playback-duration", "2", "--regex", "state", "--exclude-regex", "truth",
                       "--ros-args", "-r", "/a:=/b", "-r", "/c:=/d"]]
+
+
+def test_rt_priority_records_in_realtime_mode_at_exactly_that_priority():
+    assert parameters("-a", "--rt-priority", "40") == [
+        "bag.compression:=none", "mode:=realtime", "realtime.priority:=40",
+        "bag.priority_below:=0"]
+    assert parameters("-a", "--rt-priority", "0") == ["bag.compression:=none"]  # the default
+    with pytest.raises(CliError, match=r"--rt-priority must be 0\.\.99"):
+        parameters("-a", "--rt-priority", "100")
+    # what the recorder then asks for: realtime.priority - priority_below, in realtime mode
+    from pdsr_common.realtime_scheduling import node_priority, recorder_priority
+
+    assert recorder_priority(node_priority("realtime", 40), 0) == 40
+
+
+def test_qos_overrides_path_reaches_the_recorder_and_a_missing_file_is_refused(tmp_path):
+    overrides = tmp_path / "qos.yaml"
+    overrides.write_text("/plant_state:\n  reliability: best_effort\n")
+    assert parameters("-a", "--qos-profile-overrides-path", str(overrides)) == [
+        "bag.compression:=none", f"bag.qos_overrides_path:='{overrides}'"]
+    with pytest.raises(CliError, match="no such file"):
+        parameters("-a", "--qos-profile-overrides-path", str(tmp_path / "none.yaml"))
