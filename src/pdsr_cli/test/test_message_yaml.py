@@ -156,3 +156,16 @@ def test_truncated_formatting_work_does_not_grow_with_the_message(monkeypatch):
         return calls["n"]
 
     assert conversions(10) == conversions(10000) > 0
+
+
+def test_rate_window_holds_at_most_its_window_however_many_samples_came():
+    window = RateWindow(window=100)
+    times = [0.001 * k + (0.0004 if k % 3 == 0 else 0.0) for k in range(100_000)]
+    for t in times:
+        window.add(t)
+    assert len(window._intervals) == 100  # the bound: memory, and the statistics' work
+    last = [b - a for a, b in zip(times[-101:-1], times[-100:], strict=True)]
+    stats = window.stats()
+    assert stats.window == 100
+    assert stats.rate_hz == pytest.approx(100 / sum(last))
+    assert (stats.min_s, stats.max_s) == (pytest.approx(min(last)), pytest.approx(max(last)))
