@@ -144,8 +144,8 @@ def parse_qos_overrides(data: object, source: str) -> dict[str, QosOverride]:
                                  f"(supported: {', '.join([*QOS_CHOICES, 'depth'])})")
             if key == "depth":
                 if isinstance(value, bool) or not isinstance(value, int) or \
-                        not 0 <= value <= MAX_QOS_DEPTH:
-                    raise ValueError(f"{where}: depth must be an integer 0..{MAX_QOS_DEPTH}, "
+                        not 1 <= value <= MAX_QOS_DEPTH:
+                    raise ValueError(f"{where}: depth must be an integer 1..{MAX_QOS_DEPTH}, "
                                      f"got {value!r}")
                 values[key] = value
             elif key in QOS_CHOICES:

@@ -22,7 +22,7 @@ def test_a_rosbag2_override_file_is_read_policy_by_policy(tmp_path) -> None:
 
 @pytest.mark.parametrize(("data", "words"), [
     ({"/a": {"reliability": "fast"}}, "/a: reliability 'fast' is none of reliable"),
-    ({"/a": {"depth": -1}}, "/a: depth must be an integer 0..1000000, got -1"),
+    ({"/a": {"depth": 0}}, "/a: depth must be an integer 1..1000000, got 0"),
     ({"/a": {"depth": True}}, "depth must be an integer"),
     ({"/a": {"deadline": {"sec": 1, "nsec": 0}}}, "'deadline' is not supported"),
     ({"/a": {"colour": "red"}}, "/a: unknown QoS policy 'colour'"),
