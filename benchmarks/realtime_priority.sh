@@ -4,21 +4,22 @@
 # with the load (`uptime`) at the end of each run. docs/performance.md, "Realtime priority".
 #
 #   benchmarks/realtime_priority.sh [--scenario NAME] [--duration S] [--busy N]
-#                                   [--priorities "50 0"] [--composed] [--watch [--watch-qos Q]]
-#                                   [--repeat N] [--out DIR]
+#                                   [--priorities "50 0"] [--composed] [--watch [--watch-qos Q]
+#                                   [--watch-record-priority N]] [--repeat N] [--out DIR]
 #
 # Default: variable_slope_implicit_250hz, 20 s, 2 busy loops `( while :; do :; done ) &`
 # (started and stopped by PID), priorities 50 then 0, separate processes, runs/rt_priority.
 # --watch: `ros2 topic echo /plant_state`, `ros2 topic hz /plant_state` and `ros2 bag record -a`
 # run beside each run (started before it, stopped by PID after it); --watch-qos: echo's and hz's
-# --qos-reliability (auto, reliable, best_effort; default auto). --repeat N: N runs of each
+# --qos-reliability (auto, reliable, best_effort; default auto); --watch-record-priority N: the
+# watcher's `ros2 bag record -a --rt-priority N` (default 0: normal). --repeat N: N runs of each
 # priority (directories ...-run1 ... -runN; default 1, no suffix). Each run also reports the
 # share of CPU time the hypervisor took from this machine during it (steal, /proc/stat).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 usage() { sed -n '6,16p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "realtime_priority: $*" >&2; exit 2; }
-scenario=variable_slope_implicit_250hz duration=20 busy=2 priorities="50 0" layout=() watch=0 watch_qos=auto repeat=1
+scenario=variable_slope_implicit_250hz duration=20 busy=2 priorities="50 0" layout=() watch=0 watch_qos=auto repeat=1 record_priority=0
 out="$ROOT/runs/rt_priority"
 while [[ $# -gt 0 ]]; do
     arg="$1"; shift
@@ -27,12 +28,13 @@ while [[ $# -gt 0 ]]; do
         -h|--help) usage; exit 0 ;;
         --composed) layout=(--composed) ;;
         --watch) watch=1 ;;
-        --scenario|--duration|--busy|--priorities|--out|--watch-qos|--repeat)
+        --scenario|--duration|--busy|--priorities|--out|--watch-qos|--repeat|--watch-record-priority)
             [[ $# -ge 1 ]] || die "$arg needs a value"
             case "$arg" in
                 --scenario) scenario="$1" ;; --duration) duration="$1" ;;
                 --busy) busy="$1" ;; --priorities) priorities="$1" ;; --out) out="$1" ;;
                 --watch-qos) watch_qos="$1" ;; --repeat) repeat="$1" ;;
+                --watch-record-priority) record_priority="$1" ;;
             esac
             shift ;;
         *) die "unknown argument '$arg' (see --help)" ;;
@@ -40,6 +42,7 @@ while [[ $# -gt 0 ]]; do
 done
 [[ "$busy" =~ ^[0-9]+$ ]] || die "--busy must be a number of loops, got '$busy'"
 [[ "$repeat" =~ ^[1-9][0-9]*$ ]] || die "--repeat must be a number of runs >= 1, got '$repeat'"
+[[ "$record_priority" =~ ^[0-9]+$ ]] || die "--watch-record-priority must be 0..99, got '$record_priority'"
 
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
@@ -92,7 +95,7 @@ for (( run = 1; run <= repeat; run++ )); do
         ( until grep -qs "$started" "$run_out/logs/plant_node.log" "$run_out/logs/container.log"
           do sleep 0.2; done; exec ros2 topic hz /plant_state --qos-reliability "$watch_qos" ) > "$run_out-hz.log" 2>&1 &
         watcher_pids+=($!)
-        ros2 bag record -a -o "$run_out-watch_bag" > "$run_out-record.log" 2>&1 & watcher_pids+=($!)
+        ros2 bag record -a --rt-priority "$record_priority" -o "$run_out-watch_bag" > "$run_out-record.log" 2>&1 & watcher_pids+=($!)
     fi
     load_start="$(uptime | sed 's/.*load average: //')" ticks_start="$(cpu_ticks)"
     code=0
@@ -107,5 +110,12 @@ for (( run = 1; run <= repeat; run++ )); do
     grep -ho 'SCHED_FIFO [0-9]*, memory [a-z]*\|could not get SCHED_FIFO [0-9]*' "$run_out"/logs/*.log 2>/dev/null \
         | sort | uniq -c | sed 's/^ */    scheduling: /' || echo "    scheduling: no request logged (normal priority)"
     echo "    ${line#\[run\] realtime: }"
+    grep -h '^\[run\] recording:' "$run_out.log" | sed 's/^\[run\] /    /' || true
+    if [[ $watch == 1 ]]; then  # the watcher's own bag, counted the same way
+        python3 -m pdsr_bag.stream_check "$run_out-watch_bag" --summary "$run_out/realtime_summary.json" 2>/dev/null \
+            | sed 's/^\[run\] recording: /    ros2 bag record: /' || true
+        grep -ho 'SCHED_FIFO [0-9]*, memory [a-z]*\|could not get SCHED_FIFO [0-9]*' "$run_out-record.log" \
+            | sed 's/^/    ros2 bag record scheduling: /' || true
+    fi
 done
 done
