@@ -12,8 +12,9 @@ recorder starved for longer than that never gets the older ones (docs/reliabilit
 
 which counts the distinct seqs of the topic in the bag, names the missing ones (gaps inside,
 a missing head or tail against the published count), adds the result to metrics.json (key
-``recording``) and exits :data:`EXIT_DEGRADED` (3) when any sample is missing; 1 for a bag or
-summary it cannot read (one line).
+``recording``) and exits :data:`EXIT_DEGRADED` (3) when any sample is missing, or when the
+recorder's middleware reported samples of another topic lost (the bag's
+``pdsr_bag.lost_by_topic``); 1 for a bag or summary it cannot read (one line).
 """
 
 from __future__ import annotations
@@ -121,12 +122,33 @@ def published_count(summary_path: str | Path) -> int:
     return value
 
 
-def losses_mapping(losses: StreamLosses, recorder_lost: str | None) -> dict[str, Any]:
+def recorder_lost(custom_data: dict[str, str]) -> dict[str, int]:
+    """topic -> samples the recorder's middleware reported lost (its message-lost events,
+    ``pdsr_bag.lost_by_topic`` of the bag's custom data), the topics with any; {} if absent
+    or unreadable."""
+    try:
+        counts = json.loads(custom_data.get("pdsr_bag.lost_by_topic", "{}"))
+    except ValueError:
+        return {}
+    if not isinstance(counts, dict):
+        return {}
+    return {str(topic): count for topic, count in sorted(counts.items())
+            if isinstance(count, int) and not isinstance(count, bool) and count > 0}
+
+
+def other_losses(lost_by_topic: dict[str, int], checked: str) -> list[str]:
+    """One phrase per topic other than ``checked`` whose samples the recorder lost."""
+    return [f"{topic}: the recorder lost {count} samples" for topic, count in
+            lost_by_topic.items() if topic != checked]
+
+
+def losses_mapping(losses: StreamLosses, lost_by_topic: dict[str, int]) -> dict[str, Any]:
     """The JSON of metrics.json's ``recording`` entry."""
+    others = other_losses(lost_by_topic, losses.topic)
     return {"topic": losses.topic, "published": losses.expected, "recorded": losses.recorded,
             "lost": losses.lost, "missing": [list(pair) for pair in losses.missing],
-            "unexpected_seqs": losses.unexpected,
-            "recorder_lost_events": recorder_lost, "degraded": bool(losses.lost)}
+            "unexpected_seqs": losses.unexpected, "recorder_lost_by_topic": lost_by_topic,
+            "degraded": bool(losses.lost or others)}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -150,14 +172,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"stream_check: {error}", file=sys.stderr)
         return EXIT_ERROR
     losses = stream_losses(seqs, expected, options.topic)
+    lost_by_topic = recorder_lost(custom)
     if options.metrics:
         path = Path(options.metrics)
         metrics = json.loads(path.read_text()) if path.exists() else {}
-        metrics[METRICS_KEY] = losses_mapping(losses, custom.get("pdsr_bag.lost_messages"))
+        metrics[METRICS_KEY] = losses_mapping(losses, lost_by_topic)
         path.write_text(json.dumps(metrics, indent=2) + "\n")
-    print(f"[run] recording: {losses.line()}")
-    if losses.lost:
-        print(f"[run] completed, degraded: {losses.line()}", file=sys.stderr)
+    others = other_losses(lost_by_topic, options.topic)
+    reasons = ([losses.line()] if losses.lost else []) + others
+    print(f"[run] recording: {'; '.join([losses.line(), *others])}")
+    if reasons:
+        print(f"[run] completed, degraded: {'; '.join(reasons)}", file=sys.stderr)
         return EXIT_DEGRADED
     return EXIT_OK
 

@@ -15,12 +15,13 @@ from pdsr_bag_testing import make
 PLANT = "pdsr_msgs/msg/PlantState"
 
 
-def write_seqs(path, seqs) -> None:
-    """A bag whose /plant_state holds exactly ``seqs``, in that order."""
+def write_seqs(path, seqs, lost_by_topic: dict | None = None) -> None:
+    """A bag whose /plant_state holds exactly ``seqs``, in that order; ``lost_by_topic``: the
+    recorder's lost-sample counts in its custom data."""
     ts = make_typestore()
     types = ts.types
     with BagWriter(path, ts) as writer:
-        writer.set_custom_data("pdsr_bag.lost_messages", "0")
+        writer.set_custom_data("pdsr_bag.lost_by_topic", json.dumps(lost_by_topic or {}))
         plant = writer.add_topic("/plant_state", PLANT, [make_qos(depth=1000)])
         for index, seq in enumerate(seqs):
             header = types["std_msgs/msg/Header"](
@@ -96,3 +97,16 @@ def test_a_summary_without_the_count_is_one_line_and_exit_1(tmp_path, capsys) ->
     assert main([str(bag), "--summary", str(summary)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "states_published" in err[0]
+
+
+def test_samples_the_recorder_lost_on_another_topic_fail_the_gate_too(tmp_path, capsys) -> None:
+    bag = tmp_path / "bag"
+    write_seqs(bag, range(100), {"/plant_state": 0, "/torque_command": 12})
+    metrics = tmp_path / "metrics.json"
+    assert main([str(bag), "--published", "100", "--metrics", str(metrics)]) == EXIT_DEGRADED
+    err = capsys.readouterr().err
+    assert "/torque_command: the recorder lost 12 samples" in err
+    assert "/plant_state" not in err  # whole: not named
+    recording = json.loads(metrics.read_text())["recording"]
+    assert recording["recorder_lost_by_topic"] == {"/torque_command": 12}
+    assert recording["lost"] == 0 and recording["degraded"] is True
