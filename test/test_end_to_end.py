@@ -201,6 +201,10 @@ def test_realtime_run_completes_and_its_streams_are_whole(tmp_path, ros_domain) 
     assert 0 <= late <= steps
     seqs = [seq for seq, *_ in plant_trace(tmp_path / "bag")]
     assert seqs == list(range(steps + 1)), "the bag misses or repeats states"
+    # the gate counted the same: the plant's published count against the bag
+    recording = json.loads((tmp_path / "metrics.json").read_text())["recording"]
+    assert (recording["published"], recording["recorded"], recording["lost"]) == (
+        steps + 1, steps + 1, 0)
     print(f"realtime: {match['rate']} Hz achieved, late commands {late}/{steps}\n"
           f"{result.stdout[-400:]}")
 
