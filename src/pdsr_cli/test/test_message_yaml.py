@@ -115,3 +115,57 @@ def test_pub_values_refused_name_the_field(values, words):
     with pytest.raises(ValueError) as error:
         set_message_fields(PlantState(), values)
     assert words in str(error.value) and "\n" not in str(error.value)
+
+
+def test_truncation_keeps_the_first_elements_and_characters_as_ros2cli():
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    from pdsr_cli.message_yaml import to_plain
+    from std_msgs.msg import Float64MultiArray
+
+    status = DiagnosticStatus(name="abcdefgh", message="ab",
+                              values=[KeyValue(key=f"k{i}", value="v") for i in range(5)])
+    assert to_plain(status, 3) == {
+        "level": [0], "name": "abc...", "message": "ab",
+        "hardware_id": "", "values": [{"key": "k0", "value": "v"}, {"key": "k1", "value": "v"},
+                                      {"key": "k2", "value": "v"}, "..."]}
+    array = Float64MultiArray(data=[float(i) for i in range(10)])
+    assert to_plain(array, 4)["data"] == [0.0, 1.0, 2.0, 3.0, "..."]
+    assert to_plain(array, 10)["data"] == [float(i) for i in range(10)]  # not longer: whole
+    assert to_plain(array)["data"] == [float(i) for i in range(10)]  # None: everything
+
+
+def test_truncated_formatting_work_does_not_grow_with_the_message(monkeypatch):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from pdsr_cli import message_yaml
+
+    calls = {"n": 0}
+    original = message_yaml.to_plain
+
+    def counting(value, truncate_length=None):
+        calls["n"] += 1
+        return original(value, truncate_length)
+
+    monkeypatch.setattr(message_yaml, "to_plain", counting)
+
+    def conversions(statuses: int) -> int:
+        calls["n"] = 0
+        message = DiagnosticArray(status=[DiagnosticStatus(name="x" * 10 * statuses)
+                                          for _ in range(statuses)])
+        message_yaml.format_echo(message, truncate_length=5)
+        return calls["n"]
+
+    assert conversions(10) == conversions(10000) > 0
+
+
+def test_rate_window_holds_at_most_its_window_however_many_samples_came():
+    window = RateWindow(window=100)
+    times = [0.001 * k + (0.0004 if k % 3 == 0 else 0.0) for k in range(100_000)]
+    for t in times:
+        window.add(t)
+    assert len(window._intervals) == 100  # the bound: memory, and the statistics' work
+    last = [b - a for a, b in zip(times[-101:-1], times[-100:], strict=True)]
+    stats = window.stats()
+    assert stats.window == 100
+    assert stats.rate_hz == pytest.approx(100 / sum(last))
+    assert (stats.min_s, stats.max_s) == (pytest.approx(min(last)), pytest.approx(max(last)))
