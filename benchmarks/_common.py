@@ -111,6 +111,31 @@ def stop(processes: list[subprocess.Popen], timeout: float = 10.0) -> None:
                 pass
 
 
+MATCHED_STATE_PUBLISHER = """
+import sys, time, rclpy
+from rclpy.node import Node
+from pdsr_msgs.msg import PlantState
+from pdsr_common.qos import STREAM_QOS
+rate, seconds = float(sys.argv[1]), float(sys.argv[2])
+rclpy.init()
+node = Node("{node_name}")
+pub = node.create_publisher(PlantState, "plant_state", STREAM_QOS)
+deadline = time.monotonic() + 30
+while pub.get_subscription_count() == 0:
+    time.sleep(0.05)
+    if time.monotonic() > deadline:
+        sys.exit("no recorder")
+time.sleep(1.0)
+"""
+"""Opening of a ``python -c`` script (argv: rate [Hz], seconds [s]): a PlantState publisher
+with the plant's QoS, matched to a recorder, 1 s after the match; the benchmark adds its loop."""
+
+
+def state_publisher_script(node_name: str, loop: str) -> str:
+    """A ``python -c`` script: MATCHED_STATE_PUBLISHER as ``node_name``, then ``loop``."""
+    return MATCHED_STATE_PUBLISHER.replace("{node_name}", node_name) + loop
+
+
 def median(values: list[float]) -> float:
     return statistics.median(values) if values else float("nan")
 

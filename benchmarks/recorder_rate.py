@@ -20,23 +20,9 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, ros_env, start_node, stop, write_result
+from _common import print_table, ros_env, start_node, state_publisher_script, stop, write_result
 
-PUBLISHER = """
-import sys, time, rclpy
-from rclpy.node import Node
-from pdsr_msgs.msg import PlantState
-from pdsr_common.qos import STREAM_QOS
-rate, seconds = float(sys.argv[1]), float(sys.argv[2])
-rclpy.init()
-node = Node("bench_publisher")
-pub = node.create_publisher(PlantState, "plant_state", STREAM_QOS)
-deadline = time.monotonic() + 30
-while pub.get_subscription_count() == 0:
-    time.sleep(0.05)
-    if time.monotonic() > deadline:
-        sys.exit("no recorder")
-time.sleep(1.0)
+PUBLISHER = state_publisher_script("bench_publisher", """
 msg = PlantState()
 n = 0
 start = time.perf_counter()
@@ -55,7 +41,7 @@ elapsed = time.perf_counter() - start
 print(f"{n} {elapsed}")
 node.destroy_node()
 rclpy.try_shutdown()
-"""
+""")
 
 
 def writer_alone(count: int = 200_000) -> float:

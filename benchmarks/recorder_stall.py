@@ -22,24 +22,10 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, ros_env, start_node, stop, write_result
+from _common import print_table, ros_env, start_node, state_publisher_script, stop, write_result
 
-PUBLISHER = """
-import sys, time, rclpy
+PUBLISHER = state_publisher_script("stall_publisher", """
 from rclpy.duration import Duration
-from rclpy.node import Node
-from pdsr_msgs.msg import PlantState
-from pdsr_common.qos import STREAM_QOS
-rate, seconds = float(sys.argv[1]), float(sys.argv[2])
-rclpy.init()
-node = Node("stall_publisher")
-pub = node.create_publisher(PlantState, "plant_state", STREAM_QOS)
-deadline = time.monotonic() + 30
-while pub.get_subscription_count() == 0:
-    time.sleep(0.05)
-    if time.monotonic() > deadline:
-        sys.exit("no recorder")
-time.sleep(1.0)
 print("publishing", flush=True)
 msg = PlantState()
 count = int(rate * seconds)
@@ -54,7 +40,7 @@ pub.wait_for_all_acked(Duration(seconds=5.0))
 print(f"published {count}", flush=True)
 node.destroy_node()
 rclpy.try_shutdown()
-"""
+""")
 
 
 def stalled_run(stall_s: float, args: argparse.Namespace, domain: int, tmp: Path
