@@ -258,8 +258,8 @@ def main() -> None:
                                  "load_1_5_15": load, "figures": figures})
                     shown = (f"{figures['steps_per_s']:.0f} steps/s" if "steps_per_s" in figures
                              else figures.get("gate_line"))
-                    print(f"repeat {repeat} {kind} {tree}: {shown} (load {load[0]:.2f})",
-                          file=sys.stderr, flush=True)
+                    print(f"repeat {repeat} {kind} {tree}: {shown} (load {load[0]:.2f}) "
+                          f"{json.dumps(figures)}", file=sys.stderr, flush=True)
     summary = summarize(runs)
     met = verdict(summary)
     loads = [r["load_1_5_15"][0] for r in runs]
