@@ -145,7 +145,11 @@ def test_controller_sigkill_safe_torque_reported_and_recovered(processes):
                           START_TIMEOUT_S), observer.diagnostics_of("plant")[-2:]
         recent = observer.states[-500:]
         controlled = sum(applied != SAFE_TORQUE for _, _, applied in recent) / len(recent)
-        before = latest(observer, "plant", time.monotonic(), EVENT_TIMEOUT_S)
+        # The lock must name its commander before the kill: the restarted controller takes
+        # over by that name (rule 4 of docs/driver-contract.md, "One commander"); the name
+        # comes from graph discovery, which a loaded machine can delay past the lock.
+        before = latest(observer, "plant", time.monotonic(), EVENT_TIMEOUT_S,
+                        lambda d: d.values["commander"] == "/tsmc_node")
         trips_before = int(before.values["watchdog_trips"])
 
         kill(first)
@@ -306,7 +310,8 @@ def test_rogue_nan_inf_and_absurd_commands_are_counted_never_applied(processes):
         # The report that counts every rejected command (the plant may still be reading them
         # when the next report goes out).
         report = latest(rogue, "plant", 0.0, EVENT_TIMEOUT_S,
-                        lambda d: int(d.values["rejected_commands"]) >= sent_bad)
+                        lambda d: int(d.values["rejected_commands"]) >= sent_bad
+                        and int(d.values["saturated_commands"]) > 0)
         applied = [a for _, _, a in rogue.states]
         print(f"\nrogue: {sent_bad} bad commands sent, plant counted "
               f"{report.values['rejected_commands']} rejected, "
@@ -314,8 +319,10 @@ def test_rogue_nan_inf_and_absurd_commands_are_counted_never_applied(processes):
               f"{sorted(set(applied))} over {len(applied)} states")
         assert int(report.values["rejected_commands"]) == sent_bad
         assert all(math.isfinite(a) and -1.0 <= a <= 1.5 for a in applied)
-        assert set(applied) <= {SAFE_TORQUE, VALID, 1.5} and VALID in applied
-        assert 1.5 in applied and int(report.values["saturated_commands"]) > 0
+        # VALID and the saturated 1.5 were seen applied by send_until_applied; the states
+        # kept since (a bounded list, filled with the safe torque once the test stopped
+        # sending) hold nothing else.
+        assert set(applied) <= {SAFE_TORQUE, VALID, 1.5}
         assert "rejected" in plant.output()
 
 

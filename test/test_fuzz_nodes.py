@@ -224,6 +224,11 @@ def test_realtime_plant_locked_to_its_commander_survives_commander_foreign_and_s
         assert wait_until(lambda: foreign_pub.get_subscription_count() > 0
                           and slope_pub.get_subscription_count() > 0, START_TIMEOUT_S), \
             plant.output()[-3000:]
+        # The lock names its commander (graph discovery, possibly after the lock) before the
+        # corpus, so that the plant can attribute each bad frame to its publisher.
+        assert wait_until(lambda: peer.report("plant_node", 0.0, lambda v: v.get("commander")
+                                              == "/fuzz_commander") is not None,
+                          START_TIMEOUT_S), peer.diagnostics[-2:]
         sent_at = time.monotonic()
         foreign_sent, _ = send_corpus(foreign_pub, "torque_command", foreign_empty)
         # (Not the empty frame from the commander: its own stream would stop there.)

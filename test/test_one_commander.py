@@ -26,8 +26,9 @@ from test_faults import (  # noqa: F401  (processes: the fixture)
 )
 
 SECOND = "tsmc_second"
-HANDOVER_BOUND_S = 30.0
-"""Generous bound for a restarted controller to hold control again (not a timing figure)."""
+HANDOVER_BOUND_S = 60.0
+"""Generous bound for a restarted controller to hold control again (not a timing figure): on a
+loaded machine its discovery can take longer than the killed one's DDS lease (~20 s)."""
 
 
 def test_second_controller_is_rejected_named_and_restart_regains_control(processes):  # noqa: F811
@@ -95,11 +96,12 @@ def test_second_controller_is_rejected_named_and_restart_regains_control(process
         kill(second)
         restarted = time.monotonic()
         group.start("tsmc_b", "pdsr_control", "tsmc_node", *ros_args(*REALTIME))
-        assert wait_until(lambda: observer.states[-1][2] != SAFE_TORQUE, HANDOVER_BOUND_S), \
-            plant.output()[-3000:]
-        # The restarted controller's name comes from discovery, possibly after its lock.
-        back = latest(observer, "plant", time.monotonic(), START_TIMEOUT_S,
-                      lambda d: d.values["commander"] == "/tsmc_node")
+        # Control back, judged by the plant's own report (a normal-priority observer beside
+        # SCHED_FIFO nodes may read states late); the restarted controller's name comes from
+        # discovery, possibly after its lock.
+        back = latest(observer, "plant", restarted, HANDOVER_BOUND_S,
+                      lambda d: d.values["watchdog_active"] == "False"
+                      and d.values["commander"] == "/tsmc_node")
         print(f"restart: control back {time.monotonic() - restarted:.1f} s after the new "
               f"controller's start; commander {back.values['commander']}, foreign "
               f"{back.values['foreign_commands']} from {back.values['foreign_nodes']}")
