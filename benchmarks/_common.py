@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import signal
 import statistics
 import subprocess
@@ -135,6 +136,34 @@ def state_publisher_script(node_name: str, loop: str) -> str:
     """A ``python -c`` script: MATCHED_STATE_PUBLISHER as ``node_name``, then ``loop``."""
     return MATCHED_STATE_PUBLISHER.replace("{node_name}", node_name) + loop
 
+
+PLANT_LOG_LINE = re.compile(r"\[(\d+\.\d+)\] \[plant_node\]: (.*)")
+"""A plant_node log line: its stamp [s] and its text."""
+REACHED = re.compile(r"reached after (\d+) steps")
+
+
+def lockstep_figures(log: Path) -> dict[str, float]:
+    """Steps, wall time [s] and steps/s from the plant's start and finish log lines."""
+    start = end = None
+    steps = 0
+    for line in log.read_text().splitlines():
+        match = PLANT_LOG_LINE.search(line)
+        if not match:
+            continue
+        if "starting at t = 0" in match.group(2):
+            start = float(match.group(1))
+        reached = REACHED.search(match.group(2))
+        if reached:
+            end, steps = float(match.group(1)), int(reached.group(1))
+    if start is None or end is None or end <= start:
+        raise RuntimeError(f"{log} lacks the plant's start/finish lines")
+    return {"steps": steps, "wall_s": end - start, "steps_per_s": steps / (end - start)}
+
+def start_state_recorder(bag: Path, env: dict[str, str], log: Path) -> subprocess.Popen:
+    """A bag_recorder of /plant_state alone into ``bag`` (the recorder benchmarks' subject)."""
+    return start_node("pdsr_bag", "bag_recorder",
+                      ["--ros-args", "-p", f"bag.path:={bag}", "-p", "bag.topics:=plant_state"],
+                      env, log)
 
 def median(values: list[float]) -> float:
     return statistics.median(values) if values else float("nan")

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import subprocess
 import sys
 import tempfile
@@ -23,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import (
     cpu_seconds,
+    lockstep_figures,
     median,
     param_args,
     print_table,
@@ -32,7 +32,6 @@ from _common import (
     write_result,
 )
 
-STAMP = re.compile(r"\[(\d+\.\d+)\] \[plant_node\]: (.*)")
 NODES = (("bag_recorder", "pdsr_bag"), ("tsmc_node", "pdsr_control"),
          ("slope_scheduler_node", "pdsr_sim"))
 
@@ -84,23 +83,10 @@ def graph(horizon: float, domain: int, tmp: Path, scenario: str = "variable_slop
     finally:
         stop([p for n, p in procs.items() if n != "bag_recorder"])
         stop([p for n, p in procs.items() if n == "bag_recorder"])
-    start = end = None
-    steps = 0
-    for line in log.read_text().splitlines():
-        m = STAMP.search(line)
-        if not m:
-            continue
-        if "starting at t = 0" in m.group(2):
-            start = float(m.group(1))
-        m2 = re.search(r"reached after (\d+) steps", m.group(2))
-        if m2:
-            end = float(m.group(1))
-            steps = int(m2.group(1))
-    if start is None or end is None:
-        raise RuntimeError("plant log lacks the start/finish lines")
-    return {"steps": steps, "wall_s": end - start, "steps_per_s": steps / (end - start),
-            "cpu_cores_by_node": {n: c / wall for n, c in cpu.items()},
-            "cpu_us_per_step": 1e6 * sum(cpu.values()) * (end - start) / (steps * wall)}
+    figures = lockstep_figures(log)
+    steps, run_s = figures["steps"], figures["wall_s"]
+    return {**figures, "cpu_cores_by_node": {n: c / wall for n, c in cpu.items()},
+            "cpu_us_per_step": 1e6 * sum(cpu.values()) * run_s / (steps * wall)}
 
 
 def profile(procs: dict[str, subprocess.Popen], out: Path, seconds: int = 4) -> None:

@@ -20,7 +20,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, ros_env, start_node, state_publisher_script, stop, write_result
+from _common import (
+    print_table,
+    ros_env,
+    start_state_recorder,
+    state_publisher_script,
+    stop,
+    write_result,
+)
 
 PUBLISHER = state_publisher_script("bench_publisher", """
 msg = PlantState()
@@ -68,9 +75,7 @@ def record(rate: float, seconds: float, domain: int, tmp: Path) -> dict[str, obj
 
     env = ros_env(domain)
     bag = tmp / f"bag_{int(rate)}"
-    recorder = start_node("pdsr_bag", "bag_recorder",
-                          ["--ros-args", "-p", f"bag.path:={bag}", "-p",
-                           "bag.topics:=plant_state"], env, tmp / f"recorder_{int(rate)}.log")
+    recorder = start_state_recorder(bag, env, tmp / f"recorder_{int(rate)}.log")
     try:
         out = subprocess.run([sys.executable, "-c", PUBLISHER, str(rate), str(seconds)],
                              env=env, capture_output=True, text=True, timeout=120 + seconds,

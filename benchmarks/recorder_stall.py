@@ -22,7 +22,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, ros_env, start_node, state_publisher_script, stop, write_result
+from _common import (
+    print_table,
+    ros_env,
+    start_state_recorder,
+    state_publisher_script,
+    stop,
+    write_result,
+)
 
 PUBLISHER = state_publisher_script("stall_publisher", """
 from rclpy.duration import Duration
@@ -50,9 +57,7 @@ def stalled_run(stall_s: float, args: argparse.Namespace, domain: int, tmp: Path
 
     env = ros_env(domain)
     bag = tmp / f"bag_{stall_s:g}"
-    recorder = start_node("pdsr_bag", "bag_recorder",
-                          ["--ros-args", "-p", f"bag.path:={bag}", "-p",
-                           "bag.topics:=plant_state"], env, tmp / f"recorder_{stall_s:g}.log")
+    recorder = start_state_recorder(bag, env, tmp / f"recorder_{stall_s:g}.log")
     try:
         publisher = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(args.rate),
                                       str(args.seconds)], env=env, stdout=subprocess.PIPE,

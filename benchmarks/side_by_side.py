@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
 import tempfile
@@ -39,10 +38,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import HAND_DOMAINS, ROOT, median, print_table, write_result
+from _common import HAND_DOMAINS, ROOT, lockstep_figures, median, print_table, write_result
 
-STAMP = re.compile(r"\[(\d+\.\d+)\] \[plant_node\]: (.*)")
-REACHED = re.compile(r"reached after (\d+) steps")
 KINDS = ("separate_lockstep", "composed_lockstep", "realtime")
 TREES = ("before", "after")
 CLEAN_PATH = "/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin"
@@ -108,24 +105,6 @@ def run_scenario(root: Path, kind: str, args: argparse.Namespace, domain: int,
     if done.returncode not in (0, EXIT_DEGRADED):
         raise RuntimeError(f"{' '.join(command)} exited {done.returncode}:\n{text[-3000:]}")
     return done.returncode, text
-
-
-def lockstep_figures(log: Path) -> dict[str, float]:
-    """Steps, wall time [s] and steps/s from the plant's start and finish log lines."""
-    start = end = None
-    steps = 0
-    for line in log.read_text().splitlines():
-        match = STAMP.search(line)
-        if not match:
-            continue
-        if "starting at t = 0" in match.group(2):
-            start = float(match.group(1))
-        reached = REACHED.search(match.group(2))
-        if reached:
-            end, steps = float(match.group(1)), int(reached.group(1))
-    if start is None or end is None or end <= start:
-        raise RuntimeError(f"{log} lacks the plant's start/finish lines")
-    return {"steps": steps, "wall_s": end - start, "steps_per_s": steps / (end - start)}
 
 
 def realtime_figures(metrics_path: Path) -> dict[str, object]:
