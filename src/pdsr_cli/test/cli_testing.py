@@ -27,10 +27,16 @@ def ros2(domain_id: int, *args: str, check: bool = True) -> subprocess.Completed
     result = subprocess.run([ros2_executable(), *args], env=ros_environment(domain_id),
                             capture_output=True, text=True, timeout=COMMAND_TIMEOUT_S,
                             stdin=subprocess.DEVNULL)
-    if check and result.returncode != 0:
+    if check:
+        assert_exited_0(result, args)
+    return result
+
+
+def assert_exited_0(result: subprocess.CompletedProcess, args: tuple[str, ...]) -> None:
+    """Fail with the output of ``ros2 ARGS`` unless it exited 0."""
+    if result.returncode != 0:
         raise AssertionError(f"ros2 {' '.join(args)} exited {result.returncode}:\n"
                              f"{result.stdout}\n{result.stderr}")
-    return result
 
 
 def ros2_until(domain_id: int, predicate, *args: str, attempts: int = 10) -> str:
@@ -60,9 +66,8 @@ def ros2_param(domain_id: int, *args: str, check: bool = True) -> subprocess.Com
         result = ros2(domain_id, "param", *args, check=False)
         if not any(failure in result.stderr for failure in SERVICE_DISCOVERY_FAILURES):
             break
-    if check and result.returncode != 0:
-        raise AssertionError(f"ros2 param {' '.join(args)} exited {result.returncode}:\n"
-                             f"{result.stdout}\n{result.stderr}")
+    if check:
+        assert_exited_0(result, ("param", *args))
     return result
 
 
