@@ -13,7 +13,7 @@ from typing import Any, ClassVar
 
 from pdsr_common.parameter_schema import check_fields, parameter, shared, specs_of
 from pdsr_common.parameter_spec import ParameterSpec
-from pdsr_common.run_parameters import MODE, REALTIME_PRIORITY
+from pdsr_common.run_parameters import CPU_LATENCY_US, MODE, REALTIME_PRIORITY
 
 CHUNK_COMPRESSIONS = ("none", "zstd")
 """``bag.compression`` choices: MCAP chunk compression (rosbag2's storage-level compression, read
@@ -79,6 +79,7 @@ class RecorderConfig:
         "s", min_value=0.0, max_value=0.1)
     mode: str = shared(MODE)
     realtime_priority: int = shared(REALTIME_PRIORITY)
+    cpu_latency_us: int = shared(CPU_LATENCY_US)
     priority_below: int = parameter(
         10,
         "realtime mode: the recorder (its own process) asks for SCHED_FIFO this much below "

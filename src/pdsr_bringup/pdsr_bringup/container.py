@@ -36,9 +36,12 @@ from pdsr_common.node_main import (
     EXIT_BAD_PARAMETER,
     EXIT_FAILURE,
     EXIT_OK,
+    NO_CPU_LATENCY_REQUEST,
+    apply_cpu_latency,
     apply_realtime_priority,
     check_params_files,
     frozen_heap,
+    requested_cpu_latency,
     requested_priority,
     ros_args_values,
 )
@@ -119,9 +122,13 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
                     return True
             return False
 
-        # One process: the highest priority any of its nodes asks for (the plant's).
+        # One process: the highest priority any of its nodes asks for (the plant's), the
+        # shortest wake-up latency.
         apply_realtime_priority(max((requested_priority(node) for node in nodes), default=0),
                                 logger)
+        latencies = [latency for latency in map(requested_cpu_latency, nodes)
+                     if latency != NO_CPU_LATENCY_REQUEST]
+        apply_cpu_latency(min(latencies, default=NO_CPU_LATENCY_REQUEST), logger)
         logger.info(f"serving {', '.join(n.get_fully_qualified_name() for n in nodes)}"
                     f" on one thread{'' if enders else ' until SIGINT/SIGTERM'}")
         background = [node for entry, node in constructed if entry.background]

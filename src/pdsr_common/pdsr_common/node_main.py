@@ -56,15 +56,20 @@ from rclpy.signals import SignalHandlerOptions
 from pdsr_common.config_files import check_parameter_files
 from pdsr_common.rclpy_compat import release_sigint_guards
 from pdsr_common.realtime_scheduling import (
+    NO_CPU_LATENCY_REQUEST,
+    REALTIME_MODE,
+    CpuLatencyOutcome,
     RealtimeOutcome,
     SystemCalls,
+    cpu_latency_line,
     node_priority,
     outcome_line,
+    request_cpu_latency,
     request_realtime,
     system_calls,
 )
 from pdsr_common.ros_parameters import ParameterError
-from pdsr_common.run_parameters import MODE, REALTIME_PRIORITY
+from pdsr_common.run_parameters import CPU_LATENCY_US, MODE, REALTIME_PRIORITY
 from pdsr_common.spinning import spin_until_shutdown
 
 EXIT_OK = 0
@@ -168,6 +173,29 @@ def requested_priority(node: object) -> int:
                          int(node.get_parameter(REALTIME_PRIORITY.name).value))
 
 
+def requested_cpu_latency(node: object) -> int:
+    """The CPU wake-up latency [us] ``node`` asks for: ``realtime.cpu_latency_us`` in realtime
+    ``mode`` (both declared), else -1 (no request)."""
+    has_parameter = getattr(node, "has_parameter", None)
+    if (has_parameter is None or not has_parameter(MODE.name)
+            or not has_parameter(CPU_LATENCY_US.name)
+            or str(node.get_parameter(MODE.name).value) != REALTIME_MODE):
+        return NO_CPU_LATENCY_REQUEST
+    return int(node.get_parameter(CPU_LATENCY_US.name).value)
+
+
+def apply_cpu_latency(latency_us: int, logger,
+                      open_request: Callable[[int], int] | None = None) -> CpuLatencyOutcome:
+    """Hold the CPUs' wake-up latency at most ``latency_us`` for this process (nothing for
+    -1; held until the process exits) and log the one line of the outcome: info when held,
+    else a warning."""
+    outcome = request_cpu_latency(latency_us, open_request)
+    line = cpu_latency_line(outcome)
+    if line:
+        (logger.info if outcome.held else logger.warn)(line)
+    return outcome
+
+
 def apply_realtime_priority(priority: int, logger, calls: SystemCalls | None = None
                             ) -> RealtimeOutcome:
     """Ask for SCHED_FIFO ``priority`` and locked memory for this process (nothing for 0) and
@@ -217,6 +245,7 @@ def run_node(
         node = make_node()
         # After construction: the DDS threads exist and get the priority too.
         apply_realtime_priority(requested_priority(node), get_logger(name))
+        apply_cpu_latency(requested_cpu_latency(node), get_logger(name))
         with frozen_heap():
             if stop_received.is_set():
                 pass  # Ctrl-C came during start-up and its KeyboardInterrupt was lost

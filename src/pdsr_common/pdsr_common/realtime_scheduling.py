@@ -7,9 +7,16 @@ an rtprio / memlock limit or ``CAP_SYS_NICE`` / ``CAP_IPC_LOCK``): the run goes 
 priority and the node logs one line that says so. How a user grants it: docs/reliability.md,
 "Realtime scheduling".
 
-The operating-system calls are arguments (:class:`SystemCalls`), so the decisions and the log
-line are tested with fakes; :func:`system_calls` gives the real ones (``os.sched_setscheduler``,
-``mlockall`` from libc through ctypes).
+It may also ask the kernel to keep every CPU's wake-up latency at most
+``realtime.cpu_latency_us`` (a PM QoS request on ``/dev/cpu_dma_latency``, held while the
+process lives; -1: no request): an idle CPU then stays out of its deep idle states, and a
+virtual machine's idle vCPU polls instead of halting (docs/reliability.md, "CPU wake-up
+latency").
+
+The operating-system calls are arguments (:class:`SystemCalls`, the opener of
+:func:`request_cpu_latency`), so the decisions and the log lines are tested with fakes;
+:func:`system_calls` gives the real ones (``os.sched_setscheduler``, ``mlockall`` from libc
+through ctypes).
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ import ctypes
 import errno
 import os
 import resource
+import struct
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -36,6 +44,11 @@ DOCS = "docs/reliability.md"
 TASK_DIR = Path("/proc/self/task")
 STATUS_FILE = Path("/proc/self/status")
 REALTIME_MODE = "realtime"
+CPU_LATENCY_DEVICE = Path("/dev/cpu_dma_latency")
+"""The kernel's PM QoS interface for the CPUs' wake-up latency: a 32-bit value in microseconds
+written to it holds while the file stays open (Documentation/power/pm_qos_interface.rst)."""
+NO_CPU_LATENCY_REQUEST = -1
+"""``realtime.cpu_latency_us`` for "leave the kernel's idle states alone"."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +80,18 @@ class RealtimeOutcome:
     schedule_error: str = ""
     locked: bool = False
     lock_error: str = ""
+
+
+@dataclass(frozen=True)
+class CpuLatencyOutcome:
+    """What a wake-up latency request got: ``latency_us`` asked for (-1: none), whether it is
+    held and, if not, why; ``handle``: the open request (a file descriptor, closed by the
+    process's exit, which ends the request)."""
+
+    latency_us: int
+    held: bool = False
+    error: str = ""
+    handle: int | None = None
 
 
 def node_priority(mode: str, priority: int) -> int:
@@ -124,6 +149,47 @@ def outcome_line(outcome: RealtimeOutcome) -> str:
         return f"SCHED_FIFO {outcome.priority}, {memory}"
     return (f"could not get SCHED_FIFO {outcome.priority} ({outcome.schedule_error}): running at "
             f"normal priority: latency not protected, see {DOCS}; {memory}")
+
+
+def request_cpu_latency(latency_us: int, open_request: Callable[[int], int] | None = None
+                        ) -> CpuLatencyOutcome:
+    """Hold the CPUs' wake-up latency at most ``latency_us`` [us] for this process's life
+    (nothing for -1). ``open_request(latency_us)`` makes the request and returns its handle
+    (default: :func:`open_cpu_latency_request`); an OSError from it is a refusal."""
+    if latency_us == NO_CPU_LATENCY_REQUEST:
+        return CpuLatencyOutcome(latency_us)
+    if latency_us < 0:
+        raise ValueError(f"CPU wake-up latency must be >= 0 us or {NO_CPU_LATENCY_REQUEST} "
+                         f"(no request), got {latency_us}")
+    opener = open_cpu_latency_request if open_request is None else open_request
+    try:
+        handle = opener(latency_us)
+    except OSError as error:
+        return CpuLatencyOutcome(latency_us, error=_reason(error))
+    return CpuLatencyOutcome(latency_us, held=True, handle=handle)
+
+
+def cpu_latency_line(outcome: CpuLatencyOutcome) -> str:
+    """The one log line of a wake-up latency request (empty when none was asked)."""
+    if outcome.latency_us == NO_CPU_LATENCY_REQUEST:
+        return ""
+    if outcome.held:
+        return f"CPU wake-up latency held at <= {outcome.latency_us} us ({CPU_LATENCY_DEVICE})"
+    return (f"could not hold the CPU wake-up latency at <= {outcome.latency_us} us "
+            f"({outcome.error}): idle CPUs may wake late, see {DOCS}")
+
+
+def open_cpu_latency_request(latency_us: int, device: Path = CPU_LATENCY_DEVICE) -> int:
+    """Open ``device`` and write ``latency_us`` as the kernel reads it (a native 32-bit
+    integer); returns the file descriptor, whose closing (at the latest, the process's exit)
+    ends the request. Raises OSError."""
+    descriptor = os.open(device, os.O_WRONLY)
+    try:
+        os.write(descriptor, struct.pack("=i", latency_us))
+    except OSError:
+        os.close(descriptor)
+        raise
+    return descriptor
 
 
 def _reason(error: OSError) -> str:

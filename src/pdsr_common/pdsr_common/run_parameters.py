@@ -3,7 +3,8 @@
 They sit at the top level of the config files (config/run.yaml) so that every node of the graph
 reads the same value: the plant and the controller step at ``control_rate_hz``, the slope
 scheduler and the recorder follow ``mode``, the plant stops at ``horizon`` and waits for
-``min_subscribers``; in realtime mode every node asks for ``realtime.priority``. Config
+``min_subscribers``; in realtime mode every node asks for ``realtime.priority`` and
+``realtime.cpu_latency_us``. Config
 dataclasses bind them with
 :func:`pdsr_common.parameter_schema.shared`.
 """
@@ -40,6 +41,17 @@ REALTIME_PRIORITY = ParameterSpec(
     "(docs/reliability.md, \"Realtime scheduling\"). Lockstep: not used",
     min_value=0, max_value=99, read_only=True)
 
+CPU_LATENCY_US = ParameterSpec(
+    "realtime.cpu_latency_us", -1,
+    "realtime mode: the longest wake-up latency each node's process asks the kernel to keep "
+    "the CPUs at while it runs (/dev/cpu_dma_latency; 0: idle CPUs poll, which costs power). "
+    "-1: no request, the kernel's idle states as they are. Refused (not root): one warning "
+    "line, the run goes on (docs/reliability.md, \"CPU wake-up latency\"). Lockstep: not used",
+    "us", min_value=-1, max_value=2_000_000_000, read_only=True)
+
+REALTIME_SPECS: tuple[ParameterSpec, ...] = (REALTIME_PRIORITY, CPU_LATENCY_US)
+"""What a node's process asks for in realtime mode (pdsr_common.node_main)."""
+
 RUN_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (CONTROL_RATE_HZ, MODE, HORIZON,
-                                                  MIN_SUBSCRIBERS, REALTIME_PRIORITY)
+                                                  MIN_SUBSCRIBERS, *REALTIME_SPECS)
 """Every run-wide parameter."""

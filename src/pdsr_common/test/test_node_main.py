@@ -331,6 +331,15 @@ def test_the_priority_asked_for_is_realtime_priority_in_realtime_mode_only():
     assert node_main.requested_priority(recorder) == 40
 
 
+def test_the_cpu_latency_asked_for_is_realtime_cpu_latency_us_in_realtime_mode_only():
+    assert node_main.requested_cpu_latency(
+        ParameterNode(mode="realtime", realtime__cpu_latency_us=0)) == 0
+    assert node_main.requested_cpu_latency(
+        ParameterNode(mode="lockstep", realtime__cpu_latency_us=0)) == -1
+    assert node_main.requested_cpu_latency(ParameterNode(mode="realtime")) == -1  # undeclared
+    assert node_main.requested_cpu_latency(StandInNode()) == -1
+
+
 class Logger:
     def __init__(self) -> None:
         self.lines: list[tuple[str, str]] = []
@@ -349,6 +358,23 @@ def fake_calls(refuse: bool) -> node_main.SystemCalls:
 
     return node_main.SystemCalls(set_fifo=set_fifo, thread_ids=lambda: [1],
                                  lock_memory=lambda _flags: None, may_lock_all=lambda: True)
+
+
+def test_cpu_latency_one_info_line_when_held_one_warning_when_refused_none_for_minus_one():
+    logger = Logger()
+    node_main.apply_cpu_latency(0, logger, lambda _us: 3)
+    assert logger.lines == [("info", "CPU wake-up latency held at <= 0 us (/dev/cpu_dma_latency)")]
+
+    def refuse(_us: int) -> int:
+        raise PermissionError(13, "Permission denied")
+
+    logger = Logger()
+    node_main.apply_cpu_latency(0, logger, refuse)
+    assert len(logger.lines) == 1 and logger.lines[0][0] == "warn"
+    assert "idle CPUs may wake late" in logger.lines[0][1]
+    logger = Logger()
+    node_main.apply_cpu_latency(-1, logger, refuse)
+    assert logger.lines == []
 
 
 def test_one_info_line_when_granted_one_warning_when_refused_none_for_zero():

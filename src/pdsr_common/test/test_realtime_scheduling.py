@@ -11,14 +11,19 @@ import sys
 
 import pytest
 from pdsr_common.realtime_scheduling import (
+    CPU_LATENCY_DEVICE,
     MCL_CURRENT,
     MCL_FUTURE,
+    CpuLatencyOutcome,
     RealtimeOutcome,
     SystemCalls,
+    cpu_latency_line,
     has_capability,
     node_priority,
+    open_cpu_latency_request,
     outcome_line,
     recorder_priority,
+    request_cpu_latency,
     request_realtime,
 )
 
@@ -161,3 +166,78 @@ def test_a_real_request_is_what_the_kernel_then_reports():
         assert seen["locked_kb"] > 0 and "memory locked" in seen["line"]
     else:
         assert "memory not locked" in seen["line"]
+
+
+# -- the CPU wake-up latency request ----------------------------------------------------------
+def test_no_latency_request_opens_nothing_and_logs_nothing():
+    def opener(_latency_us: int) -> int:
+        raise AssertionError("opened although -1 asks for nothing")
+
+    outcome = request_cpu_latency(-1, opener)
+    assert outcome == CpuLatencyOutcome(-1) and cpu_latency_line(outcome) == ""
+    with pytest.raises(ValueError, match="-1"):
+        request_cpu_latency(-2, opener)
+
+
+def test_a_held_latency_keeps_its_handle_and_says_so():
+    opened: list[int] = []
+
+    def opener(latency_us: int) -> int:
+        opened.append(latency_us)
+        return 42
+
+    outcome = request_cpu_latency(0, opener)
+    assert opened == [0] and outcome.held and outcome.handle == 42
+    assert cpu_latency_line(outcome) == "CPU wake-up latency held at <= 0 us (/dev/cpu_dma_latency)"
+
+
+def test_a_refused_latency_is_one_warning_line_and_the_run_goes_on():
+    def opener(_latency_us: int) -> int:
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    outcome = request_cpu_latency(10, opener)
+    assert not outcome.held and outcome.handle is None
+    assert cpu_latency_line(outcome) == (
+        "could not hold the CPU wake-up latency at <= 10 us (EACCES: Permission denied): idle "
+        "CPUs may wake late, " + DOCS_HINT)
+
+
+def test_the_request_is_the_32_bit_integer_the_kernel_reads(tmp_path):
+    # The kernel takes a native 32-bit value (or a hex string); 100 us = 0x64.
+    device = tmp_path / "cpu_dma_latency"
+    device.write_bytes(b"")
+    descriptor = open_cpu_latency_request(100, device)
+    os.close(descriptor)
+    expected = b"\x64\x00\x00\x00" if sys.byteorder == "little" else b"\x00\x00\x00\x64"
+    assert device.read_bytes() == expected
+    with pytest.raises(OSError):
+        open_cpu_latency_request(100, tmp_path / "missing")
+
+
+LATENCY_CHILD = """
+import json, struct, sys
+from pdsr_common.realtime_scheduling import (CPU_LATENCY_DEVICE, cpu_latency_line,
+                                             request_cpu_latency)
+outcome = request_cpu_latency(int(sys.argv[1]))
+held = None
+if outcome.held:  # the kernel's aggregate request while this one is open
+    with open(CPU_LATENCY_DEVICE, 'rb') as device:
+        held = struct.unpack('=i', device.read(4))[0]
+print(json.dumps({'held': outcome.held, 'line': cpu_latency_line(outcome), 'aggregate': held}))
+"""
+HARMLESS_LATENCY_US = 1_500_000_000
+"""A request far above any idle state's exit latency: it changes no CPU's behaviour."""
+
+
+def test_a_real_latency_request_is_what_the_kernel_then_holds():
+    if not CPU_LATENCY_DEVICE.exists():
+        pytest.skip(f"{CPU_LATENCY_DEVICE} does not exist on this kernel")
+    result = subprocess.run([sys.executable, "-c", LATENCY_CHILD, str(HARMLESS_LATENCY_US)],
+                            capture_output=True, text=True, timeout=60, check=True)
+    seen = json.loads(result.stdout)
+    if seen["held"]:  # the aggregate is the smallest request of all processes, ours included
+        assert seen["aggregate"] <= HARMLESS_LATENCY_US
+        assert seen["line"].startswith(f"CPU wake-up latency held at <= {HARMLESS_LATENCY_US}")
+    else:  # not permitted here: the device refused the opening
+        assert not os.access(CPU_LATENCY_DEVICE, os.W_OK)
+        assert seen["line"].startswith("could not hold the CPU wake-up latency")

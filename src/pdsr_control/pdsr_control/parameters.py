@@ -24,7 +24,7 @@ from pdsr_common.parameter_schema import (
     to_parameters,
 )
 from pdsr_common.parameter_spec import ParameterSpec, ParameterValue
-from pdsr_common.run_parameters import CONTROL_RATE_HZ, MODE, REALTIME_PRIORITY
+from pdsr_common.run_parameters import CONTROL_RATE_HZ, MODE, REALTIME_SPECS
 
 from pdsr_control.controller_base import Discretization, OutputLimits
 from pdsr_control.controller_model import ControllerModel
@@ -161,9 +161,9 @@ class ControllerConfig:
 
 
 PARAMETER_SPECS: tuple[ParameterSpec, ...] = (*specs_of(ControllerConfig), MODE,
-                                              REALTIME_PRIORITY)
+                                              *REALTIME_SPECS)
 """Every controller parameter with default, unit and range (declared by ``tsmc_node``): the
-config's and the run-wide ``mode`` and ``realtime.priority``, which only the node's process
+config's and the run-wide ``mode`` and ``realtime.*``, which only the node's process
 scheduling reads (pdsr_common.node_main); a plug-in's own: :func:`plugin_parameter_specs`."""
 
 RUNTIME_PARAMETERS = frozenset(spec.name for spec in PARAMETER_SPECS if not spec.read_only)

@@ -35,7 +35,7 @@ from pdsr_common.run_parameters import (
     CONTROL_RATE_HZ,
     MIN_SUBSCRIBERS,
     MODE,
-    REALTIME_PRIORITY,
+    REALTIME_SPECS,
 )
 
 DEFAULT_TORQUE_MIN = -1.0
@@ -191,6 +191,6 @@ LOOP_THRESHOLD_SPECS: tuple[ParameterSpec, ...] = (
 )
 """The WARN/ERROR bounds of the loop diagnostics (pdsr_common.loop_statistics)."""
 
-DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (*specs_of(DriverConfig), REALTIME_PRIORITY,
+DRIVER_PARAMETER_SPECS: tuple[ParameterSpec, ...] = (*specs_of(DriverConfig), *REALTIME_SPECS,
                                                    SUMMARY_PATH_SPEC, *LOOP_THRESHOLD_SPECS)
 """Every parameter of a driver built on the node base (plant_node declares them too)."""

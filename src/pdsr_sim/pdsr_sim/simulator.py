@@ -23,6 +23,7 @@ from pdsr_common.parameter_schema import (
 from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.run_parameters import (
     CONTROL_RATE_HZ,
+    CPU_LATENCY_US,
     HORIZON,
     MIN_SUBSCRIBERS,
     MODE,
@@ -122,6 +123,7 @@ class PlantNodeOptions:
         "rate of the pose topic: the pose of every round(control_rate_hz / pose_rate_hz)-th "
         "state (capped at control_rate_hz)", "Hz", **POSITIVE)
     realtime_priority: int = shared(REALTIME_PRIORITY)
+    cpu_latency_us: int = shared(CPU_LATENCY_US)
     summary_path: str = shared(SUMMARY_PATH_SPEC)
 
     def __post_init__(self) -> None:

@@ -32,7 +32,7 @@ from pdsr_common.parameter_schema import (
     specs_of,
 )
 from pdsr_common.parameter_spec import ParameterSpec
-from pdsr_common.run_parameters import CONTROL_RATE_HZ, HORIZON, MODE, REALTIME_PRIORITY
+from pdsr_common.run_parameters import CONTROL_RATE_HZ, HORIZON, MODE, REALTIME_SPECS
 
 from pdsr_sim.robot_parameters import PARAMETER_SPECS as ROBOT_AND_ACTUATOR_SPECS
 from pdsr_sim.robot_parameters import ActuatorLimits, RobotParameters
@@ -353,7 +353,7 @@ class SlopeSchedulerOptions:
 
 SLOPE_SCHEDULER_SPECS: tuple[ParameterSpec, ...] = (
     PARAMETER_SPECS + ROBOT_AND_ACTUATOR_SPECS + (CONTROL_RATE_HZ, MODE, HORIZON,
-                                                  REALTIME_PRIORITY)
+                                                  *REALTIME_SPECS)
     + specs_of(SlopeSchedulerOptions))
 """What slope_scheduler_node declares: the profile, the robot (for the checks), the time base
 and its own options (registered as the component ``slope_scheduler``)."""
