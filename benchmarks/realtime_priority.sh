@@ -5,7 +5,8 @@
 #
 #   benchmarks/realtime_priority.sh [--scenario NAME] [--duration S] [--busy N]
 #                                   [--priorities "50 0"] [--composed] [--watch [--watch-qos Q]
-#                                   [--watch-record-priority N]] [--repeat N] [--out DIR]
+#                                   [--watch-record-priority N]] [--repeat N]
+#                                   [--cpu-latency-us US] [--out DIR]
 #
 # Default: variable_slope_implicit_250hz, 20 s, 2 busy loops `( while :; do :; done ) &`
 # (started and stopped by PID), priorities 50 then 0, separate processes, runs/rt_priority.
@@ -13,13 +14,16 @@
 # run beside each run (started before it, stopped by PID after it); --watch-qos: echo's and hz's
 # --qos-reliability (auto, reliable, best_effort; default auto); --watch-record-priority N: the
 # watcher's `ros2 bag record -a --rt-priority N` (default 0: normal). --repeat N: N runs of each
-# priority (directories ...-run1 ... -runN; default 1, no suffix). Each run also reports the
-# share of CPU time the hypervisor took from this machine during it (steal, /proc/stat).
+# priority (directories ...-run1 ... -runN; default 1, no suffix). --cpu-latency-us US: passed
+# to run_scenario.sh (realtime.cpu_latency_us; default: none passed, no request). Each run also
+# reports the share of CPU time the hypervisor took from this machine during it (steal,
+# /proc/stat).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '6,16p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '6,20p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "realtime_priority: $*" >&2; exit 2; }
 scenario=variable_slope_implicit_250hz duration=20 busy=2 priorities="50 0" layout=() watch=0 watch_qos=auto repeat=1 record_priority=0
+latency_args=()
 out="$ROOT/runs/rt_priority"
 while [[ $# -gt 0 ]]; do
     arg="$1"; shift
@@ -28,13 +32,14 @@ while [[ $# -gt 0 ]]; do
         -h|--help) usage; exit 0 ;;
         --composed) layout=(--composed) ;;
         --watch) watch=1 ;;
-        --scenario|--duration|--busy|--priorities|--out|--watch-qos|--repeat|--watch-record-priority)
+        --scenario|--duration|--busy|--priorities|--out|--watch-qos|--repeat|--watch-record-priority|--cpu-latency-us)
             [[ $# -ge 1 ]] || die "$arg needs a value"
             case "$arg" in
                 --scenario) scenario="$1" ;; --duration) duration="$1" ;;
                 --busy) busy="$1" ;; --priorities) priorities="$1" ;; --out) out="$1" ;;
                 --watch-qos) watch_qos="$1" ;; --repeat) repeat="$1" ;;
                 --watch-record-priority) record_priority="$1" ;;
+                --cpu-latency-us) latency_args=(--cpu-latency-us "$1") ;;
             esac
             shift ;;
         *) die "unknown argument '$arg' (see --help)" ;;
@@ -100,14 +105,14 @@ for (( run = 1; run <= repeat; run++ )); do
     load_start="$(uptime | sed 's/.*load average: //')" ticks_start="$(cpu_ticks)"
     code=0
     bash "$ROOT/scripts/run_scenario.sh" "$scenario" --mode realtime --duration "$duration" \
-        --rt-priority "$priority" "${layout[@]}" --out "$run_out" > "$run_out.log" 2>&1 || code=$?
+        --rt-priority "$priority" "${layout[@]}" "${latency_args[@]}" --out "$run_out" > "$run_out.log" 2>&1 || code=$?
     load="$(uptime | sed 's/.*load average: //')" steal="$(steal_share "$ticks_start" "$(cpu_ticks)")"
     [[ $watch == 1 ]] && stop_watchers
     line="$(grep -h '^\[run\] realtime:' "$run_out.log" || echo "no summary (see $run_out.log)")"
     rms="$(python3 -c "import json,sys; print(json.load(open(sys.argv[1])).get('rms_error_after_1s'))" "$run_out/metrics.json" 2>/dev/null || echo "?")"
     echo "[rt_priority] priority $priority: exit $code, load $load_start at the start, $load at the end, steal $steal, rms_error_after_1s $rms"
     # The nodes' one scheduling line each (pdsr_common.realtime_scheduling): what was granted.
-    grep -ho 'SCHED_FIFO [0-9]*, memory [a-z]*\|could not get SCHED_FIFO [0-9]*' "$run_out"/logs/*.log 2>/dev/null \
+    grep -ho 'SCHED_FIFO [0-9]*, memory [a-z]*\|could not get SCHED_FIFO [0-9]*\|CPU wake-up latency held at <= [0-9]* us\|could not hold the CPU wake-up latency' "$run_out"/logs/*.log 2>/dev/null \
         | sort | uniq -c | sed 's/^ */    scheduling: /' || echo "    scheduling: no request logged (normal priority)"
     echo "    ${line#\[run\] realtime: }"
     grep -h '^\[run\] recording:' "$run_out.log" | sed 's/^\[run\] /    /' || true

@@ -6,13 +6,16 @@
 #
 #   scripts/run_scenario.sh NAME|PATH [--duration S] [--mode lockstep|realtime]
 #                           [--controller NAME] [--out DIR] [--domain ID] [--composed]
-#                           [--rt-priority N] [--max-late PCT] [--no-figures] [-h|--help]
+#                           [--rt-priority N] [--cpu-latency-us US] [--max-late PCT]
+#                           [--no-figures] [-h|--help]
 #
 # NAME is a file of config/scenarios/ (without .yaml) or a path to a scenario file; options go
 # before or after it, as `--opt VALUE` or `--opt=VALUE`. The ROS domain is --domain, else an
 # exported ROS_DOMAIN_ID, else one of the run's own (10 + PID % 90); the script prints how to
 # listen to the run from another terminal. --rt-priority N: the realtime.priority of the run's
 # nodes (SCHED_FIFO where permitted, 0: normal scheduling; docs/reliability.md).
+# --cpu-latency-us US: their realtime.cpu_latency_us (hold the CPUs' wake-up latency at most US
+# while they run, where permitted; -1: no request, the default).
 # A realtime run ends with the plant's timing summary (late share, watchdog trips after the
 # first command, round trips, skipped periods; also in metrics.json) and exits 3, "completed,
 # degraded", when more than --max-late % (default 2) of its steps were late, the watchdog
@@ -30,11 +33,12 @@
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-usage() { sed -n '7,9p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '7,10p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run_scenario: $*" >&2; exit 2; }
 exported_domain="${ROS_DOMAIN_ID:-}"   # before env.sh, which sets a default
 
 scenario="" duration="" mode="" controller="" out="" domain="" composed=0 rt_priority="" max_late=""
+cpu_latency=""
 figures=1
 while [[ $# -gt 0 ]]; do
     arg="$1"; shift
@@ -44,14 +48,14 @@ while [[ $# -gt 0 ]]; do
         -h|--help) usage; exit 0 ;;
         --composed) composed=1 ;;
         --no-figures) figures=0 ;;
-        --duration|--mode|--controller|--out|--domain|--rt-priority|--max-late)
+        --duration|--mode|--controller|--out|--domain|--rt-priority|--max-late|--cpu-latency-us)
             [[ $# -ge 1 && ( -n "$value" || "$1" != --* ) ]] || die "$arg needs a value"
             value="$1"; shift
             case "$arg" in
                 --duration) duration="$value" ;; --mode) mode="$value" ;;
                 --controller) controller="$value" ;; --out) out="$value" ;;
                 --domain) domain="$value" ;; --rt-priority) rt_priority="$value" ;;
-                --max-late) max_late="$value" ;;
+                --max-late) max_late="$value" ;; --cpu-latency-us) cpu_latency="$value" ;;
             esac ;;
         -*) die "unknown argument '$arg' (see --help)" ;;
         *) [[ -z "$scenario" ]] || die "one scenario only, got '$scenario' and '$arg'"
@@ -75,6 +79,7 @@ fi
 [[ -z "$domain" || ( "$domain" =~ ^[0-9]+$ && "$domain" -le 232 ) ]] || die "--domain must be 0..232, got '$domain'"
 [[ -z "$max_late" || "$max_late" =~ ^[0-9]+([.][0-9]+)?$ ]] || die "--max-late must be a percentage >= 0, got '$max_late'"
 [[ -z "$rt_priority" || ( "$rt_priority" =~ ^[0-9]+$ && "$rt_priority" -le 99 ) ]] || die "--rt-priority must be 0..99 (0: normal scheduling), got '$rt_priority'"
+[[ -z "$cpu_latency" || "$cpu_latency" == -1 || ( "$cpu_latency" =~ ^[0-9]{1,9}$ ) ]] || die "--cpu-latency-us must be a number of microseconds >= 0, or -1 (no request), got '$cpu_latency'"
 if [[ -z "$domain" && -n "$exported_domain" ]]; then
     [[ "$exported_domain" =~ ^[0-9]+$ && "$exported_domain" -le 232 ]] \
         || die "exported ROS_DOMAIN_ID must be 0..232, got '$exported_domain'"
@@ -108,6 +113,10 @@ overrides="$out/overrides.yaml"
     [[ -n "$mode" ]] && echo "    mode: $mode"
     [[ -n "$controller" ]] && echo "    controller: $controller"
     [[ -n "$rt_priority" ]] && echo "    realtime.priority: $((10#$rt_priority))"
+    if [[ -n "$cpu_latency" ]]; then
+        [[ "$cpu_latency" != -1 ]] && cpu_latency=$((10#$cpu_latency))
+        echo "    realtime.cpu_latency_us: $cpu_latency"
+    fi
     echo "    bag.path: $out/bag"
 } > "$overrides"
 # The base files in layering order: config/layers.txt (the one list), then the scenario and the

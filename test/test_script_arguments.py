@@ -76,6 +76,8 @@ def test_run_scenario_options_in_any_order(tmp_path, args):
     (["--duration=abc", "variable_slope"], "--duration must be a positive number"),
     (["--rt-priority", "100", "variable_slope"], "--rt-priority must be 0..99"),
     (["--rt-priority=-1", "variable_slope"], "--rt-priority must be 0..99"),
+    (["--cpu-latency-us=-2", "variable_slope"], "--cpu-latency-us must be a number"),
+    (["--cpu-latency-us", "1e3", "variable_slope"], "--cpu-latency-us must be a number"),
     (["--max-late", "two", "variable_slope"], "--max-late must be a percentage"),
     ([], "run_scenario.sh NAME|PATH"),  # the usage
 ])
