@@ -36,7 +36,6 @@ from pdsr_common.node_main import (
     EXIT_BAD_PARAMETER,
     EXIT_FAILURE,
     EXIT_OK,
-    NO_CPU_LATENCY_REQUEST,
     apply_cpu_latency,
     apply_realtime_priority,
     check_params_files,
@@ -46,6 +45,7 @@ from pdsr_common.node_main import (
     ros_args_values,
 )
 from pdsr_common.rclpy_compat import EndsRun, RCLInvalidROSArgsError, release_sigint_guards
+from pdsr_common.realtime_scheduling import combined_cpu_latency
 from pdsr_common.ros_parameters import ParameterError
 from pdsr_common.spinning import drain_nodes, spin_nodes_until_shutdown
 from rclpy.executors import ExternalShutdownException
@@ -126,9 +126,7 @@ def run(entries: Sequence[NodeEntry], args: Sequence[str]) -> int:
         # shortest wake-up latency.
         apply_realtime_priority(max((requested_priority(node) for node in nodes), default=0),
                                 logger)
-        latencies = [latency for latency in map(requested_cpu_latency, nodes)
-                     if latency != NO_CPU_LATENCY_REQUEST]
-        apply_cpu_latency(min(latencies, default=NO_CPU_LATENCY_REQUEST), logger)
+        apply_cpu_latency(combined_cpu_latency(map(requested_cpu_latency, nodes)), logger)
         logger.info(f"serving {', '.join(n.get_fully_qualified_name() for n in nodes)}"
                     f" on one thread{'' if enders else ' until SIGINT/SIGTERM'}")
         background = [node for entry, node in constructed if entry.background]

@@ -151,6 +151,12 @@ def outcome_line(outcome: RealtimeOutcome) -> str:
             f"normal priority: latency not protected, see {DOCS}; {memory}")
 
 
+def combined_cpu_latency(requests: Iterable[int]) -> int:
+    """One process's request for several nodes' [us]: the smallest one made, -1 for none."""
+    made = [latency for latency in requests if latency != NO_CPU_LATENCY_REQUEST]
+    return min(made, default=NO_CPU_LATENCY_REQUEST)
+
+
 def request_cpu_latency(latency_us: int, open_request: Callable[[int], int] | None = None
                         ) -> CpuLatencyOutcome:
     """Hold the CPUs' wake-up latency at most ``latency_us`` [us] for this process's life

@@ -17,6 +17,7 @@ from pdsr_common.realtime_scheduling import (
     CpuLatencyOutcome,
     RealtimeOutcome,
     SystemCalls,
+    combined_cpu_latency,
     cpu_latency_line,
     has_capability,
     node_priority,
@@ -177,6 +178,13 @@ def test_no_latency_request_opens_nothing_and_logs_nothing():
     assert outcome == CpuLatencyOutcome(-1) and cpu_latency_line(outcome) == ""
     with pytest.raises(ValueError, match="-1"):
         request_cpu_latency(-2, opener)
+
+
+def test_a_process_of_several_nodes_asks_for_the_smallest_latency_any_asks_for():
+    assert combined_cpu_latency([-1, 50, 0, 20]) == 0
+    assert combined_cpu_latency([-1, 50]) == 50
+    assert combined_cpu_latency([-1, -1]) == -1
+    assert combined_cpu_latency([]) == -1
 
 
 def test_a_held_latency_keeps_its_handle_and_says_so():
