@@ -242,24 +242,28 @@ listen_hint
 start bag_recorder pdsr_bag bag_recorder -p use_sim_time:=true
 start tsmc_node pdsr_control tsmc_node
 start slope_scheduler_node pdsr_sim slope_scheduler_node
-# Start the plant only once the recorder records the streams of the other nodes, or the bag
-# would miss their first samples; then leave DDS a moment to match the subscriptions.
+# Start the plant only once the recorder records the streams of the other nodes and their
+# writers have matched it (each logs "publisher TOPIC matched ..."; pdsr_common.publisher_matches),
+# or the bag would miss their first samples. Before the plant starts, the recorder is their only
+# subscriber in this graph.
 RECORDER_READY_TIMEOUT_S=30
-RECORDER_MATCH_DELAY_S=0.5
 for (( waited = 0; ; waited++ )); do
     check_alive bag_recorder tsmc_node slope_scheduler_node
     ready=1
     for topic in /torque_command /controller_state /slope_state; do
         grep -q "recording $topic " "$out/logs/bag_recorder.log" 2>/dev/null || ready=0
     done
+    for topic in /torque_command /controller_state; do
+        grep -q "publisher $topic matched" "$out/logs/tsmc_node.log" 2>/dev/null || ready=0
+    done
+    grep -q "publisher /slope_state matched" "$out/logs/slope_scheduler_node.log" 2>/dev/null || ready=0
     [[ $ready == 1 ]] && break
     if (( waited >= RECORDER_READY_TIMEOUT_S * 10 )); then
-        echo "run_scenario: node 'bag_recorder' did not subscribe to the graph's topics within ${RECORDER_READY_TIMEOUT_S} s (see $out/logs/bag_recorder.log)" >&2
+        echo "run_scenario: node 'bag_recorder' did not subscribe to, and match, the graph's topics within ${RECORDER_READY_TIMEOUT_S} s (see $out/logs/)" >&2
         exit 1
     fi
     sleep 0.1
 done
-sleep "$RECORDER_MATCH_DELAY_S"
 # The plant waits for the controller and the recorder on plant_state before its first step.
 start plant_node pdsr_sim plant_node -p min_subscribers:=2 -p "plant.summary_path:=$summary"
 

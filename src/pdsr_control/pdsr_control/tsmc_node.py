@@ -43,6 +43,7 @@ from pdsr_common.diagnostics import ERROR, OK, WARN, DiagnosticsReporter
 from pdsr_common.frame_guard import PLANT_STATE_UNITS, BadFrameError, BadFrameLog, ValueCheck
 from pdsr_common.loop_statistics import WindowStats
 from pdsr_common.node_main import run_node
+from pdsr_common.publisher_matches import match_logging
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.raw_messages import decode, publishers_of
 from pdsr_common.ros_parameters import ParameterError, declare_parameters, on_parameter_change
@@ -87,10 +88,14 @@ class TsmcNode(Node):
         self.add_on_set_parameters_callback(
             on_parameter_change(PARAMETER_SPECS + plugin_specs, self._apply_parameters)
         )
-        self._command_publisher = self.create_publisher(TorqueCommand, "torque_command", STREAM_QOS)
+        # Each publisher logs its matches: run_scenario.sh starts the plant once the recorder is
+        # matched (pdsr_common.publisher_matches).
+        self._command_publisher = self.create_publisher(
+            TorqueCommand, "torque_command", STREAM_QOS, event_callbacks=match_logging(
+                self.get_logger(), self.resolve_topic_name("torque_command")))
         self._state_publisher = self.create_publisher(
-            ControllerState, "controller_state", STREAM_QOS
-        )
+            ControllerState, "controller_state", STREAM_QOS, event_callbacks=match_logging(
+                self.get_logger(), self.resolve_topic_name("controller_state")))
         self._diagnostics = DiagnosticsReporter(self, "controller", "pdsr")
         # Raw: the state is read and the answers are published as serialized bytes
         # (pdsr_common.cdr: the same bytes, without rclpy's message conversions).

@@ -155,6 +155,16 @@ def state_for(tester: NodeHarness, seq: int):
     return [s for s in tester.states if s.state_seq == seq][-1]
 
 
+def test_its_writers_log_their_match_with_the_tester(tester, node_process):
+    # run_scenario.sh starts the plant on these lines (pdsr_common.publisher_matches). The
+    # probes were answered, so both writers have matched the tester, the one subscriber here.
+    _process, log_path = node_process
+    for topic in ("/torque_command", "/controller_state"):
+        line = f"publisher {topic} matched 1 subscriber (1 now)"
+        assert tester.spin_until(lambda line=line: line in log_path.read_text()), \
+            log_path.read_text()
+
+
 def test_every_state_gets_a_command_with_its_seq_and_stamp(tester):
     for seq in range(5):
         tester.publish(seq, seq * 1e-3)

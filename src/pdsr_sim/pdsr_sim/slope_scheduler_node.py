@@ -39,6 +39,7 @@ from pdsr_common.cdr import CLOCK, SLOPE_STATE
 from pdsr_common.diagnostics import ERROR, OK, DiagnosticsReporter
 from pdsr_common.frame_guard import BadFrameError, BadFrameLog, ValueCheck
 from pdsr_common.node_main import run_node
+from pdsr_common.publisher_matches import match_logging
 from pdsr_common.qos import STREAM_QOS
 from pdsr_common.raw_messages import decode, publishers_of
 from pdsr_common.ros_parameters import ParameterError, declare_parameters
@@ -89,7 +90,9 @@ class SlopeSchedulerNode(Node):
         self._period = 1.0 / self._rate
         self._horizon = float(horizon)
         self._mode = values["mode"]
-        self._publisher = self.create_publisher(SlopeState, "slope_state", STREAM_QOS)
+        self._publisher = self.create_publisher(  # logs its matches (as tsmc_node's do)
+            SlopeState, "slope_state", STREAM_QOS, event_callbacks=match_logging(
+                self.get_logger(), self.resolve_topic_name("slope_state")))
         self._last_sent = -1
         self._bad_frames = BadFrameLog()
         self._check_clock = ValueCheck(CLOCK, {})
