@@ -27,7 +27,6 @@ import pytest
 from dds_profile import dds_environment
 from fault_observer import Observer
 from graph_and_offline import run_offline
-from pdsr_common.qos import STREAM_DEPTH
 from pdsr_common.testing import RosProcess, node_command, ros_environment, wait_until
 from pdsr_driver.config import CommandRules
 from pdsr_driver.driver_node import DIAGNOSTICS_PERIOD_S
@@ -251,11 +250,14 @@ def test_plant_killed_controller_stops_commanding_and_reports(processes):
               f"(answers to states already in flight); controller diagnostics level "
               f"{running.level} ('{running.message}') -> {report.level}: '{report.message}'")
         # After the kill the controller may only drain the states already queued for it (on a
-        # loaded machine these answers can come late): each answers a newer state than the one
-        # before, and there are no more of them than the subscription's history holds.
+        # loaded machine these answers can come late, so receipt times split them from the
+        # others only roughly; the split above is printed, not asserted): each answers a newer
+        # state than the one before, never a state the controller did not get (its own
+        # counts), and it then stays silent.
         answered = [seq for _, seq, _ in before + after]
         assert all(b > a for a, b in itertools.pairwise(answered))
-        assert len(after) <= STREAM_DEPTH
+        assert max(answered) <= int(report.values["last_seq"])
+        assert int(report.values["commands"]) <= int(report.values["states"])
         assert report.level == 1  # WARN
         assert float(report.values["seconds_since_last_state"]) > 0.5
         commands_after = int(report.values["commands"])
