@@ -54,6 +54,7 @@ from rclpy.qos import ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from pdsr_common.config_files import check_parameter_files
+from pdsr_common.parameter_spec import ParameterSpec
 from pdsr_common.rclpy_compat import release_sigint_guards
 from pdsr_common.realtime_scheduling import (
     NO_CPU_LATENCY_REQUEST,
@@ -62,7 +63,6 @@ from pdsr_common.realtime_scheduling import (
     RealtimeOutcome,
     SystemCalls,
     cpu_latency_line,
-    node_priority,
     outcome_line,
     request_cpu_latency,
     request_realtime,
@@ -165,23 +165,25 @@ def requested_priority(node: object) -> int:
     explicit = getattr(node, REALTIME_PRIORITY_ATTRIBUTE, None)
     if explicit is not None:
         return int(explicit)
-    has_parameter = getattr(node, "has_parameter", None)
-    if (has_parameter is None or not has_parameter(MODE.name)
-            or not has_parameter(REALTIME_PRIORITY.name)):
-        return 0
-    return node_priority(str(node.get_parameter(MODE.name).value),
-                         int(node.get_parameter(REALTIME_PRIORITY.name).value))
+    priority = _in_realtime_mode(node, REALTIME_PRIORITY)
+    return 0 if priority is None else int(priority)
 
 
 def requested_cpu_latency(node: object) -> int:
     """The CPU wake-up latency [us] ``node`` asks for: ``realtime.cpu_latency_us`` in realtime
     ``mode`` (both declared), else -1 (no request)."""
+    latency = _in_realtime_mode(node, CPU_LATENCY_US)
+    return NO_CPU_LATENCY_REQUEST if latency is None else int(latency)
+
+
+def _in_realtime_mode(node: object, spec: ParameterSpec) -> object | None:
+    """The value of ``spec`` when ``node`` declares it and ``mode`` and runs in realtime mode,
+    else None."""
     has_parameter = getattr(node, "has_parameter", None)
-    if (has_parameter is None or not has_parameter(MODE.name)
-            or not has_parameter(CPU_LATENCY_US.name)
+    if (has_parameter is None or not has_parameter(MODE.name) or not has_parameter(spec.name)
             or str(node.get_parameter(MODE.name).value) != REALTIME_MODE):
-        return NO_CPU_LATENCY_REQUEST
-    return int(node.get_parameter(CPU_LATENCY_US.name).value)
+        return None
+    return node.get_parameter(spec.name).value
 
 
 def apply_cpu_latency(latency_us: int, logger,
