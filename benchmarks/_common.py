@@ -159,11 +159,13 @@ def lockstep_figures(log: Path) -> dict[str, float]:
         raise RuntimeError(f"{log} lacks the plant's start/finish lines")
     return {"steps": steps, "wall_s": end - start, "steps_per_s": steps / (end - start)}
 
+
 def start_state_recorder(bag: Path, env: dict[str, str], log: Path) -> subprocess.Popen:
     """A bag_recorder of /plant_state alone into ``bag`` (the recorder benchmarks' subject)."""
     return start_node("pdsr_bag", "bag_recorder",
                       ["--ros-args", "-p", f"bag.path:={bag}", "-p", "bag.topics:=plant_state"],
                       env, log)
+
 
 def median(values: list[float]) -> float:
     return statistics.median(values) if values else float("nan")
